@@ -13,8 +13,10 @@
 //! [`crate::drill`] for why). [`ExhaustPolicy::Dynamic`] keeps it dynamic throughout (slow;
 //! for validating the remedy).
 
-use crate::drill::{ix, Drill, ExhaustMode, Opening, State};
-use crate::rk45::{Direction, Event, Stats, StopReason};
+use crate::drill::{ix, Drill, ExhaustMode, Opening, Regime, State};
+use crate::hammer::Contact;
+use crate::rk45::Stats;
+use crate::segment::{Segment, SegmentEnd};
 use crate::strike::{model_solver, ModelError, PeakTracker, DEFAULT_RTOL};
 use crate::trace::{Sample, Sampler};
 
@@ -137,25 +139,24 @@ pub fn simulate_cycles(
     let mut stats = Stats::default();
     let mut truths = Vec::with_capacity(cfg.n_cycles);
     let l_max = drill.l_max_m;
-    let strike_g = move |_t: f64, x: &State| x[ix::Y] - l_max;
 
     let mut inp = inputs(0);
     let mut x = drill.initial_state(inp.p_open_pa, p.y0_m);
-    let mut t = 0.0;
-    let mut h: f64 = 0.0;
+    let (mut t, mut h) = (0.0, 0.0);
+    let mut contact = Contact::at(x[ix::Y], l_max);
     let mut mode = ExhaustMode::Dynamic;
-    if let Some(s) = sampler.as_mut() {
-        s.start(drill, t, &x, Some(&Opening { t0_s: 0.0, t_close_s: inp.t_close_s, t_open_frac: inp.t_open_frac, area_scale: inp.area_scale }), mode);
-    }
 
     for k in 0..cfg.n_cycles {
         let t0 = t;
         let opening = Opening { t0_s: t0, t_close_s: inp.t_close_s, t_open_frac: inp.t_open_frac, area_scale: inp.area_scale };
+        if k == 0 {
+            if let Some(s) = sampler.as_mut() {
+                s.start(drill, t, &x, &Regime { opening: Some(opening), exhaust: mode, contact });
+            }
+        }
         let t_close_abs = t0 + inp.t_close_s;
         let (pv0, y0) = (x[ix::P_V] - p.p_atm_pa, x[ix::Y]);
         let next = inputs(k + 1);
-        let p_open_next_abs = p.p_atm_pa + next.p_open_pa;
-        let open_g = move |_t: f64, x: &State| x[ix::P_V] - p_open_next_abs;
         let mut dyn_end = match cfg.exhaust {
             ExhaustPolicy::Dynamic => f64::INFINITY,
             ExhaustPolicy::QuasiSteadyAtRest { late_window_s, .. } => t_close_abs + late_window_s,
@@ -169,7 +170,7 @@ pub fn simulate_cycles(
             let want = if t < dyn_end { ExhaustMode::Dynamic } else { ExhaustMode::QuasiSteady };
             if want != mode {
                 if want == ExhaustMode::QuasiSteady {
-                    x[ix::RHO_0E] = drill.quasi_steady_exhaust(&x);
+                    x[ix::RHO_0E] = drill.quasi_steady_exhaust(&x, contact);
                 }
                 mode = want;
             }
@@ -181,59 +182,44 @@ pub fn simulate_cycles(
                 t + cfg.max_closed_s
             };
             let open_ended = seg_end == t + cfg.max_closed_s;
-            let valve = if valve_open { Some(opening) } else { None };
-            let mut evs: Vec<Event<'_, 7>> = Vec::with_capacity(2);
-            let mut strike_ix = usize::MAX;
-            if strike.is_none() {
-                strike_ix = evs.len();
-                evs.push(Event::new(&strike_g, Direction::Rising));
-            }
-            let mut open_ix = usize::MAX;
-            if !valve_open {
-                // An opening pressure already exceeded opens the valve at once.
-                if x[ix::P_V] >= p_open_next_abs {
-                    break;
-                }
-                open_ix = evs.len();
-                evs.push(Event::new(&open_g, Direction::Rising));
-            }
-            let solver = if valve_open || mode == ExhaustMode::Dynamic { &open_solver } else { &closed_solver };
-            let phase = if valve_open {
-                "valve open"
-            } else if mode == ExhaustMode::Dynamic {
-                "after close"
-            } else {
-                "closed, at rest"
+            let phase = match (valve_open, mode) {
+                (true, _) => "valve open",
+                (false, ExhaustMode::Dynamic) => "after close",
+                (false, ExhaustMode::QuasiSteady) => "closed, at rest",
             };
-            let m = mode;
+            let seg = Segment {
+                drill,
+                solver: if valve_open || mode == ExhaustMode::Dynamic { &open_solver } else { &closed_solver },
+                opening: valve_open.then_some(opening),
+                exhaust: mode,
+                t_end: seg_end,
+                await_strike: strike.is_none(),
+                open_at_pa: (!valve_open).then_some(p.p_atm_pa + next.p_open_pa),
+            };
             let track_peak = mode == ExhaustMode::Dynamic;
-            let sol = solver
-                .with_first_step(h.min(solver.max_step()))
-                .solve(|tt, xx: &State| drill.rhs(tt, xx, valve.as_ref(), m), t, x, seg_end, &evs, &mut |st| {
+            let r = seg
+                .run(t, x, h, contact, &mut |st, regime| {
                     if track_peak {
                         peak.step(drill, st);
                     }
                     if let Some(s) = sampler.as_mut() {
-                        s.step(drill, st, valve.as_ref(), m);
+                        s.step(drill, st, regime);
                     }
                 })
                 .map_err(|source| ModelError::Integrator { cycle: k, phase, source })?;
-            stats += sol.stats;
-            h = sol.last_h;
-            t = sol.t;
-            x = sol.y;
-            match sol.stop {
-                StopReason::Event { index } if index == strike_ix => {
+            stats += r.stats;
+            (t, x, h, contact) = (r.t, r.x, r.h, r.contact);
+            match r.end {
+                SegmentEnd::Strike => {
                     strike = Some((t - t0, x[ix::YDOT]));
                     if let ExhaustPolicy::QuasiSteadyAtRest { settle_s, .. } = cfg.exhaust {
                         dyn_end = t_close_abs.max(t + settle_s);
                     }
                 }
-                StopReason::Event { index } if index == open_ix => break,
-                StopReason::Event { .. } => unreachable!("only two events are armed"),
-                StopReason::EndReached => {
+                SegmentEnd::Opening => break,
+                SegmentEnd::EndReached => {
                     if !valve_open && open_ended {
-                        return Err(ModelError::NoOpening { cycle: k + 1, t_s: t - cfg.max_closed_s, p_open_pa: p_open_next_abs, waited_s: cfg.max_closed_s });
+                        return Err(ModelError::NoOpening { cycle: k + 1, t_s: t - cfg.max_closed_s, p_open_pa: p.p_atm_pa + next.p_open_pa, waited_s: cfg.max_closed_s });
                     }
                 }
             }

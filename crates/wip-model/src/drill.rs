@@ -25,7 +25,7 @@ use crate::chambers::{
     exhaust_density_rate, exhaust_state, hammer_density_rate, hammer_temperature_rate_first_law,
     hammer_temperature_rate_paper, leakage, signed_orifice_flow, vent_density_rate, vent_pressure_rate,
 };
-use crate::hammer::{constant_force, net_force, volumes, wall_force};
+use crate::hammer::{constant_force, net_force, volumes, wall_force, Contact};
 use crate::params::{EnergyClosure, ParamError, Params};
 use crate::roots::brent;
 use crate::valve::area_fraction;
@@ -64,6 +64,21 @@ pub struct Opening {
     pub t_open_frac: f64,
     /// Multiplier on the open area (1 = full bore; < 1 a partial opening).
     pub area_scale: f64,
+}
+
+/// The piecewise regime a segment is integrated in: valve, exhaust closure and wall contact.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Regime {
+    pub opening: Option<Opening>,
+    pub exhaust: ExhaustMode,
+    pub contact: Contact,
+}
+
+impl Regime {
+    /// The paper's piecewise regime at a state (contact from the position).
+    pub fn at(drill: &Drill, x: &State, opening: Option<Opening>, exhaust: ExhaustMode) -> Self {
+        Self { opening, exhaust, contact: Contact::at(x[ix::Y], drill.l_max_m) }
+    }
 }
 
 /// Everything derived from the state that the outputs need.
@@ -143,9 +158,9 @@ impl Drill {
 
     /// Derivative and diagnostics. In quasi-steady mode the root of the exhaust closure is
     /// cached as the next call's starting bracket.
-    pub fn evaluate(&self, t: f64, x: &State, opening: Option<&Opening>, mode: ExhaustMode) -> (State, Diagnostics) {
-        let out = self.evaluate_from(t, x, opening, mode, self.qs_guess.get());
-        if mode == ExhaustMode::QuasiSteady {
+    pub fn evaluate(&self, t: f64, x: &State, r: &Regime) -> (State, Diagnostics) {
+        let out = self.evaluate_from(t, x, r, self.qs_guess.get());
+        if r.exhaust == ExhaustMode::QuasiSteady {
             self.qs_guess.set(out.1.rho_0e);
         }
         out
@@ -153,29 +168,30 @@ impl Drill {
 
     /// Diagnostics without touching the cached quasi-steady guess, so that sampling a run
     /// cannot change its integration by a single bit.
-    pub fn diagnose(&self, t: f64, x: &State, opening: Option<&Opening>, mode: ExhaustMode) -> Diagnostics {
-        self.evaluate_from(t, x, opening, mode, self.qs_guess.get()).1
+    pub fn diagnose(&self, t: f64, x: &State, r: &Regime) -> Diagnostics {
+        self.evaluate_from(t, x, r, self.qs_guess.get()).1
     }
 
     /// The quasi-steady exhaust density for a state (used when switching modes).
-    pub fn quasi_steady_exhaust(&self, x: &State) -> f64 {
+    pub fn quasi_steady_exhaust(&self, x: &State, contact: Contact) -> f64 {
         let p = &self.params;
         let rho_h = x[ix::RHO_0H];
         let p_h = rho_h * p.gas.r_j_kgk * x[ix::T_H];
-        let (_, _, v_e, v_e_dot) = volumes(x[ix::Y], x[ix::YDOT], self.l_max_m, self.a_h_m2, p.v_0h_m3, p.v_0e_m3);
+        let (_, _, v_e, v_e_dot) = volumes(contact, x[ix::Y], x[ix::YDOT], self.l_max_m, self.a_h_m2, p.v_0h_m3, p.v_0e_m3);
         let guess = if x[ix::RHO_0E] > 0.0 { x[ix::RHO_0E] } else { self.rho_atm };
         let r = self.quasi_steady_rho_0e(rho_h, p_h, x[ix::YDOT], v_e, v_e_dot, guess);
         self.qs_guess.set(r);
         r
     }
 
-    fn evaluate_from(&self, t: f64, x: &State, opening: Option<&Opening>, mode: ExhaustMode, guess: f64) -> (State, Diagnostics) {
+    fn evaluate_from(&self, t: f64, x: &State, r: &Regime, guess: f64) -> (State, Diagnostics) {
+        let (opening, mode) = (r.opening.as_ref(), r.exhaust);
         let p = &self.params;
         let gas = &p.gas;
         let (p_v, rho_v, rho_h, y, ydot, t_h) = (x[ix::P_V], x[ix::RHO_V], x[ix::RHO_0H], x[ix::Y], x[ix::YDOT], x[ix::T_H]);
         // Hammer chamber thermodynamics: rho_h = rho_0h, eq:ppiston.
         let p_h = rho_h * gas.r_j_kgk * t_h;
-        let (v_h, v_h_dot, v_e, v_e_dot) = volumes(y, ydot, self.l_max_m, self.a_h_m2, p.v_0h_m3, p.v_0e_m3);
+        let (v_h, v_h_dot, v_e, v_e_dot) = volumes(r.contact, y, ydot, self.l_max_m, self.a_h_m2, p.v_0h_m3, p.v_0e_m3);
         let rho_0e = match mode {
             ExhaustMode::Dynamic => x[ix::RHO_0E],
             ExhaustMode::QuasiSteady => self.quasi_steady_rho_0e(rho_h, p_h, ydot, v_e, v_e_dot, guess),
@@ -195,7 +211,7 @@ impl Drill {
             ExhaustMode::QuasiSteady => 0.0,
         };
         // Hammer dynamics.
-        let f_bc = wall_force(y, ydot, self.l_max_m, p.k_w_n_m, p.c_w_n_s_m);
+        let f_bc = wall_force(r.contact, y, ydot, self.l_max_m, p.k_w_n_m, p.c_w_n_s_m);
         let f_h = net_force(p_h, p_e, self.a_h_m2, self.f_sh_n, p.c2_kg_s, p.k_n_m, y, ydot, f_bc);
         let yddot = f_h / p.m_h_kg;
         // Hammer temperature.
@@ -222,8 +238,8 @@ impl Drill {
     }
 
     /// Derivative only (the integrator's right-hand side).
-    pub fn rhs(&self, t: f64, x: &State, opening: Option<&Opening>, mode: ExhaustMode) -> State {
-        self.evaluate(t, x, opening, mode).0
+    pub fn rhs(&self, t: f64, x: &State, r: &Regime) -> State {
+        self.evaluate(t, x, r).0
     }
 
     /// The `rho_0e` at which `eq:ExhaustDensityRate` vanishes for the given hammer-side state.
@@ -266,7 +282,7 @@ mod tests {
         let d = Drill::new(Preset::Ideal.params()).unwrap();
         let mut x = d.initial_state(0.0, 0.0);
         x[ix::Y] = d.f_sh_n / (d.params.k_w_n_m + d.params.k_n_m);
-        let (dx, diag) = d.evaluate(0.0, &x, None, ExhaustMode::Dynamic);
+        let (dx, diag) = d.evaluate(0.0, &x, &Regime::at(&d, &x, None, ExhaustMode::Dynamic));
         assert!((diag.p_h_pa - d.params.p_atm_pa).abs() < 1e-6);
         assert!(dx[ix::YDOT].abs() < 1e-9, "yddot {}", dx[ix::YDOT]);
         // Rounding only (p - p_atm ~ 1e-10 Pa); during a strike these rates are ~1e4. The exhaust
@@ -281,7 +297,7 @@ mod tests {
         let d = Drill::new(Preset::Ideal.params()).unwrap();
         let x = d.initial_state(d.params.p_o_pa, 0.0);
         let o = d.nominal_opening(0.0);
-        let (dx, diag) = d.evaluate(0.0, &x, Some(&o), ExhaustMode::Dynamic);
+        let (dx, diag) = d.evaluate(0.0, &x, &Regime::at(&d, &x, Some(o), ExhaustMode::Dynamic));
         assert!(diag.mdot_v1_kg_s > 0.06, "choked inflow {}", diag.mdot_v1_kg_s);
         assert!(dx[ix::P_V] < 0.0 && dx[ix::RHO_0H] > 0.0 && dx[ix::T_H] > 0.0);
     }
@@ -297,7 +313,7 @@ mod tests {
         let mut x = d.initial_state(0.0, d.l_max_m);
         x[ix::RHO_0H] = rho_h;
         x[ix::RHO_0E] = rho;
-        let (dx, diag) = d.evaluate(1.0, &x, None, ExhaustMode::Dynamic);
+        let (dx, diag) = d.evaluate(1.0, &x, &Regime::at(&d, &x, None, ExhaustMode::Dynamic));
         assert!(dx[ix::RHO_0E].abs() * v_e < 1e-9 * diag.mdot_leak_kg_s, "residual {}", dx[ix::RHO_0E]);
         assert!(diag.p_e_pa > d.params.p_atm_pa && diag.p_e_pa < p_h);
         assert!((diag.mdot_v2_kg_s - diag.mdot_leak_kg_s).abs() < 1e-9 * diag.mdot_leak_kg_s, "outflow balances leak");

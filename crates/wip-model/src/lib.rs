@@ -21,14 +21,17 @@ pub mod drill;
 pub mod gas;
 pub mod hammer;
 pub mod params;
+pub mod reproduce;
 pub mod rk45;
 mod roots;
+mod segment;
 pub mod strike;
 pub mod trace;
 pub mod valve;
 
 pub use cycles::{simulate_cycles, CycleConfig, CycleInputs, CycleRun, ExhaustPolicy, StrikeTruth};
-pub use drill::{Drill, ExhaustMode, State};
+pub use drill::{Drill, ExhaustMode, Opening, Regime, State};
+pub use hammer::Contact;
 pub use gas::Gas;
 pub use params::{EnergyClosure, LcCase, ParamError, Params, Preset, ValveLaw, PA_PER_PSI};
 pub use roots::brent;

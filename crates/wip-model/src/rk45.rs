@@ -161,11 +161,19 @@ impl<'a, const N: usize> Event<'a, N> {
 }
 
 /// Work counters.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Stats {
     pub rhs_evals: usize,
     pub accepted: usize,
     pub rejected: usize,
+    /// Smallest accepted step that was not shortened to land on `t_end` or an event.
+    pub min_step: f64,
+}
+
+impl Default for Stats {
+    fn default() -> Self {
+        Self { rhs_evals: 0, accepted: 0, rejected: 0, min_step: f64::INFINITY }
+    }
 }
 
 impl std::ops::AddAssign for Stats {
@@ -173,6 +181,7 @@ impl std::ops::AddAssign for Stats {
         self.rhs_evals += o.rhs_evals;
         self.accepted += o.accepted;
         self.rejected += o.rejected;
+        self.min_step = self.min_step.min(o.min_step);
     }
 }
 
@@ -413,6 +422,9 @@ impl Rk45 {
             if err <= 1.0 {
                 // Accept.
                 stats.accepted += 1;
+                if !last {
+                    stats.min_step = stats.min_step.min(h_try);
+                }
                 let ks = [k1, k2, k3, k4, k5, k6, k7];
                 let q: [SVector<f64, N>; 4] = std::array::from_fn(|j| {
                     let mut acc = SVector::<f64, N>::zeros();
@@ -445,7 +457,10 @@ impl Rk45 {
                     if crosses {
                         let gfun = |tt: f64| (ev.g)(tt, &dense_eval(t, t_new, &y, &q, tt));
                         let root = brent(gfun, t_lo, t_new, cfg.event_tol, 200).unwrap_or(t_new);
-                        if fired.is_none_or(|(_, tr)| root < tr) {
+                        // A root within a few tolerances of the solve's start is the event this
+                        // solve restarted from, located a hair early: never fire it twice.
+                        let echo = root - t0 <= 4.0 * cfg.event_tol.max(4.0 * f64::EPSILON * t0.abs());
+                        if !echo && fired.is_none_or(|(_, tr)| root < tr) {
                             fired = Some((i, root));
                         }
                     }

@@ -6,9 +6,11 @@
 
 use thiserror::Error;
 
-use crate::drill::{ix, Drill, ExhaustMode, Opening, State};
+use crate::drill::{ix, Drill, ExhaustMode, Regime};
+use crate::hammer::Contact;
 use crate::params::ParamError;
-use crate::rk45::{Direction, Event, IntegratorError, Rk45, Stats, StopReason};
+use crate::rk45::{IntegratorError, Rk45, Stats};
+use crate::segment::{Segment, SegmentEnd};
 use crate::trace::Sampler;
 pub use crate::trace::Sample;
 
@@ -110,77 +112,53 @@ pub fn simulate_strike(drill: &Drill, opts: &StrikeOptions, sink: &mut dyn FnMut
     let opening = drill.nominal_opening(0.0);
     let x0 = drill.initial_state(p.p_o_pa, p.y0_m);
     let solver = model_solver(drill, opts.rtol, f64::INFINITY)?;
-    let mode = ExhaustMode::Dynamic;
     let mut sampler = opts.sample_rate_hz.map(|r| Sampler::new(r, sink));
     if let Some(s) = sampler.as_mut() {
-        s.start(drill, 0.0, &x0, Some(&opening), mode);
+        s.start(drill, 0.0, &x0, &Regime::at(drill, &x0, Some(opening), ExhaustMode::Dynamic));
     }
     let mut peak = PeakTracker::new();
     let mut stats = Stats::default();
-    let l_max = drill.l_max_m;
-    let strike_g = move |_t: f64, x: &State| x[ix::Y] - l_max;
-    let events = [Event::new(&strike_g, Direction::Rising)];
     let fail = |source| ModelError::Integrator { cycle: 0, phase: "strike", source };
-
-    // Phase 1: opening to the strike (or give up late_window after close).
-    let t_search_end = opening.t_close_s + opts.late_window_s;
-    let valve_for = |t: f64| if t < opening.t_close_s { Some(opening) } else { None };
-    let mut t = 0.0;
-    let mut x = x0;
+    let (mut t, mut x, mut h) = (0.0, x0, 0.0);
+    let mut contact = Contact::at(x0[ix::Y], drill.l_max_m);
     let mut strike: Option<(f64, f64)> = None;
-    let mut h = 0.0;
-    // Segments split at t_close (the valve law's discontinuity).
-    for seg_end in [opening.t_close_s, t_search_end] {
-        if strike.is_some() || t >= seg_end {
-            continue;
-        }
-        let valve = valve_for(t);
-        let sol = solver
-            .with_first_step(h)
-            .solve(
-                |tt, xx: &State| drill.rhs(tt, xx, valve.as_ref(), mode),
-                t,
-                x,
-                seg_end,
-                &events,
-                &mut |st| {
-                    peak.step(drill, st);
-                    if let Some(s) = sampler.as_mut() {
-                        s.step(drill, st, valve.as_ref(), mode);
-                    }
-                },
-            )
-            .map_err(fail)?;
-        stats += sol.stats;
-        h = sol.last_h;
-        t = sol.t;
-        x = sol.y;
-        if let StopReason::Event { .. } = sol.stop {
-            strike = Some((t, x[ix::YDOT]));
-        }
-    }
-    let (peak_p, peak_t) = (peak.p_pa, peak.t_s);
 
-    // Phase 2 (traces only): continue to t_end.
-    if sampler.is_some() {
-        let t_end = opts.t_end_s.unwrap_or(opening.t_close_s.max(strike.map_or(0.0, |s| s.0)) + 0.01);
-        for seg_end in [opening.t_close_s, t_end] {
-            if t >= seg_end {
-                continue;
-            }
-            let valve: Option<Opening> = valve_for(t);
-            let sol = solver
-                .with_first_step(h)
-                .solve(|tt, xx: &State| drill.rhs(tt, xx, valve.as_ref(), mode), t, x, seg_end, &[], &mut |st| {
-                    if let Some(s) = sampler.as_mut() {
-                        s.step(drill, st, valve.as_ref(), mode);
-                    }
-                })
-                .map_err(fail)?;
-            stats += sol.stats;
-            h = sol.last_h;
-            t = sol.t;
-            x = sol.y;
+    // Opening to the strike; then (traces only) on to t_end. Segments split at t_close, the
+    // valve law's discontinuity; a strike later than `late_window_s` after closing is not looked for.
+    let search_end = opening.t_close_s + opts.late_window_s;
+    let mut t_end = search_end;
+    while t < t_end {
+        let valve_open = t < opening.t_close_s;
+        let seg = Segment {
+            drill,
+            solver: &solver,
+            opening: valve_open.then_some(opening),
+            exhaust: ExhaustMode::Dynamic,
+            t_end: if valve_open { opening.t_close_s.min(t_end) } else { t_end },
+            await_strike: strike.is_none(),
+            open_at_pa: None,
+        };
+        let track_peak = strike.is_none() || valve_open;
+        let r = seg
+            .run(t, x, h, contact, &mut |st, regime| {
+                if track_peak {
+                    peak.step(drill, st);
+                }
+                if let Some(s) = sampler.as_mut() {
+                    s.step(drill, st, regime);
+                }
+            })
+            .map_err(fail)?;
+        stats += r.stats;
+        (t, x, h, contact) = (r.t, r.x, r.h, r.contact);
+        if r.end == SegmentEnd::Strike {
+            strike = Some((t, x[ix::YDOT]));
+            t_end = if sampler.is_some() {
+                opts.t_end_s.unwrap_or(opening.t_close_s.max(t) + 0.01)
+            } else {
+                // The peak of p_h is looked for until the valve closes.
+                t.max(opening.t_close_s)
+            };
         }
     }
 
@@ -192,8 +170,8 @@ pub fn simulate_strike(drill: &Drill, opts: &StrikeOptions, sink: &mut dyn FnMut
         t_h_s: t_h,
         e_strike_j: 0.5 * p.m_h_kg * v * v,
         v_strike_m_s: v,
-        p_h_peak_pa: peak_p,
-        t_pkh_s: peak_t,
+        p_h_peak_pa: peak.p_pa,
+        t_pkh_s: peak.t_s,
         stats,
     })
 }

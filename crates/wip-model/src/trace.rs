@@ -1,6 +1,6 @@
 //! Sampling a model run on a fixed-rate grid from the integrator's dense output.
 
-use crate::drill::{ix, Drill, ExhaustMode, Opening, State};
+use crate::drill::{ix, Drill, Regime, State};
 use crate::rk45::DenseStep;
 
 /// One sample of the model's signals, SI units.
@@ -35,15 +35,15 @@ impl<'s> Sampler<'s> {
     }
 
     /// Emit the sample at the start time if it lies on the grid (`t = 0`).
-    pub fn start(&mut self, drill: &Drill, t: f64, x: &State, opening: Option<&Opening>, mode: ExhaustMode) {
+    pub fn start(&mut self, drill: &Drill, t: f64, x: &State, r: &Regime) {
         if self.next_n == 0 && t <= 0.0 {
-            (self.sink)(&sample(drill, t, x, opening, mode));
+            (self.sink)(&sample(drill, t, x, r));
             self.next_n = 1;
         }
     }
 
     /// Emit every grid sample in `(t_old, t_new]` of the step.
-    pub fn step(&mut self, drill: &Drill, st: &DenseStep<'_, 7>, opening: Option<&Opening>, mode: ExhaustMode) {
+    pub fn step(&mut self, drill: &Drill, st: &DenseStep<'_, 7>, r: &Regime) {
         loop {
             let t = self.t_of(self.next_n);
             if t > st.t_new {
@@ -51,7 +51,7 @@ impl<'s> Sampler<'s> {
             }
             if t >= st.t_old {
                 let x = st.eval(t);
-                (self.sink)(&sample(drill, t, &x, opening, mode));
+                (self.sink)(&sample(drill, t, &x, r));
             }
             self.next_n += 1;
         }
@@ -59,8 +59,8 @@ impl<'s> Sampler<'s> {
 }
 
 /// The sample at one state (no side effect on the integration).
-pub fn sample(drill: &Drill, t: f64, x: &State, opening: Option<&Opening>, mode: ExhaustMode) -> Sample {
-    let d = drill.diagnose(t, x, opening, mode);
+pub fn sample(drill: &Drill, t: f64, x: &State, r: &Regime) -> Sample {
+    let d = drill.diagnose(t, x, r);
     Sample {
         t_s: t,
         p_v_pa: x[ix::P_V],
