@@ -263,6 +263,28 @@ impl Params {
         Ok(p)
     }
 
+    /// Overlay a (partial) TOML parameter file on these parameters: keys present in the file
+    /// replace ours, nested tables (`[gas]`) merge key by key.
+    pub fn overlay_toml(&mut self, s: &str) -> Result<(), ParamError> {
+        let over: toml::Table = toml::from_str(s).map_err(|e| ParamError::Parse(e.to_string()))?;
+        let mut doc: toml::Table = toml::Table::try_from(&*self).map_err(|e| ParamError::Parse(e.to_string()))?;
+        fn merge(dst: &mut toml::Table, src: toml::Table) {
+            for (k, v) in src {
+                match (dst.get_mut(&k), v) {
+                    (Some(toml::Value::Table(d)), toml::Value::Table(s)) => merge(d, s),
+                    (_, v) => {
+                        dst.insert(k, v);
+                    }
+                }
+            }
+        }
+        merge(&mut doc, over);
+        let p: Params = doc.try_into().map_err(|e: toml::de::Error| ParamError::Parse(e.to_string()))?;
+        p.validate()?;
+        *self = p;
+        Ok(())
+    }
+
     pub fn to_toml_string(&self) -> String {
         toml::to_string(self).unwrap_or_default()
     }
@@ -442,6 +464,10 @@ mod tests {
         assert_eq!(partial.c2_kg_s, 1.75);
         assert_eq!(partial.valve, ValveLaw::Table(vec![[0.0, 0.0], [0.004, 1.0]]));
         assert!(Params::from_toml_str("bogus = 1").is_err());
+        let mut over = Preset::Calibrated(LcCase::A1).params();
+        over.overlay_toml("c2_kg_s = 0.5\n[gas]\ngamma = 1.3\n").unwrap();
+        assert_eq!((over.c2_kg_s, over.eta_v, over.gas.gamma, over.gas.r_j_kgk), (0.5, 0.75, 1.3, 287.04));
+        assert!(over.overlay_toml("nope = 2").is_err());
         assert!(Params::from_toml_str("valve = { table = [[0.0, 0.0], [0.0, 1.0]] }").is_err());
     }
 }

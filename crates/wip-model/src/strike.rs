@@ -75,7 +75,8 @@ pub struct StrikeResult {
     /// `E = M_h ydot^2/2` at the strike (0 without a strike).
     pub e_strike_j: f64,
     pub v_strike_m_s: f64,
-    /// Peak hammer-chamber pressure (absolute) from opening to the later of strike and close.
+    /// Peak hammer-chamber pressure (absolute) over the stroke, opening to strike (to the end
+    /// of the search window without a strike).
     pub p_h_peak_pa: f64,
     pub t_pkh_s: f64,
     pub stats: Stats,
@@ -138,7 +139,7 @@ pub fn simulate_strike(drill: &Drill, opts: &StrikeOptions, sink: &mut dyn FnMut
             await_strike: strike.is_none(),
             open_at_pa: None,
         };
-        let track_peak = strike.is_none() || valve_open;
+        let track_peak = strike.is_none();
         let r = seg
             .run(t, x, h, contact, &mut |st, regime| {
                 if track_peak {
@@ -153,12 +154,9 @@ pub fn simulate_strike(drill: &Drill, opts: &StrikeOptions, sink: &mut dyn FnMut
         (t, x, h, contact) = (r.t, r.x, r.h, r.contact);
         if r.end == SegmentEnd::Strike {
             strike = Some((t, x[ix::YDOT]));
-            t_end = if sampler.is_some() {
-                opts.t_end_s.unwrap_or(opening.t_close_s.max(t) + 0.01)
-            } else {
-                // The peak of p_h is looked for until the valve closes.
-                t.max(opening.t_close_s)
-            };
+            // Without a trace the run ends at the strike: the reported p_h peak is the stroke's
+            // (event B precedes the strike C in the paper's normal sequence).
+            t_end = if sampler.is_some() { opts.t_end_s.unwrap_or(opening.t_close_s.max(t) + 0.01) } else { t };
         }
     }
 

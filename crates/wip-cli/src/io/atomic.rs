@@ -1,0 +1,94 @@
+//! Atomic file output (SPEC §6): everything is written to a temporary file beside the target
+//! and renamed over it only when complete, so an interrupted or failed run leaves either the
+//! previous file or the new one, never half of one.
+
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+
+/// A file being written; [`AtomicFile::commit`] makes it visible under its final name.
+/// Dropped without commit, the temporary file is removed.
+pub struct AtomicFile {
+    target: PathBuf,
+    tmp: PathBuf,
+    writer: Option<BufWriter<File>>,
+}
+
+impl AtomicFile {
+    pub fn create(target: &Path) -> Result<Self> {
+        let dir = target.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+        let name = target.file_name().with_context(|| format!("{}: not a file path", target.display()))?;
+        let tmp = dir.join(format!(".{}.tmp-{}", name.to_string_lossy(), std::process::id()));
+        let file = File::create(&tmp).with_context(|| format!("{}: cannot create", tmp.display()))?;
+        Ok(Self { target: target.to_path_buf(), tmp, writer: Some(BufWriter::with_capacity(1 << 20, file)) })
+    }
+
+    /// Take the buffered writer out (for libraries that want to own it); hand the file back
+    /// with [`AtomicFile::commit_file`].
+    pub fn take(&mut self) -> BufWriter<File> {
+        self.writer.take().expect("writer is present until commit")
+    }
+
+    pub fn target(&self) -> &Path {
+        &self.target
+    }
+
+    pub fn commit_file(mut self, w: BufWriter<File>) -> Result<()> {
+        let file = w.into_inner().map_err(|e| e.into_error()).with_context(|| format!("{}: write failed", self.tmp.display()))?;
+        file.sync_all().with_context(|| format!("{}: sync failed", self.tmp.display()))?;
+        std::fs::rename(&self.tmp, &self.target).with_context(|| format!("{}: cannot rename into place", self.target.display()))?;
+        self.tmp = PathBuf::new();
+        Ok(())
+    }
+}
+
+impl AtomicFile {
+    /// For writers that own the file themselves: sync through another handle and rename.
+    pub fn commit_synced(mut self, handle: &File) -> Result<()> {
+        handle.sync_all().with_context(|| format!("{}: sync failed", self.tmp.display()))?;
+        std::fs::rename(&self.tmp, &self.target).with_context(|| format!("{}: cannot rename into place", self.target.display()))?;
+        self.tmp = PathBuf::new();
+        Ok(())
+    }
+}
+
+impl Drop for AtomicFile {
+    fn drop(&mut self) {
+        if !self.tmp.as_os_str().is_empty() {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::Write;
+
+    fn write_all(target: &Path, bytes: &[u8]) -> Result<()> {
+        let mut f = AtomicFile::create(target)?;
+        let mut w = f.take();
+        w.write_all(bytes)?;
+        f.commit_file(w)
+    }
+
+    #[test]
+    fn uncommitted_file_leaves_previous_content() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("a.csv");
+        write_all(&p, b"old").unwrap();
+        {
+            let mut f = AtomicFile::create(&p).unwrap();
+            let mut w = f.take();
+            w.write_all(b"new but unfinished").unwrap();
+            drop(w);
+            // dropped without commit
+        }
+        assert_eq!(std::fs::read(&p).unwrap(), b"old");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1, "temporary file removed");
+        write_all(&p, b"new").unwrap();
+        assert_eq!(std::fs::read(&p).unwrap(), b"new");
+    }
+}

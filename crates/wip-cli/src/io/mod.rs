@@ -1,0 +1,4 @@
+//! File output: atomic writes and streamed tables.
+
+pub mod atomic;
+pub mod table;
