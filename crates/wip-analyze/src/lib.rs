@@ -1,1 +1,30 @@
-//! placeholder
+//! `wip-analyze`: strike detection and energy reconstruction from WiP drill telemetry (paper
+//! `sec:LCExperimentsandModelComp`, `sec:RockExperiments`, appendix algorithms).
+//!
+//! Works on slices of samples and returns plain values with typed errors; no I/O.
+//!
+//! * [`deriv`]: the five-point derivative `alg:firstDerivative` (SPEC §4.1).
+//!
+//! ```
+//! use wip_analyze::deriv::{df5, Boundary};
+//! // d/dt of t^2 sampled at 1 kHz is 2t, exactly for a quadratic.
+//! let f: Vec<f64> = (0..10).map(|i| (i as f64 * 1e-3).powi(2)).collect();
+//! let d = df5(&f, 1e-3, Boundary::Corrected).unwrap();
+//! assert!((d[5] - 2.0 * 5e-3).abs() < 1e-12);
+//! ```
+
+use thiserror::Error;
+
+pub mod deriv;
+
+/// Analysis errors, with the numbers that explain them.
+#[derive(Debug, Error, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum AnalyzeError {
+    #[error("signal too short: needs at least {needed} samples, got {got}")]
+    TooShort { needed: usize, got: usize },
+    #[error("sample spacing must be finite and > 0, got {h}")]
+    BadSpacing { h: f64 },
+    #[error("output has {got} samples, input {expected}")]
+    LengthMismatch { expected: usize, got: usize },
+}
