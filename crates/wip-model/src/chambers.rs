@@ -9,15 +9,29 @@ use crate::gas::Gas;
 /// Orifice mass flow magnitude from upstream `(p_u, rho_u)` to downstream `p_d`,
 /// `eq:massfloworificeunchoked` when `p_d/p_u > r*` (`eq:chokedcondition`), else
 /// `eq:massfloworificechoked`. Requires `p_u >= p_d`; returns 0 for no pressure difference.
-pub fn orifice_flow(gas: &Gas, cd: f64, area_m2: f64, p_u: f64, rho_u: f64, p_d: f64) -> f64 {
+///
+/// **Deviation, named (laminar transition).** For `p_d/p_u > r_lam` the flow is taken linear in
+/// the pressure difference, matched to the published law at `r_lam` (continuous, monotone), as
+/// in the laminar-transition treatment of Simscape's gas orifice blocks. The published law's
+/// slope `d mdot/d dp ~ dp^-1/2` is infinite at zero difference, which makes a nearly balanced
+/// chamber arbitrarily stiff for an explicit integrator. With `r_lam = 0.999` only flows with
+/// `dp < 0.1 % p_u` change; `r_lam >= 1` is the published law exactly.
+pub fn orifice_flow(gas: &Gas, cd: f64, area_m2: f64, p_u: f64, rho_u: f64, p_d: f64, r_lam: f64) -> f64 {
     if area_m2 <= 0.0 || p_u <= p_d || p_u <= 0.0 || rho_u <= 0.0 {
         return 0.0;
     }
     let g = gas.gamma;
     let r = (p_d / p_u).max(0.0);
     if r > gas.critical_pressure_ratio() {
-        let bracket = r.powf(2.0 / g) - r.powf((g + 1.0) / g);
-        cd * area_m2 * (2.0 * rho_u * p_u * (g / (g - 1.0)) * bracket.max(0.0)).sqrt()
+        let unchoked = |r: f64| {
+            let bracket = r.powf(2.0 / g) - r.powf((g + 1.0) / g);
+            cd * area_m2 * (2.0 * rho_u * p_u * (g / (g - 1.0)) * bracket.max(0.0)).sqrt()
+        };
+        if r > r_lam && r_lam < 1.0 {
+            unchoked(r_lam) * (1.0 - r) / (1.0 - r_lam)
+        } else {
+            unchoked(r)
+        }
     } else {
         cd * area_m2 * (g * rho_u * p_u * (2.0 / (g + 1.0)).powf((g + 1.0) / (g - 1.0))).sqrt()
     }
@@ -25,11 +39,12 @@ pub fn orifice_flow(gas: &Gas, cd: f64, area_m2: f64, p_u: f64, rho_u: f64, p_d:
 
 /// Signed flow between two chambers `a -> b` (positive from `a` to `b`), taken from the
 /// higher-pressure side (`eq:upstreamcondition`).
-pub fn signed_orifice_flow(gas: &Gas, cd: f64, area_m2: f64, p_a: f64, rho_a: f64, p_b: f64, rho_b: f64) -> f64 {
+#[allow(clippy::too_many_arguments)]
+pub fn signed_orifice_flow(gas: &Gas, cd: f64, area_m2: f64, p_a: f64, rho_a: f64, p_b: f64, rho_b: f64, r_lam: f64) -> f64 {
     if p_a >= p_b {
-        orifice_flow(gas, cd, area_m2, p_a, rho_a, p_b)
+        orifice_flow(gas, cd, area_m2, p_a, rho_a, p_b, r_lam)
     } else {
-        -orifice_flow(gas, cd, area_m2, p_b, rho_b, p_a)
+        -orifice_flow(gas, cd, area_m2, p_b, rho_b, p_a, r_lam)
     }
 }
 
@@ -116,7 +131,7 @@ mod tests {
         let p_u = 101_352.9 + 689_475.73;
         let rho_u = p_u / (287.04 * 300.0);
         let a = std::f64::consts::PI / 4.0 * 0.01016f64.powi(2);
-        let m = orifice_flow(&AIR, 0.45, a, p_u, rho_u, 101_352.9);
+        let m = orifice_flow(&AIR, 0.45, a, p_u, rho_u, 101_352.9, 0.999);
         let hand = 0.45 * a * (1.4 * rho_u * p_u * (2.0f64 / 2.4).powi(6)).sqrt();
         assert!((m - hand).abs() < 1e-15);
         assert!((m - 0.067_323).abs() < 2e-6, "{m}");
@@ -127,17 +142,32 @@ mod tests {
         // p_u = 2e5, rho_u = 2.0, p_d = 1.5e5: r = 0.75 > 0.5283
         // bracket = 0.75^(2/1.4) - 0.75^(2.4/1.4) = 0.663004 - 0.610700 = 0.052304
         // mdot = 0.6e-4 * sqrt(2*2*2e5*3.5*0.052304) = 0.6e-4 * 382.73 = 0.022964
-        let m = orifice_flow(&AIR, 0.6, 1e-4, 2e5, 2.0, 1.5e5);
+        let m = orifice_flow(&AIR, 0.6, 1e-4, 2e5, 2.0, 1.5e5, 0.999);
         assert!((m - 0.022_964).abs() < 2e-6, "{m}");
         // Continuous at the critical ratio.
         let rc = AIR.critical_pressure_ratio();
-        let below = orifice_flow(&AIR, 0.6, 1e-4, 2e5, 2.0, 2e5 * rc * (1.0 - 1e-9));
-        let above = orifice_flow(&AIR, 0.6, 1e-4, 2e5, 2.0, 2e5 * rc * (1.0 + 1e-9));
+        let below = orifice_flow(&AIR, 0.6, 1e-4, 2e5, 2.0, 2e5 * rc * (1.0 - 1e-9), 0.999);
+        let above = orifice_flow(&AIR, 0.6, 1e-4, 2e5, 2.0, 2e5 * rc * (1.0 + 1e-9), 0.999);
         assert!((below - above).abs() / below < 1e-6);
         // No difference, no flow; reversed flow takes the other side's density.
-        assert_eq!(orifice_flow(&AIR, 0.6, 1e-4, 2e5, 2.0, 2e5), 0.0);
-        let rev = signed_orifice_flow(&AIR, 0.6, 1e-4, 1.5e5, 1.0, 2e5, 2.0);
+        assert_eq!(orifice_flow(&AIR, 0.6, 1e-4, 2e5, 2.0, 2e5, 0.999), 0.0);
+        let rev = signed_orifice_flow(&AIR, 0.6, 1e-4, 1.5e5, 1.0, 2e5, 2.0, 0.999);
         assert!((rev + m).abs() < 1e-15);
+    }
+
+    /// The laminar transition: continuous at r_lam, linear below it, and the published law
+    /// unchanged outside (and everywhere with r_lam = 1).
+    #[test]
+    fn laminar_transition() {
+        let f = |pd: f64, rl: f64| orifice_flow(&AIR, 0.6, 1e-4, 2e5, 2.0, pd, rl);
+        let at = f(2e5 * 0.999, 1.0);
+        assert!((f(2e5 * 0.999 * (1.0 + 1e-12), 0.999) - at).abs() < 1e-9 * at, "continuous");
+        // Half way into the linear band the flow is half the matched value.
+        assert!((f(2e5 * 0.9995, 0.999) - 0.5 * at).abs() < 1e-12);
+        assert_eq!(f(1.5e5, 0.999), f(1.5e5, 1.0));
+        // The published law's slope is unbounded near dp = 0, the regularised one is not.
+        let slope = |rl: f64| (f(2e5 * (1.0 - 1e-9), rl) - f(2e5 * (1.0 - 2e-9), rl)).abs() / (2e5 * 1e-9);
+        assert!(slope(1.0) > 50.0 * slope(0.999), "{} vs {}", slope(1.0), slope(0.999));
     }
 
     #[test]

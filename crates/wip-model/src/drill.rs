@@ -199,9 +199,9 @@ impl Drill {
         let (_, t_e, rho_e, p_e) = exhaust_state(gas, rho_0e, ydot, self.rho_atm, p.t_0atm_k);
         // Mass flows.
         let a_v1 = self.valve_area(t, opening);
-        let mdot_v1 = signed_orifice_flow(gas, p.c_v1, a_v1, p_v, rho_v, p_h, rho_h);
+        let mdot_v1 = signed_orifice_flow(gas, p.c_v1, a_v1, p_v, rho_v, p_h, rho_h, p.orifice_r_lam);
         let mdot_leak = leakage(gas, rho_h, ydot, p_h, p_e, p.h_gap_m, p.l_h_m, p.d_h_m);
-        let mdot_v2 = signed_orifice_flow(gas, p.c_v2, self.a_v2_m2, p_e, rho_e, p.p_atm_pa, self.rho_atm);
+        let mdot_v2 = signed_orifice_flow(gas, p.c_v2, self.a_v2_m2, p_e, rho_e, p.p_atm_pa, self.rho_atm, p.orifice_r_lam);
         // Densities and pressures.
         let rho_v_dot = vent_density_rate(p.mdot_in_kg_s, mdot_v1, self.v_v_eff_m3);
         let p_v_dot = vent_pressure_rate(gas, p_v, rho_v, rho_v_dot);
@@ -250,7 +250,7 @@ impl Drill {
         let f = |rho_0e: f64| {
             let (_, _, rho_e, p_e) = exhaust_state(gas, rho_0e, ydot, self.rho_atm, p.t_0atm_k);
             let leak = leakage(gas, rho_h, ydot, p_h, p_e, p.h_gap_m, p.l_h_m, p.d_h_m);
-            let out = signed_orifice_flow(gas, p.c_v2, self.a_v2_m2, p_e, rho_e, p.p_atm_pa, self.rho_atm);
+            let out = signed_orifice_flow(gas, p.c_v2, self.a_v2_m2, p_e, rho_e, p.p_atm_pa, self.rho_atm, p.orifice_r_lam);
             exhaust_density_rate(out, leak, v_e, v_e_dot, rho_0e)
         };
         // f decreases strictly in rho_0e; bracket around the last root, widening geometrically.

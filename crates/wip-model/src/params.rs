@@ -102,6 +102,9 @@ pub struct Params {
     pub k_w_n_m: f64,
     /// Wall damping `c_w` (1000).
     pub c_w_n_s_m: f64,
+    /// Pressure ratio above which orifice flow is taken laminar (linear in the pressure
+    /// difference); 0.999. Not in the paper: see `chambers::orifice_flow`. 1 disables it.
+    pub orifice_r_lam: f64,
     /// Working gas (air).
     pub gas: Gas,
     /// Valve-area law (step).
@@ -141,6 +144,7 @@ impl Default for Params {
             p_atm_pa: 101_352.9,
             k_w_n_m: 1e6,
             c_w_n_s_m: 1000.0,
+            orifice_r_lam: 0.999,
             gas: Gas::AIR,
             valve: ValveLaw::Step,
             energy: EnergyClosure::Paper,
@@ -373,6 +377,9 @@ impl Params {
         }
         if !(self.gas.gamma.is_finite() && self.gas.gamma > 1.0) {
             return Err(ParamError::Invalid { name: "gas.gamma", value: self.gas.gamma, why: "must be > 1" });
+        }
+        if !(self.orifice_r_lam.is_finite() && self.orifice_r_lam > self.gas.critical_pressure_ratio()) {
+            return Err(ParamError::Invalid { name: "orifice_r_lam", value: self.orifice_r_lam, why: "must exceed the critical pressure ratio (use 1 for the published law)" });
         }
         if !(self.t_open_frac > 0.0 && self.t_open_frac < 1.0) {
             return Err(ParamError::Invalid { name: "t_open_frac", value: self.t_open_frac, why: "must be in (0, 1)" });

@@ -208,6 +208,22 @@ mod tests {
         assert!(hi.p_h_peak_pa > lo.p_h_peak_pa && hi.t_pkh_s < hi.t_h_s.unwrap());
     }
 
+    /// The laminar-transition regularisation of the orifice law (the stiffness remedy of the
+    /// pre-strike phase) leaves single strikes unchanged: against the published law
+    /// (`orifice_r_lam = 1`) t_h and E agree to 1e-4 relative for every preset.
+    #[test]
+    fn laminar_transition_leaves_strikes_unchanged() {
+        for preset in [Preset::Ideal, Preset::Mars, Preset::Calibrated(crate::params::LcCase::A1), Preset::Calibrated(crate::params::LcCase::C1)] {
+            let reg = strike(preset.params(), DEFAULT_RTOL);
+            let mut exact = preset.params();
+            exact.orifice_r_lam = 1.0;
+            let exact = strike(exact, DEFAULT_RTOL);
+            let rel = |a: f64, b: f64| ((a - b) / b).abs();
+            assert!(rel(reg.t_h_s.unwrap(), exact.t_h_s.unwrap()) < 1e-4, "{preset:?}");
+            assert!(rel(reg.e_strike_j, exact.e_strike_j) < 1e-4, "{preset:?}: {} vs {}", reg.e_strike_j, exact.e_strike_j);
+        }
+    }
+
     /// A valve that barely opens gives no strike, reported as such.
     #[test]
     fn no_strike_is_reported() {

@@ -17,14 +17,14 @@ fn thousand_calibrated_cycles() {
         all_finite &= [s.p_v_pa, s.p_h_pa, s.p_e_pa, s.y_m, s.ydot_m_s, s.t_h_k, s.f_h_n].iter().all(|v| v.is_finite());
     })
     .unwrap();
+    eprintln!("1000 cycles: {:.1} simulated s, {:?}, {:.0} rhs evals per simulated s", r.t_end_s, r.stats, r.stats.rhs_evals as f64 / r.t_end_s);
     assert_eq!(r.strikes.len(), 1000);
     assert!(r.strikes.iter().all(|s| s.t_h_s.is_some() && !s.abnormal), "every cycle strikes");
     assert!(all_finite, "no NaN or inf in any sampled signal");
     assert!(r.final_state.iter().all(|v| v.is_finite()));
-    // Step-size collapse would show as tiny steps and a runaway evaluation count. Measured: the
-    // smallest step over 1000 cycles is 7.2e-9 s (the exhaust chamber right after an opening, where the orifice
-    // law is steepest) and about 3.3e5 rhs evaluations per simulated second; a collapse to the
-    // 1e-15 s floor would cost ~1e15.
+    // Step-size collapse would show as tiny steps and a runaway evaluation count. Measured
+    // (2026-12-12): smallest accepted step 2.1e-9 s, 7.0e4 rhs evaluations per simulated second;
+    // a collapse to the 1e-15 s floor would cost ~1e15. The bounds leave a factor of 20 and 14.
     assert!(r.stats.min_step > 1e-10, "min step {:e}", r.stats.min_step);
     let evals_per_sim_s = r.stats.rhs_evals as f64 / r.t_end_s;
     assert!(evals_per_sim_s < 1.0e6, "{evals_per_sim_s} rhs evals per simulated second");
