@@ -24,7 +24,12 @@ pub enum Boundary {
 
 /// Derivative of uniformly sampled `f` with sample spacing `h` into `out` (same length).
 /// Needs at least five samples; NaN propagates to the derivatives whose stencil touches it.
-pub fn df5_into(f: &[f64], h: f64, boundary: Boundary, out: &mut [f64]) -> Result<(), AnalyzeError> {
+pub fn df5_into(
+    f: &[f64],
+    h: f64,
+    boundary: Boundary,
+    out: &mut [f64],
+) -> Result<(), AnalyzeError> {
     let n = f.len();
     if n < 5 {
         return Err(AnalyzeError::TooShort { needed: 5, got: n });
@@ -33,22 +38,31 @@ pub fn df5_into(f: &[f64], h: f64, boundary: Boundary, out: &mut [f64]) -> Resul
         return Err(AnalyzeError::BadSpacing { h });
     }
     if out.len() != n {
-        return Err(AnalyzeError::LengthMismatch { expected: n, got: out.len() });
+        return Err(AnalyzeError::LengthMismatch {
+            expected: n,
+            got: out.len(),
+        });
     }
     let k = 1.0 / (12.0 * h);
     for i in 2..n - 2 {
         out[i] = (f[i - 2] - 8.0 * f[i - 1] + 8.0 * f[i + 1] - f[i + 2]) * k;
     }
     out[0] = (-25.0 * f[0] + 48.0 * f[1] - 36.0 * f[2] + 16.0 * f[3] - 3.0 * f[4]) * k;
-    out[n - 1] = (25.0 * f[n - 1] - 48.0 * f[n - 2] + 36.0 * f[n - 3] - 16.0 * f[n - 4] + 3.0 * f[n - 5]) * k;
+    out[n - 1] = (25.0 * f[n - 1] - 48.0 * f[n - 2] + 36.0 * f[n - 3] - 16.0 * f[n - 4]
+        + 3.0 * f[n - 5])
+        * k;
     match boundary {
         Boundary::Corrected => {
             out[1] = (-3.0 * f[0] - 10.0 * f[1] + 18.0 * f[2] - 6.0 * f[3] + f[4]) * k;
-            out[n - 2] = (3.0 * f[n - 1] + 10.0 * f[n - 2] - 18.0 * f[n - 3] + 6.0 * f[n - 4] - f[n - 5]) * k;
+            out[n - 2] = (3.0 * f[n - 1] + 10.0 * f[n - 2] - 18.0 * f[n - 3] + 6.0 * f[n - 4]
+                - f[n - 5])
+                * k;
         }
         Boundary::AsPrinted => {
             out[1] = (-3.0 * f[0] + 10.0 * f[1] - 18.0 * f[2] + 6.0 * f[3] - f[4]) * k;
-            out[n - 2] = (3.0 * f[n - 1] - 10.0 * f[n - 2] + 18.0 * f[n - 3] - 6.0 * f[n - 4] + f[n - 5]) * k;
+            out[n - 2] = (3.0 * f[n - 1] - 10.0 * f[n - 2] + 18.0 * f[n - 3] - 6.0 * f[n - 4]
+                + f[n - 5])
+                * k;
         }
     }
     Ok(())
@@ -76,7 +90,11 @@ mod tests {
             let f: Vec<f64> = xs.iter().map(|&x| p(x)).collect();
             let d = df5(&f, h, Boundary::Corrected).unwrap();
             for (x, di) in xs.iter().zip(&d) {
-                assert!((di - dp(*x)).abs() < 1e-9, "n {n} x {x}: {di} vs {}", dp(*x));
+                assert!(
+                    (di - dp(*x)).abs() < 1e-9,
+                    "n {n} x {x}: {di} vs {}",
+                    dp(*x)
+                );
             }
         }
     }
@@ -87,15 +105,31 @@ mod tests {
     fn printed_boundary_stencils_by_hand() {
         let f = [1.0, 2.0, 3.0, 4.0, 5.0];
         assert_eq!(df5(&f, 1.0, Boundary::Corrected).unwrap(), vec![1.0; 5]);
-        assert_eq!(df5(&f, 1.0, Boundary::AsPrinted).unwrap(), vec![1.0, -1.5, 1.0, 1.5, 1.0]);
+        assert_eq!(
+            df5(&f, 1.0, Boundary::AsPrinted).unwrap(),
+            vec![1.0, -1.5, 1.0, 1.5, 1.0]
+        );
     }
 
     #[test]
     fn edges_and_errors() {
-        assert_eq!(df5(&[1.0; 4], 1.0, Boundary::Corrected), Err(AnalyzeError::TooShort { needed: 5, got: 4 }));
-        assert_eq!(df5(&[], 1.0, Boundary::Corrected), Err(AnalyzeError::TooShort { needed: 5, got: 0 }));
-        assert!(matches!(df5(&[1.0; 5], 0.0, Boundary::Corrected), Err(AnalyzeError::BadSpacing { .. })));
-        assert_eq!(df5(&[7.0; 6], 1e-3, Boundary::Corrected).unwrap(), vec![0.0; 6], "flat signal");
+        assert_eq!(
+            df5(&[1.0; 4], 1.0, Boundary::Corrected),
+            Err(AnalyzeError::TooShort { needed: 5, got: 4 })
+        );
+        assert_eq!(
+            df5(&[], 1.0, Boundary::Corrected),
+            Err(AnalyzeError::TooShort { needed: 5, got: 0 })
+        );
+        assert!(matches!(
+            df5(&[1.0; 5], 0.0, Boundary::Corrected),
+            Err(AnalyzeError::BadSpacing { .. })
+        ));
+        assert_eq!(
+            df5(&[7.0; 6], 1e-3, Boundary::Corrected).unwrap(),
+            vec![0.0; 6],
+            "flat signal"
+        );
         // NaN reaches only the stencils that touch it: the central stencil weighs its own sample
         // by zero, so sample 10 stays finite while 8, 9, 11, 12 do not.
         let mut f: Vec<f64> = (0..20).map(|i| i as f64).collect();

@@ -9,14 +9,27 @@ fn wip() -> Command {
 
 fn json_of(args: &[&str]) -> Value {
     let out = wip().args(args).output().unwrap();
-    assert!(out.status.success(), "{:?}: {}", args, String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{:?}: {}",
+        args,
+        String::from_utf8_lossy(&out.stderr)
+    );
     serde_json::from_slice(&out.stdout).unwrap()
 }
 
 #[test]
 fn single_strike_json_contract() {
     let v = json_of(&["simulate", "--po", "100", "--json"]);
-    for key in ["preset", "po_psig", "t_h_s", "e_strike_j", "v_strike_mps", "p_h_peak_psig", "rhs_evals"] {
+    for key in [
+        "preset",
+        "po_psig",
+        "t_h_s",
+        "e_strike_j",
+        "v_strike_mps",
+        "p_h_peak_psig",
+        "rhs_evals",
+    ] {
         assert!(v.get(key).is_some(), "missing {key} in {v}");
     }
     assert_eq!(v["preset"], "ideal");
@@ -33,7 +46,15 @@ fn reproduce_json_all_within() {
     let rows = v.as_array().unwrap();
     assert_eq!(rows.len(), 17);
     for r in rows {
-        for key in ["case", "quantity", "po_psig", "paper", "ours", "tolerance_pct", "within"] {
+        for key in [
+            "case",
+            "quantity",
+            "po_psig",
+            "paper",
+            "ours",
+            "tolerance_pct",
+            "within",
+        ] {
             assert!(r.get(key).is_some(), "missing {key}");
         }
         assert_eq!(r["within"], true, "{r}");
@@ -46,18 +67,42 @@ fn reproduce_json_all_within() {
 
 #[test]
 fn sweep_json_and_exponents() {
-    let v = json_of(&["simulate", "--sweep", "p_o_psig=30:100:5", "--json", "--threads", "2"]);
+    let v = json_of(&[
+        "simulate",
+        "--sweep",
+        "p_o_psig=30:100:5",
+        "--json",
+        "--threads",
+        "2",
+    ]);
     let rows = v["rows"].as_array().unwrap();
     assert_eq!(rows.len(), 15);
     assert_eq!(rows[0]["p_o_psig"], 30.0);
     let b_t = v["t_h_exponent"].as_f64().unwrap();
     let b_e = v["e_exponent"].as_f64().unwrap();
-    assert!((b_t + 0.51).abs() < 0.05 && (b_e - 1.17).abs() < 0.15, "{b_t} {b_e}");
+    assert!(
+        (b_t + 0.51).abs() < 0.05 && (b_e - 1.17).abs() < 0.15,
+        "{b_t} {b_e}"
+    );
     // Same rows whatever the thread count.
-    let v1 = json_of(&["simulate", "--sweep", "p_o_psig=30:100:5", "--json", "--threads", "1"]);
+    let v1 = json_of(&[
+        "simulate",
+        "--sweep",
+        "p_o_psig=30:100:5",
+        "--json",
+        "--threads",
+        "1",
+    ]);
     assert_eq!(v, v1);
     // A grid has no exponents.
-    let g = json_of(&["simulate", "--sweep", "po=60:100:40", "--sweep", "c2_kg_s=0:1.75:1.75", "--json"]);
+    let g = json_of(&[
+        "simulate",
+        "--sweep",
+        "po=60:100:40",
+        "--sweep",
+        "c2_kg_s=0:1.75:1.75",
+        "--json",
+    ]);
     assert_eq!(g["rows"].as_array().unwrap().len(), 4);
     assert!(g["t_h_exponent"].is_null());
 }
@@ -86,20 +131,44 @@ fn strikes_write_telemetry_and_truth() {
         let text = std::fs::read_to_string(p).unwrap();
         let mut lines = text.lines().filter(|l| !l.starts_with('#'));
         let header = lines.next().unwrap().split(',').map(String::from).collect();
-        (header, lines.map(|l| l.split(',').map(String::from).collect()).collect())
+        (
+            header,
+            lines
+                .map(|l| l.split(',').map(String::from).collect())
+                .collect(),
+        )
     };
     let (th, trows) = read(&truth);
-    assert_eq!(th, ["strike", "t0_s", "t_h_s", "e_strike_j", "y0_m", "l_int_m", "t_close_s", "pv_t0_psig", "abnormal"]);
+    assert_eq!(
+        th,
+        [
+            "strike",
+            "t0_s",
+            "t_h_s",
+            "e_strike_j",
+            "y0_m",
+            "l_int_m",
+            "t_close_s",
+            "pv_t0_psig",
+            "abnormal"
+        ]
+    );
     assert_eq!(trows.len(), 3);
     // The first strike is the single strike, to the bit.
     let single = json_of(&["simulate", "--preset", "ideal", "--json"]);
-    assert_eq!(trows[0][3].parse::<f64>().unwrap(), single["e_strike_j"].as_f64().unwrap());
+    assert_eq!(
+        trows[0][3].parse::<f64>().unwrap(),
+        single["e_strike_j"].as_f64().unwrap()
+    );
     for r in &trows {
         assert!(r[2].parse::<f64>().unwrap() > 0.0, "t_h after t0");
         assert_eq!(r[8], "false");
     }
     let (rh, rrows) = read(&run);
-    assert_eq!(&rh[..4], ["t_s", "p_vent_psig", "p_hammer_psig", "f_load_n"]);
+    assert_eq!(
+        &rh[..4],
+        ["t_s", "p_vent_psig", "p_hammer_psig", "f_load_n"]
+    );
     assert_eq!(&rh[4..8], ["y_m", "ydot_mps", "p_exhaust_psig", "t_h_k"]);
     let t_end = v["t_end_s"].as_f64().unwrap();
     assert_eq!(rrows.len() as f64, (t_end * 1000.0).floor() + 1.0);
@@ -111,12 +180,25 @@ fn strikes_write_telemetry_and_truth() {
     let other = dir.path().join("other.csv");
     for (path, seed) in [(&truth, "5"), (&again, "5"), (&other, "6")] {
         let out = wip()
-            .args(["simulate", "--strikes", "3", "--po-scatter-psi", "4", "--seed", seed, "--truth", path.to_str().unwrap()])
+            .args([
+                "simulate",
+                "--strikes",
+                "3",
+                "--po-scatter-psi",
+                "4",
+                "--seed",
+                seed,
+                "--truth",
+                path.to_str().unwrap(),
+            ])
             .output()
             .unwrap();
         assert!(out.status.success());
     }
-    assert_eq!(std::fs::read(&truth).unwrap(), std::fs::read(&again).unwrap());
+    assert_eq!(
+        std::fs::read(&truth).unwrap(),
+        std::fs::read(&again).unwrap()
+    );
     assert_ne!(read(&truth).1, read(&other).1);
 }
 
@@ -129,7 +211,10 @@ fn params_file_and_set_compose() {
     let with_set = json_of(&["simulate", "--set", "c2_kg_s=1.75", "--json"]);
     assert_eq!(with_file["e_strike_j"], with_set["e_strike_j"]);
     let base = json_of(&["simulate", "--json"]);
-    assert!(with_set["e_strike_j"].as_f64() < base["e_strike_j"].as_f64(), "friction costs energy");
+    assert!(
+        with_set["e_strike_j"].as_f64() < base["e_strike_j"].as_f64(),
+        "friction costs energy"
+    );
     let fl = json_of(&["simulate", "--energy", "first-law", "--json"]);
     assert_eq!(fl["energy"], "first-law");
 }
@@ -137,11 +222,17 @@ fn params_file_and_set_compose() {
 #[test]
 fn errors_are_clear_and_exit_codes_distinct() {
     let cases: [(&[&str], &str); 6] = [
-        (&["simulate", "--set", "bogus=1"], "unknown parameter `bogus`"),
+        (
+            &["simulate", "--set", "bogus=1"],
+            "unknown parameter `bogus`",
+        ),
         (&["simulate", "--set", "m_h_kg=-1"], "m_h_kg"),
         (&["simulate", "--sweep", "po=1:2"], "START:STOP:STEP"),
         (&["simulate", "--strikes", "2"], "--truth"),
-        (&["simulate", "--params", "/nonexistent/p.toml"], "/nonexistent/p.toml"),
+        (
+            &["simulate", "--params", "/nonexistent/p.toml"],
+            "/nonexistent/p.toml",
+        ),
         (&["simulate", "--out", "trace.txt"], "unknown table format"),
     ];
     for (args, needle) in cases {

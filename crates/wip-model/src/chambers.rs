@@ -16,7 +16,15 @@ use crate::gas::Gas;
 /// slope `d mdot/d dp ~ dp^-1/2` is infinite at zero difference, which makes a nearly balanced
 /// chamber arbitrarily stiff for an explicit integrator. With `r_lam = 0.999` only flows with
 /// `dp < 0.1 % p_u` change; `r_lam >= 1` is the published law exactly.
-pub fn orifice_flow(gas: &Gas, cd: f64, area_m2: f64, p_u: f64, rho_u: f64, p_d: f64, r_lam: f64) -> f64 {
+pub fn orifice_flow(
+    gas: &Gas,
+    cd: f64,
+    area_m2: f64,
+    p_u: f64,
+    rho_u: f64,
+    p_d: f64,
+    r_lam: f64,
+) -> f64 {
     if area_m2 <= 0.0 || p_u <= p_d || p_u <= 0.0 || rho_u <= 0.0 {
         return 0.0;
     }
@@ -40,7 +48,16 @@ pub fn orifice_flow(gas: &Gas, cd: f64, area_m2: f64, p_u: f64, rho_u: f64, p_d:
 /// Signed flow between two chambers `a -> b` (positive from `a` to `b`), taken from the
 /// higher-pressure side (`eq:upstreamcondition`).
 #[allow(clippy::too_many_arguments)]
-pub fn signed_orifice_flow(gas: &Gas, cd: f64, area_m2: f64, p_a: f64, rho_a: f64, p_b: f64, rho_b: f64, r_lam: f64) -> f64 {
+pub fn signed_orifice_flow(
+    gas: &Gas,
+    cd: f64,
+    area_m2: f64,
+    p_a: f64,
+    rho_a: f64,
+    p_b: f64,
+    rho_b: f64,
+    r_lam: f64,
+) -> f64 {
     if p_a >= p_b {
         orifice_flow(gas, cd, area_m2, p_a, rho_a, p_b, r_lam)
     } else {
@@ -51,7 +68,17 @@ pub fn signed_orifice_flow(gas: &Gas, cd: f64, area_m2: f64, p_a: f64, rho_a: f6
 /// Gap leakage `eq:leakage`: Couette plus Poiseuille flow in the annulus of width `h`
 /// over the hammer length `L_h`, span `pi D_h`, at the hammer-chamber density (as published,
 /// whatever the flow direction). Positive from the hammer chamber into the exhaust chamber.
-pub fn leakage(gas: &Gas, rho_h: f64, ydot: f64, p_h: f64, p_e: f64, h_gap_m: f64, l_h_m: f64, d_h_m: f64) -> f64 {
+#[allow(clippy::too_many_arguments)] // one argument per symbol of the equation
+pub fn leakage(
+    gas: &Gas,
+    rho_h: f64,
+    ydot: f64,
+    p_h: f64,
+    p_e: f64,
+    h_gap_m: f64,
+    l_h_m: f64,
+    d_h_m: f64,
+) -> f64 {
     let q = 0.5 * ydot * h_gap_m + (p_h - p_e) / l_h_m * h_gap_m.powi(3) / (12.0 * gas.mu_pa_s);
     rho_h * q * std::f64::consts::PI * d_h_m
 }
@@ -67,19 +94,37 @@ pub fn vent_pressure_rate(gas: &Gas, p_v: f64, rho_v: f64, rho_v_dot: f64) -> f6
 }
 
 /// Hammer chamber stagnation density rate `eq:PistonDensityRate`.
-pub fn hammer_density_rate(mdot_v1: f64, mdot_leak: f64, v_h: f64, v_h_dot: f64, rho_0h: f64) -> f64 {
+pub fn hammer_density_rate(
+    mdot_v1: f64,
+    mdot_leak: f64,
+    v_h: f64,
+    v_h_dot: f64,
+    rho_0h: f64,
+) -> f64 {
     (mdot_v1 - mdot_leak) / v_h - (v_h_dot / v_h) * rho_0h
 }
 
 /// Exhaust chamber stagnation density rate `eq:ExhaustDensityRate`, divided by `V_e`
 /// (the printed `V_h` is a typo, SPEC §2.2 convention 5).
-pub fn exhaust_density_rate(mdot_v2: f64, mdot_leak: f64, v_e: f64, v_e_dot: f64, rho_0e: f64) -> f64 {
+pub fn exhaust_density_rate(
+    mdot_v2: f64,
+    mdot_leak: f64,
+    v_e: f64,
+    v_e_dot: f64,
+    rho_0e: f64,
+) -> f64 {
     (-mdot_v2 + mdot_leak) / v_e - (v_e_dot / v_e) * rho_0e
 }
 
 /// Exhaust chamber static state from its stagnation density (`eq:T0e`, `eq:Te`, `eq:rhoe`,
 /// `eq:pe`): returns `(T_0e, T_e, rho_e, p_e)`.
-pub fn exhaust_state(gas: &Gas, rho_0e: f64, ydot: f64, rho_atm: f64, t_0atm_k: f64) -> (f64, f64, f64, f64) {
+pub fn exhaust_state(
+    gas: &Gas,
+    rho_0e: f64,
+    ydot: f64,
+    rho_atm: f64,
+    t_0atm_k: f64,
+) -> (f64, f64, f64, f64) {
     let g = gas.gamma;
     let t0e = (rho_0e / rho_atm).powf(g - 1.0) * t_0atm_k;
     let te = t0e - (g - 1.0) / 2.0 * (ydot * ydot / (g * gas.r_j_kgk));
@@ -91,7 +136,17 @@ pub fn exhaust_state(gas: &Gas, rho_0e: f64, ydot: f64, rho_atm: f64, t_0atm_k: 
 /// Hammer-chamber temperature rate, published closure `eq:Th` with `v = |ydot|`:
 /// `rho_h C_v dT_h/dt = ((mdot_v1 - mdot_leak)/V_h) p_h/rho_h - rho_h d/dt(v^2/2)`,
 /// where `d/dt(v^2/2) = ydot * yddot`.
-pub fn hammer_temperature_rate_paper(gas: &Gas, rho_h: f64, p_h: f64, v_h: f64, mdot_v1: f64, mdot_leak: f64, ydot: f64, yddot: f64) -> f64 {
+#[allow(clippy::too_many_arguments)] // one argument per symbol of the equation
+pub fn hammer_temperature_rate_paper(
+    gas: &Gas,
+    rho_h: f64,
+    p_h: f64,
+    v_h: f64,
+    mdot_v1: f64,
+    mdot_leak: f64,
+    ydot: f64,
+    yddot: f64,
+) -> f64 {
     (((mdot_v1 - mdot_leak) / v_h) * p_h / rho_h - rho_h * ydot * yddot) / (rho_h * gas.cv())
 }
 
@@ -112,8 +167,16 @@ pub fn hammer_temperature_rate_first_law(
     t_e: f64,
 ) -> f64 {
     let (cv, cp, r) = (gas.cv(), gas.cp(), gas.r_j_kgk);
-    let valve = if mdot_v1 >= 0.0 { mdot_v1 * (cp * t_v - cv * t_h) } else { mdot_v1 * r * t_h };
-    let leak = if mdot_leak >= 0.0 { -mdot_leak * r * t_h } else { -mdot_leak * (cp * t_e - cv * t_h) };
+    let valve = if mdot_v1 >= 0.0 {
+        mdot_v1 * (cp * t_v - cv * t_h)
+    } else {
+        mdot_v1 * r * t_h
+    };
+    let leak = if mdot_leak >= 0.0 {
+        -mdot_leak * r * t_h
+    } else {
+        -mdot_leak * (cp * t_e - cv * t_h)
+    };
     (valve + leak - p_h * v_h_dot) / (mass_h * cv)
 }
 
@@ -161,13 +224,22 @@ mod tests {
     fn laminar_transition() {
         let f = |pd: f64, rl: f64| orifice_flow(&AIR, 0.6, 1e-4, 2e5, 2.0, pd, rl);
         let at = f(2e5 * 0.999, 1.0);
-        assert!((f(2e5 * 0.999 * (1.0 + 1e-12), 0.999) - at).abs() < 1e-9 * at, "continuous");
+        assert!(
+            (f(2e5 * 0.999 * (1.0 + 1e-12), 0.999) - at).abs() < 1e-9 * at,
+            "continuous"
+        );
         // Half way into the linear band the flow is half the matched value.
         assert!((f(2e5 * 0.9995, 0.999) - 0.5 * at).abs() < 1e-12);
         assert_eq!(f(1.5e5, 0.999), f(1.5e5, 1.0));
         // The published law's slope is unbounded near dp = 0, the regularised one is not.
-        let slope = |rl: f64| (f(2e5 * (1.0 - 1e-9), rl) - f(2e5 * (1.0 - 2e-9), rl)).abs() / (2e5 * 1e-9);
-        assert!(slope(1.0) > 50.0 * slope(0.999), "{} vs {}", slope(1.0), slope(0.999));
+        let slope =
+            |rl: f64| (f(2e5 * (1.0 - 1e-9), rl) - f(2e5 * (1.0 - 2e-9), rl)).abs() / (2e5 * 1e-9);
+        assert!(
+            slope(1.0) > 50.0 * slope(0.999),
+            "{} vs {}",
+            slope(1.0),
+            slope(0.999)
+        );
     }
 
     #[test]
@@ -177,7 +249,10 @@ mod tests {
         // mdot = 9 * 0.0321167 * pi * 0.02845 = 0.0258350
         let m = leakage(&AIR, 9.0, 10.0, 6e5, 1e5, 7.5e-5, 0.03, 0.02845);
         assert!((m - 0.025_835).abs() < 2e-6, "{m}");
-        assert!(leakage(&AIR, 1.0, 0.0, 1e5, 2e5, 7.5e-5, 0.03, 0.02845) < 0.0, "reverses with dp");
+        assert!(
+            leakage(&AIR, 1.0, 0.0, 1e5, 2e5, 7.5e-5, 0.03, 0.02845) < 0.0,
+            "reverses with dp"
+        );
     }
 
     #[test]
@@ -185,7 +260,11 @@ mod tests {
         // At rest and at atmospheric density the exhaust is at atmosphere.
         let rho_atm = 101_352.9 / (287.04 * 300.0);
         let (t0e, te, rho_e, p_e) = exhaust_state(&AIR, rho_atm, 0.0, rho_atm, 300.0);
-        assert!((t0e - 300.0).abs() < 1e-12 && (te - 300.0).abs() < 1e-12 && (rho_e - rho_atm).abs() < 1e-15);
+        assert!(
+            (t0e - 300.0).abs() < 1e-12
+                && (te - 300.0).abs() < 1e-12
+                && (rho_e - rho_atm).abs() < 1e-15
+        );
         assert!((p_e - 101_352.9).abs() < 1e-8);
         // Doubling the density: T_0e = 2^0.4 * 300 = 395.85; moving at 20 m/s:
         // T_e = 395.85 - 0.2 * 400/(1.4*287.04) = 395.85 - 0.19907 = 395.65
@@ -208,7 +287,16 @@ mod tests {
     #[test]
     fn temperature_closures() {
         // Closed chamber expanding: paper closure keeps T (no p dV), first law cools it.
-        let paper = hammer_temperature_rate_paper(&AIR, 5.0, 5.0 * 287.04 * 300.0, 2e-5, 0.0, 0.0, 0.0, 0.0);
+        let paper = hammer_temperature_rate_paper(
+            &AIR,
+            5.0,
+            5.0 * 287.04 * 300.0,
+            2e-5,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+        );
         assert_eq!(paper, 0.0);
         let m = 5.0 * 2e-5;
         let p = 5.0 * 287.04 * 300.0;

@@ -39,7 +39,13 @@ impl CycleInputs {
     /// The drill's nominal inputs.
     pub fn nominal(drill: &Drill) -> Self {
         let p = &drill.params;
-        Self { p_open_pa: p.p_o_pa, t_close_s: p.t_close_s, t_open_frac: p.t_open_frac, area_scale: 1.0, abnormal: false }
+        Self {
+            p_open_pa: p.p_o_pa,
+            t_close_s: p.t_close_s,
+            t_open_frac: p.t_open_frac,
+            area_scale: 1.0,
+            abnormal: false,
+        }
     }
 }
 
@@ -54,7 +60,10 @@ pub enum ExhaustPolicy {
 
 impl Default for ExhaustPolicy {
     fn default() -> Self {
-        ExhaustPolicy::QuasiSteadyAtRest { settle_s: 2e-3, late_window_s: 0.02 }
+        ExhaustPolicy::QuasiSteadyAtRest {
+            settle_s: 2e-3,
+            late_window_s: 0.02,
+        }
     }
 }
 
@@ -129,7 +138,11 @@ pub fn simulate_cycles(
 ) -> Result<CycleRun, ModelError> {
     if let Some(r) = cfg.sample_rate_hz {
         if !(r.is_finite() && r > 0.0) {
-            return Err(ModelError::Option { name: "sample_rate_hz", value: r, why: "must be finite and > 0" });
+            return Err(ModelError::Option {
+                name: "sample_rate_hz",
+                value: r,
+                why: "must be finite and > 0",
+            });
         }
     }
     let p = &drill.params;
@@ -148,10 +161,24 @@ pub fn simulate_cycles(
 
     for k in 0..cfg.n_cycles {
         let t0 = t;
-        let opening = Opening { t0_s: t0, t_close_s: inp.t_close_s, t_open_frac: inp.t_open_frac, area_scale: inp.area_scale };
+        let opening = Opening {
+            t0_s: t0,
+            t_close_s: inp.t_close_s,
+            t_open_frac: inp.t_open_frac,
+            area_scale: inp.area_scale,
+        };
         if k == 0 {
             if let Some(s) = sampler.as_mut() {
-                s.start(drill, t, &x, &Regime { opening: Some(opening), exhaust: mode, contact });
+                s.start(
+                    drill,
+                    t,
+                    &x,
+                    &Regime {
+                        opening: Some(opening),
+                        exhaust: mode,
+                        contact,
+                    },
+                );
             }
         }
         let t_close_abs = t0 + inp.t_close_s;
@@ -167,7 +194,11 @@ pub fn simulate_cycles(
 
         loop {
             let valve_open = t < t_close_abs;
-            let want = if t < dyn_end { ExhaustMode::Dynamic } else { ExhaustMode::QuasiSteady };
+            let want = if t < dyn_end {
+                ExhaustMode::Dynamic
+            } else {
+                ExhaustMode::QuasiSteady
+            };
             if want != mode {
                 if want == ExhaustMode::QuasiSteady {
                     x[ix::RHO_0E] = drill.quasi_steady_exhaust(&x, contact);
@@ -189,7 +220,11 @@ pub fn simulate_cycles(
             };
             let seg = Segment {
                 drill,
-                solver: if valve_open || mode == ExhaustMode::Dynamic { &open_solver } else { &closed_solver },
+                solver: if valve_open || mode == ExhaustMode::Dynamic {
+                    &open_solver
+                } else {
+                    &closed_solver
+                },
                 opening: valve_open.then_some(opening),
                 exhaust: mode,
                 t_end: seg_end,
@@ -206,7 +241,11 @@ pub fn simulate_cycles(
                         s.step(drill, st, regime);
                     }
                 })
-                .map_err(|source| ModelError::Integrator { cycle: k, phase, source })?;
+                .map_err(|source| ModelError::Integrator {
+                    cycle: k,
+                    phase,
+                    source,
+                })?;
             stats += r.stats;
             (t, x, h, contact) = (r.t, r.x, r.h, r.contact);
             match r.end {
@@ -219,7 +258,12 @@ pub fn simulate_cycles(
                 SegmentEnd::Opening => break,
                 SegmentEnd::EndReached => {
                     if !valve_open && open_ended {
-                        return Err(ModelError::NoOpening { cycle: k + 1, t_s: t - cfg.max_closed_s, p_open_pa: p.p_atm_pa + next.p_open_pa, waited_s: cfg.max_closed_s });
+                        return Err(ModelError::NoOpening {
+                            cycle: k + 1,
+                            t_s: t - cfg.max_closed_s,
+                            p_open_pa: p.p_atm_pa + next.p_open_pa,
+                            waited_s: cfg.max_closed_s,
+                        });
                     }
                 }
             }
@@ -244,7 +288,12 @@ pub fn simulate_cycles(
         });
         inp = next;
     }
-    Ok(CycleRun { strikes: truths, stats, t_end_s: t, final_state: x })
+    Ok(CycleRun {
+        strikes: truths,
+        stats,
+        t_end_s: t,
+        final_state: x,
+    })
 }
 
 #[cfg(test)]
@@ -256,7 +305,11 @@ mod tests {
     fn run(preset: Preset, n: usize, exhaust: ExhaustPolicy) -> CycleRun {
         let d = Drill::new(preset.params()).unwrap();
         let nominal = CycleInputs::nominal(&d);
-        let cfg = CycleConfig { n_cycles: n, exhaust, ..Default::default() };
+        let cfg = CycleConfig {
+            n_cycles: n,
+            exhaust,
+            ..Default::default()
+        };
         simulate_cycles(&d, &cfg, &mut |_| nominal, &mut |_| {}).unwrap()
     }
 
@@ -281,20 +334,33 @@ mod tests {
         let dy = run(Preset::Ideal, 3, ExhaustPolicy::Dynamic);
         for (a, b) in qs.strikes.iter().zip(&dy.strikes) {
             let rel = |x: f64, y: f64| ((x - y) / y).abs();
-            assert!(rel(a.e_strike_j, b.e_strike_j) < 1e-3, "E {} vs {}", a.e_strike_j, b.e_strike_j);
+            assert!(
+                rel(a.e_strike_j, b.e_strike_j) < 1e-3,
+                "E {} vs {}",
+                a.e_strike_j,
+                b.e_strike_j
+            );
             assert!(rel(a.t_h_s.unwrap(), b.t_h_s.unwrap()) < 1e-3);
             if a.strike > 0 {
                 assert!(rel(a.t0_s, b.t0_s) < 1e-3, "t0 {} vs {}", a.t0_s, b.t0_s);
             }
         }
-        assert!(qs.stats.rhs_evals * 5 < dy.stats.rhs_evals, "the remedy should be much cheaper: {} vs {}", qs.stats.rhs_evals, dy.stats.rhs_evals);
+        assert!(
+            qs.stats.rhs_evals * 5 < dy.stats.rhs_evals,
+            "the remedy should be much cheaper: {} vs {}",
+            qs.stats.rhs_evals,
+            dy.stats.rhs_evals
+        );
     }
 
     #[test]
     fn cycles_repeat_and_hooks_apply() {
         let d = Drill::new(Preset::Ideal.params()).unwrap();
         let nominal = CycleInputs::nominal(&d);
-        let cfg = CycleConfig { n_cycles: 6, ..Default::default() };
+        let cfg = CycleConfig {
+            n_cycles: 6,
+            ..Default::default()
+        };
         let mut asked = vec![];
         let r = simulate_cycles(
             &d,
@@ -302,7 +368,11 @@ mod tests {
             &mut |k| {
                 asked.push(k);
                 if k == 3 {
-                    CycleInputs { area_scale: 0.15, abnormal: true, ..nominal }
+                    CycleInputs {
+                        area_scale: 0.15,
+                        abnormal: true,
+                        ..nominal
+                    }
                 } else {
                     nominal
                 }
@@ -318,7 +388,11 @@ mod tests {
         // Openings are separated by the recharge time and happen at the opening pressure.
         for w in r.strikes.windows(2) {
             assert!(w[1].t0_s - w[0].t0_s > 0.05);
-            assert!((w[1].pv_t0_pa - nominal.p_open_pa).abs() < 1.0, "pv(t0) {}", w[1].pv_t0_pa);
+            assert!(
+                (w[1].pv_t0_pa - nominal.p_open_pa).abs() < 1.0,
+                "pv(t0) {}",
+                w[1].pv_t0_pa
+            );
         }
     }
 
@@ -326,7 +400,11 @@ mod tests {
     fn sampled_trace_is_on_the_grid() {
         let d = Drill::new(Preset::Ideal.params()).unwrap();
         let nominal = CycleInputs::nominal(&d);
-        let cfg = CycleConfig { n_cycles: 2, sample_rate_hz: Some(1000.0), ..Default::default() };
+        let cfg = CycleConfig {
+            n_cycles: 2,
+            sample_rate_hz: Some(1000.0),
+            ..Default::default()
+        };
         let mut ts = vec![];
         let r = simulate_cycles(&d, &cfg, &mut |_| nominal, &mut |s| ts.push(s.t_s)).unwrap();
         assert_eq!(ts[0], 0.0);
@@ -336,7 +414,10 @@ mod tests {
         assert!((ts.last().unwrap() - r.t_end_s).abs() <= 1e-3);
         // Sampling does not change the run.
         let quiet = simulate_cycles(&d, &cfg, &mut |_| nominal, &mut |_| {}).unwrap();
-        let cfg_none = CycleConfig { sample_rate_hz: None, ..cfg };
+        let cfg_none = CycleConfig {
+            sample_rate_hz: None,
+            ..cfg
+        };
         let none = simulate_cycles(&d, &cfg_none, &mut |_| nominal, &mut |_| {}).unwrap();
         assert_eq!(quiet.strikes, r.strikes);
         assert_eq!(none.strikes, r.strikes);

@@ -23,7 +23,8 @@ use nalgebra::SVector;
 
 use crate::chambers::{
     exhaust_density_rate, exhaust_state, hammer_density_rate, hammer_temperature_rate_first_law,
-    hammer_temperature_rate_paper, leakage, signed_orifice_flow, vent_density_rate, vent_pressure_rate,
+    hammer_temperature_rate_paper, leakage, signed_orifice_flow, vent_density_rate,
+    vent_pressure_rate,
 };
 use crate::hammer::{constant_force, net_force, volumes, wall_force, Contact};
 use crate::params::{EnergyClosure, ParamError, Params};
@@ -77,7 +78,11 @@ pub struct Regime {
 impl Regime {
     /// The paper's piecewise regime at a state (contact from the position).
     pub fn at(drill: &Drill, x: &State, opening: Option<Opening>, exhaust: ExhaustMode) -> Self {
-        Self { opening, exhaust, contact: Contact::at(x[ix::Y], drill.l_max_m) }
+        Self {
+            opening,
+            exhaust,
+            contact: Contact::at(x[ix::Y], drill.l_max_m),
+        }
     }
 }
 
@@ -128,7 +133,14 @@ impl Drill {
             a_h_m2: quarter_pi * params.d_h_m.powi(2),
             rho_atm,
             l_max_m: l_max,
-            f_sh_n: constant_force(params.k_n_m, params.l_s_m, l_max, params.c1_n, params.m_h_kg, params.g_m_s2),
+            f_sh_n: constant_force(
+                params.k_n_m,
+                params.l_s_m,
+                l_max,
+                params.c1_n,
+                params.m_h_kg,
+                params.g_m_s2,
+            ),
             v_v_eff_m3: params.v_v_m3 * params.eta_v,
             qs_guess: Cell::new(rho_atm),
             params,
@@ -140,19 +152,36 @@ impl Drill {
     pub fn initial_state(&self, p_open_gauge_pa: f64, y0_m: f64) -> State {
         let p = &self.params;
         let p_v = p.p_atm_pa + p_open_gauge_pa;
-        State::from([p_v, p_v / (p.gas.r_j_kgk * p.t_0atm_k), self.rho_atm, self.rho_atm, y0_m, 0.0, p.t_0atm_k])
+        State::from([
+            p_v,
+            p_v / (p.gas.r_j_kgk * p.t_0atm_k),
+            self.rho_atm,
+            self.rho_atm,
+            y0_m,
+            0.0,
+            p.t_0atm_k,
+        ])
     }
 
     /// Nominal opening at `t0` from the parameters.
     pub fn nominal_opening(&self, t0_s: f64) -> Opening {
-        Opening { t0_s, t_close_s: self.params.t_close_s, t_open_frac: self.params.t_open_frac, area_scale: 1.0 }
+        Opening {
+            t0_s,
+            t_close_s: self.params.t_close_s,
+            t_open_frac: self.params.t_open_frac,
+            area_scale: 1.0,
+        }
     }
 
     /// Valve-1 flow area at `t` (0 when the valve is closed).
     pub fn valve_area(&self, t: f64, opening: Option<&Opening>) -> f64 {
         match opening {
             None => 0.0,
-            Some(o) => self.a_v1_m2 * o.area_scale * area_fraction(&self.params.valve, t - o.t0_s, o.t_close_s, o.t_open_frac),
+            Some(o) => {
+                self.a_v1_m2
+                    * o.area_scale
+                    * area_fraction(&self.params.valve, t - o.t0_s, o.t_close_s, o.t_open_frac)
+            }
         }
     }
 
@@ -177,8 +206,20 @@ impl Drill {
         let p = &self.params;
         let rho_h = x[ix::RHO_0H];
         let p_h = rho_h * p.gas.r_j_kgk * x[ix::T_H];
-        let (_, _, v_e, v_e_dot) = volumes(contact, x[ix::Y], x[ix::YDOT], self.l_max_m, self.a_h_m2, p.v_0h_m3, p.v_0e_m3);
-        let guess = if x[ix::RHO_0E] > 0.0 { x[ix::RHO_0E] } else { self.rho_atm };
+        let (_, _, v_e, v_e_dot) = volumes(
+            contact,
+            x[ix::Y],
+            x[ix::YDOT],
+            self.l_max_m,
+            self.a_h_m2,
+            p.v_0h_m3,
+            p.v_0e_m3,
+        );
+        let guess = if x[ix::RHO_0E] > 0.0 {
+            x[ix::RHO_0E]
+        } else {
+            self.rho_atm
+        };
         let r = self.quasi_steady_rho_0e(rho_h, p_h, x[ix::YDOT], v_e, v_e_dot, guess);
         self.qs_guess.set(r);
         r
@@ -188,20 +229,47 @@ impl Drill {
         let (opening, mode) = (r.opening.as_ref(), r.exhaust);
         let p = &self.params;
         let gas = &p.gas;
-        let (p_v, rho_v, rho_h, y, ydot, t_h) = (x[ix::P_V], x[ix::RHO_V], x[ix::RHO_0H], x[ix::Y], x[ix::YDOT], x[ix::T_H]);
+        let (p_v, rho_v, rho_h, y, ydot, t_h) = (
+            x[ix::P_V],
+            x[ix::RHO_V],
+            x[ix::RHO_0H],
+            x[ix::Y],
+            x[ix::YDOT],
+            x[ix::T_H],
+        );
         // Hammer chamber thermodynamics: rho_h = rho_0h, eq:ppiston.
         let p_h = rho_h * gas.r_j_kgk * t_h;
-        let (v_h, v_h_dot, v_e, v_e_dot) = volumes(r.contact, y, ydot, self.l_max_m, self.a_h_m2, p.v_0h_m3, p.v_0e_m3);
+        let (v_h, v_h_dot, v_e, v_e_dot) = volumes(
+            r.contact,
+            y,
+            ydot,
+            self.l_max_m,
+            self.a_h_m2,
+            p.v_0h_m3,
+            p.v_0e_m3,
+        );
         let rho_0e = match mode {
             ExhaustMode::Dynamic => x[ix::RHO_0E],
-            ExhaustMode::QuasiSteady => self.quasi_steady_rho_0e(rho_h, p_h, ydot, v_e, v_e_dot, guess),
+            ExhaustMode::QuasiSteady => {
+                self.quasi_steady_rho_0e(rho_h, p_h, ydot, v_e, v_e_dot, guess)
+            }
         };
         let (_, t_e, rho_e, p_e) = exhaust_state(gas, rho_0e, ydot, self.rho_atm, p.t_0atm_k);
         // Mass flows.
         let a_v1 = self.valve_area(t, opening);
-        let mdot_v1 = signed_orifice_flow(gas, p.c_v1, a_v1, p_v, rho_v, p_h, rho_h, p.orifice_r_lam);
+        let mdot_v1 =
+            signed_orifice_flow(gas, p.c_v1, a_v1, p_v, rho_v, p_h, rho_h, p.orifice_r_lam);
         let mdot_leak = leakage(gas, rho_h, ydot, p_h, p_e, p.h_gap_m, p.l_h_m, p.d_h_m);
-        let mdot_v2 = signed_orifice_flow(gas, p.c_v2, self.a_v2_m2, p_e, rho_e, p.p_atm_pa, self.rho_atm, p.orifice_r_lam);
+        let mdot_v2 = signed_orifice_flow(
+            gas,
+            p.c_v2,
+            self.a_v2_m2,
+            p_e,
+            rho_e,
+            p.p_atm_pa,
+            self.rho_atm,
+            p.orifice_r_lam,
+        );
         // Densities and pressures.
         let rho_v_dot = vent_density_rate(p.mdot_in_kg_s, mdot_v1, self.v_v_eff_m3);
         let p_v_dot = vent_pressure_rate(gas, p_v, rho_v, rho_v_dot);
@@ -212,17 +280,41 @@ impl Drill {
         };
         // Hammer dynamics.
         let f_bc = wall_force(r.contact, y, ydot, self.l_max_m, p.k_w_n_m, p.c_w_n_s_m);
-        let f_h = net_force(p_h, p_e, self.a_h_m2, self.f_sh_n, p.c2_kg_s, p.k_n_m, y, ydot, f_bc);
+        let f_h = net_force(
+            p_h,
+            p_e,
+            self.a_h_m2,
+            self.f_sh_n,
+            p.c2_kg_s,
+            p.k_n_m,
+            y,
+            ydot,
+            f_bc,
+        );
         let yddot = f_h / p.m_h_kg;
         // Hammer temperature.
         let t_h_dot = match p.energy {
-            EnergyClosure::Paper => hammer_temperature_rate_paper(gas, rho_h, p_h, v_h, mdot_v1, mdot_leak, ydot, yddot),
+            EnergyClosure::Paper => {
+                hammer_temperature_rate_paper(gas, rho_h, p_h, v_h, mdot_v1, mdot_leak, ydot, yddot)
+            }
             EnergyClosure::FirstLaw => {
                 let t_v = p_v / (rho_v * gas.r_j_kgk);
-                hammer_temperature_rate_first_law(gas, rho_h * v_h, t_h, p_h, v_h_dot, mdot_v1, t_v, mdot_leak, t_e)
+                hammer_temperature_rate_first_law(
+                    gas,
+                    rho_h * v_h,
+                    t_h,
+                    p_h,
+                    v_h_dot,
+                    mdot_v1,
+                    t_v,
+                    mdot_leak,
+                    t_e,
+                )
             }
         };
-        let dx = State::from([p_v_dot, rho_v_dot, rho_h_dot, rho_e_dot, ydot, yddot, t_h_dot]);
+        let dx = State::from([
+            p_v_dot, rho_v_dot, rho_h_dot, rho_e_dot, ydot, yddot, t_h_dot,
+        ]);
         let diag = Diagnostics {
             p_h_pa: p_h,
             p_e_pa: p_e,
@@ -244,17 +336,38 @@ impl Drill {
 
     /// The `rho_0e` at which `eq:ExhaustDensityRate` vanishes for the given hammer-side state.
     #[allow(clippy::too_many_arguments)]
-    pub fn quasi_steady_rho_0e(&self, rho_h: f64, p_h: f64, ydot: f64, v_e: f64, v_e_dot: f64, guess: f64) -> f64 {
+    pub fn quasi_steady_rho_0e(
+        &self,
+        rho_h: f64,
+        p_h: f64,
+        ydot: f64,
+        v_e: f64,
+        v_e_dot: f64,
+        guess: f64,
+    ) -> f64 {
         let p = &self.params;
         let gas = &p.gas;
         let f = |rho_0e: f64| {
             let (_, _, rho_e, p_e) = exhaust_state(gas, rho_0e, ydot, self.rho_atm, p.t_0atm_k);
             let leak = leakage(gas, rho_h, ydot, p_h, p_e, p.h_gap_m, p.l_h_m, p.d_h_m);
-            let out = signed_orifice_flow(gas, p.c_v2, self.a_v2_m2, p_e, rho_e, p.p_atm_pa, self.rho_atm, p.orifice_r_lam);
+            let out = signed_orifice_flow(
+                gas,
+                p.c_v2,
+                self.a_v2_m2,
+                p_e,
+                rho_e,
+                p.p_atm_pa,
+                self.rho_atm,
+                p.orifice_r_lam,
+            );
             exhaust_density_rate(out, leak, v_e, v_e_dot, rho_0e)
         };
         // f decreases strictly in rho_0e; bracket around the last root, widening geometrically.
-        let guess = if guess.is_finite() && guess > 0.0 { guess } else { self.rho_atm };
+        let guess = if guess.is_finite() && guess > 0.0 {
+            guess
+        } else {
+            self.rho_atm
+        };
         let (mut lo, mut hi) = (guess * 0.98, guess * 1.02);
         let mut tries = 0;
         while f(lo) <= 0.0 && tries < 60 {
@@ -288,7 +401,10 @@ mod tests {
         // Rounding only (p - p_atm ~ 1e-10 Pa); during a strike these rates are ~1e4. The exhaust
         // rate is the largest: the orifice law's sqrt(dp) turns a 1e-10 Pa rounding error into
         // 1e-5 kg/m^3/s, the infinite slope at dp = 0 that makes the rest phase stiff.
-        assert!(dx[ix::RHO_0H].abs() < 1e-8 && dx[ix::RHO_0E].abs() < 1e-4 && dx[ix::T_H].abs() < 1e-6, "{dx:?}");
+        assert!(
+            dx[ix::RHO_0H].abs() < 1e-8 && dx[ix::RHO_0E].abs() < 1e-4 && dx[ix::T_H].abs() < 1e-6,
+            "{dx:?}"
+        );
         assert!((dx[ix::RHO_V] - 7.14e-4 / 7.25e-5).abs() < 1e-9);
     }
 
@@ -298,7 +414,11 @@ mod tests {
         let x = d.initial_state(d.params.p_o_pa, 0.0);
         let o = d.nominal_opening(0.0);
         let (dx, diag) = d.evaluate(0.0, &x, &Regime::at(&d, &x, Some(o), ExhaustMode::Dynamic));
-        assert!(diag.mdot_v1_kg_s > 0.06, "choked inflow {}", diag.mdot_v1_kg_s);
+        assert!(
+            diag.mdot_v1_kg_s > 0.06,
+            "choked inflow {}",
+            diag.mdot_v1_kg_s
+        );
         assert!(dx[ix::P_V] < 0.0 && dx[ix::RHO_0H] > 0.0 && dx[ix::T_H] > 0.0);
     }
 
@@ -314,8 +434,15 @@ mod tests {
         x[ix::RHO_0H] = rho_h;
         x[ix::RHO_0E] = rho;
         let (dx, diag) = d.evaluate(1.0, &x, &Regime::at(&d, &x, None, ExhaustMode::Dynamic));
-        assert!(dx[ix::RHO_0E].abs() * v_e < 1e-9 * diag.mdot_leak_kg_s, "residual {}", dx[ix::RHO_0E]);
+        assert!(
+            dx[ix::RHO_0E].abs() * v_e < 1e-9 * diag.mdot_leak_kg_s,
+            "residual {}",
+            dx[ix::RHO_0E]
+        );
         assert!(diag.p_e_pa > d.params.p_atm_pa && diag.p_e_pa < p_h);
-        assert!((diag.mdot_v2_kg_s - diag.mdot_leak_kg_s).abs() < 1e-9 * diag.mdot_leak_kg_s, "outflow balances leak");
+        assert!(
+            (diag.mdot_v2_kg_s - diag.mdot_leak_kg_s).abs() < 1e-9 * diag.mdot_leak_kg_s,
+            "outflow balances leak"
+        );
     }
 }

@@ -16,9 +16,17 @@ pub struct Gas {
 
 impl Gas {
     /// Air: gamma 1.4, R 287.04 J/(kg K) (`tab:parametersTable`), mu 1.846e-5 Pa s at 300 K.
-    pub const AIR: Gas = Gas { gamma: 1.4, r_j_kgk: 287.04, mu_pa_s: 1.846e-5 };
+    pub const AIR: Gas = Gas {
+        gamma: 1.4,
+        r_j_kgk: 287.04,
+        mu_pa_s: 1.846e-5,
+    };
     /// CO2: gamma 1.289, R 188.92 J/(kg K), mu 1.50e-5 Pa s at 300 K (`sec: Representative Mars drilling case`).
-    pub const CO2: Gas = Gas { gamma: 1.289, r_j_kgk: 188.92, mu_pa_s: 1.50e-5 };
+    pub const CO2: Gas = Gas {
+        gamma: 1.289,
+        r_j_kgk: 188.92,
+        mu_pa_s: 1.50e-5,
+    };
 
     /// Specific heat at constant volume `C_v = R / (gamma - 1)` [J/(kg K)].
     pub fn cv(&self) -> f64 {

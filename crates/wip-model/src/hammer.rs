@@ -32,7 +32,14 @@ impl Contact {
 
 /// Constant force term `eq:Fsh`: `F_sh = -k [L_s - (L_ch - L_h)] - c_1 + M_h g`
 /// (spring preload at `y = 0`, constant friction, gravity).
-pub fn constant_force(k_n_m: f64, l_s_m: f64, l_max_m: f64, c1_n: f64, m_h_kg: f64, g_m_s2: f64) -> f64 {
+pub fn constant_force(
+    k_n_m: f64,
+    l_s_m: f64,
+    l_max_m: f64,
+    c1_n: f64,
+    m_h_kg: f64,
+    g_m_s2: f64,
+) -> f64 {
     -k_n_m * (l_s_m - l_max_m) - c1_n + m_h_kg * g_m_s2
 }
 
@@ -50,7 +57,17 @@ pub fn wall_force(contact: Contact, y: f64, ydot: f64, l_max_m: f64, k_w: f64, c
 /// Net hammer force `M_h yddot` of `eq:HammerFBDImplemented`:
 /// `(p_h - p_e) A_h + F_sh - c_2 ydot - k y + F_BC`.
 #[allow(clippy::too_many_arguments)]
-pub fn net_force(p_h: f64, p_e: f64, a_h_m2: f64, f_sh: f64, c2: f64, k: f64, y: f64, ydot: f64, f_bc: f64) -> f64 {
+pub fn net_force(
+    p_h: f64,
+    p_e: f64,
+    a_h_m2: f64,
+    f_sh: f64,
+    c2: f64,
+    k: f64,
+    y: f64,
+    ydot: f64,
+    f_bc: f64,
+) -> f64 {
     (p_h - p_e) * a_h_m2 + f_sh - c2 * ydot - k * y + f_bc
 }
 
@@ -58,7 +75,15 @@ pub fn net_force(p_h: f64, p_e: f64, a_h_m2: f64, f_sh: f64, c2: f64, k: f64, y:
 /// `V_e = V_0e + A_h (L_max - y)` with `y` clamped to `[0, L_max]` at a wall, and
 /// `Vdot_h = A_h ydot` in free flight, 0 while the hammer is pressed into a wall.
 /// Returns `(V_h, Vdot_h, V_e, Vdot_e)`.
-pub fn volumes(contact: Contact, y: f64, ydot: f64, l_max_m: f64, a_h_m2: f64, v_0h: f64, v_0e: f64) -> (f64, f64, f64, f64) {
+pub fn volumes(
+    contact: Contact,
+    y: f64,
+    ydot: f64,
+    l_max_m: f64,
+    a_h_m2: f64,
+    v_0h: f64,
+    v_0e: f64,
+) -> (f64, f64, f64, f64) {
     let (yv, v_h_dot) = match contact {
         // A hair past a wall inside a free segment: keep the smooth formula, bounded so that no
         // volume can reach zero.
@@ -97,7 +122,8 @@ mod tests {
     #[test]
     fn volumes_clamp_and_freeze() {
         let a = 6.357e-4;
-        let v = |y: f64, yd: f64| volumes(Contact::at(y, 0.0788), y, yd, 0.0788, a, 1.131e-5, 3.967e-7);
+        let v =
+            |y: f64, yd: f64| volumes(Contact::at(y, 0.0788), y, yd, 0.0788, a, 1.131e-5, 3.967e-7);
         let (vh, vhd, ve, ved) = v(0.04, 10.0);
         assert!((vh - (1.131e-5 + a * 0.04)).abs() < 1e-18 && (vhd - a * 10.0).abs() < 1e-15);
         assert!((ve - (3.967e-7 + a * 0.0388)).abs() < 1e-18 && (ved + a * 10.0).abs() < 1e-15);

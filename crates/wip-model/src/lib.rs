@@ -31,8 +31,8 @@ pub mod valve;
 
 pub use cycles::{simulate_cycles, CycleConfig, CycleInputs, CycleRun, ExhaustPolicy, StrikeTruth};
 pub use drill::{Drill, ExhaustMode, Opening, Regime, State};
-pub use hammer::Contact;
 pub use gas::Gas;
+pub use hammer::Contact;
 pub use params::{EnergyClosure, LcCase, ParamError, Params, Preset, ValveLaw, PA_PER_PSI};
 pub use roots::brent;
 pub use strike::{simulate_strike, ModelError, StrikeOptions, StrikeResult, DEFAULT_RTOL};

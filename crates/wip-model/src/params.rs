@@ -17,7 +17,7 @@ use thiserror::Error;
 use crate::gas::Gas;
 
 /// Pascal per psi (exact: 0.45359237 kgf * 9.80665 / 0.0254^2).
-pub const PA_PER_PSI: f64 = 6894.757_293_168_361;
+pub const PA_PER_PSI: f64 = 6_894.757_293_168_361;
 
 /// Valve-area law `A_v1(t)` (SPEC §2.2 convention 10).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -208,7 +208,10 @@ impl Preset {
         let ideal = Params::default();
         match self {
             Preset::Ideal => ideal,
-            Preset::Mars => Params { gas: Gas::CO2, ..ideal },
+            Preset::Mars => Params {
+                gas: Gas::CO2,
+                ..ideal
+            },
             Preset::Calibrated(case) => {
                 let (_, pv0, t_close, l_int) = case.measured();
                 let l_max = ideal.l_ch_m - ideal.l_h_m;
@@ -235,7 +238,11 @@ impl std::str::FromStr for Preset {
             "calibrated" | "calibrated-1a" | "1a" => Preset::Calibrated(LcCase::A1),
             "calibrated-1b" | "1b" => Preset::Calibrated(LcCase::B1),
             "calibrated-1c" | "1c" => Preset::Calibrated(LcCase::C1),
-            _ => return Err(format!("unknown preset `{s}` (ideal, calibrated[-1a|-1b|-1c], mars)")),
+            _ => {
+                return Err(format!(
+                    "unknown preset `{s}` (ideal, calibrated[-1a|-1b|-1c], mars)"
+                ))
+            }
         })
     }
 }
@@ -245,7 +252,11 @@ impl std::str::FromStr for Preset {
 #[non_exhaustive]
 pub enum ParamError {
     #[error("parameter `{name}` = {value}: {why}")]
-    Invalid { name: &'static str, value: f64, why: &'static str },
+    Invalid {
+        name: &'static str,
+        value: f64,
+        why: &'static str,
+    },
     #[error("valve table: {0}")]
     ValveTable(String),
     #[error("cannot read parameters: {0}")]
@@ -271,7 +282,8 @@ impl Params {
     /// replace ours, nested tables (`[gas]`) merge key by key.
     pub fn overlay_toml(&mut self, s: &str) -> Result<(), ParamError> {
         let over: toml::Table = toml::from_str(s).map_err(|e| ParamError::Parse(e.to_string()))?;
-        let mut doc: toml::Table = toml::Table::try_from(&*self).map_err(|e| ParamError::Parse(e.to_string()))?;
+        let mut doc: toml::Table =
+            toml::Table::try_from(&*self).map_err(|e| ParamError::Parse(e.to_string()))?;
         fn merge(dst: &mut toml::Table, src: toml::Table) {
             for (k, v) in src {
                 match (dst.get_mut(&k), v) {
@@ -283,7 +295,9 @@ impl Params {
             }
         }
         merge(&mut doc, over);
-        let p: Params = doc.try_into().map_err(|e: toml::de::Error| ParamError::Parse(e.to_string()))?;
+        let p: Params = doc
+            .try_into()
+            .map_err(|e: toml::de::Error| ParamError::Parse(e.to_string()))?;
         p.validate()?;
         *self = p;
         Ok(())
@@ -299,12 +313,15 @@ impl Params {
     /// (times 6894.757), `_mm` sets `_m`, `_ms` sets `_s`.
     pub fn set(&mut self, name: &str, value: &str) -> Result<(), ParamError> {
         let (field, factor) = resolve_alias(name);
-        let mut doc: toml::Table = toml::Table::try_from(&*self).map_err(|e| ParamError::Parse(e.to_string()))?;
+        let mut doc: toml::Table =
+            toml::Table::try_from(&*self).map_err(|e| ParamError::Parse(e.to_string()))?;
         let parsed: toml::Value = match value.trim().parse::<f64>() {
             Ok(x) => toml::Value::Float(x * factor),
             Err(_) => {
                 if factor != 1.0 {
-                    return Err(ParamError::Parse(format!("`{name}` needs a number, got `{value}`")));
+                    return Err(ParamError::Parse(format!(
+                        "`{name}` needs a number, got `{value}`"
+                    )));
                 }
                 let v = value.trim();
                 toml::Value::String(v.to_string())
@@ -325,7 +342,9 @@ impl Params {
                 _ => return Err(ParamError::Unknown(name.to_string())),
             };
         }
-        let p: Params = doc.try_into().map_err(|e: toml::de::Error| ParamError::Parse(format!("`{name}` = `{value}`: {e}")))?;
+        let p: Params = doc.try_into().map_err(|e: toml::de::Error| {
+            ParamError::Parse(format!("`{name}` = `{value}`: {e}"))
+        })?;
         p.validate()?;
         *self = p;
         Ok(())
@@ -356,7 +375,11 @@ impl Params {
         ];
         for (name, value) in positive {
             if !(value.is_finite() && value > 0.0) {
-                return Err(ParamError::Invalid { name, value, why: "must be finite and > 0" });
+                return Err(ParamError::Invalid {
+                    name,
+                    value,
+                    why: "must be finite and > 0",
+                });
             }
         }
         let non_negative: [(&'static str, f64); 9] = [
@@ -372,36 +395,70 @@ impl Params {
         ];
         for (name, value) in non_negative {
             if !(value.is_finite() && value >= 0.0) {
-                return Err(ParamError::Invalid { name, value, why: "must be finite and >= 0" });
+                return Err(ParamError::Invalid {
+                    name,
+                    value,
+                    why: "must be finite and >= 0",
+                });
             }
         }
         if !(self.gas.gamma.is_finite() && self.gas.gamma > 1.0) {
-            return Err(ParamError::Invalid { name: "gas.gamma", value: self.gas.gamma, why: "must be > 1" });
+            return Err(ParamError::Invalid {
+                name: "gas.gamma",
+                value: self.gas.gamma,
+                why: "must be > 1",
+            });
         }
-        if !(self.orifice_r_lam.is_finite() && self.orifice_r_lam > self.gas.critical_pressure_ratio()) {
-            return Err(ParamError::Invalid { name: "orifice_r_lam", value: self.orifice_r_lam, why: "must exceed the critical pressure ratio (use 1 for the published law)" });
+        if !(self.orifice_r_lam.is_finite()
+            && self.orifice_r_lam > self.gas.critical_pressure_ratio())
+        {
+            return Err(ParamError::Invalid {
+                name: "orifice_r_lam",
+                value: self.orifice_r_lam,
+                why: "must exceed the critical pressure ratio (use 1 for the published law)",
+            });
         }
         if !(self.t_open_frac > 0.0 && self.t_open_frac < 1.0) {
-            return Err(ParamError::Invalid { name: "t_open_frac", value: self.t_open_frac, why: "must be in (0, 1)" });
+            return Err(ParamError::Invalid {
+                name: "t_open_frac",
+                value: self.t_open_frac,
+                why: "must be in (0, 1)",
+            });
         }
         if self.l_max_m() <= 0.0 {
-            return Err(ParamError::Invalid { name: "l_ch_m", value: self.l_ch_m, why: "must exceed l_h_m (L_max > 0)" });
+            return Err(ParamError::Invalid {
+                name: "l_ch_m",
+                value: self.l_ch_m,
+                why: "must exceed l_h_m (L_max > 0)",
+            });
         }
         if !(self.y0_m.is_finite() && self.y0_m >= 0.0 && self.y0_m < self.l_max_m()) {
-            return Err(ParamError::Invalid { name: "y0_m", value: self.y0_m, why: "must be in [0, L_max)" });
+            return Err(ParamError::Invalid {
+                name: "y0_m",
+                value: self.y0_m,
+                why: "must be in [0, L_max)",
+            });
         }
         if let ValveLaw::Table(rows) = &self.valve {
             if rows.is_empty() {
                 return Err(ParamError::ValveTable("no rows".into()));
             }
             for (i, w) in rows.windows(2).enumerate() {
-                if !(w[1][0] > w[0][0]) {
-                    return Err(ParamError::ValveTable(format!("row {}: time {} does not increase", i + 2, w[1][0])));
+                if w[1][0].partial_cmp(&w[0][0]) != Some(std::cmp::Ordering::Greater) {
+                    return Err(ParamError::ValveTable(format!(
+                        "row {}: time {} does not increase",
+                        i + 2,
+                        w[1][0]
+                    )));
                 }
             }
             for (i, r) in rows.iter().enumerate() {
                 if !(r[0].is_finite() && r[1].is_finite() && (0.0..=1.0).contains(&r[1])) {
-                    return Err(ParamError::ValveTable(format!("row {}: need finite time and a fraction in [0, 1], got {:?}", i + 1, r)));
+                    return Err(ParamError::ValveTable(format!(
+                        "row {}: need finite time and a fraction in [0, 1], got {:?}",
+                        i + 1,
+                        r
+                    )));
                 }
             }
         }
@@ -410,7 +467,12 @@ impl Params {
 }
 
 fn resolve_alias(name: &str) -> (String, f64) {
-    for (suffix, to, factor) in [("_psig", "_pa", PA_PER_PSI), ("_psi", "_pa", PA_PER_PSI), ("_mm", "_m", 1e-3), ("_ms", "_s", 1e-3)] {
+    for (suffix, to, factor) in [
+        ("_psig", "_pa", PA_PER_PSI),
+        ("_psi", "_pa", PA_PER_PSI),
+        ("_mm", "_m", 1e-3),
+        ("_ms", "_s", 1e-3),
+    ] {
         if let Some(stem) = name.strip_suffix(suffix) {
             return (format!("{stem}{to}"), factor);
         }
@@ -426,7 +488,10 @@ mod tests {
     fn defaults_are_the_paper_table() {
         let p = Params::default();
         assert_eq!(p.v_v_m3, 7.25e-5);
-        assert!((p.p_o_pa - 689_475.7).abs() < 0.1, "100 psi = 689476 Pa (table)");
+        assert!(
+            (p.p_o_pa - 689_475.7).abs() < 0.1,
+            "100 psi = 689476 Pa (table)"
+        );
         assert!((p.l_max_m() - 0.0788).abs() < 1e-12);
         p.validate().unwrap();
     }
@@ -434,11 +499,17 @@ mod tests {
     #[test]
     fn presets() {
         let c = Preset::Calibrated(LcCase::B1).params();
-        assert_eq!((c.eta_v, c.c2_kg_s, c.valve.clone()), (0.75, 1.75, ValveLaw::Paper));
+        assert_eq!(
+            (c.eta_v, c.c2_kg_s, c.valve.clone()),
+            (0.75, 1.75, ValveLaw::Paper)
+        );
         assert!((c.y0_m - (0.0788 - 0.0673)).abs() < 1e-12);
         assert!((c.p_o_pa / PA_PER_PSI - 77.51).abs() < 1e-9);
         assert_eq!(Preset::Mars.params().gas, Gas::CO2);
-        assert_eq!("calibrated".parse::<Preset>().unwrap(), Preset::Calibrated(LcCase::A1));
+        assert_eq!(
+            "calibrated".parse::<Preset>().unwrap(),
+            Preset::Calibrated(LcCase::A1)
+        );
         assert!("nope".parse::<Preset>().is_err());
     }
 
@@ -458,8 +529,17 @@ mod tests {
         assert_eq!(p.energy, EnergyClosure::FirstLaw);
         assert!((p.y0_m - 0.01).abs() < 1e-15);
         assert_eq!(p.set("nope", "1"), Err(ParamError::Unknown("nope".into())));
-        assert!(matches!(p.set("m_h_kg", "-1"), Err(ParamError::Invalid { name: "m_h_kg", .. })));
-        assert!(matches!(p.set("gas.gamma", "0.9"), Err(ParamError::Invalid { name: "gas.gamma", .. })));
+        assert!(matches!(
+            p.set("m_h_kg", "-1"),
+            Err(ParamError::Invalid { name: "m_h_kg", .. })
+        ));
+        assert!(matches!(
+            p.set("gas.gamma", "0.9"),
+            Err(ParamError::Invalid {
+                name: "gas.gamma",
+                ..
+            })
+        ));
     }
 
     #[test]
@@ -467,13 +547,23 @@ mod tests {
         let p = Preset::Calibrated(LcCase::C1).params();
         let back = Params::from_toml_str(&p.to_toml_string()).unwrap();
         assert_eq!(back, p);
-        let partial = Params::from_toml_str("c2_kg_s = 1.75\nvalve = { table = [[0.0, 0.0], [0.004, 1.0]] }\n").unwrap();
+        let partial = Params::from_toml_str(
+            "c2_kg_s = 1.75\nvalve = { table = [[0.0, 0.0], [0.004, 1.0]] }\n",
+        )
+        .unwrap();
         assert_eq!(partial.c2_kg_s, 1.75);
-        assert_eq!(partial.valve, ValveLaw::Table(vec![[0.0, 0.0], [0.004, 1.0]]));
+        assert_eq!(
+            partial.valve,
+            ValveLaw::Table(vec![[0.0, 0.0], [0.004, 1.0]])
+        );
         assert!(Params::from_toml_str("bogus = 1").is_err());
         let mut over = Preset::Calibrated(LcCase::A1).params();
-        over.overlay_toml("c2_kg_s = 0.5\n[gas]\ngamma = 1.3\n").unwrap();
-        assert_eq!((over.c2_kg_s, over.eta_v, over.gas.gamma, over.gas.r_j_kgk), (0.5, 0.75, 1.3, 287.04));
+        over.overlay_toml("c2_kg_s = 0.5\n[gas]\ngamma = 1.3\n")
+            .unwrap();
+        assert_eq!(
+            (over.c2_kg_s, over.eta_v, over.gas.gamma, over.gas.r_j_kgk),
+            (0.5, 0.75, 1.3, 287.04)
+        );
         assert!(over.overlay_toml("nope = 2").is_err());
         assert!(Params::from_toml_str("valve = { table = [[0.0, 0.0], [0.0, 1.0]] }").is_err());
     }

@@ -30,14 +30,33 @@ pub struct Target {
     pub within: bool,
 }
 
-fn target(case: String, quantity: &'static str, po_psig: Option<f64>, paper: f64, ours: f64, tol_abs: f64) -> Target {
-    Target { case, quantity, po_psig, paper, ours, tolerance_pct: 100.0 * tol_abs / paper.abs(), within: (ours - paper).abs() <= tol_abs }
+fn target(
+    case: String,
+    quantity: &'static str,
+    po_psig: Option<f64>,
+    paper: f64,
+    ours: f64,
+    tol_abs: f64,
+) -> Target {
+    Target {
+        case,
+        quantity,
+        po_psig,
+        paper,
+        ours,
+        tolerance_pct: 100.0 * tol_abs / paper.abs(),
+        within: (ours - paper).abs() <= tol_abs,
+    }
 }
 
 /// Least-squares power law `y = a x^b` through `(x, y)` pairs with positive values: returns
 /// `(b, a, r2)` of the log-log fit, or `None` with fewer than two usable points.
 pub fn power_law_fit(points: &[(f64, f64)]) -> Option<(f64, f64, f64)> {
-    let pts: Vec<(f64, f64)> = points.iter().filter(|(x, y)| *x > 0.0 && *y > 0.0 && x.is_finite() && y.is_finite()).map(|(x, y)| (x.ln(), y.ln())).collect();
+    let pts: Vec<(f64, f64)> = points
+        .iter()
+        .filter(|(x, y)| *x > 0.0 && *y > 0.0 && x.is_finite() && y.is_finite())
+        .map(|(x, y)| (x.ln(), y.ln()))
+        .collect();
     if pts.len() < 2 {
         return None;
     }
@@ -52,11 +71,19 @@ pub fn power_law_fit(points: &[(f64, f64)]) -> Option<(f64, f64, f64)> {
     }
     let b = sxy / sxx;
     let a = (my - b * mx).exp();
-    let r2 = if syy == 0.0 { 1.0 } else { (sxy * sxy) / (sxx * syy) };
+    let r2 = if syy == 0.0 {
+        1.0
+    } else {
+        (sxy * sxy) / (sxx * syy)
+    };
     Some((b, a, r2))
 }
 
-fn run(mut p: Params, po_psig: f64, energy_override: Option<crate::params::EnergyClosure>) -> Result<(f64, f64), ModelError> {
+fn run(
+    mut p: Params,
+    po_psig: f64,
+    energy_override: Option<crate::params::EnergyClosure>,
+) -> Result<(f64, f64), ModelError> {
     p.p_o_pa = po_psig * PA_PER_PSI;
     if let Some(e) = energy_override {
         p.energy = e;
@@ -75,10 +102,28 @@ pub const P_ATM_PSI: f64 = 14.7;
 pub fn reproduce(energy: Option<crate::params::EnergyClosure>) -> Result<Vec<Target>, ModelError> {
     let mut rows = Vec::new();
     let ideal = Preset::Ideal.params();
-    for (po, th, e) in [(100.0, 8.8e-3, 18.6), (80.0, 9.8e-3, 14.6), (60.0, 11.3e-3, 10.6)] {
+    for (po, th, e) in [
+        (100.0, 8.8e-3, 18.6),
+        (80.0, 9.8e-3, 14.6),
+        (60.0, 11.3e-3, 10.6),
+    ] {
         let (t, en) = run(ideal.clone(), po, energy)?;
-        rows.push(target(format!("ideal {po} psi"), "t_h_s", Some(po), th, t, 0.03 * th));
-        rows.push(target(format!("ideal {po} psi"), "e_strike_j", Some(po), e, en, 0.20 * e));
+        rows.push(target(
+            format!("ideal {po} psi"),
+            "t_h_s",
+            Some(po),
+            th,
+            t,
+            0.03 * th,
+        ));
+        rows.push(target(
+            format!("ideal {po} psi"),
+            "e_strike_j",
+            Some(po),
+            e,
+            en,
+            0.20 * e,
+        ));
     }
     let mut th_pts = vec![];
     let mut e_pts = vec![];
@@ -90,19 +135,58 @@ pub fn reproduce(energy: Option<crate::params::EnergyClosure>) -> Result<Vec<Tar
     }
     let b_t = power_law_fit(&th_pts).map_or(f64::NAN, |f| f.0);
     let b_e = power_law_fit(&e_pts).map_or(f64::NAN, |f| f.0);
-    rows.push(target("ideal sweep 30..100 psi".into(), "t_h_exponent", None, -0.51, b_t, 0.05));
-    rows.push(target("ideal sweep 30..100 psi".into(), "e_exponent", None, 1.17, b_e, 0.15));
-    for (case, th, e) in [(LcCase::A1, 16.7e-3, 11.22), (LcCase::B1, 17.7e-3, 9.31), (LcCase::C1, 19.9e-3, 7.10)] {
+    rows.push(target(
+        "ideal sweep 30..100 psi".into(),
+        "t_h_exponent",
+        None,
+        -0.51,
+        b_t,
+        0.05,
+    ));
+    rows.push(target(
+        "ideal sweep 30..100 psi".into(),
+        "e_exponent",
+        None,
+        1.17,
+        b_e,
+        0.15,
+    ));
+    for (case, th, e) in [
+        (LcCase::A1, 16.7e-3, 11.22),
+        (LcCase::B1, 17.7e-3, 9.31),
+        (LcCase::C1, 19.9e-3, 7.10),
+    ] {
         let p = Preset::Calibrated(case).params();
         let po = p.p_o_pa / PA_PER_PSI;
         let (t, en) = run(p, po, energy)?;
-        rows.push(target(format!("calibrated {}", case.id()), "t_h_s", Some(po), th, t, 0.05 * th));
-        rows.push(target(format!("calibrated {}", case.id()), "e_strike_j", Some(po), e, en, 0.25 * e));
+        rows.push(target(
+            format!("calibrated {}", case.id()),
+            "t_h_s",
+            Some(po),
+            th,
+            t,
+            0.05 * th,
+        ));
+        rows.push(target(
+            format!("calibrated {}", case.id()),
+            "e_strike_j",
+            Some(po),
+            e,
+            en,
+            0.25 * e,
+        ));
     }
     for (pv0, e) in MARS_PV0_PSIA.iter().zip([26.2, 23.5, 21.1]) {
         let po = pv0 - P_ATM_PSI;
         let (_, en) = run(Preset::Mars.params(), po, energy)?;
-        rows.push(target(format!("mars p_v0 {pv0} psia"), "e_strike_j", Some(po), e, en, 0.15 * e));
+        rows.push(target(
+            format!("mars p_v0 {pv0} psia"),
+            "e_strike_j",
+            Some(po),
+            e,
+            en,
+            0.15 * e,
+        ));
     }
     Ok(rows)
 }
@@ -113,7 +197,9 @@ mod tests {
 
     #[test]
     fn power_law_fit_recovers_exponent() {
-        let pts: Vec<(f64, f64)> = (1..10).map(|i| (i as f64, 3.0 * (i as f64).powf(-0.51))).collect();
+        let pts: Vec<(f64, f64)> = (1..10)
+            .map(|i| (i as f64, 3.0 * (i as f64).powf(-0.51)))
+            .collect();
         let (b, a, r2) = power_law_fit(&pts).unwrap();
         assert!((b + 0.51).abs() < 1e-12 && (a - 3.0).abs() < 1e-12 && (r2 - 1.0).abs() < 1e-12);
         assert!(power_law_fit(&[(1.0, 1.0)]).is_none());
@@ -126,7 +212,11 @@ mod tests {
         let rows = reproduce(None).unwrap();
         assert_eq!(rows.len(), 6 + 2 + 6 + 3);
         for r in &rows {
-            assert!(r.within, "{} {}: paper {} ours {} (tol {:.1} %)", r.case, r.quantity, r.paper, r.ours, r.tolerance_pct);
+            assert!(
+                r.within,
+                "{} {}: paper {} ours {} (tol {:.1} %)",
+                r.case, r.quantity, r.paper, r.ours, r.tolerance_pct
+            );
         }
     }
 }

@@ -114,7 +114,9 @@ const EXPO1: f64 = 0.2 - BETA * 0.75;
 #[derive(Debug, Error, Clone, PartialEq)]
 #[non_exhaustive]
 pub enum IntegratorError {
-    #[error("invalid tolerance: rtol {rtol}, atol {atol} (both must be finite, rtol > 0, atol >= 0)")]
+    #[error(
+        "invalid tolerance: rtol {rtol}, atol {atol} (both must be finite, rtol > 0, atol >= 0)"
+    )]
     InvalidTolerance { rtol: f64, atol: f64 },
     #[error("atol has {got} components, the state has {expected}")]
     AtolLength { got: usize, expected: usize },
@@ -172,7 +174,12 @@ pub struct Stats {
 
 impl Default for Stats {
     fn default() -> Self {
-        Self { rhs_evals: 0, accepted: 0, rejected: 0, min_step: f64::INFINITY }
+        Self {
+            rhs_evals: 0,
+            accepted: 0,
+            rejected: 0,
+            min_step: f64::INFINITY,
+        }
     }
 }
 
@@ -201,7 +208,13 @@ impl<const N: usize> DenseStep<'_, N> {
     }
 }
 
-fn dense_eval<const N: usize>(t_old: f64, t_new: f64, y_old: &SVector<f64, N>, q: &[SVector<f64, N>; 4], t: f64) -> SVector<f64, N> {
+fn dense_eval<const N: usize>(
+    t_old: f64,
+    t_new: f64,
+    y_old: &SVector<f64, N>,
+    q: &[SVector<f64, N>; 4],
+    t: f64,
+) -> SVector<f64, N> {
     let h = t_new - t_old;
     if h == 0.0 {
         return *y_old;
@@ -317,7 +330,11 @@ impl Rk45 {
     /// A copy with a different first step (used to restart after an event without re-estimating).
     pub fn with_first_step(&self, h: f64) -> Self {
         let mut cfg = self.cfg.clone();
-        cfg.first_step = if h.is_finite() && h > 0.0 { Some(h) } else { None };
+        cfg.first_step = if h.is_finite() && h > 0.0 {
+            Some(h)
+        } else {
+            None
+        };
         Self { cfg }
     }
 
@@ -346,7 +363,12 @@ impl Rk45 {
         let atol: SVector<f64, N> = match cfg.atol.len() {
             1 => SVector::from_element(cfg.atol[0]),
             n if n == N => SVector::from_iterator(cfg.atol.iter().copied()),
-            n => return Err(IntegratorError::AtolLength { got: n, expected: N }),
+            n => {
+                return Err(IntegratorError::AtolLength {
+                    got: n,
+                    expected: N,
+                })
+            }
         };
         if y0.iter().any(|v| !v.is_finite()) {
             return Err(IntegratorError::NonFiniteInitialState { t: t0 });
@@ -355,7 +377,13 @@ impl Rk45 {
         let mut t = t0;
         let mut y = y0;
         if t_end == t0 {
-            return Ok(Solution { t, y, stop: StopReason::EndReached, stats, last_h: 0.0 });
+            return Ok(Solution {
+                t,
+                y,
+                stop: StopReason::EndReached,
+                stats,
+                last_h: 0.0,
+            });
         }
         let mut k1 = rhs(t, &y);
         stats.rhs_evals += 1;
@@ -383,7 +411,10 @@ impl Rk45 {
 
         loop {
             if stats.accepted + stats.rejected >= cfg.max_steps {
-                return Err(IntegratorError::TooManySteps { t, max_steps: cfg.max_steps });
+                return Err(IntegratorError::TooManySteps {
+                    t,
+                    max_steps: cfg.max_steps,
+                });
             }
             let h_min = cfg.min_step.max(16.0 * f64::EPSILON * t.abs());
             if h < h_min {
@@ -396,15 +427,26 @@ impl Rk45 {
 
             let k2 = rhs(t + C2 * h_try, &(y + k1 * (h_try * A21)));
             let k3 = rhs(t + C3 * h_try, &(y + (k1 * A31 + k2 * A32) * h_try));
-            let k4 = rhs(t + C4 * h_try, &(y + (k1 * A41 + k2 * A42 + k3 * A43) * h_try));
-            let k5 = rhs(t + C5 * h_try, &(y + (k1 * A51 + k2 * A52 + k3 * A53 + k4 * A54) * h_try));
-            let k6 = rhs(t + h_try, &(y + (k1 * A61 + k2 * A62 + k3 * A63 + k4 * A64 + k5 * A65) * h_try));
+            let k4 = rhs(
+                t + C4 * h_try,
+                &(y + (k1 * A41 + k2 * A42 + k3 * A43) * h_try),
+            );
+            let k5 = rhs(
+                t + C5 * h_try,
+                &(y + (k1 * A51 + k2 * A52 + k3 * A53 + k4 * A54) * h_try),
+            );
+            let k6 = rhs(
+                t + h_try,
+                &(y + (k1 * A61 + k2 * A62 + k3 * A63 + k4 * A64 + k5 * A65) * h_try),
+            );
             let y_new = y + (k1 * B1 + k3 * B3 + k4 * B4 + k5 * B5 + k6 * B6) * h_try;
             let t_new = if last { t_end } else { t + h_try };
             let k7 = rhs(t_new, &y_new);
             stats.rhs_evals += 6;
 
-            let finite = [&k2, &k3, &k4, &k5, &k6, &k7, &y_new].iter().all(|v| v.iter().all(|c| c.is_finite()));
+            let finite = [&k2, &k3, &k4, &k5, &k6, &k7, &y_new]
+                .iter()
+                .all(|v| v.iter().all(|c| c.is_finite()));
             if !finite {
                 stats.rejected += 1;
                 rejected_last = true;
@@ -452,14 +494,17 @@ impl Rk45 {
                     let crosses = match ev.direction {
                         Direction::Rising => g0 < 0.0 && g_new >= 0.0,
                         Direction::Falling => g0 > 0.0 && g_new <= 0.0,
-                        Direction::Either => (g0 < 0.0 && g_new >= 0.0) || (g0 > 0.0 && g_new <= 0.0),
+                        Direction::Either => {
+                            (g0 < 0.0 && g_new >= 0.0) || (g0 > 0.0 && g_new <= 0.0)
+                        }
                     };
                     if crosses {
                         let gfun = |tt: f64| (ev.g)(tt, &dense_eval(t, t_new, &y, &q, tt));
                         let root = brent(gfun, t_lo, t_new, cfg.event_tol, 200).unwrap_or(t_new);
                         // A root within a few tolerances of the solve's start is the event this
                         // solve restarted from, located a hair early: never fire it twice.
-                        let echo = root - t0 <= 4.0 * cfg.event_tol.max(4.0 * f64::EPSILON * t0.abs());
+                        let echo =
+                            root - t0 <= 4.0 * cfg.event_tol.max(4.0 * f64::EPSILON * t0.abs());
                         if !echo && fired.is_none_or(|(_, tr)| root < tr) {
                             fired = Some((i, root));
                         }
@@ -469,19 +514,43 @@ impl Rk45 {
 
                 if let Some((index, t_ev)) = fired {
                     let y_ev = dense_eval(t, t_new, &y, &q, t_ev);
-                    let step = DenseStep { t_old: t, t_new: t_ev, y_old: &y, y_new: &y_ev, q: &q };
+                    let step = DenseStep {
+                        t_old: t,
+                        t_new: t_ev,
+                        y_old: &y,
+                        y_new: &y_ev,
+                        q: &q,
+                    };
                     // The observer sees the truncated step; eval() stays valid on [t, t_ev].
                     observer(&step);
-                    return Ok(Solution { t: t_ev, y: y_ev, stop: StopReason::Event { index }, stats, last_h: h_try });
+                    return Ok(Solution {
+                        t: t_ev,
+                        y: y_ev,
+                        stop: StopReason::Event { index },
+                        stats,
+                        last_h: h_try,
+                    });
                 }
 
-                observer(&DenseStep { t_old: t, t_new, y_old: &y, y_new: &y_new, q: &q });
+                observer(&DenseStep {
+                    t_old: t,
+                    t_new,
+                    y_old: &y,
+                    y_new: &y_new,
+                    q: &q,
+                });
                 last_h = h_try;
                 t = t_new;
                 y = y_new;
                 k1 = k7;
                 if last {
-                    return Ok(Solution { t, y, stop: StopReason::EndReached, stats, last_h });
+                    return Ok(Solution {
+                        t,
+                        y,
+                        stop: StopReason::EndReached,
+                        stats,
+                        last_h,
+                    });
                 }
                 let mut fac = err.max(1e-10).powf(EXPO1) / err_old.powf(BETA);
                 fac = (fac / SAFETY).clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
@@ -517,7 +586,11 @@ where
     let n = N as f64;
     let d0 = (y.component_div(scale).norm_squared() / n).sqrt();
     let d1 = (f0.component_div(scale).norm_squared() / n).sqrt();
-    let h0 = if d0 < 1e-5 || d1 < 1e-5 { 1e-6 } else { 0.01 * d0 / d1 };
+    let h0 = if d0 < 1e-5 || d1 < 1e-5 {
+        1e-6
+    } else {
+        0.01 * d0 / d1
+    };
     let y1 = y + f0 * h0;
     let f1 = rhs(t + h0, &y1);
     stats.rhs_evals += 1;
@@ -549,7 +622,14 @@ mod tests {
         let w = 2.0 * std::f64::consts::PI;
         let s = solver(1e-10, 1e-12);
         let sol = s
-            .solve(|_t, y: &Vector2<f64>| Vector2::new(y[1], -w * w * y[0]), 0.0, Vector2::new(1.0, 0.0), 10.0, &[], &mut |_| {})
+            .solve(
+                |_t, y: &Vector2<f64>| Vector2::new(y[1], -w * w * y[0]),
+                0.0,
+                Vector2::new(1.0, 0.0),
+                10.0,
+                &[],
+                &mut |_| {},
+            )
             .unwrap();
         assert!((sol.y[0] - 1.0).abs() < 1e-8, "x(10) = {}", sol.y[0]);
         assert!(sol.y[1].abs() < 1e-7 * w, "v(10) = {}", sol.y[1]);
@@ -590,7 +670,14 @@ mod tests {
         let floor = |_t: f64, y: &Vector2<f64>| y[0];
         let ev = [Event::new(&floor, Direction::Falling)];
         let sol = s
-            .solve(|_t, y: &Vector2<f64>| Vector2::new(y[1], -g), 0.0, Vector2::new(10.0, 0.0), 5.0, &ev, &mut |_| {})
+            .solve(
+                |_t, y: &Vector2<f64>| Vector2::new(y[1], -g),
+                0.0,
+                Vector2::new(10.0, 0.0),
+                5.0,
+                &ev,
+                &mut |_| {},
+            )
             .unwrap();
         let t_hit = (2.0 * 10.0 / g).sqrt();
         assert_eq!(sol.stop, StopReason::Event { index: 0 });
@@ -600,18 +687,34 @@ mod tests {
         let y1 = Vector2::new(0.0, -sol.y[1]);
         let sol2 = s
             .with_first_step(sol.last_h)
-            .solve(|_t, y: &Vector2<f64>| Vector2::new(y[1], -g), sol.t, y1, 10.0, &ev, &mut |_| {})
+            .solve(
+                |_t, y: &Vector2<f64>| Vector2::new(y[1], -g),
+                sol.t,
+                y1,
+                10.0,
+                &ev,
+                &mut |_| {},
+            )
             .unwrap();
-        assert!((sol2.t - 3.0 * t_hit).abs() < 1e-9, "second bounce at {}", sol2.t);
+        assert!(
+            (sol2.t - 3.0 * t_hit).abs() < 1e-9,
+            "second bounce at {}",
+            sol2.t
+        );
     }
 
     #[test]
     fn max_step_is_respected() {
         let s = Rk45::builder().max_step(0.01).build().unwrap();
         let mut worst: f64 = 0.0;
-        s.solve(|_t, _y: &SVector<f64, 1>| SVector::from([1.0]), 0.0, SVector::from([0.0]), 1.0, &[], &mut |st| {
-            worst = worst.max(st.t_new - st.t_old)
-        })
+        s.solve(
+            |_t, _y: &SVector<f64, 1>| SVector::from([1.0]),
+            0.0,
+            SVector::from([0.0]),
+            1.0,
+            &[],
+            &mut |st| worst = worst.max(st.t_new - st.t_old),
+        )
         .unwrap();
         assert!(worst <= 0.01 + 1e-15);
     }
@@ -620,10 +723,24 @@ mod tests {
     fn non_finite_rhs_is_an_error_not_a_hang() {
         let s = solver(1e-6, 1e-9);
         // Blows up (1/(1-t)) before t_end = 2: non-finite or underflow, never Ok.
-        let r = s.solve(|t, _y: &SVector<f64, 1>| SVector::from([1.0 / (1.0 - t)]), 0.0, SVector::from([0.0]), 2.0, &[], &mut |_| {});
+        let r = s.solve(
+            |t, _y: &SVector<f64, 1>| SVector::from([1.0 / (1.0 - t)]),
+            0.0,
+            SVector::from([0.0]),
+            2.0,
+            &[],
+            &mut |_| {},
+        );
         assert!(r.is_err(), "{r:?}");
         // y' = sqrt(-1) is NaN at once.
-        let r = s.solve(|_t, _y: &SVector<f64, 1>| SVector::from([(-1.0f64).sqrt()]), 0.0, SVector::from([0.0]), 1.0, &[], &mut |_| {});
+        let r = s.solve(
+            |_t, _y: &SVector<f64, 1>| SVector::from([(-1.0f64).sqrt()]),
+            0.0,
+            SVector::from([0.0]),
+            1.0,
+            &[],
+            &mut |_| {},
+        );
         assert_eq!(r.unwrap_err(), IntegratorError::NonFiniteRhs { t: 0.0 });
     }
 
@@ -631,10 +748,33 @@ mod tests {
     fn bad_configuration_is_rejected() {
         assert!(Rk45::builder().rtol(0.0).build().is_err());
         assert!(Rk45::builder().atol(f64::NAN).build().is_err());
-        let s = Rk45::builder().atol_vec(&[1e-9, 1e-9, 1e-9]).build().unwrap();
-        let r = s.solve(|_t, y: &Vector2<f64>| *y, 0.0, Vector2::zeros(), 1.0, &[], &mut |_| {});
-        assert_eq!(r.unwrap_err(), IntegratorError::AtolLength { got: 3, expected: 2 });
-        let r = s.solve(|_t, y: &Vector2<f64>| *y, 1.0, Vector2::zeros(), 0.0, &[], &mut |_| {});
+        let s = Rk45::builder()
+            .atol_vec(&[1e-9, 1e-9, 1e-9])
+            .build()
+            .unwrap();
+        let r = s.solve(
+            |_t, y: &Vector2<f64>| *y,
+            0.0,
+            Vector2::zeros(),
+            1.0,
+            &[],
+            &mut |_| {},
+        );
+        assert_eq!(
+            r.unwrap_err(),
+            IntegratorError::AtolLength {
+                got: 3,
+                expected: 2
+            }
+        );
+        let r = s.solve(
+            |_t, y: &Vector2<f64>| *y,
+            1.0,
+            Vector2::zeros(),
+            0.0,
+            &[],
+            &mut |_| {},
+        );
         assert!(matches!(r, Err(IntegratorError::InvalidInterval { .. })));
     }
 }

@@ -7,7 +7,13 @@
 /// converges superlinearly on smooth functions and never worse than bisection. Stops when the
 /// bracket is narrower than `xtol` (absolute) or `f` is exactly zero. Returns `None` when the
 /// end values do not bracket a root or are not finite.
-pub fn brent(mut f: impl FnMut(f64) -> f64, a: f64, b: f64, xtol: f64, max_iter: usize) -> Option<f64> {
+pub fn brent(
+    mut f: impl FnMut(f64) -> f64,
+    a: f64,
+    b: f64,
+    xtol: f64,
+    max_iter: usize,
+) -> Option<f64> {
     let (mut a, mut b) = (a, b);
     let (mut fa, mut fb) = (f(a), f(b));
     if !fa.is_finite() || !fb.is_finite() {

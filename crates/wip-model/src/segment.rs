@@ -57,9 +57,20 @@ impl Segment<'_> {
         loop {
             if self.open_at_pa.is_some() && x[ix::P_V] >= open_at {
                 // Already above the opening pressure: the valve opens at once.
-                return Ok(SegmentResult { t, x, h, contact, end: SegmentEnd::Opening, stats });
+                return Ok(SegmentResult {
+                    t,
+                    x,
+                    h,
+                    contact,
+                    end: SegmentEnd::Opening,
+                    stats,
+                });
             }
-            let regime = Regime { opening: self.opening, exhaust: self.exhaust, contact };
+            let regime = Regime {
+                opening: self.opening,
+                exhaust: self.exhaust,
+                contact,
+            };
             // Events of this regime: [wall boundary events..., opening].
             let mut evs: Vec<Event<'_, 7>> = Vec::with_capacity(3);
             match contact {
@@ -74,22 +85,41 @@ impl Segment<'_> {
             if self.open_at_pa.is_some() {
                 evs.push(Event::new(&open_g, Direction::Rising));
             }
-            let sol = self.solver.with_first_step(h.min(self.solver.max_step())).solve(
-                |tt, xx: &State| drill.rhs(tt, xx, &regime),
-                t,
-                x,
-                self.t_end,
-                &evs,
-                &mut |st| observer(st, &regime),
-            )?;
+            let sol = self
+                .solver
+                .with_first_step(h.min(self.solver.max_step()))
+                .solve(
+                    |tt, xx: &State| drill.rhs(tt, xx, &regime),
+                    t,
+                    x,
+                    self.t_end,
+                    &evs,
+                    &mut |st| observer(st, &regime),
+                )?;
             stats += sol.stats;
             h = sol.last_h;
             t = sol.t;
             x = sol.y;
             match sol.stop {
-                StopReason::EndReached => return Ok(SegmentResult { t, x, h, contact, end: SegmentEnd::EndReached, stats }),
+                StopReason::EndReached => {
+                    return Ok(SegmentResult {
+                        t,
+                        x,
+                        h,
+                        contact,
+                        end: SegmentEnd::EndReached,
+                        stats,
+                    })
+                }
                 StopReason::Event { index } if index == open_ix => {
-                    return Ok(SegmentResult { t, x, h, contact, end: SegmentEnd::Opening, stats });
+                    return Ok(SegmentResult {
+                        t,
+                        x,
+                        h,
+                        contact,
+                        end: SegmentEnd::Opening,
+                        stats,
+                    });
                 }
                 StopReason::Event { index } => {
                     let (next, struck) = match (contact, index) {
@@ -99,7 +129,14 @@ impl Segment<'_> {
                     };
                     contact = next;
                     if struck {
-                        return Ok(SegmentResult { t, x, h, contact, end: SegmentEnd::Strike, stats });
+                        return Ok(SegmentResult {
+                            t,
+                            x,
+                            h,
+                            contact,
+                            end: SegmentEnd::Strike,
+                            stats,
+                        });
                     }
                 }
             }

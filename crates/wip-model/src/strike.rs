@@ -11,8 +11,8 @@ use crate::hammer::Contact;
 use crate::params::ParamError;
 use crate::rk45::{IntegratorError, Rk45, Stats};
 use crate::segment::{Segment, SegmentEnd};
-use crate::trace::Sampler;
 pub use crate::trace::Sample;
+use crate::trace::Sampler;
 
 /// Default relative tolerance of model runs. At 1e-8 the strike time is converged to 1e-6 and the
 /// energy to 1e-5 relative (against 1e-11, see `tolerance_convergence` below; measured 4e-8 and
@@ -26,18 +26,39 @@ pub enum ModelError {
     #[error(transparent)]
     Params(#[from] ParamError),
     #[error("integrator failed in cycle {cycle} ({phase}): {source}")]
-    Integrator { cycle: usize, phase: &'static str, source: IntegratorError },
+    Integrator {
+        cycle: usize,
+        phase: &'static str,
+        source: IntegratorError,
+    },
     #[error("cycle {cycle}: the vent did not reach the opening pressure {p_open_pa:.0} Pa within {waited_s} s after t = {t_s} s (mdot_in too small?)")]
-    NoOpening { cycle: usize, t_s: f64, p_open_pa: f64, waited_s: f64 },
+    NoOpening {
+        cycle: usize,
+        t_s: f64,
+        p_open_pa: f64,
+        waited_s: f64,
+    },
     #[error("invalid option `{name}` = {value}: {why}")]
-    Option { name: &'static str, value: f64, why: &'static str },
+    Option {
+        name: &'static str,
+        value: f64,
+        why: &'static str,
+    },
 }
 
 /// The configured integrator for a model run: `rtol`, and `atol_i = rtol * scale_i` with the
 /// natural scales `[p_atm, rho_atm, rho_atm, rho_atm, L_max, 1 m/s, T_0atm]`.
 pub fn model_solver(drill: &Drill, rtol: f64, max_step_s: f64) -> Result<Rk45, ModelError> {
     let p = &drill.params;
-    let scales = [p.p_atm_pa, drill.rho_atm, drill.rho_atm, drill.rho_atm, drill.l_max_m, 1.0, p.t_0atm_k];
+    let scales = [
+        p.p_atm_pa,
+        drill.rho_atm,
+        drill.rho_atm,
+        drill.rho_atm,
+        drill.l_max_m,
+        1.0,
+        p.t_0atm_k,
+    ];
     let atol: Vec<f64> = scales.iter().map(|s| rtol * s).collect();
     Rk45::builder()
         .rtol(rtol)
@@ -45,7 +66,11 @@ pub fn model_solver(drill: &Drill, rtol: f64, max_step_s: f64) -> Result<Rk45, M
         .max_step(max_step_s)
         .min_step(1e-15)
         .build()
-        .map_err(|e| ModelError::Integrator { cycle: 0, phase: "setup", source: e })
+        .map_err(|e| ModelError::Integrator {
+            cycle: 0,
+            phase: "setup",
+            source: e,
+        })
 }
 
 /// Options of a single-strike run.
@@ -63,7 +88,12 @@ pub struct StrikeOptions {
 
 impl Default for StrikeOptions {
     fn default() -> Self {
-        Self { rtol: DEFAULT_RTOL, sample_rate_hz: None, t_end_s: None, late_window_s: 0.1 }
+        Self {
+            rtol: DEFAULT_RTOL,
+            sample_rate_hz: None,
+            t_end_s: None,
+            late_window_s: 0.1,
+        }
     }
 }
 
@@ -91,7 +121,10 @@ pub(crate) struct PeakTracker {
 
 impl PeakTracker {
     pub fn new() -> Self {
-        Self { p_pa: f64::NEG_INFINITY, t_s: 0.0 }
+        Self {
+            p_pa: f64::NEG_INFINITY,
+            t_s: 0.0,
+        }
     }
     pub fn step(&mut self, drill: &Drill, st: &crate::rk45::DenseStep<'_, 7>) {
         let r = drill.params.gas.r_j_kgk;
@@ -108,18 +141,31 @@ impl PeakTracker {
 }
 
 /// Simulate one strike from the drill's parameters (`p_o`, `y0`, `t_close`, valve law).
-pub fn simulate_strike(drill: &Drill, opts: &StrikeOptions, sink: &mut dyn FnMut(&Sample)) -> Result<StrikeResult, ModelError> {
+pub fn simulate_strike(
+    drill: &Drill,
+    opts: &StrikeOptions,
+    sink: &mut dyn FnMut(&Sample),
+) -> Result<StrikeResult, ModelError> {
     let p = &drill.params;
     let opening = drill.nominal_opening(0.0);
     let x0 = drill.initial_state(p.p_o_pa, p.y0_m);
     let solver = model_solver(drill, opts.rtol, f64::INFINITY)?;
     let mut sampler = opts.sample_rate_hz.map(|r| Sampler::new(r, sink));
     if let Some(s) = sampler.as_mut() {
-        s.start(drill, 0.0, &x0, &Regime::at(drill, &x0, Some(opening), ExhaustMode::Dynamic));
+        s.start(
+            drill,
+            0.0,
+            &x0,
+            &Regime::at(drill, &x0, Some(opening), ExhaustMode::Dynamic),
+        );
     }
     let mut peak = PeakTracker::new();
     let mut stats = Stats::default();
-    let fail = |source| ModelError::Integrator { cycle: 0, phase: "strike", source };
+    let fail = |source| ModelError::Integrator {
+        cycle: 0,
+        phase: "strike",
+        source,
+    };
     let (mut t, mut x, mut h) = (0.0, x0, 0.0);
     let mut contact = Contact::at(x0[ix::Y], drill.l_max_m);
     let mut strike: Option<(f64, f64)> = None;
@@ -135,7 +181,11 @@ pub fn simulate_strike(drill: &Drill, opts: &StrikeOptions, sink: &mut dyn FnMut
             solver: &solver,
             opening: valve_open.then_some(opening),
             exhaust: ExhaustMode::Dynamic,
-            t_end: if valve_open { opening.t_close_s.min(t_end) } else { t_end },
+            t_end: if valve_open {
+                opening.t_close_s.min(t_end)
+            } else {
+                t_end
+            },
             await_strike: strike.is_none(),
             open_at_pa: None,
         };
@@ -156,7 +206,11 @@ pub fn simulate_strike(drill: &Drill, opts: &StrikeOptions, sink: &mut dyn FnMut
             strike = Some((t, x[ix::YDOT]));
             // Without a trace the run ends at the strike: the reported p_h peak is the stroke's
             // (event B precedes the strike C in the paper's normal sequence).
-            t_end = if sampler.is_some() { opts.t_end_s.unwrap_or(opening.t_close_s.max(t) + 0.01) } else { t };
+            t_end = if sampler.is_some() {
+                opts.t_end_s.unwrap_or(opening.t_close_s.max(t) + 0.01)
+            } else {
+                t
+            };
         }
     }
 
@@ -181,7 +235,15 @@ mod tests {
 
     fn strike(p: crate::params::Params, rtol: f64) -> StrikeResult {
         let d = Drill::new(p).unwrap();
-        simulate_strike(&d, &StrikeOptions { rtol, ..Default::default() }, &mut |_| {}).unwrap()
+        simulate_strike(
+            &d,
+            &StrikeOptions {
+                rtol,
+                ..Default::default()
+            },
+            &mut |_| {},
+        )
+        .unwrap()
     }
 
     /// The strike at rtol 1e-8 agrees with rtol 1e-11 to 1e-6 relative in t_h and 1e-5 in E
@@ -213,14 +275,27 @@ mod tests {
     /// (`orifice_r_lam = 1`) t_h and E agree to 1e-4 relative for every preset.
     #[test]
     fn laminar_transition_leaves_strikes_unchanged() {
-        for preset in [Preset::Ideal, Preset::Mars, Preset::Calibrated(crate::params::LcCase::A1), Preset::Calibrated(crate::params::LcCase::C1)] {
+        for preset in [
+            Preset::Ideal,
+            Preset::Mars,
+            Preset::Calibrated(crate::params::LcCase::A1),
+            Preset::Calibrated(crate::params::LcCase::C1),
+        ] {
             let reg = strike(preset.params(), DEFAULT_RTOL);
             let mut exact = preset.params();
             exact.orifice_r_lam = 1.0;
             let exact = strike(exact, DEFAULT_RTOL);
             let rel = |a: f64, b: f64| ((a - b) / b).abs();
-            assert!(rel(reg.t_h_s.unwrap(), exact.t_h_s.unwrap()) < 1e-4, "{preset:?}");
-            assert!(rel(reg.e_strike_j, exact.e_strike_j) < 1e-4, "{preset:?}: {} vs {}", reg.e_strike_j, exact.e_strike_j);
+            assert!(
+                rel(reg.t_h_s.unwrap(), exact.t_h_s.unwrap()) < 1e-4,
+                "{preset:?}"
+            );
+            assert!(
+                rel(reg.e_strike_j, exact.e_strike_j) < 1e-4,
+                "{preset:?}: {} vs {}",
+                reg.e_strike_j,
+                exact.e_strike_j
+            );
         }
     }
 

@@ -27,7 +27,11 @@ pub struct Sampler<'s> {
 
 impl<'s> Sampler<'s> {
     pub fn new(rate_hz: f64, sink: &'s mut dyn FnMut(&Sample)) -> Self {
-        Self { rate_hz, next_n: 0, sink }
+        Self {
+            rate_hz,
+            next_n: 0,
+            sink,
+        }
     }
 
     fn t_of(&self, n: u64) -> f64 {

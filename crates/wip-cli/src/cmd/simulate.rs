@@ -19,7 +19,10 @@ use clap::ValueEnum;
 use rayon::prelude::*;
 use serde_json::json;
 use wip_model::reproduce::{power_law_fit, reproduce};
-use wip_model::{simulate_cycles, simulate_strike, CycleConfig, CycleInputs, Drill, EnergyClosure, Params, Preset, Sample, StrikeOptions, StrikeTruth, PA_PER_PSI};
+use wip_model::{
+    simulate_cycles, simulate_strike, CycleConfig, CycleInputs, Drill, EnergyClosure, Params,
+    Preset, Sample, StrikeOptions, StrikeTruth, PA_PER_PSI,
+};
 
 use crate::io::table::{Cell, Kind, TableWriter};
 
@@ -128,8 +131,10 @@ fn param_name(name: &str) -> &str {
 fn build_params(a: &Args) -> Result<Params> {
     let mut p = a.preset.params();
     if let Some(path) = &a.params {
-        let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
-        p.overlay_toml(&text).with_context(|| format!("{}", path.display()))?;
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("{}: cannot read", path.display()))?;
+        p.overlay_toml(&text)
+            .with_context(|| format!("{}", path.display()))?;
     }
     if let Some(e) = a.energy {
         p.energy = e.into();
@@ -138,14 +143,20 @@ fn build_params(a: &Args) -> Result<Params> {
         p.set("p_o_psig", &po.to_string()).context("--po")?;
     }
     for kv in &a.set {
-        let (k, v) = kv.split_once('=').with_context(|| format!("--set {kv}: expected NAME=VALUE"))?;
-        p.set(param_name(k.trim()), v).with_context(|| format!("--set {kv}"))?;
+        let (k, v) = kv
+            .split_once('=')
+            .with_context(|| format!("--set {kv}: expected NAME=VALUE"))?;
+        p.set(param_name(k.trim()), v)
+            .with_context(|| format!("--set {kv}"))?;
     }
     Ok(p)
 }
 
 pub fn run(a: Args) -> Result<ExitCode> {
-    let modes = [a.reproduce, !a.sweep.is_empty(), a.strikes.is_some()].iter().filter(|m| **m).count();
+    let modes = [a.reproduce, !a.sweep.is_empty(), a.strikes.is_some()]
+        .iter()
+        .filter(|m| **m)
+        .count();
     if modes > 1 {
         bail!("--reproduce, --sweep and --strikes are separate modes; give one");
     }
@@ -217,7 +228,12 @@ impl TraceSink {
             Some(p) => Some(TableWriter::create(p, &TRACE_SCHEMA, comments)?),
             None => None,
         };
-        Ok(Self { table, err: None, p_atm, wob_n })
+        Ok(Self {
+            table,
+            err: None,
+            p_atm,
+            wob_n,
+        })
     }
     fn push(&mut self, s: &Sample) {
         if self.err.is_some() {
@@ -247,8 +263,17 @@ impl TraceSink {
 fn run_single(a: &Args, params: Params) -> Result<ExitCode> {
     let p_atm = params.p_atm_pa;
     let drill = Drill::new(params.clone())?;
-    let opts = StrikeOptions { rtol: a.rtol, sample_rate_hz: a.out.as_ref().map(|_| a.rate), ..Default::default() };
-    let mut sink = TraceSink::new(a.out.as_ref(), &header_comments(a, &params, "single strike"), p_atm, a.wob_n)?;
+    let opts = StrikeOptions {
+        rtol: a.rtol,
+        sample_rate_hz: a.out.as_ref().map(|_| a.rate),
+        ..Default::default()
+    };
+    let mut sink = TraceSink::new(
+        a.out.as_ref(),
+        &header_comments(a, &params, "single strike"),
+        p_atm,
+        a.wob_n,
+    )?;
     let r = simulate_strike(&drill, &opts, &mut |s| sink.push(s))?;
     let rows = sink.finish()?;
     let po = params.p_o_pa / PA_PER_PSI;
@@ -268,7 +293,11 @@ fn run_single(a: &Args, params: Params) -> Result<ExitCode> {
         });
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
-        println!("wip simulate: preset {}, p_o {po:.2} psig, energy closure {:?}", a.preset.name(), params.energy);
+        println!(
+            "wip simulate: preset {}, p_o {po:.2} psig, energy closure {:?}",
+            a.preset.name(),
+            params.energy
+        );
         match r.t_h_s {
             Some(t) => {
                 println!("  strike time t_h       {:>10.4} ms", t * 1e3);
@@ -277,10 +306,18 @@ fn run_single(a: &Args, params: Params) -> Result<ExitCode> {
             }
             None => println!("  no strike: the hammer did not reach the bit"),
         }
-        println!("  peak p_h              {:>10.2} psig at {:.3} ms", psig(r.p_h_peak_pa, p_atm), r.t_pkh_s * 1e3);
+        println!(
+            "  peak p_h              {:>10.2} psig at {:.3} ms",
+            psig(r.p_h_peak_pa, p_atm),
+            r.t_pkh_s * 1e3
+        );
         println!("  rhs evaluations       {:>10}", r.stats.rhs_evals);
         if let Some(out) = &a.out {
-            println!("  trace: {rows} samples at {} Hz -> {}", a.rate, out.display());
+            println!(
+                "  trace: {rows} samples at {} Hz -> {}",
+                a.rate,
+                out.display()
+            );
         }
     }
     Ok(ExitCode::SUCCESS)
@@ -298,46 +335,100 @@ fn run_reproduce(a: &Args) -> Result<ExitCode> {
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         println!("Reproduction of the paper's model results (SPEC §2.4), parameters as tabulated, energy closure {:?}", energy.unwrap_or(EnergyClosure::Paper));
-        println!("{:<26} {:<13} {:>8} {:>10} {:>10} {:>8} {:>7}  ", "case", "quantity", "p_o psig", "paper", "ours", "diff", "tol");
+        println!(
+            "{:<26} {:<13} {:>8} {:>10} {:>10} {:>8} {:>7}  ",
+            "case", "quantity", "p_o psig", "paper", "ours", "diff", "tol"
+        );
         for r in &rows {
             let (paper, ours) = match r.quantity {
-                "t_h_s" => (format!("{:.2} ms", r.paper * 1e3), format!("{:.2} ms", r.ours * 1e3)),
+                "t_h_s" => (
+                    format!("{:.2} ms", r.paper * 1e3),
+                    format!("{:.2} ms", r.ours * 1e3),
+                ),
                 "e_strike_j" => (format!("{:.2} J", r.paper), format!("{:.2} J", r.ours)),
                 _ => (format!("{:.3}", r.paper), format!("{:.3}", r.ours)),
             };
-            let diff = if r.quantity.ends_with("exponent") { format!("{:+.3}", r.ours - r.paper) } else { format!("{:+.1} %", 100.0 * (r.ours - r.paper) / r.paper) };
-            let tol = if r.quantity.ends_with("exponent") { format!("±{:.2}", r.tolerance_pct * r.paper.abs() / 100.0) } else { format!("±{:.0} %", r.tolerance_pct) };
-            let po = r.po_psig.map_or("30..100".to_string(), |p| format!("{p:.2}"));
-            println!("{:<26} {:<13} {:>8} {:>10} {:>10} {:>8} {:>7}  {}", r.case, r.quantity, po, paper, ours, diff, tol, if r.within { "ok" } else { "MISS" });
+            let diff = if r.quantity.ends_with("exponent") {
+                format!("{:+.3}", r.ours - r.paper)
+            } else {
+                format!("{:+.1} %", 100.0 * (r.ours - r.paper) / r.paper)
+            };
+            let tol = if r.quantity.ends_with("exponent") {
+                format!("±{:.2}", r.tolerance_pct * r.paper.abs() / 100.0)
+            } else {
+                format!("±{:.0} %", r.tolerance_pct)
+            };
+            let po = r
+                .po_psig
+                .map_or("30..100".to_string(), |p| format!("{p:.2}"));
+            println!(
+                "{:<26} {:<13} {:>8} {:>10} {:>10} {:>8} {:>7}  {}",
+                r.case,
+                r.quantity,
+                po,
+                paper,
+                ours,
+                diff,
+                tol,
+                if r.within { "ok" } else { "MISS" }
+            );
         }
-        println!("{} of {} rows within tolerance", rows.iter().filter(|r| r.within).count(), rows.len());
+        println!(
+            "{} of {} rows within tolerance",
+            rows.iter().filter(|r| r.within).count(),
+            rows.len()
+        );
     }
-    Ok(if all { ExitCode::SUCCESS } else { ExitCode::from(1) })
+    Ok(if all {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
 }
 
 /// `NAME=START:STOP:STEP` -> (name, values).
 fn parse_sweep(s: &str) -> Result<(String, Vec<f64>)> {
-    let (name, range) = s.split_once('=').with_context(|| format!("--sweep {s}: expected NAME=START:STOP:STEP"))?;
+    let (name, range) = s
+        .split_once('=')
+        .with_context(|| format!("--sweep {s}: expected NAME=START:STOP:STEP"))?;
     let parts: Vec<&str> = range.split(':').collect();
-    let [a, b, c] = parts.as_slice() else { bail!("--sweep {s}: expected START:STOP:STEP") };
-    let num = |x: &str| x.trim().parse::<f64>().with_context(|| format!("--sweep {s}: `{x}` is not a number"));
+    let [a, b, c] = parts.as_slice() else {
+        bail!("--sweep {s}: expected START:STOP:STEP")
+    };
+    let num = |x: &str| {
+        x.trim()
+            .parse::<f64>()
+            .with_context(|| format!("--sweep {s}: `{x}` is not a number"))
+    };
     let (start, stop, step) = (num(a)?, num(b)?, num(c)?);
-    if !(step.is_finite() && step != 0.0 && start.is_finite() && stop.is_finite()) || (stop - start) / step < 0.0 {
+    if !(step.is_finite() && step != 0.0 && start.is_finite() && stop.is_finite())
+        || (stop - start) / step < 0.0
+    {
         bail!("--sweep {s}: STEP must be non-zero and lead from START to STOP");
     }
     let n = ((stop - start) / step + 1e-9).floor() as usize + 1;
     if n > 100_000 {
         bail!("--sweep {s}: {n} points is too many (at most 100000)");
     }
-    Ok((name.trim().to_string(), (0..n).map(|i| start + step * i as f64).collect()))
+    Ok((
+        name.trim().to_string(),
+        (0..n).map(|i| start + step * i as f64).collect(),
+    ))
 }
 
 fn run_sweep(a: &Args, base: Params) -> Result<ExitCode> {
-    let axes: Vec<(String, Vec<f64>)> = a.sweep.iter().map(|s| parse_sweep(s)).collect::<Result<_>>()?;
+    let axes: Vec<(String, Vec<f64>)> = a
+        .sweep
+        .iter()
+        .map(|s| parse_sweep(s))
+        .collect::<Result<_>>()?;
     // Cartesian grid, first axis slowest.
     let mut grid: Vec<Vec<f64>> = vec![vec![]];
     for (_, vals) in &axes {
-        grid = grid.into_iter().flat_map(|pt| vals.iter().map(move |v| [pt.clone(), vec![*v]].concat())).collect();
+        grid = grid
+            .into_iter()
+            .flat_map(|pt| vals.iter().map(move |v| [pt.clone(), vec![*v]].concat()))
+            .collect();
     }
     // Validate every point's parameters before any work.
     let points: Vec<Params> = grid
@@ -345,13 +436,20 @@ fn run_sweep(a: &Args, base: Params) -> Result<ExitCode> {
         .map(|pt| {
             let mut p = base.clone();
             for ((name, _), v) in axes.iter().zip(pt) {
-                p.set(param_name(name), &v.to_string()).with_context(|| format!("--sweep {name}={v}"))?;
+                p.set(param_name(name), &v.to_string())
+                    .with_context(|| format!("--sweep {name}={v}"))?;
             }
             Ok(p)
         })
         .collect::<Result<_>>()?;
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(a.threads.unwrap_or(0)).build().context("thread pool")?;
-    let opts = StrikeOptions { rtol: a.rtol, ..Default::default() };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(a.threads.unwrap_or(0))
+        .build()
+        .context("thread pool")?;
+    let opts = StrikeOptions {
+        rtol: a.rtol,
+        ..Default::default()
+    };
     let results: Vec<_> = pool.install(|| {
         points
             .par_iter()
@@ -368,20 +466,42 @@ fn run_sweep(a: &Args, base: Params) -> Result<ExitCode> {
         rows.push((pt.clone(), r));
     }
     let (t_exp, e_exp) = if axes.len() == 1 {
-        let th: Vec<(f64, f64)> = rows.iter().filter_map(|(pt, r)| r.t_h_s.map(|t| (pt[0], t))).collect();
+        let th: Vec<(f64, f64)> = rows
+            .iter()
+            .filter_map(|(pt, r)| r.t_h_s.map(|t| (pt[0], t)))
+            .collect();
         let e: Vec<(f64, f64)> = rows.iter().map(|(pt, r)| (pt[0], r.e_strike_j)).collect();
-        (power_law_fit(&th).map(|f| f.0), power_law_fit(&e).map(|f| f.0))
+        (
+            power_law_fit(&th).map(|f| f.0),
+            power_law_fit(&e).map(|f| f.0),
+        )
     } else {
         (None, None)
     };
     let names: Vec<&str> = axes.iter().map(|(n, _)| n.as_str()).collect();
     if let Some(out) = &a.out {
         let mut schema: Vec<(&str, Kind)> = names.iter().map(|n| (*n, Kind::F64)).collect();
-        schema.extend([("t_h_s", Kind::OptF64), ("e_strike_j", Kind::F64), ("v_strike_mps", Kind::F64), ("p_h_peak_psig", Kind::F64), ("rhs_evals", Kind::I64)]);
-        let mut t = TableWriter::create(out, &schema, &header_comments(a, &base, &format!("sweep {}", a.sweep.join(" "))))?;
+        schema.extend([
+            ("t_h_s", Kind::OptF64),
+            ("e_strike_j", Kind::F64),
+            ("v_strike_mps", Kind::F64),
+            ("p_h_peak_psig", Kind::F64),
+            ("rhs_evals", Kind::I64),
+        ]);
+        let mut t = TableWriter::create(
+            out,
+            &schema,
+            &header_comments(a, &base, &format!("sweep {}", a.sweep.join(" "))),
+        )?;
         for (pt, r) in &rows {
             let mut cells: Vec<Cell> = pt.iter().map(|v| Cell::F(*v)).collect();
-            cells.extend([Cell::OptF(r.t_h_s), Cell::F(r.e_strike_j), Cell::F(r.v_strike_m_s), Cell::F(psig(r.p_h_peak_pa, p_atm)), Cell::I(r.stats.rhs_evals as i64)]);
+            cells.extend([
+                Cell::OptF(r.t_h_s),
+                Cell::F(r.e_strike_j),
+                Cell::F(r.v_strike_m_s),
+                Cell::F(psig(r.p_h_peak_pa, p_atm)),
+                Cell::I(r.stats.rhs_evals as i64),
+            ]);
             t.write_row(&cells)?;
         }
         t.finish()?;
@@ -401,19 +521,49 @@ fn run_sweep(a: &Args, base: Params) -> Result<ExitCode> {
                 serde_json::Value::Object(m)
             })
             .collect();
-        println!("{}", serde_json::to_string_pretty(&json!({"rows": jrows, "t_h_exponent": t_exp, "e_exponent": e_exp}))?);
+        println!(
+            "{}",
+            serde_json::to_string_pretty(
+                &json!({"rows": jrows, "t_h_exponent": t_exp, "e_exponent": e_exp})
+            )?
+        );
     } else {
-        println!("wip simulate --sweep: preset {}, {} points", a.preset.name(), rows.len());
+        println!(
+            "wip simulate --sweep: preset {}, {} points",
+            a.preset.name(),
+            rows.len()
+        );
         let head: Vec<String> = names.iter().map(|n| format!("{n:>12}")).collect();
-        println!("{} {:>10} {:>9} {:>9} {:>12}", head.join(" "), "t_h ms", "E J", "v m/s", "p_h pk psig");
+        println!(
+            "{} {:>10} {:>9} {:>9} {:>12}",
+            head.join(" "),
+            "t_h ms",
+            "E J",
+            "v m/s",
+            "p_h pk psig"
+        );
         for (pt, r) in &rows {
             let vals: Vec<String> = pt.iter().map(|v| format!("{v:>12.6}")).collect();
-            let th = r.t_h_s.map_or("-".to_string(), |t| format!("{:.4}", t * 1e3));
-            println!("{} {:>10} {:>9.3} {:>9.3} {:>12.2}", vals.join(" "), th, r.e_strike_j, r.v_strike_m_s, psig(r.p_h_peak_pa, p_atm));
+            let th = r
+                .t_h_s
+                .map_or("-".to_string(), |t| format!("{:.4}", t * 1e3));
+            println!(
+                "{} {:>10} {:>9.3} {:>9.3} {:>12.2}",
+                vals.join(" "),
+                th,
+                r.e_strike_j,
+                r.v_strike_m_s,
+                psig(r.p_h_peak_pa, p_atm)
+            );
         }
         if axes.len() == 1 {
             let f = |x: Option<f64>| x.map_or("n/a".to_string(), |b| format!("{b:+.3}"));
-            println!("power-law fits against {}: t_h ~ x^{}, E ~ x^{}", names[0], f(t_exp), f(e_exp));
+            println!(
+                "power-law fits against {}: t_h ~ x^{}, E ~ x^{}",
+                names[0],
+                f(t_exp),
+                f(e_exp)
+            );
         }
     }
     Ok(ExitCode::SUCCESS)
@@ -436,7 +586,8 @@ impl Rng {
     }
     /// Standard normal truncated to ±3.
     fn normal3(&mut self) -> f64 {
-        let z = (-2.0 * self.uniform().ln()).sqrt() * (2.0 * std::f64::consts::PI * self.uniform()).cos();
+        let z = (-2.0 * self.uniform().ln()).sqrt()
+            * (2.0 * std::f64::consts::PI * self.uniform()).cos();
         z.clamp(-3.0, 3.0)
     }
 }
@@ -468,11 +619,17 @@ fn truth_row(s: &StrikeTruth) -> [Cell; 9] {
 }
 
 fn run_cycles(a: &Args, params: Params, n: usize) -> Result<ExitCode> {
-    let Some(truth_path) = &a.truth else { bail!("--strikes needs --truth FILE for the per-strike truth table") };
+    let Some(truth_path) = &a.truth else {
+        bail!("--strikes needs --truth FILE for the per-strike truth table")
+    };
     if n == 0 {
         bail!("--strikes 0: nothing to simulate");
     }
-    if a.po_scatter_psi < 0.0 || a.t_close_scatter_ms < 0.0 || !a.po_scatter_psi.is_finite() || !a.t_close_scatter_ms.is_finite() {
+    if a.po_scatter_psi < 0.0
+        || a.t_close_scatter_ms < 0.0
+        || !a.po_scatter_psi.is_finite()
+        || !a.t_close_scatter_ms.is_finite()
+    {
         bail!("scatter must be finite and >= 0");
     }
     let p_atm = params.p_atm_pa;
@@ -483,9 +640,18 @@ fn run_cycles(a: &Args, params: Params, n: usize) -> Result<ExitCode> {
     let mut inputs = move |_k: usize| {
         let dp = po_sd * rng.normal3();
         let dt = tc_sd * rng.normal3();
-        CycleInputs { p_open_pa: (nominal.p_open_pa + dp).max(PA_PER_PSI), t_close_s: (nominal.t_close_s + dt).max(1e-3), ..nominal }
+        CycleInputs {
+            p_open_pa: (nominal.p_open_pa + dp).max(PA_PER_PSI),
+            t_close_s: (nominal.t_close_s + dt).max(1e-3),
+            ..nominal
+        }
     };
-    let cfg = CycleConfig { n_cycles: n, rtol: a.rtol, sample_rate_hz: a.out.as_ref().map(|_| a.rate), ..Default::default() };
+    let cfg = CycleConfig {
+        n_cycles: n,
+        rtol: a.rtol,
+        sample_rate_hz: a.out.as_ref().map(|_| a.rate),
+        ..Default::default()
+    };
     let comments = header_comments(a, &params, &format!("{n} cycles"));
     let mut sink = TraceSink::new(a.out.as_ref(), &comments, p_atm, a.wob_n)?;
     let started = std::time::Instant::now();
@@ -507,10 +673,19 @@ fn run_cycles(a: &Args, params: Params, n: usize) -> Result<ExitCode> {
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         println!("wip simulate: preset {}, {n} cycles in {:.3} simulated s ({:.1} simulated s per wall s)", a.preset.name(), run.t_end_s, run.t_end_s / wall.max(1e-9));
-        println!("  strikes {} (mean E {:.3} J, mean strike rate {:.2} Hz)", struck.len(), mean_e, n as f64 / run.t_end_s);
+        println!(
+            "  strikes {} (mean E {:.3} J, mean strike rate {:.2} Hz)",
+            struck.len(),
+            mean_e,
+            n as f64 / run.t_end_s
+        );
         println!("  truth -> {}", truth_path.display());
         if let Some(out) = &a.out {
-            println!("  telemetry: {rows} samples at {} Hz -> {}", a.rate, out.display());
+            println!(
+                "  telemetry: {rows} samples at {} Hz -> {}",
+                a.rate,
+                out.display()
+            );
         }
     }
     Ok(ExitCode::SUCCESS)
@@ -526,7 +701,10 @@ mod tests {
         assert_eq!(n, "p_o_psig");
         assert_eq!(v.len(), 15);
         assert_eq!((v[0], v[14]), (30.0, 100.0));
-        assert_eq!(parse_sweep("x=1:0.5:-0.25").unwrap().1, vec![1.0, 0.75, 0.5]);
+        assert_eq!(
+            parse_sweep("x=1:0.5:-0.25").unwrap().1,
+            vec![1.0, 0.75, 0.5]
+        );
         for bad in ["x=1:2", "x1:2:3", "x=1:2:0", "x=1:2:-1", "x=a:2:1"] {
             assert!(parse_sweep(bad).is_err(), "{bad}");
         }
@@ -543,6 +721,9 @@ mod tests {
         let mean = xs.iter().sum::<f64>() / 1000.0;
         let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / 999.0;
         // 1000 normals: mean within 4 standard errors (0.13), variance within 15 %.
-        assert!(mean.abs() < 0.13 && (var - 1.0).abs() < 0.15, "{mean} {var}");
+        assert!(
+            mean.abs() < 0.13 && (var - 1.0).abs() < 0.15,
+            "{mean} {var}"
+        );
     }
 }

@@ -18,11 +18,25 @@ pub struct AtomicFile {
 
 impl AtomicFile {
     pub fn create(target: &Path) -> Result<Self> {
-        let dir = target.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-        let name = target.file_name().with_context(|| format!("{}: not a file path", target.display()))?;
-        let tmp = dir.join(format!(".{}.tmp-{}", name.to_string_lossy(), std::process::id()));
-        let file = File::create(&tmp).with_context(|| format!("{}: cannot create", tmp.display()))?;
-        Ok(Self { target: target.to_path_buf(), tmp, writer: Some(BufWriter::with_capacity(1 << 20, file)) })
+        let dir = target
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        let name = target
+            .file_name()
+            .with_context(|| format!("{}: not a file path", target.display()))?;
+        let tmp = dir.join(format!(
+            ".{}.tmp-{}",
+            name.to_string_lossy(),
+            std::process::id()
+        ));
+        let file =
+            File::create(&tmp).with_context(|| format!("{}: cannot create", tmp.display()))?;
+        Ok(Self {
+            target: target.to_path_buf(),
+            tmp,
+            writer: Some(BufWriter::with_capacity(1 << 20, file)),
+        })
     }
 
     /// Take the buffered writer out (for libraries that want to own it); hand the file back
@@ -36,9 +50,14 @@ impl AtomicFile {
     }
 
     pub fn commit_file(mut self, w: BufWriter<File>) -> Result<()> {
-        let file = w.into_inner().map_err(|e| e.into_error()).with_context(|| format!("{}: write failed", self.tmp.display()))?;
-        file.sync_all().with_context(|| format!("{}: sync failed", self.tmp.display()))?;
-        std::fs::rename(&self.tmp, &self.target).with_context(|| format!("{}: cannot rename into place", self.target.display()))?;
+        let file = w
+            .into_inner()
+            .map_err(|e| e.into_error())
+            .with_context(|| format!("{}: write failed", self.tmp.display()))?;
+        file.sync_all()
+            .with_context(|| format!("{}: sync failed", self.tmp.display()))?;
+        std::fs::rename(&self.tmp, &self.target)
+            .with_context(|| format!("{}: cannot rename into place", self.target.display()))?;
         self.tmp = PathBuf::new();
         Ok(())
     }
@@ -47,8 +66,11 @@ impl AtomicFile {
 impl AtomicFile {
     /// For writers that own the file themselves: sync through another handle and rename.
     pub fn commit_synced(mut self, handle: &File) -> Result<()> {
-        handle.sync_all().with_context(|| format!("{}: sync failed", self.tmp.display()))?;
-        std::fs::rename(&self.tmp, &self.target).with_context(|| format!("{}: cannot rename into place", self.target.display()))?;
+        handle
+            .sync_all()
+            .with_context(|| format!("{}: sync failed", self.tmp.display()))?;
+        std::fs::rename(&self.tmp, &self.target)
+            .with_context(|| format!("{}: cannot rename into place", self.target.display()))?;
         self.tmp = PathBuf::new();
         Ok(())
     }
@@ -87,7 +109,11 @@ mod tests {
             // dropped without commit
         }
         assert_eq!(std::fs::read(&p).unwrap(), b"old");
-        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1, "temporary file removed");
+        assert_eq!(
+            std::fs::read_dir(dir.path()).unwrap().count(),
+            1,
+            "temporary file removed"
+        );
         write_all(&p, b"new").unwrap();
         assert_eq!(std::fs::read(&p).unwrap(), b"new");
     }

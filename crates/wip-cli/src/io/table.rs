@@ -4,7 +4,9 @@
 use std::path::Path;
 
 use anyhow::{bail, Context, Result};
-use polars::prelude::{Column, DataFrame, DataType, Field, ParquetCompression, ParquetWriter, PlSmallStr, Schema};
+use polars::prelude::{
+    Column, DataFrame, DataType, Field, ParquetCompression, ParquetWriter, PlSmallStr, Schema,
+};
 
 use super::atomic::AtomicFile;
 
@@ -36,10 +38,18 @@ pub enum Format {
 
 impl Format {
     pub fn of(path: &Path) -> Result<Self> {
-        match path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).as_deref() {
+        match path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(|e| e.to_ascii_lowercase())
+            .as_deref()
+        {
             Some("csv") => Ok(Format::Csv),
             Some("parquet") | Some("pq") => Ok(Format::Parquet),
-            _ => bail!("{}: unknown table format (use .csv or .parquet)", path.display()),
+            _ => bail!(
+                "{}: unknown table format (use .csv or .parquet)",
+                path.display()
+            ),
         }
     }
 }
@@ -47,8 +57,12 @@ impl Format {
 const BATCH_ROWS: usize = 65_536;
 
 enum Backend {
-    Csv(csv::Writer<std::io::BufWriter<std::fs::File>>),
-    Parquet { writer: Box<polars::io::parquet::write::BatchedWriter<std::fs::File>>, sync: std::fs::File, cols: Vec<ColBuf> },
+    Csv(Box<csv::Writer<std::io::BufWriter<std::fs::File>>>),
+    Parquet {
+        writer: Box<polars::io::parquet::write::BatchedWriter<std::fs::File>>,
+        sync: std::fs::File,
+        cols: Vec<ColBuf>,
+    },
 }
 
 enum ColBuf {
@@ -92,26 +106,45 @@ impl TableWriter {
                 use std::io::Write;
                 let mut w = file.take();
                 for c in comments {
-                    writeln!(w, "# {c}").with_context(|| format!("{}: write failed", path.display()))?;
+                    writeln!(w, "# {c}")
+                        .with_context(|| format!("{}: write failed", path.display()))?;
                 }
                 let mut csv = csv::WriterBuilder::new().from_writer(w);
-                csv.write_record(schema.iter().map(|(n, _)| n.as_str())).with_context(|| format!("{}: write failed", path.display()))?;
-                Backend::Csv(csv)
+                csv.write_record(schema.iter().map(|(n, _)| n.as_str()))
+                    .with_context(|| format!("{}: write failed", path.display()))?;
+                Backend::Csv(Box::new(csv))
             }
             Format::Parquet => {
-                let fields = schema.iter().map(|(n, k)| Field::new(n.as_str().into(), dtype(*k)));
+                let fields = schema
+                    .iter()
+                    .map(|(n, k)| Field::new(n.as_str().into(), dtype(*k)));
                 let pl_schema = Schema::from_iter(fields);
-                let w = file.take().into_inner().map_err(|e| e.into_error()).with_context(|| format!("{}: write failed", path.display()))?;
-                let sync = w.try_clone().with_context(|| format!("{}: cannot reopen", path.display()))?;
+                let w = file
+                    .take()
+                    .into_inner()
+                    .map_err(|e| e.into_error())
+                    .with_context(|| format!("{}: write failed", path.display()))?;
+                let sync = w
+                    .try_clone()
+                    .with_context(|| format!("{}: cannot reopen", path.display()))?;
                 let writer = ParquetWriter::new(w)
                     .with_compression(ParquetCompression::Zstd(None))
                     .batched(&pl_schema)
                     .with_context(|| format!("{}: cannot start parquet", path.display()))?;
                 let cols = schema.iter().map(|(_, k)| new_buf(*k)).collect();
-                Backend::Parquet { writer: Box::new(writer), sync, cols }
+                Backend::Parquet {
+                    writer: Box::new(writer),
+                    sync,
+                    cols,
+                }
             }
         };
-        Ok(Self { file: Some(file), schema, backend, rows: 0 })
+        Ok(Self {
+            file: Some(file),
+            schema,
+            backend,
+            rows: 0,
+        })
     }
 
     pub fn rows(&self) -> u64 {
@@ -120,7 +153,11 @@ impl TableWriter {
 
     pub fn write_row(&mut self, row: &[Cell]) -> Result<()> {
         if row.len() != self.schema.len() {
-            bail!("internal: row of {} cells for {} columns", row.len(), self.schema.len());
+            bail!(
+                "internal: row of {} cells for {} columns",
+                row.len(),
+                self.schema.len()
+            );
         }
         self.rows += 1;
         match &mut self.backend {
@@ -154,7 +191,9 @@ impl TableWriter {
     }
 
     fn flush_parquet(&mut self) -> Result<()> {
-        let Backend::Parquet { writer, cols, .. } = &mut self.backend else { return Ok(()) };
+        let Backend::Parquet { writer, cols, .. } = &mut self.backend else {
+            return Ok(());
+        };
         let n = match cols.first() {
             Some(c) => buf_len(c),
             None => 0,
@@ -188,11 +227,15 @@ impl TableWriter {
         let target = file.target().display().to_string();
         match self.backend {
             Backend::Csv(w) => {
-                let inner = w.into_inner().map_err(|e| anyhow::anyhow!("{target}: write failed: {}", e.error()))?;
+                let inner = (*w)
+                    .into_inner()
+                    .map_err(|e| anyhow::anyhow!("{target}: write failed: {}", e.error()))?;
                 file.commit_file(inner)
             }
             Backend::Parquet { writer, sync, .. } => {
-                writer.finish().with_context(|| format!("{target}: parquet footer"))?;
+                writer
+                    .finish()
+                    .with_context(|| format!("{target}: parquet footer"))?;
                 drop(writer);
                 file.commit_synced(&sync)
             }
@@ -235,12 +278,22 @@ mod tests {
         (0..150_000)
             .map(|i| {
                 let x = (i as f64).sqrt() * 1e-7 - 3.0;
-                [Cell::F(x), Cell::OptF((i % 3 != 0).then_some(x * 2.0)), Cell::I(i), Cell::B(i % 2 == 0)]
+                [
+                    Cell::F(x),
+                    Cell::OptF((i % 3 != 0).then_some(x * 2.0)),
+                    Cell::I(i),
+                    Cell::B(i % 2 == 0),
+                ]
             })
             .collect()
     }
 
-    const SCHEMA: [(&str, Kind); 4] = [("x", Kind::F64), ("y", Kind::OptF64), ("i", Kind::I64), ("b", Kind::Bool)];
+    const SCHEMA: [(&str, Kind); 4] = [
+        ("x", Kind::F64),
+        ("y", Kind::OptF64),
+        ("i", Kind::I64),
+        ("b", Kind::Bool),
+    ];
 
     /// Parquet written in batches (150k rows, three batches) reads back exactly.
     #[test]
@@ -253,7 +306,9 @@ mod tests {
             t.write_row(r).unwrap();
         }
         t.finish().unwrap();
-        let df = ParquetReader::new(std::fs::File::open(&path).unwrap()).finish().unwrap();
+        let df = ParquetReader::new(std::fs::File::open(&path).unwrap())
+            .finish()
+            .unwrap();
         assert_eq!(df.height(), rows.len());
         let x = df.column("x").unwrap().f64().unwrap();
         let y = df.column("y").unwrap().f64().unwrap();
@@ -272,8 +327,21 @@ mod tests {
     fn csv_round_trip_is_bit_exact() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("t.csv");
-        let vals = [0.1, 1.0 / 3.0, 2.1105768643641093e-15, -6894.757293168361, 1e300, 300.0, 0.00002];
-        let mut t = TableWriter::create(&path, &[("v", Kind::F64), ("o", Kind::OptF64)], &["a comment".into()]).unwrap();
+        let vals = [
+            0.1,
+            1.0 / 3.0,
+            2.1105768643641093e-15,
+            -6894.757293168361,
+            1e300,
+            300.0,
+            0.00002,
+        ];
+        let mut t = TableWriter::create(
+            &path,
+            &[("v", Kind::F64), ("o", Kind::OptF64)],
+            &["a comment".into()],
+        )
+        .unwrap();
         for v in vals {
             t.write_row(&[Cell::F(v), Cell::OptF(None)]).unwrap();
         }
