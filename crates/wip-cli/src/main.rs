@@ -21,6 +21,8 @@ enum Command {
     /// Run the drill's reduced-order model: one strike, a parameter sweep, the paper's
     /// reproduction table, or N cycles of synthetic telemetry with truth.
     Simulate(cmd::simulate::Args),
+    /// Convert telemetry between CSV and MCAP (wip.telemetry profile).
+    Convert(cmd::convert::Args),
 }
 
 fn main() -> ExitCode {
@@ -40,6 +42,7 @@ fn main() -> ExitCode {
 fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Simulate(args) => cmd::simulate::run(args),
+        Command::Convert(args) => cmd::convert::run(args),
     }
 }
 

@@ -233,7 +233,10 @@ fn errors_are_clear_and_exit_codes_distinct() {
             &["simulate", "--params", "/nonexistent/p.toml"],
             "/nonexistent/p.toml",
         ),
-        (&["simulate", "--out", "trace.txt"], "unknown table format"),
+        (
+            &["simulate", "--out", "trace.txt"],
+            "unknown output format (use .csv, .mcap or .parquet)",
+        ),
     ];
     for (args, needle) in cases {
         let out = wip().args(args).output().unwrap();

@@ -24,7 +24,9 @@ use wip_model::{
     Preset, Sample, StrikeOptions, StrikeTruth, PA_PER_PSI,
 };
 
-use crate::io::table::{Cell, Kind, TableWriter};
+use crate::io::table::{Cell, Format as TableFormat, Kind, TableWriter};
+use crate::io::telemetry::{block_len, Block, Channel, Header};
+use crate::io::TelemetrySink;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum EnergyArg {
@@ -70,8 +72,8 @@ pub struct Args {
     /// Hammer-chamber energy closure.
     #[arg(long, value_enum)]
     energy: Option<EnergyArg>,
-    /// Write the strike trace (single strike), the sweep table (--sweep) or the telemetry
-    /// (--strikes) to a .csv or .parquet file.
+    /// Write the strike trace (single strike) or the telemetry (--strikes) to a .csv, .mcap or
+    /// .parquet file, or the sweep table (--sweep) to .csv or .parquet.
     #[arg(long, value_name = "FILE")]
     out: Option<PathBuf>,
     /// Print one JSON document instead of the readable summary.
@@ -214,49 +216,159 @@ fn header_comments(a: &Args, p: &Params, what: &str) -> Vec<String> {
     ]
 }
 
-/// Writes samples into a table, keeping the first error (the model's sink cannot fail).
+/// Writes samples into a table (.parquet) or a telemetry file (.csv, .mcap), keeping the first
+/// error (the model's sink cannot fail).
 struct TraceSink {
-    table: Option<TableWriter>,
+    out: TraceOut,
     err: Option<anyhow::Error>,
     p_atm: f64,
     wob_n: f64,
+    rows: u64,
 }
 
+enum TraceOut {
+    None,
+    Table(TableWriter),
+    Telemetry {
+        sink: TelemetrySink,
+        block: Block,
+        period_ns: i64,
+        next_n: i64,
+        len: usize,
+    },
+}
+
+/// Units of the trace columns after `t_s`.
+const TRACE_UNITS: [&str; 8] = ["psig", "psig", "N", "m", "m/s", "psig", "K", "m^2"];
+const TRACE_SENSORS: [&str; 8] = [
+    "model vent chamber pressure",
+    "model hammer chamber pressure",
+    "model load cell, WOB - F_h",
+    "model hammer position",
+    "model hammer velocity",
+    "model exhaust chamber pressure",
+    "model hammer chamber temperature",
+    "model valve-1 open area",
+];
+
 impl TraceSink {
-    fn new(path: Option<&PathBuf>, comments: &[String], p_atm: f64, wob_n: f64) -> Result<Self> {
-        let table = match path {
-            Some(p) => Some(TableWriter::create(p, &TRACE_SCHEMA, comments)?),
-            None => None,
+    fn new(
+        path: Option<&PathBuf>,
+        comments: &[String],
+        p_atm: f64,
+        wob_n: f64,
+        rate_hz: f64,
+    ) -> Result<Self> {
+        let out = match path {
+            None => TraceOut::None,
+            Some(p) if TableFormat::of(p).ok() == Some(TableFormat::Parquet) => {
+                TraceOut::Table(TableWriter::create(p, &TRACE_SCHEMA, comments)?)
+            }
+            Some(p) => {
+                if crate::io::TelemetryFormat::for_output(p).is_err() {
+                    bail!(
+                        "{}: unknown output format (use .csv, .mcap or .parquet)",
+                        p.display()
+                    );
+                }
+                let period = 1e9 / rate_hz;
+                if (period - period.round()).abs() > 1e-6 {
+                    bail!("--rate {rate_hz}: telemetry needs a sample period of whole nanoseconds");
+                }
+                let period_ns = period.round() as i64;
+                let channels = TRACE_SCHEMA[1..]
+                    .iter()
+                    .zip(TRACE_UNITS.iter().zip(TRACE_SENSORS))
+                    .map(|((name, _), (unit, sensor))| {
+                        let mut c = Channel::from_column(name);
+                        c.unit = unit.to_string();
+                        c.sensor = sensor.to_string();
+                        c
+                    })
+                    .collect();
+                let header = Header {
+                    channels,
+                    period_ns: period_ns as u64,
+                    comments: comments.to_vec(),
+                };
+                let len = block_len(period_ns as u64);
+                TraceOut::Telemetry {
+                    sink: TelemetrySink::create(p, &header)?,
+                    block: Block {
+                        t0_ns: 0,
+                        values: (0..8).map(|_| Vec::with_capacity(len)).collect(),
+                    },
+                    period_ns,
+                    next_n: 0,
+                    len,
+                }
+            }
         };
         Ok(Self {
-            table,
+            out,
             err: None,
             p_atm,
             wob_n,
+            rows: 0,
         })
     }
+
     fn push(&mut self, s: &Sample) {
         if self.err.is_some() {
             return;
         }
-        if let Some(t) = self.table.as_mut() {
-            if let Err(e) = t.write_row(&trace_row(s, self.p_atm, self.wob_n)) {
-                self.err = Some(e);
+        let row = trace_row(s, self.p_atm, self.wob_n);
+        let res = match &mut self.out {
+            TraceOut::None => Ok(()),
+            TraceOut::Table(t) => t.write_row(&row),
+            TraceOut::Telemetry {
+                sink,
+                block,
+                period_ns,
+                next_n,
+                len,
+            } => {
+                if block.len() == 0 {
+                    block.t0_ns = *next_n * *period_ns;
+                }
+                for (v, c) in block.values.iter_mut().zip(&row[1..]) {
+                    if let Cell::F(x) = c {
+                        v.push(*x);
+                    }
+                }
+                *next_n += 1;
+                if block.len() == *len {
+                    let r = sink.write_block(block);
+                    block.values.iter_mut().for_each(Vec::clear);
+                    r
+                } else {
+                    Ok(())
+                }
             }
+        };
+        self.rows += 1;
+        if let Err(e) = res {
+            self.err = Some(e);
         }
     }
+
     fn finish(self) -> Result<u64> {
         if let Some(e) = self.err {
             return Err(e);
         }
-        match self.table {
-            Some(t) => {
-                let n = t.rows();
-                t.finish()?;
-                Ok(n)
+        match self.out {
+            TraceOut::None => {}
+            TraceOut::Table(t) => t.finish()?,
+            TraceOut::Telemetry {
+                mut sink, block, ..
+            } => {
+                if block.len() > 0 {
+                    sink.write_block(&block)?;
+                }
+                sink.finish()?;
             }
-            None => Ok(0),
         }
+        Ok(self.rows)
     }
 }
 
@@ -273,6 +385,7 @@ fn run_single(a: &Args, params: Params) -> Result<ExitCode> {
         &header_comments(a, &params, "single strike"),
         p_atm,
         a.wob_n,
+        a.rate,
     )?;
     let r = simulate_strike(&drill, &opts, &mut |s| sink.push(s))?;
     let rows = sink.finish()?;
@@ -653,7 +766,7 @@ fn run_cycles(a: &Args, params: Params, n: usize) -> Result<ExitCode> {
         ..Default::default()
     };
     let comments = header_comments(a, &params, &format!("{n} cycles"));
-    let mut sink = TraceSink::new(a.out.as_ref(), &comments, p_atm, a.wob_n)?;
+    let mut sink = TraceSink::new(a.out.as_ref(), &comments, p_atm, a.wob_n, a.rate)?;
     let started = std::time::Instant::now();
     let run = simulate_cycles(&drill, &cfg, &mut inputs, &mut |s| sink.push(s))?;
     let wall = started.elapsed().as_secs_f64();

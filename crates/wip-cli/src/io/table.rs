@@ -147,10 +147,6 @@ impl TableWriter {
         })
     }
 
-    pub fn rows(&self) -> u64 {
-        self.rows
-    }
-
     pub fn write_row(&mut self, row: &[Cell]) -> Result<()> {
         if row.len() != self.schema.len() {
             bail!(

@@ -1,0 +1,119 @@
+//! `wip convert IN OUT`: telemetry between CSV and MCAP (`wip.telemetry`), any direction.
+//!
+//! Values are copied in their file unit, so a round trip is bit-exact; times sit on the integer
+//! nanosecond grid of the sample period. Channel units, sensors and free-text comments carry
+//! over. A damaged input (a CSV row that does not parse, an MCAP cut short or with a bad CRC)
+//! still gives the complete prefix before the damage: it is written, the error is reported with
+//! its location, and the command exits 1.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Result;
+
+use crate::io::telemetry::{Header, Role};
+use crate::io::units::si_factor;
+use crate::io::{open_telemetry, TelemetrySink};
+
+/// One line per SPEC channel: which column carries it and whether its unit converts to SI.
+/// The load cell is optional (SPEC §3.1).
+pub fn analysability(h: &Header) -> Vec<String> {
+    Role::ALL
+        .iter()
+        .map(|&role| match h.role_index(role, None) {
+            Ok(i) => {
+                let c = &h.channels[i];
+                match si_factor(&c.unit) {
+                    Ok(_) => format!("{}: `{}` [{}]", role.label(), c.name, c.unit),
+                    Err(e) => format!("{}: `{}`: {e}", role.label(), c.name),
+                }
+            }
+            Err(e) if role == Role::Load => format!("{} (optional): {e}", role.label()),
+            Err(e) => e.to_string(),
+        })
+        .collect()
+}
+
+/// Convert telemetry between CSV and MCAP.
+///
+/// Examples:
+///   wip convert run.csv run.mcap
+///   wip convert run.mcap back.csv --from 10 --to 70
+#[derive(Debug, clap::Args)]
+#[command(verbatim_doc_comment)]
+pub struct Args {
+    /// Input file (CSV or MCAP, recognised by content).
+    input: PathBuf,
+    /// Output file; the format follows the extension (.csv or .mcap).
+    output: PathBuf,
+    /// Keep samples from this time on (s, on the log's clock).
+    #[arg(long, value_name = "S")]
+    from: Option<f64>,
+    /// Keep samples up to this time (s).
+    #[arg(long, value_name = "S")]
+    to: Option<f64>,
+    /// Print nothing on success.
+    #[arg(long)]
+    quiet: bool,
+}
+
+pub fn run(a: Args) -> Result<ExitCode> {
+    let mut src = open_telemetry(&a.input, (a.from, a.to))?;
+    let header = src.header().clone();
+    let mut sink = TelemetrySink::create(&a.output, &header)?;
+    let mut failure = None;
+    loop {
+        match src.next_block() {
+            Ok(Some(b)) => sink.write_block(&b)?,
+            Ok(None) => break,
+            Err(e) => {
+                failure = Some(e);
+                break;
+            }
+        }
+    }
+    sink.finish()?;
+    let r = src.report();
+    if !a.quiet || failure.is_some() {
+        let names: Vec<String> = header
+            .channels
+            .iter()
+            .map(|c| {
+                format!(
+                    "{} [{}]",
+                    c.name,
+                    if c.unit.is_empty() { "?" } else { &c.unit }
+                )
+            })
+            .collect();
+        eprintln!(
+            "{} -> {}: {} samples at {} Hz in {} blocks; channels {}; {} dropouts, {} gaps, {} lost blocks",
+            a.input.display(),
+            a.output.display(),
+            r.samples,
+            header.rate_hz(),
+            r.blocks,
+            names.join(", "),
+            r.dropouts,
+            r.gaps.len(),
+            r.lost_blocks
+        );
+    }
+    if !a.quiet {
+        for line in analysability(&header) {
+            eprintln!("  {line}");
+        }
+    }
+    match failure {
+        None => Ok(ExitCode::SUCCESS),
+        Some(e) => {
+            eprintln!("wip: error: {e:#}");
+            eprintln!(
+                "wip: the {} complete samples before the error were written to {}",
+                r.samples,
+                a.output.display()
+            );
+            Ok(ExitCode::from(1))
+        }
+    }
+}

@@ -1,0 +1,448 @@
+//! CSV telemetry (SPEC §3.2): `#` comment lines, a header row, then one row per sample with
+//! the time column `t_s` first or anywhere.
+//!
+//! Metadata conventions (written by `wip`, read back exactly):
+//! * `# wip.channel: NAME; unit=UNIT; sensor=TEXT; topic=TOPIC` describes one column;
+//! * every other `#` line is free text, kept in order.
+//!
+//! Reading: the sample period comes from the first two rows, rounded to whole nanoseconds.
+//! A row whose interval is within ±25 % of the period continues the block (timing jitter is not
+//! kept: samples sit on the nominal grid); a longer interval is a gap (a new block starts at the
+//! row's own time and the gap is reported); a time that does not increase, or an interval below
+//! 75 % of the period (a rate change), is an error naming the line. Empty cells, `nan` and
+//! `null` are dropouts (NaN). Memory is one block, whatever the file length.
+
+use std::fs::File;
+use std::io::{BufRead, BufReader, Write};
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+
+use super::atomic::AtomicFile;
+use super::telemetry::{block_len, Block, BlockSource, Channel, Gap, Header, ReadReport};
+
+pub const TIME_COLUMN: &str = "t_s";
+const CHANNEL_TAG: &str = "wip.channel:";
+
+fn parse_channel_meta(line: &str) -> Option<(String, Vec<(String, String)>)> {
+    let rest = line.strip_prefix(CHANNEL_TAG)?.trim();
+    let mut parts = rest.split(';');
+    let name = parts.next()?.trim().to_string();
+    let kv = parts
+        .filter_map(|p| p.split_once('='))
+        .map(|(k, v)| (k.trim().to_string(), v.trim().to_string()))
+        .collect();
+    Some((name, kv))
+}
+
+/// Parse one cell: a number, or a dropout (empty, `nan`, `null`, `NaN`).
+fn parse_cell(s: &[u8]) -> Option<f64> {
+    let s = std::str::from_utf8(s).ok()?.trim();
+    if s.is_empty() || s.eq_ignore_ascii_case("nan") || s.eq_ignore_ascii_case("null") {
+        return Some(f64::NAN);
+    }
+    s.parse::<f64>().ok()
+}
+
+/// Streaming CSV telemetry reader.
+pub struct CsvSource {
+    path: PathBuf,
+    header: Header,
+    rdr: csv::Reader<BufReader<File>>,
+    /// File line of the header row (1-based).
+    header_line: u64,
+    time_col: usize,
+    value_cols: Vec<usize>,
+    block_len: usize,
+    report: ReadReport,
+    /// The row read ahead (the first of the next block).
+    ahead: Option<Row>,
+    /// Second row read by `open` to find the period, not yet consumed.
+    pending_second: Option<Row>,
+    /// Where the next block starts on the grid when it continues the previous one.
+    grid_next: Option<i64>,
+    /// An error found after samples that are still to be delivered.
+    error: Option<anyhow::Error>,
+    record: csv::ByteRecord,
+    done: bool,
+    from_ns: Option<i64>,
+    to_ns: Option<i64>,
+}
+
+/// A data row: time (ns), values, file line.
+type Row = (i64, Vec<f64>, u64);
+
+/// How a row follows the previous one.
+enum Follows {
+    Next,
+    AfterGap,
+}
+
+impl CsvSource {
+    /// Open keeping only rows with `from <= t_s <= to`.
+    pub fn open_range(path: &Path, range_s: (Option<f64>, Option<f64>)) -> Result<Self> {
+        let file = File::open(path).with_context(|| format!("{}: cannot open", path.display()))?;
+        let mut br = BufReader::with_capacity(1 << 20, file);
+        let mut comments = Vec::new();
+        let mut metas = Vec::new();
+        let mut line_no = 0u64;
+        let mut line = String::new();
+        // Comment preamble, then the header row.
+        let header_row = loop {
+            line.clear();
+            let n = br.read_line(&mut line).with_context(|| {
+                format!("{}: read failed at line {}", path.display(), line_no + 1)
+            })?;
+            if n == 0 {
+                bail!(
+                    "{}: no header row (the file is empty or has only comments)",
+                    path.display()
+                );
+            }
+            line_no += 1;
+            let l = line.trim_end_matches(['\n', '\r']);
+            if let Some(c) = l.strip_prefix('#') {
+                let c = c.strip_prefix(' ').unwrap_or(c);
+                match parse_channel_meta(c) {
+                    Some(m) => metas.push(m),
+                    None => comments.push(c.to_string()),
+                }
+                continue;
+            }
+            if l.trim().is_empty() {
+                continue;
+            }
+            break l.to_string();
+        };
+        let names: Vec<String> = header_row
+            .split(',')
+            .map(|s| s.trim().trim_matches('"').to_string())
+            .collect();
+        let time_col = names
+            .iter()
+            .position(|n| n == TIME_COLUMN)
+            .with_context(|| {
+                format!(
+                    "{}:{line_no}: no `{TIME_COLUMN}` column in the header ({})",
+                    path.display(),
+                    names.join(", ")
+                )
+            })?;
+        let mut channels = Vec::new();
+        let mut value_cols = Vec::new();
+        for (i, n) in names.iter().enumerate() {
+            if i == time_col {
+                continue;
+            }
+            if n.is_empty() {
+                bail!("{}:{line_no}: column {} has no name", path.display(), i + 1);
+            }
+            let mut ch = Channel::from_column(n);
+            if let Some((_, kv)) = metas.iter().find(|(name, _)| name == n) {
+                for (k, v) in kv {
+                    match k.as_str() {
+                        "unit" => ch.unit = v.clone(),
+                        "sensor" => ch.sensor = v.clone(),
+                        "topic" => ch.topic = v.clone(),
+                        _ => {}
+                    }
+                }
+            }
+            channels.push(ch);
+            value_cols.push(i);
+        }
+        let rdr = csv::ReaderBuilder::new()
+            .has_headers(false)
+            .flexible(true)
+            .from_reader(br);
+        let mut src = Self {
+            path: path.to_path_buf(),
+            header: Header {
+                channels,
+                period_ns: 0,
+                comments,
+            },
+            rdr,
+            header_line: line_no,
+            time_col,
+            value_cols,
+            block_len: 1000,
+            report: ReadReport::default(),
+            ahead: None,
+            pending_second: None,
+            grid_next: None,
+            error: None,
+            record: csv::ByteRecord::new(),
+            done: false,
+            from_ns: range_s.0.map(|s| (s * 1e9).round() as i64),
+            to_ns: range_s.1.map(|s| (s * 1e9).round() as i64),
+        };
+        // The period from the first two rows.
+        let first = src.read_row()?;
+        let second = src.read_row()?;
+        match (first, second) {
+            (Some(a), Some(b)) => {
+                let dt = b.0 - a.0;
+                if dt <= 0 {
+                    bail!(
+                        "{}:{}: time {} s does not increase",
+                        src.path.display(),
+                        b.2,
+                        b.0 as f64 * 1e-9
+                    );
+                }
+                src.header.period_ns = dt as u64;
+                src.block_len = block_len(dt as u64);
+                src.ahead = Some(a);
+                src.pending_second = Some(b);
+            }
+            (Some(_), None) => bail!(
+                "{}: one sample only; a sample rate needs at least two rows",
+                src.path.display()
+            ),
+            _ => bail!("{}: header only, no samples", src.path.display()),
+        }
+        Ok(src)
+    }
+
+    /// Next data row: (time ns, values, file line).
+    fn read_row(&mut self) -> Result<Option<Row>> {
+        if let Some(r) = self.pending_second.take() {
+            return Ok(Some(r));
+        }
+        loop {
+            let more = self.rdr.read_byte_record(&mut self.record).map_err(|e| {
+                let line = e.position().map_or(0, |p| p.line()) + self.header_line;
+                anyhow::anyhow!("{}:{line}: {e}", self.path.display())
+            })?;
+            if !more {
+                return Ok(None);
+            }
+            let line = self.record.position().map_or(0, |p| p.line()) + self.header_line;
+            if self.record.len() == 1
+                && self
+                    .record
+                    .get(0)
+                    .is_some_and(|f| f.iter().all(u8::is_ascii_whitespace))
+            {
+                continue; // blank line
+            }
+            if self.record.get(0).is_some_and(|f| f.first() == Some(&b'#')) {
+                continue; // a comment after the header
+            }
+            let ncols = self.value_cols.len() + 1;
+            if self.record.len() != ncols {
+                bail!(
+                    "{}:{line}: expected {ncols} fields, found {}",
+                    self.path.display(),
+                    self.record.len()
+                );
+            }
+            let t_raw = self.record.get(self.time_col).unwrap_or_default();
+            let t = parse_cell(t_raw)
+                .filter(|t| t.is_finite())
+                .with_context(|| {
+                    format!(
+                        "{}:{line}: time `{}` is not a number",
+                        self.path.display(),
+                        String::from_utf8_lossy(t_raw)
+                    )
+                })?;
+            let t_ns = (t * 1e9).round();
+            if t_ns.abs() >= 9.0e18 {
+                bail!("{}:{line}: time {t} s is out of range", self.path.display());
+            }
+            let mut vals = Vec::with_capacity(self.value_cols.len());
+            for (k, &c) in self.value_cols.iter().enumerate() {
+                let raw = self.record.get(c).unwrap_or_default();
+                match parse_cell(raw) {
+                    Some(v) => vals.push(v),
+                    None => bail!(
+                        "{}:{line}: column `{}`: `{}` is not a number",
+                        self.path.display(),
+                        self.header.channels[k].name,
+                        String::from_utf8_lossy(raw)
+                    ),
+                }
+            }
+            let t_ns = t_ns as i64;
+            if self.from_ns.is_some_and(|f| t_ns < f) {
+                continue;
+            }
+            if self.to_ns.is_some_and(|to| t_ns > to) {
+                return Ok(None);
+            }
+            return Ok(Some((t_ns, vals, line)));
+        }
+    }
+}
+
+impl BlockSource for CsvSource {
+    fn header(&self) -> &Header {
+        &self.header
+    }
+
+    fn report(&self) -> &ReadReport {
+        &self.report
+    }
+
+    fn next_block(&mut self) -> Result<Option<Block>> {
+        if let Some(e) = self.error.take() {
+            self.done = true;
+            return Err(e);
+        }
+        if self.done {
+            return Ok(None);
+        }
+        let Some((t_first, first, _)) = self.ahead.take() else {
+            self.done = true;
+            return Ok(None);
+        };
+        let t0 = self.grid_next.take().unwrap_or(t_first);
+        let mut values: Vec<Vec<f64>> = first
+            .iter()
+            .map(|x| {
+                let mut v = Vec::with_capacity(self.block_len);
+                v.push(*x);
+                v
+            })
+            .collect();
+        let mut n = 1usize;
+        let mut last_t = t_first;
+        loop {
+            let row = match self.read_row() {
+                Ok(Some(r)) => r,
+                Ok(None) => break,
+                Err(e) => {
+                    self.error = Some(e);
+                    break;
+                }
+            };
+            match self.follows(last_t, &row) {
+                Err(e) => {
+                    self.error = Some(e);
+                    break;
+                }
+                Ok(Follows::AfterGap) => {
+                    self.report.gaps.push(Gap {
+                        after_s: last_t as f64 * 1e-9,
+                        missing_s: (row.0 - last_t - self.header.period_ns as i64) as f64 * 1e-9,
+                    });
+                    self.ahead = Some(row);
+                    break;
+                }
+                Ok(Follows::Next) if n == self.block_len => {
+                    self.grid_next = Some(t0 + n as i64 * self.header.period_ns as i64);
+                    self.ahead = Some(row);
+                    break;
+                }
+                Ok(Follows::Next) => {
+                    for (v, x) in values.iter_mut().zip(&row.1) {
+                        v.push(*x);
+                    }
+                    n += 1;
+                    last_t = row.0;
+                }
+            }
+        }
+        self.report.samples += n as u64;
+        self.report.blocks += 1;
+        self.report.dropouts += values.iter().flatten().filter(|x| x.is_nan()).count() as u64;
+        Ok(Some(Block { t0_ns: t0, values }))
+    }
+}
+
+impl CsvSource {
+    fn follows(&self, last_t: i64, row: &Row) -> Result<Follows> {
+        let p = self.header.period_ns as i64;
+        let dt = row.0 - last_t;
+        if dt <= 0 {
+            bail!(
+                "{}:{}: time {} s does not increase (previous {} s)",
+                self.path.display(),
+                row.2,
+                row.0 as f64 * 1e-9,
+                last_t as f64 * 1e-9
+            );
+        }
+        if 4 * dt < 3 * p {
+            bail!(
+                "{}:{}: sample interval {} s is shorter than the file's {} s (a rate change or a duplicated row)",
+                self.path.display(),
+                row.2,
+                dt as f64 * 1e-9,
+                p as f64 * 1e-9
+            );
+        }
+        Ok(if 4 * dt > 5 * p {
+            Follows::AfterGap
+        } else {
+            Follows::Next
+        })
+    }
+}
+
+/// Streaming CSV telemetry writer (atomic: nothing appears under the name until `finish`).
+pub struct CsvSink {
+    file: AtomicFile,
+    w: std::io::BufWriter<File>,
+    period_ns: i64,
+    line: String,
+}
+
+impl CsvSink {
+    pub fn create(path: &Path, header: &Header) -> Result<Self> {
+        let mut file = AtomicFile::create(path)?;
+        let mut w = file.take();
+        let io = |e: std::io::Error| anyhow::anyhow!("{}: write failed: {e}", path.display());
+        for c in &header.comments {
+            writeln!(w, "# {c}").map_err(io)?;
+        }
+        for ch in &header.channels {
+            writeln!(
+                w,
+                "# {CHANNEL_TAG} {}; unit={}; sensor={}; topic={}",
+                ch.name,
+                ch.unit,
+                ch.sensor.replace(';', ","),
+                ch.topic
+            )
+            .map_err(io)?;
+        }
+        let names: Vec<&str> = std::iter::once(TIME_COLUMN)
+            .chain(header.channels.iter().map(|c| c.name.as_str()))
+            .collect();
+        writeln!(w, "{}", names.join(",")).map_err(io)?;
+        Ok(Self {
+            file,
+            w,
+            period_ns: header.period_ns as i64,
+            line: String::with_capacity(256),
+        })
+    }
+
+    pub fn write_block(&mut self, b: &Block) -> Result<()> {
+        use std::fmt::Write as _;
+        for i in 0..b.len() {
+            self.line.clear();
+            let t_ns = b.t0_ns + i as i64 * self.period_ns;
+            let _ = write!(self.line, "{:?}", t_ns as f64 / 1e9);
+            for v in &b.values {
+                self.line.push(',');
+                let x = v[i];
+                if !x.is_nan() {
+                    let _ = write!(self.line, "{x:?}");
+                }
+            }
+            self.line.push('\n');
+            self.w
+                .write_all(self.line.as_bytes())
+                .with_context(|| format!("{}: write failed", self.file.target().display()))?;
+        }
+        Ok(())
+    }
+
+    pub fn finish(self) -> Result<()> {
+        self.file.commit_file(self.w)
+    }
+}

@@ -1,0 +1,670 @@
+//! MCAP telemetry, profile `wip.telemetry` (SPEC §3.3).
+//!
+//! * One channel per sensor, message encoding `json`, schema `wip.SampleBlock` (jsonschema):
+//!   `{"timestamp": {"sec", "nsec"}, "sample_period_ns", "values": [number|null]}`; `timestamp`
+//!   is the block's first sample, `null` a dropout. `log_time = publish_time = timestamp` in ns,
+//!   `sequence` counts blocks per channel.
+//! * Channel metadata: `unit`, `sample_rate_hz`, `sensor`, and `column` (the CSV column name, so
+//!   a conversion back restores it). Free-text comments are one metadata record `wip.comments`
+//!   (keys `0000`, `0001`, ...).
+//! * Writing: zstd chunks of about 1 MiB, all indexes and CRCs, `finish()` called explicitly.
+//! * Reading streams with bounded memory (one chunk) and validates every chunk's CRC before
+//!   using its messages. Records longer than [`RECORD_LIMIT`] are refused. A file cut short
+//!   yields its complete prefix, then an error naming the byte offset.
+//! * Time-range selection reads the summary's chunk indexes and starts at the first chunk that
+//!   can hold the range.
+
+use std::collections::{BTreeMap, HashMap};
+use std::fs::File;
+use std::io::{BufReader, BufWriter, Read, Seek, SeekFrom};
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use mcap::records::{MessageHeader, Metadata, Record};
+use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
+use serde::Deserialize;
+
+use super::atomic::AtomicFile;
+use super::telemetry::{block_len, Aligner, Block, BlockSource, Channel, Header, ReadReport, Role};
+
+pub const PROFILE: &str = "wip.telemetry";
+pub const SCHEMA_NAME: &str = "wip.SampleBlock";
+/// Longest record accepted when reading (a 1 MiB chunk compresses far below this).
+pub const RECORD_LIMIT: usize = 64 << 20;
+const COMMENTS: &str = "wip.comments";
+
+pub const SCHEMA_JSON: &str = r#"{"$schema":"https://json-schema.org/draft/2020-12/schema","title":"wip.SampleBlock","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer","minimum":0,"maximum":4294967295},"nsec":{"type":"integer","minimum":0,"maximum":999999999}},"required":["sec","nsec"]},"sample_period_ns":{"type":"integer","minimum":1},"values":{"type":"array","items":{"type":["number","null"]}}},"required":["timestamp","sample_period_ns","values"]}"#;
+
+/// Streaming MCAP writer of the `wip.telemetry` profile.
+pub struct McapSink {
+    file: AtomicFile,
+    writer: mcap::Writer<BufWriter<File>>,
+    ids: Vec<u16>,
+    seq: Vec<u32>,
+    period_ns: u64,
+    buf: String,
+}
+
+impl McapSink {
+    pub fn create(path: &Path, header: &Header) -> Result<Self> {
+        let mut file = AtomicFile::create(path)?;
+        let w = file.take();
+        let ctx = || format!("{}: cannot write MCAP", path.display());
+        let mut writer = mcap::WriteOptions::new()
+            .profile(PROFILE)
+            .library(format!("wip {}", env!("CARGO_PKG_VERSION")))
+            .compression(Some(mcap::Compression::Zstd))
+            .chunk_size(Some(1 << 20))
+            .create(w)
+            .with_context(ctx)?;
+        if !header.comments.is_empty() {
+            let metadata = header
+                .comments
+                .iter()
+                .enumerate()
+                .map(|(i, c)| (format!("{i:04}"), c.clone()))
+                .collect();
+            writer
+                .write_metadata(&Metadata {
+                    name: COMMENTS.into(),
+                    metadata,
+                })
+                .with_context(ctx)?;
+        }
+        let schema = writer
+            .add_schema(SCHEMA_NAME, "jsonschema", SCHEMA_JSON.as_bytes())
+            .with_context(ctx)?;
+        let mut ids = Vec::new();
+        for ch in &header.channels {
+            let mut meta = BTreeMap::new();
+            meta.insert("unit".to_string(), ch.unit.clone());
+            meta.insert(
+                "sample_rate_hz".to_string(),
+                format!("{:?}", header.rate_hz()),
+            );
+            meta.insert("sensor".to_string(), ch.sensor.clone());
+            meta.insert("column".to_string(), ch.name.clone());
+            ids.push(
+                writer
+                    .add_channel(schema, &ch.topic, "json", &meta)
+                    .with_context(ctx)?,
+            );
+        }
+        let n = ids.len();
+        Ok(Self {
+            file,
+            writer,
+            ids,
+            seq: vec![0; n],
+            period_ns: header.period_ns,
+            buf: String::new(),
+        })
+    }
+
+    pub fn write_block(&mut self, b: &Block) -> Result<()> {
+        use std::fmt::Write as _;
+        if b.t0_ns < 0 {
+            bail!(
+                "{}: MCAP times start at 0; block at {} ns",
+                self.file.target().display(),
+                b.t0_ns
+            );
+        }
+        let t = b.t0_ns as u64;
+        let (sec, nsec) = (t / 1_000_000_000, t % 1_000_000_000);
+        if sec > u32::MAX as u64 {
+            bail!(
+                "{}: time {sec} s does not fit the profile's u32 seconds",
+                self.file.target().display()
+            );
+        }
+        for (c, values) in b.values.iter().enumerate() {
+            self.buf.clear();
+            let _ = write!(
+                self.buf,
+                r#"{{"timestamp":{{"sec":{sec},"nsec":{nsec}}},"sample_period_ns":{},"values":["#,
+                self.period_ns
+            );
+            for (i, x) in values.iter().enumerate() {
+                if i > 0 {
+                    self.buf.push(',');
+                }
+                if x.is_finite() {
+                    let _ = write!(self.buf, "{x:?}");
+                } else {
+                    self.buf.push_str("null");
+                }
+            }
+            self.buf.push_str("]}");
+            let header = MessageHeader {
+                channel_id: self.ids[c],
+                sequence: self.seq[c],
+                log_time: t,
+                publish_time: t,
+            };
+            self.writer
+                .write_to_known_channel(&header, self.buf.as_bytes())
+                .with_context(|| format!("{}: MCAP write failed", self.file.target().display()))?;
+            self.seq[c] += 1;
+        }
+        Ok(())
+    }
+
+    /// Write the summary, indexes and footer (explicitly: the crate's Drop swallows errors) and
+    /// move the file into place.
+    pub fn finish(mut self) -> Result<()> {
+        let target = self.file.target().display().to_string();
+        self.writer
+            .finish()
+            .with_context(|| format!("{target}: cannot finish MCAP"))?;
+        let w = self.writer.into_inner();
+        self.file.commit_file(w)
+    }
+}
+
+#[derive(Deserialize)]
+struct Stamp {
+    sec: u32,
+    nsec: u32,
+}
+
+#[derive(Deserialize)]
+struct SampleBlockMsg {
+    timestamp: Stamp,
+    sample_period_ns: u64,
+    values: Vec<Option<f64>>,
+}
+
+struct ChannelRec {
+    topic: String,
+    schema_id: u16,
+    encoding: String,
+    metadata: BTreeMap<String, String>,
+}
+
+/// One decoded message: channel id, first-sample time, period, values.
+struct Msg {
+    channel: u16,
+    sequence: u32,
+    t0_ns: i64,
+    period_ns: u64,
+    values: Vec<f64>,
+}
+
+/// Streaming reader of `wip.telemetry` MCAP files.
+pub struct McapSource {
+    path: PathBuf,
+    file: BufReader<File>,
+    reader: LinearReader,
+    /// Bytes handed to the reader so far (file offset of the read position).
+    offset: u64,
+    schemas: HashMap<u16, (String, String)>,
+    channels: HashMap<u16, ChannelRec>,
+    order: HashMap<u16, usize>,
+    last_seq: HashMap<u16, u32>,
+    header: Header,
+    aligner: Aligner,
+    pending: std::collections::VecDeque<Msg>,
+    block_len: usize,
+    from_ns: Option<i64>,
+    to_ns: Option<i64>,
+    eof: bool,
+    error: Option<anyhow::Error>,
+    done: bool,
+}
+
+impl McapSource {
+    /// Open a file; `range_s` keeps only samples with `from <= t <= to`.
+    pub fn open(path: &Path, range_s: (Option<f64>, Option<f64>)) -> Result<Self> {
+        let mut f = File::open(path).with_context(|| format!("{}: cannot open", path.display()))?;
+        let mut start = 0u64;
+        let from_ns = range_s.0.map(|s| (s * 1e9).round() as i64);
+        let to_ns = range_s.1.map(|s| (s * 1e9).round() as i64);
+        let mut skip_magic = false;
+        if let Some(from) = from_ns {
+            if let Some(off) = first_chunk_at(&mut f, from) {
+                start = off;
+                skip_magic = true;
+            }
+        }
+        let opts = LinearReaderOptions::default()
+            .with_prevalidate_chunk_crcs(true)
+            .with_record_length_limit(RECORD_LIMIT)
+            .with_skip_start_magic(skip_magic);
+        let mut src = Self {
+            path: path.to_path_buf(),
+            file: BufReader::with_capacity(
+                1 << 20,
+                File::open(path).with_context(|| format!("{}: cannot open", path.display()))?,
+            ),
+            reader: LinearReader::new_with_options(opts),
+            offset: 0,
+            schemas: HashMap::new(),
+            channels: HashMap::new(),
+            order: HashMap::new(),
+            last_seq: HashMap::new(),
+            header: Header {
+                channels: vec![],
+                period_ns: 0,
+                comments: vec![],
+            },
+            aligner: Aligner::new(0, 1),
+            pending: Default::default(),
+            block_len: 1000,
+            from_ns,
+            to_ns,
+            eof: false,
+            error: None,
+            done: false,
+        };
+        if start > 0 {
+            // Schemas and channels come from the summary when reading starts mid-file.
+            src.read_summary_definitions(&mut f)?;
+            src.file
+                .seek(SeekFrom::Start(start))
+                .with_context(|| format!("{}: seek failed", path.display()))?;
+            src.offset = start;
+        }
+        src.discover()?;
+        Ok(src)
+    }
+
+    fn loc(&self) -> String {
+        format!("{} (byte {})", self.path.display(), self.offset)
+    }
+
+    /// Pull records until the next message (or the end); defines schemas and channels on the way.
+    fn next_msg(&mut self) -> Result<Option<Msg>> {
+        loop {
+            if self.eof {
+                return Ok(None);
+            }
+            let Some(event) = self.reader.next_event() else {
+                self.eof = true;
+                return Ok(None);
+            };
+            match event {
+                Err(e) => {
+                    let what = match &e {
+                        mcap::McapError::UnexpectedEof | mcap::McapError::UnexpectedEoc => {
+                            "the file ends in the middle of a record (truncated)".to_string()
+                        }
+                        other => other.to_string(),
+                    };
+                    self.eof = true;
+                    bail!("{}: {what}", self.loc());
+                }
+                Ok(LinearReadEvent::ReadRequest(n)) => {
+                    let buf = self.reader.insert(n.max(64 << 10));
+                    let got = loop {
+                        match self.file.read(buf) {
+                            Ok(k) => break k,
+                            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+                            Err(e) => {
+                                self.eof = true;
+                                return Err(anyhow::anyhow!(
+                                    "{}: read failed: {e}",
+                                    self.path.display()
+                                ));
+                            }
+                        }
+                    };
+                    self.offset += got as u64;
+                    self.reader.notify_read(got);
+                }
+                Ok(LinearReadEvent::Record { data, opcode }) => {
+                    let rec = match mcap::parse_record(opcode, data) {
+                        Ok(r) => r.into_owned(),
+                        Err(e) => {
+                            let e = e.to_string();
+                            bail!("{}: bad record: {e}", self.loc())
+                        }
+                    };
+                    match rec {
+                        Record::Header(h) if !h.profile.is_empty() && h.profile != PROFILE => {
+                            bail!(
+                                "{}: profile `{}` is not `{PROFILE}`",
+                                self.path.display(),
+                                h.profile
+                            );
+                        }
+                        Record::Schema { header, .. } => {
+                            self.schemas
+                                .insert(header.id, (header.name, header.encoding));
+                        }
+                        Record::Channel(c) => {
+                            self.channels.insert(
+                                c.id,
+                                ChannelRec {
+                                    topic: c.topic,
+                                    schema_id: c.schema_id,
+                                    encoding: c.message_encoding,
+                                    metadata: c.metadata,
+                                },
+                            );
+                        }
+                        Record::Metadata(m) if m.name == COMMENTS => {
+                            self.header.comments = m.metadata.into_values().collect();
+                        }
+                        Record::Message { header, data } => {
+                            let msg = self.decode(&header, &data)?;
+                            return Ok(Some(msg));
+                        }
+                        _ => {}
+                    }
+                }
+            }
+        }
+    }
+
+    fn decode(&self, h: &MessageHeader, data: &[u8]) -> Result<Msg> {
+        let ch = self.channels.get(&h.channel_id).with_context(|| {
+            format!(
+                "{}: message on undefined channel {}",
+                self.loc(),
+                h.channel_id
+            )
+        })?;
+        let (sname, senc) = self.schemas.get(&ch.schema_id).cloned().unwrap_or_default();
+        if sname != SCHEMA_NAME || ch.encoding != "json" {
+            bail!(
+                "{}: channel `{}` has schema `{sname}` ({senc}) and encoding `{}`; the `{PROFILE}` profile needs schema `{SCHEMA_NAME}` with json messages",
+                self.loc(),
+                ch.topic,
+                ch.encoding
+            );
+        }
+        let m: SampleBlockMsg = serde_json::from_slice(data).map_err(|e| {
+            anyhow::anyhow!(
+                "{}: channel `{}` message {}: not a {SCHEMA_NAME}: {e}",
+                self.loc(),
+                ch.topic,
+                h.sequence
+            )
+        })?;
+        if m.timestamp.nsec >= 1_000_000_000 || m.sample_period_ns == 0 {
+            bail!(
+                "{}: channel `{}` message {}: bad timestamp or sample period",
+                self.loc(),
+                ch.topic,
+                h.sequence
+            );
+        }
+        let t0 = m.timestamp.sec as i64 * 1_000_000_000 + m.timestamp.nsec as i64;
+        Ok(Msg {
+            channel: h.channel_id,
+            sequence: h.sequence,
+            t0_ns: t0,
+            period_ns: m.sample_period_ns,
+            values: m
+                .values
+                .into_iter()
+                .map(|v| v.unwrap_or(f64::NAN))
+                .collect(),
+        })
+    }
+
+    /// Read ahead until every channel has shown itself (a second message of some channel), then
+    /// fix the header, channels in id order.
+    fn discover(&mut self) -> Result<()> {
+        let mut seen: Vec<u16> = Vec::new();
+        loop {
+            let m = match self.next_msg() {
+                Ok(Some(m)) => m,
+                Ok(None) => break,
+                Err(e) => {
+                    if self.pending.is_empty() {
+                        return Err(e);
+                    }
+                    self.error = Some(e);
+                    break;
+                }
+            };
+            let repeat = seen.contains(&m.channel);
+            if !repeat {
+                seen.push(m.channel);
+            }
+            self.pending.push_back(m);
+            if repeat {
+                break;
+            }
+        }
+        if seen.is_empty() {
+            bail!("{}: no messages", self.path.display());
+        }
+        let mut chans: Vec<(u16, Channel)> = seen
+            .iter()
+            .map(|id| {
+                let c = &self.channels[id];
+                let role = Role::of_topic(&c.topic);
+                let name = c
+                    .metadata
+                    .get("column")
+                    .cloned()
+                    .filter(|s| !s.is_empty())
+                    .unwrap_or_else(|| {
+                        role.map_or_else(
+                            || c.topic.trim_start_matches('/').replace('/', "_"),
+                            |r| r.column().to_string(),
+                        )
+                    });
+                (
+                    *id,
+                    Channel {
+                        name,
+                        topic: c.topic.clone(),
+                        unit: c.metadata.get("unit").cloned().unwrap_or_default(),
+                        sensor: c.metadata.get("sensor").cloned().unwrap_or_default(),
+                    },
+                )
+            })
+            .collect();
+        // Channel ids follow the writer's order: keep it (a conversion keeps the column order).
+        chans.sort_by_key(|(id, _)| *id);
+        for (i, (id, _)) in chans.iter().enumerate() {
+            self.order.insert(*id, i);
+        }
+        let period = self.pending.front().map_or(1, |m| m.period_ns);
+        self.header.channels = chans.into_iter().map(|(_, c)| c).collect();
+        self.header.period_ns = period;
+        self.block_len = block_len(period);
+        self.aligner = Aligner::new(self.header.channels.len(), period);
+        Ok(())
+    }
+
+    fn feed(&mut self, m: Msg) -> Result<()> {
+        let Some(&c) = self.order.get(&m.channel) else {
+            bail!(
+                "{}: channel `{}` first appears after the start of the file",
+                self.loc(),
+                self.channels
+                    .get(&m.channel)
+                    .map_or("?", |c| c.topic.as_str())
+            );
+        };
+        if m.period_ns != self.header.period_ns {
+            bail!("{}: channel `{}` has sample period {} ns, the file {} ns (one sample clock per file)", self.loc(), self.header.channels[c].topic, m.period_ns, self.header.period_ns);
+        }
+        if let Some(&last) = self.last_seq.get(&m.channel) {
+            if m.sequence > last.wrapping_add(1) {
+                self.aligner.report.lost_blocks += (m.sequence - last - 1) as u64;
+            }
+        }
+        self.last_seq.insert(m.channel, m.sequence);
+        // Time range: trim the run to [from, to].
+        let p = m.period_ns as i64;
+        let mut t0 = m.t0_ns;
+        let mut vals: &[f64] = &m.values;
+        if let Some(from) = self.from_ns {
+            let skip = ((from - t0 + p - 1).div_euclid(p)).clamp(0, vals.len() as i64) as usize;
+            vals = &vals[skip..];
+            t0 += skip as i64 * p;
+        }
+        if let Some(to) = self.to_ns {
+            let keep = ((to - t0).div_euclid(p) + 1).clamp(0, vals.len() as i64) as usize;
+            vals = &vals[..keep];
+        }
+        if !vals.is_empty() {
+            self.aligner.push(c, t0, vals).with_context(|| {
+                format!(
+                    "{}: channel `{}`",
+                    self.loc(),
+                    self.header.channels[c].topic
+                )
+            })?;
+        }
+        Ok(())
+    }
+
+    /// Schemas and channels from the summary section (for a read that starts mid-file).
+    fn read_summary_definitions(&mut self, f: &mut File) -> Result<()> {
+        let Some((summary, _)) = read_summary(f) else {
+            return Ok(());
+        };
+        for rec in summary {
+            match rec {
+                Rec::Schema(id, name, enc) => {
+                    self.schemas.insert(id, (name, enc));
+                }
+                Rec::Channel(id, c) => {
+                    self.channels.insert(id, c);
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+enum Rec {
+    Schema(u16, String, String),
+    Channel(u16, ChannelRec),
+}
+
+/// A chunk index entry: first and last message time, file offset of the chunk.
+type ChunkSpan = (u64, u64, u64);
+
+/// Parse the footer and summary section: definitions and chunk indexes.
+fn read_summary(f: &mut File) -> Option<(Vec<Rec>, Vec<ChunkSpan>)> {
+    let len = f.seek(SeekFrom::End(0)).ok()?;
+    // Footer record: opcode(1) + length(8) + summary_start(8) + summary_offset_start(8) + crc(4), then magic(8).
+    let footer_len = 1 + 8 + 8 + 8 + 4 + 8;
+    if len < footer_len as u64 + 8 {
+        return None;
+    }
+    f.seek(SeekFrom::End(-(footer_len as i64))).ok()?;
+    let mut foot = vec![0u8; footer_len];
+    f.read_exact(&mut foot).ok()?;
+    if &foot[footer_len - 8..] != mcap::MAGIC || foot[0] != mcap::records::op::FOOTER {
+        return None;
+    }
+    let summary_start = u64::from_le_bytes(foot[9..17].try_into().ok()?);
+    let footer_pos = len - footer_len as u64;
+    if summary_start == 0
+        || summary_start >= footer_pos
+        || footer_pos - summary_start > RECORD_LIMIT as u64
+    {
+        return None;
+    }
+    f.seek(SeekFrom::Start(summary_start)).ok()?;
+    let mut buf = vec![0u8; (footer_pos - summary_start) as usize];
+    f.read_exact(&mut buf).ok()?;
+    let mut recs = Vec::new();
+    let mut chunks = Vec::new();
+    let mut i = 0usize;
+    while i + 9 <= buf.len() {
+        let op = buf[i];
+        let l = u64::from_le_bytes(buf[i + 1..i + 9].try_into().ok()?) as usize;
+        let body = buf.get(i + 9..i + 9 + l)?;
+        match mcap::parse_record(op, body).ok()? {
+            Record::Schema { header, .. } => {
+                recs.push(Rec::Schema(header.id, header.name, header.encoding))
+            }
+            Record::Channel(c) => recs.push(Rec::Channel(
+                c.id,
+                ChannelRec {
+                    topic: c.topic,
+                    schema_id: c.schema_id,
+                    encoding: c.message_encoding,
+                    metadata: c.metadata,
+                },
+            )),
+            Record::ChunkIndex(ci) => chunks.push((
+                ci.message_start_time,
+                ci.message_end_time,
+                ci.chunk_start_offset,
+            )),
+            _ => {}
+        }
+        i += 9 + l;
+    }
+    // Comments live in the data section, before the first chunk: a read that starts mid-file
+    // (time-range selection) does not see them.
+    Some((recs, chunks))
+}
+
+/// File offset of the first chunk whose messages can reach `from_ns` (by the chunk index).
+fn first_chunk_at(f: &mut File, from_ns: i64) -> Option<u64> {
+    let (_, mut chunks) = read_summary(f)?;
+    chunks.sort_by_key(|c| c.2);
+    let from = from_ns.max(0) as u64;
+    // Blocks are stamped with their first sample: a chunk ending before `from` may still hold
+    // the block that contains it, so start one chunk earlier.
+    let idx = chunks.iter().position(|c| c.1 >= from)?;
+    Some(chunks[idx.saturating_sub(1)].2)
+}
+
+impl BlockSource for McapSource {
+    fn header(&self) -> &Header {
+        &self.header
+    }
+
+    fn report(&self) -> &ReadReport {
+        &self.aligner.report
+    }
+
+    fn next_block(&mut self) -> Result<Option<Block>> {
+        if self.done {
+            return Ok(None);
+        }
+        loop {
+            if let Some(b) = self.aligner.pop(self.block_len, false) {
+                return Ok(Some(b));
+            }
+            if let Some(m) = self.pending.pop_front() {
+                if let Err(e) = self.feed(m) {
+                    self.error = Some(e);
+                    self.eof = true;
+                }
+                continue;
+            }
+            if self.error.is_none() && !self.eof {
+                match self.next_msg() {
+                    Ok(Some(m)) => {
+                        if self.to_ns.is_some_and(|to| m.t0_ns > to) {
+                            self.eof = true;
+                            continue;
+                        }
+                        if let Err(e) = self.feed(m) {
+                            self.error = Some(e);
+                            self.eof = true;
+                        }
+                        continue;
+                    }
+                    Ok(None) => {}
+                    Err(e) => self.error = Some(e),
+                }
+            }
+            // End of the readable file. At a clean end, channels that stop early are filled
+            // with NaN; after an error (a cut or damaged file) only samples every channel has
+            // come out: the complete prefix.
+            if let Some(b) = self.aligner.pop(self.block_len, self.error.is_none()) {
+                return Ok(Some(b));
+            }
+            self.done = true;
+            return match self.error.take() {
+                Some(e) => Err(e),
+                None => Ok(None),
+            };
+        }
+    }
+}

@@ -1,0 +1,402 @@
+//! Telemetry in memory: channels, aligned multi-channel sample blocks, and what a reader saw.
+//!
+//! A file's channels share one sample clock (SPEC §3: the DAQ samples every sensor at one rate):
+//! a [`Block`] is a run of consecutive samples of every channel, `values[c][i]` the sample `i` of
+//! channel `c` at `t0_ns + i * period_ns`, NaN for a dropout (`null` in MCAP, an empty cell in
+//! CSV). Values stay in their file's unit ([`Channel::unit`]).
+
+use std::collections::VecDeque;
+
+use anyhow::{bail, Result};
+
+/// Samples per block: about 1000 samples or 50 ms, whichever is shorter (SPEC §3.3).
+pub fn block_len(period_ns: u64) -> usize {
+    let by_time = (50_000_000 / period_ns.max(1)) as usize;
+    by_time.clamp(1, 1000)
+}
+
+/// The SPEC §3.1 channel a column or topic carries, if any.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Role {
+    Vent,
+    Hammer,
+    Load,
+}
+
+impl Role {
+    pub const ALL: [Role; 3] = [Role::Vent, Role::Hammer, Role::Load];
+
+    /// Default CSV column.
+    pub fn column(self) -> &'static str {
+        match self {
+            Role::Vent => "p_vent_psig",
+            Role::Hammer => "p_hammer_psig",
+            Role::Load => "f_load_n",
+        }
+    }
+
+    /// Default MCAP topic.
+    pub fn topic(self) -> &'static str {
+        match self {
+            Role::Vent => "/wip/vent_pressure",
+            Role::Hammer => "/wip/hammer_pressure",
+            Role::Load => "/wip/load_force",
+        }
+    }
+
+    pub fn of_column(name: &str) -> Option<Role> {
+        Role::ALL.into_iter().find(|r| r.column() == name)
+    }
+
+    pub fn of_topic(topic: &str) -> Option<Role> {
+        Role::ALL.into_iter().find(|r| r.topic() == topic)
+    }
+}
+
+/// One channel of a file.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Channel {
+    /// CSV column name (kept in MCAP channel metadata `column`).
+    pub name: String,
+    /// MCAP topic.
+    pub topic: String,
+    /// Unit label as found (`psig`, `N`, ...; empty when unknown).
+    pub unit: String,
+    /// Free sensor description.
+    pub sensor: String,
+}
+
+impl Channel {
+    /// A channel known by its CSV column name: SPEC topics for the SPEC columns, `/wip/<name>`
+    /// otherwise; unit from the name's suffix.
+    pub fn from_column(name: &str) -> Self {
+        let topic =
+            Role::of_column(name).map_or_else(|| format!("/wip/{name}"), |r| r.topic().to_string());
+        Self {
+            name: name.to_string(),
+            topic,
+            unit: super::units::unit_from_name(name).unwrap_or("").to_string(),
+            sensor: String::new(),
+        }
+    }
+}
+
+/// What a file holds besides its samples.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Header {
+    pub channels: Vec<Channel>,
+    pub period_ns: u64,
+    /// Free-text metadata lines (CSV `#` comments, MCAP metadata `wip.comments`).
+    pub comments: Vec<String>,
+}
+
+impl Header {
+    pub fn rate_hz(&self) -> f64 {
+        1e9 / self.period_ns as f64
+    }
+
+    /// Index of the channel carrying `role`: by SPEC column name or topic, or by the name given
+    /// in `mapping` (a column name or a topic). A clear error names what was looked for and what
+    /// the file has.
+    pub fn role_index(&self, role: Role, mapping: Option<&str>) -> Result<usize> {
+        let found = match mapping {
+            Some(m) => self
+                .channels
+                .iter()
+                .position(|c| c.name == m || c.topic == m),
+            None => self
+                .channels
+                .iter()
+                .position(|c| c.name == role.column() || c.topic == role.topic()),
+        };
+        found.ok_or_else(|| {
+            let wanted = mapping.map_or_else(
+                || format!("column `{}` or topic `{}`", role.column(), role.topic()),
+                |m| format!("`{m}`"),
+            );
+            let have: Vec<&str> = self.channels.iter().map(|c| c.name.as_str()).collect();
+            anyhow::anyhow!(
+                "missing {} channel: no {wanted} (the file has {})",
+                role.label(),
+                have.join(", ")
+            )
+        })
+    }
+}
+
+impl Role {
+    pub fn label(self) -> &'static str {
+        match self {
+            Role::Vent => "vent-pressure",
+            Role::Hammer => "hammer-pressure",
+            Role::Load => "load-cell",
+        }
+    }
+}
+
+/// Consecutive samples of every channel.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Block {
+    pub t0_ns: i64,
+    pub values: Vec<Vec<f64>>,
+}
+
+impl Block {
+    pub fn len(&self) -> usize {
+        self.values.first().map_or(0, Vec::len)
+    }
+}
+
+/// A stretch of time with no samples between two blocks.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Gap {
+    /// Time of the last sample before the gap.
+    pub after_s: f64,
+    /// Length of the gap beyond one sample period.
+    pub missing_s: f64,
+}
+
+/// What a reader saw on the way: counts, gaps, dropouts, lost MCAP blocks.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ReadReport {
+    pub samples: u64,
+    pub blocks: u64,
+    pub dropouts: u64,
+    pub gaps: Vec<Gap>,
+    /// MCAP messages missing by their per-channel sequence numbers.
+    pub lost_blocks: u64,
+}
+
+/// A source of aligned blocks.
+pub trait BlockSource {
+    fn header(&self) -> &Header;
+    /// The next block; `Ok(None)` at the end. After an error the source yields nothing more.
+    fn next_block(&mut self) -> Result<Option<Block>>;
+    fn report(&self) -> &ReadReport;
+}
+
+/// Merges per-channel runs of samples (MCAP messages) into aligned blocks on a common sample
+/// index. Each channel keeps its pending runs with their start index; a block is cut only where
+/// every channel's next data is known, so a gap shared by all channels is a gap (reported, not
+/// filled) while samples missing from one channel are dropouts (NaN). Look-back is bounded by
+/// the skew between channels (a file's messages are in time order).
+pub struct Aligner {
+    period_ns: u64,
+    t_origin_ns: Option<i64>,
+    /// Per channel: pending runs (start index, samples), in order.
+    runs: Vec<VecDeque<(i64, Vec<f64>)>>,
+    /// Index after each channel's last pushed sample.
+    ends: Vec<Option<i64>>,
+    /// Next sample index to emit.
+    emit: i64,
+    /// Time just after the last emitted sample.
+    end_ns: Option<i64>,
+    pub report: ReadReport,
+}
+
+impl Aligner {
+    pub fn new(n_channels: usize, period_ns: u64) -> Self {
+        Self {
+            period_ns,
+            t_origin_ns: None,
+            runs: vec![VecDeque::new(); n_channels],
+            ends: vec![None; n_channels],
+            emit: 0,
+            end_ns: None,
+            report: ReadReport::default(),
+        }
+    }
+
+    /// Add a run of samples of channel `c` starting at `t0_ns`.
+    pub fn push(&mut self, c: usize, t0_ns: i64, values: &[f64]) -> Result<()> {
+        let p = self.period_ns as i64;
+        // After a gap that is not a whole number of periods (CSV files can have them), the
+        // grid restarts at the first block past the gap, once everything before it is out.
+        if let (Some(origin), Some(end)) = (self.t_origin_ns, self.end_ns) {
+            let off_grid = (t0_ns - origin).rem_euclid(p) != 0;
+            if off_grid && t0_ns > end && self.runs.iter().all(VecDeque::is_empty) {
+                self.report.gaps.push(Gap {
+                    after_s: (end - p) as f64 * 1e-9,
+                    missing_s: (t0_ns - end) as f64 * 1e-9,
+                });
+                self.t_origin_ns = Some(t0_ns);
+                self.emit = 0;
+                self.ends.iter_mut().for_each(|e| *e = None);
+            }
+        }
+        let origin = *self.t_origin_ns.get_or_insert(t0_ns);
+        let rel = t0_ns - origin;
+        if rel.rem_euclid(p) != 0 {
+            bail!("block at t = {t0_ns} ns is off the sample grid (period {p} ns, first sample at {origin} ns)");
+        }
+        let idx = rel.div_euclid(p);
+        if self.ends[c].is_some_and(|e| idx < e) {
+            bail!("block at t = {t0_ns} ns overlaps or precedes the previous block of its channel");
+        }
+        // Samples before the emit point are already out (a channel that starts early).
+        let skip = (self.emit - idx).clamp(0, values.len() as i64) as usize;
+        self.ends[c] = Some(idx + values.len() as i64);
+        if skip < values.len() {
+            let kept = &values[skip..];
+            self.report.dropouts += kept.iter().filter(|x| x.is_nan()).count() as u64;
+            self.runs[c].push_back((idx + skip as i64, kept.to_vec()));
+        }
+        Ok(())
+    }
+
+    /// Emit the longest stretch every channel has accounted for, at most `max_len` samples.
+    /// With `flush` (end of file), channels that ended early are filled with NaN: the file's
+    /// complete prefix.
+    pub fn pop(&mut self, max_len: usize, flush: bool) -> Option<Block> {
+        let origin = self.t_origin_ns?;
+        if self.runs.iter().all(VecDeque::is_empty) {
+            return None;
+        }
+        if !flush && self.runs.iter().any(VecDeque::is_empty) {
+            return None; // a channel's next data is not known yet
+        }
+        let next_start = |q: &VecDeque<(i64, Vec<f64>)>| q.front().map(|r| r.0);
+        let min_start = self.runs.iter().filter_map(next_start).min()?;
+        if min_start > self.emit {
+            // Every channel resumes later: a gap.
+            if self.report.samples > 0 {
+                let p = self.period_ns as i64;
+                self.report.gaps.push(Gap {
+                    after_s: ((self.emit - 1) * p + origin) as f64 * 1e-9,
+                    missing_s: ((min_start - self.emit) * p) as f64 * 1e-9,
+                });
+            }
+            self.emit = min_start;
+        }
+        // How far each channel is accounted for from the emit point: to the end of its last
+        // pending run (holes before or between runs are known holes).
+        let emit = self.emit;
+        let reach: Vec<Option<i64>> = self
+            .runs
+            .iter()
+            .map(|q| q.back().map(|(start, v)| start + v.len() as i64 - emit))
+            .collect();
+        let n = if flush {
+            reach.iter().flatten().copied().max()
+        } else {
+            reach.iter().map(|r| r.unwrap_or(0)).min()
+        }?
+        .min(max_len as i64);
+        if n <= 0 {
+            return None;
+        }
+        let mut values = Vec::with_capacity(self.runs.len());
+        for q in &mut self.runs {
+            let mut v = Vec::with_capacity(n as usize);
+            while (v.len() as i64) < n {
+                let at = emit + v.len() as i64;
+                match q.front_mut() {
+                    Some((start, run)) if *start <= at => {
+                        let off = (at - *start) as usize;
+                        let take = (run.len() - off).min((n - v.len() as i64) as usize);
+                        v.extend_from_slice(&run[off..off + take]);
+                        if off + take == run.len() {
+                            q.pop_front();
+                        }
+                    }
+                    Some((start, _)) => {
+                        let hole = (*start - at).min(n - v.len() as i64) as usize;
+                        self.report.dropouts += hole as u64;
+                        v.extend(std::iter::repeat_n(f64::NAN, hole));
+                    }
+                    None => {
+                        let rest = (n - v.len() as i64) as usize;
+                        self.report.dropouts += rest as u64;
+                        v.extend(std::iter::repeat_n(f64::NAN, rest));
+                    }
+                }
+            }
+            values.push(v);
+        }
+        let block = Block {
+            t0_ns: origin + emit * self.period_ns as i64,
+            values,
+        };
+        self.emit += n;
+        self.end_ns = Some(origin + self.emit * self.period_ns as i64);
+        self.report.samples += n as u64;
+        self.report.blocks += 1;
+        Some(block)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn role_lookup_and_missing_channel() {
+        let h = Header {
+            channels: vec![
+                Channel::from_column("p_vent_psig"),
+                Channel::from_column("ph"),
+            ],
+            period_ns: 1000,
+            comments: vec![],
+        };
+        assert_eq!(h.role_index(Role::Vent, None).unwrap(), 0);
+        assert_eq!(h.role_index(Role::Hammer, Some("ph")).unwrap(), 1);
+        let e = h.role_index(Role::Hammer, None).unwrap_err().to_string();
+        assert_eq!(e, "missing hammer-pressure channel: no column `p_hammer_psig` or topic `/wip/hammer_pressure` (the file has p_vent_psig, ph)");
+    }
+
+    #[test]
+    fn block_lengths() {
+        assert_eq!(block_len(20_000), 1000, "50 kHz: 1000 samples = 20 ms");
+        assert_eq!(block_len(1_000_000), 50, "1 kHz: 50 ms");
+        assert_eq!(block_len(0), 1000);
+    }
+
+    #[test]
+    fn aligns_channels_with_different_block_sizes() {
+        let mut a = Aligner::new(2, 1000);
+        a.push(0, 5000, &[1.0, 2.0, 3.0, 4.0]).unwrap();
+        a.push(1, 5000, &[10.0, 20.0]).unwrap();
+        let b = a.pop(100, false).unwrap();
+        assert_eq!(b.t0_ns, 5000);
+        assert_eq!(b.values, vec![vec![1.0, 2.0], vec![10.0, 20.0]]);
+        assert!(
+            a.pop(100, false).is_none(),
+            "channel 1 has nothing more yet"
+        );
+        a.push(1, 7000, &[30.0, 40.0, 50.0]).unwrap();
+        let b = a.pop(100, false).unwrap();
+        assert_eq!(b.t0_ns, 7000);
+        assert_eq!(b.values, vec![vec![3.0, 4.0], vec![30.0, 40.0]]);
+        // At the end, the longer channel's tail comes out with NaN for the shorter one.
+        let b = a.pop(100, true).unwrap();
+        assert_eq!(b.values[1], vec![50.0]);
+        assert!(b.values[0][0].is_nan());
+        assert_eq!(a.report.samples, 5);
+        assert_eq!(a.report.dropouts, 1);
+    }
+
+    #[test]
+    fn lost_block_in_one_channel_is_dropouts_gap_in_all_is_a_gap() {
+        let mut a = Aligner::new(2, 1000);
+        a.push(0, 0, &[1.0, 2.0]).unwrap();
+        a.push(1, 0, &[1.0, 2.0]).unwrap();
+        assert_eq!(a.pop(10, false).unwrap().len(), 2);
+        // Channel 0 loses samples 2..4, channel 1 does not.
+        a.push(0, 4000, &[5.0]).unwrap();
+        a.push(1, 2000, &[3.0, 4.0, 5.0]).unwrap();
+        let b = a.pop(10, false).unwrap();
+        assert_eq!(b.values[1], vec![3.0, 4.0, 5.0]);
+        assert!(b.values[0][0].is_nan() && b.values[0][1].is_nan() && b.values[0][2] == 5.0);
+        assert!(a.report.gaps.is_empty());
+        // Both resume at sample 16 after sample 4: an 11-sample gap, no NaN filling.
+        a.push(0, 16_000, &[7.0]).unwrap();
+        a.push(1, 16_000, &[7.0]).unwrap();
+        let b = a.pop(10, false).unwrap();
+        assert_eq!(b.t0_ns, 16_000);
+        assert_eq!(a.report.gaps.len(), 1);
+        assert!((a.report.gaps[0].missing_s - 11e-6).abs() < 1e-15);
+        assert!(a.push(0, 16_500, &[1.0]).is_err(), "off the grid");
+        assert!(a.push(0, 10_000, &[1.0]).is_err(), "back in time");
+    }
+}

@@ -1,0 +1,81 @@
+//! Units at the edge (SPEC §3.1): pressures in psig, psia, psi, kPa, bar, Pa; forces in N, lbf.
+//! Values travel through `wip` in their file's unit (so conversions between formats are
+//! bit-exact) and are converted to SI (gauge Pa, N) only where numbers are computed.
+//!
+//! Gauge versus absolute: `psig`, `psi`, `kPa`, `bar` and `Pa` are read as gauge (the DAQ
+//! convention of the paper's logs); `psia` is absolute and is made gauge with
+//! `p_atm = 101352.9 Pa` (`tab:parametersTable`).
+
+use anyhow::{bail, Result};
+
+pub const PA_PER_PSI: f64 = wip_model::PA_PER_PSI;
+pub const P_ATM_PA: f64 = 101_352.9;
+pub const N_PER_LBF: f64 = 4.448_221_615_260_5;
+
+/// What a channel measures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Quantity {
+    Pressure,
+    Force,
+}
+
+/// Multiply-and-offset to SI: `si = (x + offset) * scale`; pressure SI is gauge Pa.
+pub fn si_factor(unit: &str) -> Result<(Quantity, f64, f64)> {
+    Ok(match unit.trim().to_ascii_lowercase().as_str() {
+        "psig" | "psi" => (Quantity::Pressure, PA_PER_PSI, 0.0),
+        "psia" => (Quantity::Pressure, PA_PER_PSI, -P_ATM_PA / PA_PER_PSI),
+        "kpa" => (Quantity::Pressure, 1e3, 0.0),
+        "bar" => (Quantity::Pressure, 1e5, 0.0),
+        "pa" => (Quantity::Pressure, 1.0, 0.0),
+        "n" => (Quantity::Force, 1.0, 0.0),
+        "lbf" => (Quantity::Force, N_PER_LBF, 0.0),
+        other => {
+            bail!("unknown unit `{other}` (pressure: psig, psia, psi, kPa, bar, Pa; force: N, lbf)")
+        }
+    })
+}
+
+/// The unit implied by a column name's suffix (`p_vent_psig` -> psig, `f_load_n` -> N).
+pub fn unit_from_name(name: &str) -> Option<&'static str> {
+    let lower = name.to_ascii_lowercase();
+    [
+        ("_psig", "psig"),
+        ("_psia", "psia"),
+        ("_psi", "psi"),
+        ("_kpa", "kPa"),
+        ("_bar", "bar"),
+        ("_pa", "Pa"),
+        ("_lbf", "lbf"),
+        ("_n", "N"),
+    ]
+    .into_iter()
+    .find(|(suffix, _)| lower.ends_with(suffix))
+    .map(|(_, u)| u)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn conversions_by_hand() {
+        let to_si = |u: &str, x: f64| {
+            let (_, s, o) = si_factor(u).unwrap();
+            (x + o) * s
+        };
+        assert!((to_si("psig", 100.0) - 689_475.729).abs() < 1e-3);
+        assert!(
+            (to_si("psia", 14.7) - (14.7 * PA_PER_PSI - P_ATM_PA)).abs() < 1e-9,
+            "14.7 psia is ~0 gauge"
+        );
+        assert_eq!(to_si("kPa", 1.5), 1500.0);
+        assert_eq!(to_si("bar", 2.0), 2e5);
+        assert!((to_si("lbf", 1.0) - 4.448_221_615).abs() < 1e-9);
+        assert_eq!(si_factor("N").unwrap().0, Quantity::Force);
+        let e = si_factor("furlong").unwrap_err().to_string();
+        assert!(e.contains("unknown unit `furlong`"), "{e}");
+        assert_eq!(unit_from_name("p_vent_psig"), Some("psig"));
+        assert_eq!(unit_from_name("f_load_n"), Some("N"));
+        assert_eq!(unit_from_name("t_h_k"), None);
+    }
+}
