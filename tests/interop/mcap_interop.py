@@ -1,0 +1,180 @@
+#!/usr/bin/env python3
+"""Interop of wip's MCAP profile `wip.telemetry` with the official Python `mcap` package.
+
+1. Python writes a wip.telemetry file from the samples of a CSV that wip made; wip reads it to
+   exactly the samples of its CSV twin and of a wip-written MCAP of the same samples.
+2. Python reads wip's MCAP with CRC validation and finds the same samples, metadata and
+   sequence numbers.
+3. A byte flipped in wip's MCAP is caught by the Python reader's CRC check.
+
+Usage: mcap_interop.py PATH_TO_WIP_BINARY. Prints `interop: N passed, N failed`.
+"""
+import io
+import json
+import math
+import subprocess
+import sys
+import tempfile
+import traceback
+from pathlib import Path
+
+from mcap.reader import make_reader
+from mcap.writer import CompressionType, Writer
+
+WIP = sys.argv[1] if len(sys.argv) > 1 else "target/debug/wip"
+TMP = Path(tempfile.mkdtemp(prefix="wip-interop-"))
+SCHEMA = {
+    "title": "wip.SampleBlock",
+    "type": "object",
+    "properties": {
+        "timestamp": {"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}},
+        "sample_period_ns": {"type": "integer"},
+        "values": {"type": "array", "items": {"type": ["number", "null"]}},
+    },
+    "required": ["timestamp", "sample_period_ns", "values"],
+}
+
+
+def wip(*args):
+    r = subprocess.run([WIP, *map(str, args)], capture_output=True, text=True)
+    if r.returncode != 0:
+        raise AssertionError(f"wip {' '.join(map(str, args))} failed ({r.returncode}): {r.stderr}")
+    return r
+
+
+def read_csv(path):
+    """Comments, channel metadata, header, rows of floats (NaN for empty cells)."""
+    meta, header, rows = {}, None, []
+    for line in Path(path).read_text().splitlines():
+        if line.startswith("# wip.channel: "):
+            name, *kv = line[len("# wip.channel: "):].split(";")
+            meta[name.strip()] = dict(p.strip().split("=", 1) for p in kv)
+        elif line.startswith("#"):
+            continue
+        elif header is None:
+            header = line.split(",")
+        else:
+            rows.append([float(c) if c else math.nan for c in line.split(",")])
+    return meta, header, rows
+
+
+def data_lines(path):
+    return [l for l in Path(path).read_text().splitlines() if not l.startswith("#")]
+
+
+def same(a, b):
+    return (math.isnan(a) and math.isnan(b)) or a == b
+
+
+def make_log():
+    csv = TMP / "twin.csv"
+    wip("simulate", "--preset", "calibrated", "--strikes", "2", "--rate", "20000", "--truth", TMP / "truth.csv", "--out", csv)
+    # A dropout in the middle, to carry a null.
+    lines = Path(csv).read_text().splitlines()
+    i = next(k for k, l in enumerate(lines) if not l.startswith("#")) + 1234
+    cells = lines[i].split(",")
+    cells[2] = ""
+    lines[i] = ",".join(cells)
+    Path(csv).write_text("\n".join(lines) + "\n")
+    return csv
+
+
+def python_writes(csv, out, block=1000):
+    meta, header, rows = read_csv(csv)
+    period_ns = round((rows[1][0] - rows[0][0]) * 1e9)
+    with open(out, "wb") as f:
+        w = Writer(f, compression=CompressionType.ZSTD)
+        w.start(profile="wip.telemetry", library="wip interop test (python mcap)")
+        sid = w.register_schema(name="wip.SampleBlock", encoding="jsonschema", data=json.dumps(SCHEMA).encode())
+        chans = []
+        for name in header[1:]:
+            m = meta.get(name, {})
+            md = {"unit": m.get("unit", ""), "sensor": m.get("sensor", ""), "sample_rate_hz": repr(1e9 / period_ns), "column": name}
+            chans.append(w.register_channel(topic=m.get("topic", "/wip/" + name), message_encoding="json", schema_id=sid, metadata=md))
+        for seq, start in enumerate(range(0, len(rows), block)):
+            chunk = rows[start:start + block]
+            t_ns = round(chunk[0][0] * 1e9)
+            for c, cid in enumerate(chans):
+                vals = [None if math.isnan(r[c + 1]) else r[c + 1] for r in chunk]
+                msg = {"timestamp": {"sec": t_ns // 10**9, "nsec": t_ns % 10**9}, "sample_period_ns": period_ns, "values": vals}
+                w.add_message(channel_id=cid, log_time=t_ns, data=json.dumps(msg).encode(), publish_time=t_ns, sequence=seq)
+        w.finish()
+
+
+def test_python_written_reads_like_csv_and_wip_mcap():
+    csv = make_log()
+    py_mcap = TMP / "python.mcap"
+    python_writes(csv, py_mcap)
+    wip("convert", py_mcap, TMP / "from_python.csv")
+    wip("convert", csv, TMP / "wip.mcap")
+    wip("convert", TMP / "wip.mcap", TMP / "from_wip.csv")
+    wip("convert", csv, TMP / "from_csv.csv")
+    a, b, c = data_lines(TMP / "from_python.csv"), data_lines(TMP / "from_wip.csv"), data_lines(TMP / "from_csv.csv")
+    assert len(a) > 5000, len(a)  # 2 calibrated cycles at 20 kHz: ~10k samples
+    assert a == c, "python-written MCAP reads like its CSV twin"
+    assert a == b, "python-written and wip-written MCAP read the same"
+    assert a == data_lines(csv), "and both equal the original samples"
+
+
+def test_python_reads_wip_mcap_with_crcs():
+    csv = TMP / "twin.csv" if (TMP / "twin.csv").exists() else make_log()
+    wip_mcap = TMP / "wip2.mcap"
+    wip("convert", csv, wip_mcap)
+    meta, header, rows = read_csv(csv)
+    cols = {name: [] for name in header[1:]}
+    seqs = {}
+    with open(wip_mcap, "rb") as f:
+        r = make_reader(f, validate_crcs=True)
+        assert r.get_header().profile == "wip.telemetry"
+        for schema, channel, message in r.iter_messages():
+            assert schema.name == "wip.SampleBlock" and schema.encoding == "jsonschema"
+            assert channel.message_encoding == "json"
+            name = channel.metadata["column"]
+            assert channel.metadata["unit"] == meta[name]["unit"]
+            assert float(channel.metadata["sample_rate_hz"]) == 20000.0
+            body = json.loads(message.data)
+            t_ns = body["timestamp"]["sec"] * 10**9 + body["timestamp"]["nsec"]
+            assert message.log_time == message.publish_time == t_ns
+            assert body["sample_period_ns"] == 50000
+            seqs.setdefault(name, []).append(message.sequence)
+            cols[name].extend(math.nan if v is None else v for v in body["values"])
+        summary = r.get_summary()
+        assert summary is not None and summary.chunk_indexes, "indexes present"
+    for k, name in enumerate(header[1:]):
+        assert seqs[name] == list(range(len(seqs[name]))), f"{name}: sequences count blocks"
+        assert len(cols[name]) == len(rows)
+        bad = [i for i, (x, row) in enumerate(zip(cols[name], rows)) if not same(x, row[k + 1])]
+        assert not bad, f"{name}: {len(bad)} samples differ, first at {bad[0]}"
+
+
+def test_python_detects_flipped_byte():
+    src = TMP / "wip2.mcap"
+    data = bytearray(src.read_bytes())
+    data[len(data) // 2] ^= 0x40
+    try:
+        r = make_reader(io.BytesIO(bytes(data)), validate_crcs=True)
+        for _ in r.iter_messages():
+            pass
+    except Exception:
+        return
+    raise AssertionError("a flipped byte went unnoticed")
+
+
+def main():
+    tests = [test_python_written_reads_like_csv_and_wip_mcap, test_python_reads_wip_mcap_with_crcs, test_python_detects_flipped_byte]
+    passed = failed = 0
+    for t in tests:
+        try:
+            t()
+            passed += 1
+            print(f"ok   {t.__name__}")
+        except Exception:
+            failed += 1
+            print(f"FAIL {t.__name__}")
+            traceback.print_exc()
+    print(f"interop: {passed} passed, {failed} failed")
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
