@@ -23,6 +23,8 @@ enum Command {
     Simulate(cmd::simulate::Args),
     /// Convert telemetry between CSV and MCAP (wip.telemetry profile).
     Convert(cmd::convert::Args),
+    /// Read telemetry files and report channels, rate, gaps, dropouts, throughput.
+    Inspect(cmd::inspect::Args),
 }
 
 fn main() -> ExitCode {
@@ -43,6 +45,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Simulate(args) => cmd::simulate::run(args),
         Command::Convert(args) => cmd::convert::run(args),
+        Command::Inspect(args) => cmd::inspect::run(args),
     }
 }
 

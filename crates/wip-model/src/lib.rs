@@ -6,6 +6,7 @@
 //! * [`chambers`], [`hammer`], [`valve`]: one function per equation of `sec:SubFlowThermoDynamics`.
 //! * [`drill`]: the coupled right-hand side of `alg:PressureHammerEOM`.
 //! * [`strike`]: one strike from a valve opening; [`cycles`]: thousands of cycles.
+//! * [`sensors`]: instrument models for synthetic telemetry; [`rng`]: its seeded generator.
 //!
 //! ```
 //! use wip_model::{Drill, Preset, simulate_strike, StrikeOptions};
@@ -23,8 +24,10 @@ pub mod hammer;
 pub mod params;
 pub mod reproduce;
 pub mod rk45;
+pub mod rng;
 mod roots;
 mod segment;
+pub mod sensors;
 pub mod strike;
 pub mod trace;
 pub mod valve;

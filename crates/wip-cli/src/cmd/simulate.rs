@@ -19,6 +19,8 @@ use clap::ValueEnum;
 use rayon::prelude::*;
 use serde_json::json;
 use wip_model::reproduce::{power_law_fit, reproduce};
+use wip_model::rng::Rng;
+use wip_model::sensors::{Instruments, SensorConfig};
 use wip_model::{
     simulate_cycles, simulate_strike, CycleConfig, CycleInputs, Drill, EnergyClosure, Params,
     Preset, Sample, StrikeOptions, StrikeTruth, PA_PER_PSI,
@@ -27,6 +29,35 @@ use wip_model::{
 use crate::io::table::{Cell, Format as TableFormat, Kind, TableWriter};
 use crate::io::telemetry::{block_len, Block, Channel, Header};
 use crate::io::TelemetrySink;
+
+/// Synthetic-telemetry looks (`--strikes`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Scenario {
+    /// Load-cell characterisation (tab:experimental_results_mean, 1a): calibrated drill,
+    /// p_o scatter 3.9 psi, t_close scatter 3.4 ms, no abnormal strikes, 50 kHz, lab sensors.
+    Lc,
+    /// Rock tests (tab:rockExperiment_results_mean): p_o scatter 8 psi, t_close scatter 4.4 ms,
+    /// 30 % abnormal strikes, 1 kHz, lab sensors.
+    Rock,
+}
+
+/// Which channels telemetry files carry.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Channels {
+    /// Every column, model-only ones included.
+    All,
+    /// Only the SPEC §3.1 channels t_s, p_vent_psig, p_hammer_psig, f_load_n (what a rig logs).
+    Spec,
+}
+
+/// Which signals `--strikes` writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Sensors {
+    /// The model's exact signals.
+    Ideal,
+    /// Through the instrument models (noise, quantisation, a 1 kHz vent gauge).
+    Lab,
+}
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum EnergyArg {
@@ -59,9 +90,9 @@ pub struct Args {
     /// Valve opening pressure p_o in psig (overrides the preset's).
     #[arg(long, value_name = "PSIG")]
     po: Option<f64>,
-    /// Parameter preset: ideal, calibrated[-1a|-1b|-1c], mars.
-    #[arg(long, default_value = "ideal", value_parser = parse_preset)]
-    preset: Preset,
+    /// Parameter preset: ideal (default; calibrated-1a with --scenario), calibrated[-1a|-1b|-1c], mars.
+    #[arg(long, value_parser = parse_preset)]
+    preset: Option<Preset>,
     /// TOML parameter file; its keys replace the preset's (field names as in `tab:parametersTable`, SI units).
     #[arg(long, value_name = "FILE")]
     params: Option<PathBuf>,
@@ -88,9 +119,9 @@ pub struct Args {
     /// Run N cycles and write telemetry (--out) and per-strike truth (--truth).
     #[arg(long, value_name = "N")]
     strikes: Option<usize>,
-    /// Sample rate of written traces and telemetry, Hz.
-    #[arg(long, default_value_t = 50_000.0, value_name = "HZ")]
-    rate: f64,
+    /// Sample rate of written traces and telemetry, Hz [default: 50000; 1000 with --scenario rock].
+    #[arg(long, value_name = "HZ")]
+    rate: Option<f64>,
     /// Seed of the per-cycle scatter.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -100,12 +131,26 @@ pub struct Args {
     /// Weight on bit for the load-cell channel f_load_n = WOB - F_h, N.
     #[arg(long, default_value_t = 37.0, value_name = "N")]
     wob_n: f64,
-    /// Standard deviation of the per-cycle opening pressure, psi (--strikes).
-    #[arg(long, default_value_t = 0.0, value_name = "PSI")]
-    po_scatter_psi: f64,
-    /// Standard deviation of the per-cycle valve close time, ms (--strikes).
-    #[arg(long, default_value_t = 0.0, value_name = "MS")]
-    t_close_scatter_ms: f64,
+    /// Standard deviation of the per-cycle opening pressure, psi [default: 0, or the scenario's].
+    #[arg(long, value_name = "PSI")]
+    po_scatter_psi: Option<f64>,
+    /// Standard deviation of the per-cycle valve close time, ms [default: 0, or the scenario's].
+    #[arg(long, value_name = "MS")]
+    t_close_scatter_ms: Option<f64>,
+    /// Telemetry look for --strikes: sets the drill, scatter, abnormal share, rate and sensors
+    /// (explicit flags still win). The drill is calibrated-1a with mdot_in = 3e-4 kg/s, which gives
+    /// 1.6 strikes/s and a hammer return to y0 = 17 mm like the testbed (see README).
+    #[arg(long, value_enum)]
+    scenario: Option<Scenario>,
+    /// Sensor models for --strikes telemetry [default: ideal; lab with --scenario].
+    #[arg(long, value_enum)]
+    sensors: Option<Sensors>,
+    /// Channels of .csv/.mcap telemetry: all (default), or spec (what a rig logs).
+    #[arg(long, value_enum, default_value = "all")]
+    channels: Channels,
+    /// Share of cycles with a degraded (slow, partial) valve opening, 0..1 [default: 0; rock 0.3].
+    #[arg(long, value_name = "F")]
+    abnormal: Option<f64>,
     /// Worker threads for --sweep (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
@@ -130,8 +175,30 @@ fn param_name(name: &str) -> &str {
     }
 }
 
+/// Drill inflow of the telemetry scenarios (README: strike rate and hammer return).
+const SCENARIO_MDOT_IN_KG_S: f64 = 3e-4;
+
+fn preset(a: &Args) -> Preset {
+    a.preset.unwrap_or(if a.scenario.is_some() {
+        Preset::Calibrated(wip_model::LcCase::A1)
+    } else {
+        Preset::Ideal
+    })
+}
+
+fn rate_hz(a: &Args) -> f64 {
+    a.rate.unwrap_or(if a.scenario == Some(Scenario::Rock) {
+        1000.0
+    } else {
+        50_000.0
+    })
+}
+
 fn build_params(a: &Args) -> Result<Params> {
-    let mut p = a.preset.params();
+    let mut p = preset(a).params();
+    if a.scenario.is_some() {
+        p.mdot_in_kg_s = SCENARIO_MDOT_IN_KG_S;
+    }
     if let Some(path) = &a.params {
         let text = std::fs::read_to_string(path)
             .with_context(|| format!("{}: cannot read", path.display()))?;
@@ -162,8 +229,17 @@ pub fn run(a: Args) -> Result<ExitCode> {
     if modes > 1 {
         bail!("--reproduce, --sweep and --strikes are separate modes; give one");
     }
-    if !(a.rate.is_finite() && a.rate > 0.0) {
-        bail!("--rate {}: must be a positive number of Hz", a.rate);
+    let rate = rate_hz(&a);
+    if !(rate.is_finite() && rate > 0.0) {
+        bail!("--rate {rate}: must be a positive number of Hz");
+    }
+    let telemetry_only = a.scenario.is_some()
+        || a.sensors.is_some()
+        || a.abnormal.is_some()
+        || a.po_scatter_psi.is_some()
+        || a.t_close_scatter_ms.is_some();
+    if a.strikes.is_none() && telemetry_only {
+        bail!("--scenario, --sensors, --abnormal and the scatter options go with --strikes");
     }
     if !(a.rtol > 0.0 && a.rtol < 1e-2) {
         bail!("--rtol {}: must be in (0, 1e-2)", a.rtol);
@@ -210,7 +286,15 @@ fn trace_row(s: &Sample, p_atm: f64, wob_n: f64) -> [Cell; 9] {
 fn header_comments(a: &Args, p: &Params, what: &str) -> Vec<String> {
     vec![
         format!("wip {} simulate: {what}", env!("CARGO_PKG_VERSION")),
-        format!("preset {}, energy {:?}, p_o {:.3} psig, rate {} Hz, seed {}", a.preset.name(), p.energy, p.p_o_pa / PA_PER_PSI, a.rate, a.seed),
+        format!(
+            "preset {}, energy {:?}, p_o {:.3} psig, mdot_in {:e} kg/s, rate {} Hz, seed {}",
+            preset(a).name(),
+            p.energy,
+            p.p_o_pa / PA_PER_PSI,
+            p.mdot_in_kg_s,
+            rate_hz(a),
+            a.seed
+        ),
         "units: time s, pressure psig (gauge on p_atm), force N, position m, speed m/s, temperature K, area m^2".to_string(),
         "f_load_n = WOB - F_h (eq:FLCdef with the weight-on-bit tare); model-only columns: y_m ydot_mps p_exhaust_psig t_h_k a_v1_m2".to_string(),
     ]
@@ -224,6 +308,7 @@ struct TraceSink {
     p_atm: f64,
     wob_n: f64,
     rows: u64,
+    instruments: Option<Instruments>,
 }
 
 enum TraceOut {
@@ -236,6 +321,14 @@ enum TraceOut {
         next_n: i64,
         len: usize,
     },
+}
+
+/// How many trace columns after `t_s` a telemetry file carries.
+fn n_trace_channels(c: Channels) -> usize {
+    match c {
+        Channels::All => TRACE_UNITS.len(),
+        Channels::Spec => 3,
+    }
 }
 
 /// Units of the trace columns after `t_s`.
@@ -258,6 +351,8 @@ impl TraceSink {
         p_atm: f64,
         wob_n: f64,
         rate_hz: f64,
+        instruments: Option<Instruments>,
+        n_channels: usize,
     ) -> Result<Self> {
         let out = match path {
             None => TraceOut::None,
@@ -278,6 +373,7 @@ impl TraceSink {
                 let period_ns = period.round() as i64;
                 let channels = TRACE_SCHEMA[1..]
                     .iter()
+                    .take(n_channels)
                     .zip(TRACE_UNITS.iter().zip(TRACE_SENSORS))
                     .map(|((name, _), (unit, sensor))| {
                         let mut c = Channel::from_column(name);
@@ -296,7 +392,7 @@ impl TraceSink {
                     sink: TelemetrySink::create(p, &header)?,
                     block: Block {
                         t0_ns: 0,
-                        values: (0..8).map(|_| Vec::with_capacity(len)).collect(),
+                        values: (0..n_channels).map(|_| Vec::with_capacity(len)).collect(),
                     },
                     period_ns,
                     next_n: 0,
@@ -310,6 +406,7 @@ impl TraceSink {
             p_atm,
             wob_n,
             rows: 0,
+            instruments,
         })
     }
 
@@ -317,7 +414,13 @@ impl TraceSink {
         if self.err.is_some() {
             return;
         }
-        let row = trace_row(s, self.p_atm, self.wob_n);
+        let mut row = trace_row(s, self.p_atm, self.wob_n);
+        if let (Some(ins), [_, Cell::F(pv), Cell::F(ph), Cell::F(fl), ..]) =
+            (self.instruments.as_mut(), &mut row)
+        {
+            let r = ins.read(s.t_s, *pv, *ph, *fl);
+            (*pv, *ph, *fl) = (r.p_vent_psig, r.p_hammer_psig, r.f_load_n);
+        }
         let res = match &mut self.out {
             TraceOut::None => Ok(()),
             TraceOut::Table(t) => t.write_row(&row),
@@ -377,7 +480,7 @@ fn run_single(a: &Args, params: Params) -> Result<ExitCode> {
     let drill = Drill::new(params.clone())?;
     let opts = StrikeOptions {
         rtol: a.rtol,
-        sample_rate_hz: a.out.as_ref().map(|_| a.rate),
+        sample_rate_hz: a.out.as_ref().map(|_| rate_hz(a)),
         ..Default::default()
     };
     let mut sink = TraceSink::new(
@@ -385,14 +488,16 @@ fn run_single(a: &Args, params: Params) -> Result<ExitCode> {
         &header_comments(a, &params, "single strike"),
         p_atm,
         a.wob_n,
-        a.rate,
+        rate_hz(a),
+        None,
+        n_trace_channels(a.channels),
     )?;
     let r = simulate_strike(&drill, &opts, &mut |s| sink.push(s))?;
     let rows = sink.finish()?;
     let po = params.p_o_pa / PA_PER_PSI;
     if a.json {
         let v = json!({
-            "preset": a.preset.name(),
+            "preset": preset(a).name(),
             "energy": params.energy,
             "po_psig": po,
             "t_h_s": r.t_h_s,
@@ -408,7 +513,7 @@ fn run_single(a: &Args, params: Params) -> Result<ExitCode> {
     } else {
         println!(
             "wip simulate: preset {}, p_o {po:.2} psig, energy closure {:?}",
-            a.preset.name(),
+            preset(a).name(),
             params.energy
         );
         match r.t_h_s {
@@ -428,7 +533,7 @@ fn run_single(a: &Args, params: Params) -> Result<ExitCode> {
         if let Some(out) = &a.out {
             println!(
                 "  trace: {rows} samples at {} Hz -> {}",
-                a.rate,
+                rate_hz(a),
                 out.display()
             );
         }
@@ -643,7 +748,7 @@ fn run_sweep(a: &Args, base: Params) -> Result<ExitCode> {
     } else {
         println!(
             "wip simulate --sweep: preset {}, {} points",
-            a.preset.name(),
+            preset(a).name(),
             rows.len()
         );
         let head: Vec<String> = names.iter().map(|n| format!("{n:>12}")).collect();
@@ -682,29 +787,6 @@ fn run_sweep(a: &Args, base: Params) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// SplitMix64 (Steele, Lea & Flood 2014) with Box–Muller normals: tiny, seedable, portable.
-struct Rng(u64);
-
-impl Rng {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in (0, 1].
-    fn uniform(&mut self) -> f64 {
-        ((self.next_u64() >> 11) as f64 + 1.0) / (1u64 << 53) as f64
-    }
-    /// Standard normal truncated to ±3.
-    fn normal3(&mut self) -> f64 {
-        let z = (-2.0 * self.uniform().ln()).sqrt()
-            * (2.0 * std::f64::consts::PI * self.uniform()).cos();
-        z.clamp(-3.0, 3.0)
-    }
-}
-
 const TRUTH_SCHEMA: [(&str, Kind); 9] = [
     ("strike", Kind::I64),
     ("t0_s", Kind::F64),
@@ -738,35 +820,82 @@ fn run_cycles(a: &Args, params: Params, n: usize) -> Result<ExitCode> {
     if n == 0 {
         bail!("--strikes 0: nothing to simulate");
     }
-    if a.po_scatter_psi < 0.0
-        || a.t_close_scatter_ms < 0.0
-        || !a.po_scatter_psi.is_finite()
-        || !a.t_close_scatter_ms.is_finite()
+    let (po_default, tc_default, abn_default) = match a.scenario {
+        Some(Scenario::Lc) => (3.9, 3.4, 0.0),
+        Some(Scenario::Rock) => (8.0, 4.4, 0.3),
+        None => (0.0, 0.0, 0.0),
+    };
+    let po_scatter = a.po_scatter_psi.unwrap_or(po_default);
+    let tc_scatter = a.t_close_scatter_ms.unwrap_or(tc_default);
+    let abnormal = a.abnormal.unwrap_or(abn_default);
+    if !(po_scatter.is_finite() && po_scatter >= 0.0 && tc_scatter.is_finite() && tc_scatter >= 0.0)
     {
         bail!("scatter must be finite and >= 0");
     }
+    if !(0.0..=1.0).contains(&abnormal) {
+        bail!("--abnormal {abnormal}: a share between 0 and 1");
+    }
+    let sensors = a.sensors.unwrap_or(if a.scenario.is_some() {
+        Sensors::Lab
+    } else {
+        Sensors::Ideal
+    });
+    let rate = rate_hz(a);
     let p_atm = params.p_atm_pa;
     let drill = Drill::new(params.clone())?;
     let nominal = CycleInputs::nominal(&drill);
-    let mut rng = Rng(a.seed);
-    let (po_sd, tc_sd) = (a.po_scatter_psi * PA_PER_PSI, a.t_close_scatter_ms * 1e-3);
+    let mut rng = Rng::new(a.seed);
+    let (po_sd, tc_sd) = (po_scatter * PA_PER_PSI, tc_scatter * 1e-3);
+    // Abnormal cycles (paper sec:RockExperiments: partial, slow openings from a shifted control
+    // magnet): open area 15-45 % of the bore, opening stretched to 95 % of the open time, and
+    // the valve held open 1-1.5x longer.
     let mut inputs = move |_k: usize| {
         let dp = po_sd * rng.normal3();
         let dt = tc_sd * rng.normal3();
-        CycleInputs {
+        let mut c = CycleInputs {
             p_open_pa: (nominal.p_open_pa + dp).max(PA_PER_PSI),
             t_close_s: (nominal.t_close_s + dt).max(1e-3),
             ..nominal
+        };
+        if rng.uniform() <= abnormal {
+            c.area_scale = 0.15 + 0.30 * rng.uniform();
+            c.t_open_frac = 0.95;
+            c.t_close_s *= 1.0 + 0.5 * rng.uniform();
+            c.abnormal = true;
         }
+        c
     };
     let cfg = CycleConfig {
         n_cycles: n,
         rtol: a.rtol,
-        sample_rate_hz: a.out.as_ref().map(|_| a.rate),
+        sample_rate_hz: a.out.as_ref().map(|_| rate),
         ..Default::default()
     };
-    let comments = header_comments(a, &params, &format!("{n} cycles"));
-    let mut sink = TraceSink::new(a.out.as_ref(), &comments, p_atm, a.wob_n, a.rate)?;
+    let mut comments = header_comments(a, &params, &format!("{n} cycles"));
+    comments.push(format!(
+        "scenario {:?}, sensors {sensors:?}; per-cycle scatter: p_o sd {po_scatter} psi, t_close sd {tc_scatter} ms (truncated at 3 sd); abnormal share {abnormal}",
+        a.scenario
+    ));
+    let instruments = match sensors {
+        Sensors::Ideal => None,
+        Sensors::Lab => {
+            let c = SensorConfig::default();
+            comments.push(format!(
+                "lab sensors: p_h {} psi rms, {} psi steps; p_v gauge {} Hz bandwidth, {} Hz updates, {} psi rms, {} psi steps; load cell {} N rms, {} N steps",
+                c.hammer_noise_psi, c.hammer_step_psi, c.vent_bandwidth_hz, c.vent_update_hz, c.vent_noise_psi, c.vent_step_psi, c.load_noise_n, c.load_step_n
+            ));
+            Some(Instruments::new(c, rate, a.seed))
+        }
+    };
+    let mut sink = TraceSink::new(
+        a.out.as_ref(),
+        &comments,
+        p_atm,
+        a.wob_n,
+        rate,
+        instruments,
+        n_trace_channels(a.channels),
+    )?;
     let started = std::time::Instant::now();
     let run = simulate_cycles(&drill, &cfg, &mut inputs, &mut |s| sink.push(s))?;
     let wall = started.elapsed().as_secs_f64();
@@ -780,23 +909,24 @@ fn run_cycles(a: &Args, params: Params, n: usize) -> Result<ExitCode> {
     let mean_e = struck.iter().map(|s| s.e_strike_j).sum::<f64>() / struck.len().max(1) as f64;
     if a.json {
         let v = json!({
-            "preset": a.preset.name(), "cycles": n, "strikes": struck.len(), "t_end_s": run.t_end_s,
+            "preset": preset(a).name(), "cycles": n, "strikes": struck.len(), "t_end_s": run.t_end_s,
             "mean_e_strike_j": mean_e, "rhs_evals": run.stats.rhs_evals, "samples": rows, "wall_s": wall,
         });
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
-        println!("wip simulate: preset {}, {n} cycles in {:.3} simulated s ({:.1} simulated s per wall s)", a.preset.name(), run.t_end_s, run.t_end_s / wall.max(1e-9));
+        println!("wip simulate: preset {}, {n} cycles in {:.3} simulated s ({:.1} simulated s per wall s)", preset(a).name(), run.t_end_s, run.t_end_s / wall.max(1e-9));
         println!(
-            "  strikes {} (mean E {:.3} J, mean strike rate {:.2} Hz)",
+            "  strikes {} (mean E {:.3} J, mean strike rate {:.2} Hz), abnormal {}",
             struck.len(),
             mean_e,
-            n as f64 / run.t_end_s
+            n as f64 / run.t_end_s,
+            run.strikes.iter().filter(|s| s.abnormal).count()
         );
         println!("  truth -> {}", truth_path.display());
         if let Some(out) = &a.out {
             println!(
                 "  telemetry: {rows} samples at {} Hz -> {}",
-                a.rate,
+                rate,
                 out.display()
             );
         }
@@ -821,22 +951,5 @@ mod tests {
         for bad in ["x=1:2", "x1:2:3", "x=1:2:0", "x=1:2:-1", "x=a:2:1"] {
             assert!(parse_sweep(bad).is_err(), "{bad}");
         }
-    }
-
-    #[test]
-    fn rng_is_seeded_and_bounded() {
-        let mut a = Rng(7);
-        let mut b = Rng(7);
-        let xs: Vec<f64> = (0..1000).map(|_| a.normal3()).collect();
-        let ys: Vec<f64> = (0..1000).map(|_| b.normal3()).collect();
-        assert_eq!(xs, ys);
-        assert!(xs.iter().all(|x| x.abs() <= 3.0));
-        let mean = xs.iter().sum::<f64>() / 1000.0;
-        let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / 999.0;
-        // 1000 normals: mean within 4 standard errors (0.13), variance within 15 %.
-        assert!(
-            mean.abs() < 0.13 && (var - 1.0).abs() < 0.15,
-            "{mean} {var}"
-        );
     }
 }
