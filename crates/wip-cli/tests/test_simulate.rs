@@ -221,7 +221,20 @@ fn params_file_and_set_compose() {
 
 #[test]
 fn errors_are_clear_and_exit_codes_distinct() {
-    let cases: [(&[&str], &str); 6] = [
+    let cases: [(&[&str], &str); 8] = [
+        (&["simulate", "--scenario", "rock"], "go with --strikes"),
+        (
+            &[
+                "simulate",
+                "--strikes",
+                "2",
+                "--truth",
+                "t.csv",
+                "--abnormal",
+                "2",
+            ],
+            "--abnormal 2: a share between 0 and 1",
+        ),
         (
             &["simulate", "--set", "bogus=1"],
             "unknown parameter `bogus`",
