@@ -4,6 +4,8 @@
 //! Works on slices of samples and returns plain values with typed errors; no I/O.
 //!
 //! * [`deriv`]: the five-point derivative `alg:firstDerivative` (SPEC §4.1).
+//! * [`filter`]: zero-phase moving mean (SPEC §4.3).
+//! * [`totals`]: MSE (`eq:MSE`), penetration per impact and ROP (SPEC §4.11).
 //!
 //! ```
 //! use wip_analyze::deriv::{df5, Boundary};
@@ -16,6 +18,8 @@
 use thiserror::Error;
 
 pub mod deriv;
+pub mod filter;
+pub mod totals;
 
 /// Analysis errors, with the numbers that explain them.
 #[derive(Debug, Error, Clone, PartialEq)]
@@ -27,4 +31,6 @@ pub enum AnalyzeError {
     BadSpacing { h: f64 },
     #[error("output has {got} samples, input {expected}")]
     LengthMismatch { expected: usize, got: usize },
+    #[error("`{name}` must be finite and > 0, got {value}")]
+    NotPositive { name: &'static str, value: f64 },
 }

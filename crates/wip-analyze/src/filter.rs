@@ -1,0 +1,159 @@
+//! Zero-phase moving mean (SPEC §4.3; paper `eq:t_hfind`: "a moving-mean low-pass filter,
+//! applied both forward and backward to account for any phase lag, with a moving window of
+//! 0.0016 s").
+//!
+//! This is MATLAB's `filtfilt(ones(1,N)/N, 1, x)`:
+//! 1. pad both ends by odd reflection, `3(N-1)` samples (`2 x[0] - x[k]`, `2 x[n-1] - x[n-1-k]`),
+//!    fewer when the signal is shorter (then `n - 1`, as SciPy's `padlen` rule);
+//! 2. run the causal N-tap mean forward from the steady state of the first padded sample;
+//! 3. run it again over the reversed result, from the steady state of its first sample;
+//! 4. reverse and drop the padding.
+//!
+//! The window is `N = round(0.0016 s * rate)`, at least 1 ([`window_len`]); N = 1 is the identity.
+//! NaN spreads over the samples whose windows reach it, as in MATLAB.
+
+use crate::AnalyzeError;
+
+/// The paper's filter window (`eq:t_hfind`): 1.6 ms.
+pub const WINDOW_S: f64 = 0.0016;
+
+/// `N = round(0.0016 s * rate)`, at least 1.
+pub fn window_len(sample_rate_hz: f64) -> usize {
+    ((WINDOW_S * sample_rate_hz).round() as usize).max(1)
+}
+
+/// Causal N-tap mean over `x`, starting from the steady state of input `x[0]` (as if the input had
+/// been `x[0]` forever), in place. Running sum with periodic exact re-summation to bound rounding.
+fn causal_mean(x: &mut [f64], n: usize) {
+    if n <= 1 || x.is_empty() {
+        return;
+    }
+    let x0 = x[0];
+    let mut window: std::collections::VecDeque<f64> = std::iter::repeat_n(x0, n).collect();
+    let mut sum = x0 * n as f64;
+    let inv = 1.0 / n as f64;
+    for (i, xi) in x.iter_mut().enumerate() {
+        let old = window.pop_front().unwrap_or(x0);
+        window.push_back(*xi);
+        sum += *xi - old;
+        if i % 1024 == 1023 || !sum.is_finite() {
+            sum = window.iter().sum();
+        }
+        *xi = sum * inv;
+    }
+}
+
+/// Zero-phase N-sample moving mean of `x`.
+pub fn zero_phase_mean(x: &[f64], n: usize) -> Result<Vec<f64>, AnalyzeError> {
+    if n == 0 {
+        return Err(AnalyzeError::NotPositive {
+            name: "window",
+            value: 0.0,
+        });
+    }
+    let len = x.len();
+    if n == 1 || len == 0 {
+        return Ok(x.to_vec());
+    }
+    if len == 1 {
+        return Ok(x.to_vec());
+    }
+    let pad = (3 * (n - 1)).min(len - 1);
+    let mut y = Vec::with_capacity(len + 2 * pad);
+    let (first, last) = (x[0], x[len - 1]);
+    y.extend((1..=pad).rev().map(|k| 2.0 * first - x[k]));
+    y.extend_from_slice(x);
+    y.extend((1..=pad).map(|k| 2.0 * last - x[len - 1 - k]));
+    causal_mean(&mut y, n);
+    y.reverse();
+    causal_mean(&mut y, n);
+    y.reverse();
+    Ok(y[pad..pad + len].to_vec())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An independent implementation by the definition (explicit convolution on the padded,
+    /// pre-extended signal) to compare against.
+    fn reference(x: &[f64], n: usize) -> Vec<f64> {
+        let len = x.len();
+        let pad = (3 * (n - 1)).min(len - 1);
+        let mut y: Vec<f64> = (1..=pad).rev().map(|k| 2.0 * x[0] - x[k]).collect();
+        y.extend_from_slice(x);
+        y.extend((1..=pad).map(|k| 2.0 * x[len - 1] - x[len - 1 - k]));
+        let pass = |v: &[f64]| -> Vec<f64> {
+            (0..v.len())
+                .map(|i| {
+                    (0..n)
+                        .map(|j| if i >= j { v[i - j] } else { v[0] })
+                        .sum::<f64>()
+                        / n as f64
+                })
+                .collect()
+        };
+        let mut f = pass(&y);
+        f.reverse();
+        let mut b = pass(&f);
+        b.reverse();
+        b[pad..pad + len].to_vec()
+    }
+
+    #[test]
+    fn window_lengths() {
+        assert_eq!(window_len(50_000.0), 80);
+        assert_eq!(window_len(1000.0), 2, "1.6 rounds to 2");
+        assert_eq!(window_len(100.0), 1, "0.16 rounds to 0, at least 1");
+    }
+
+    /// Matches the definition on a random-ish signal for several windows, including one whose
+    /// padding is cut by a short signal (1e-12 relative: running sums against direct sums).
+    #[test]
+    fn matches_definition() {
+        let x: Vec<f64> = (0..300)
+            .map(|i| ((i * 7919) % 101) as f64 - 50.0 + (i as f64 * 0.1).sin() * 20.0)
+            .collect();
+        for n in [2, 3, 5, 8, 80] {
+            let a = zero_phase_mean(&x, n).unwrap();
+            let b = reference(&x, n);
+            for (i, (p, q)) in a.iter().zip(&b).enumerate() {
+                assert!(
+                    (p - q).abs() <= 1e-12 * q.abs().max(1.0),
+                    "n {n} i {i}: {p} vs {q}"
+                );
+            }
+        }
+        let short = &x[..10];
+        assert_eq!(zero_phase_mean(short, 8).unwrap().len(), 10);
+        for (p, q) in zero_phase_mean(short, 8)
+            .unwrap()
+            .iter()
+            .zip(reference(short, 8))
+        {
+            assert!((p - q).abs() < 1e-12);
+        }
+    }
+
+    /// Edge samples by hand: odd reflection makes a straight line pass unchanged (the symmetric
+    /// filter has zero phase, and a line continues itself through the padding), and a constant
+    /// stays constant.
+    #[test]
+    fn edges_by_hand() {
+        let line: Vec<f64> = (0..50).map(|i| 3.0 + 0.5 * i as f64).collect();
+        for (a, b) in zero_phase_mean(&line, 5).unwrap().iter().zip(&line) {
+            assert!((a - b).abs() < 1e-12, "{a} vs {b}");
+        }
+        assert_eq!(zero_phase_mean(&[4.0; 20], 7).unwrap(), vec![4.0; 20]);
+        // N = 2 on [0, 0, 3, 0, 0] (pad 3 -> limited to 3): forward-backward 2-tap mean is the
+        // [1/4, 1/2, 1/4] kernel in the interior: [0, 0.75, 1.5, 0.75, 0].
+        let y = zero_phase_mean(&[0.0, 0.0, 3.0, 0.0, 0.0], 2).unwrap();
+        for (a, b) in y.iter().zip([0.0, 0.75, 1.5, 0.75, 0.0]) {
+            assert!((a - b).abs() < 1e-12, "{y:?}");
+        }
+        assert_eq!(zero_phase_mean(&[], 5).unwrap(), Vec::<f64>::new());
+        assert_eq!(zero_phase_mean(&[2.5], 5).unwrap(), vec![2.5]);
+        assert!(zero_phase_mean(&[1.0], 0).is_err());
+        assert_eq!(zero_phase_mean(&[1.0, 2.0], 1).unwrap(), vec![1.0, 2.0]);
+    }
+}
