@@ -5,6 +5,7 @@
 //!
 //! * [`deriv`]: the five-point derivative `alg:firstDerivative` (SPEC §4.1).
 //! * [`filter`]: zero-phase moving mean (SPEC §4.3).
+//! * [`peaks`]: MATLAB `findpeaks`: prominence, half-prominence width (SPEC §4.2).
 //! * [`totals`]: MSE (`eq:MSE`), penetration per impact and ROP (SPEC §4.11).
 //!
 //! ```
@@ -19,6 +20,7 @@ use thiserror::Error;
 
 pub mod deriv;
 pub mod filter;
+pub mod peaks;
 pub mod totals;
 
 /// Analysis errors, with the numbers that explain them.

@@ -1,0 +1,303 @@
+//! Peak finding with MATLAB `findpeaks` semantics (SPEC §4.2; used by
+//! `alg:HammerStrikeDetection` and `alg:hammerStrikeTimeLC`).
+//!
+//! * A peak is a sample higher than both neighbours; a plateau (`x[i-1] < x[i] = … = x[j] >
+//!   x[j+1]`) is one peak at its first sample. The ends of the signal are never peaks, and NaN
+//!   is a border like an end: the signal is cut into NaN-free stretches.
+//! * Prominence: extend a horizontal line left and right from the peak until the signal rises
+//!   strictly above it or the stretch ends; on each side take the minimum; the prominence is the
+//!   peak height above the higher of the two minima (the same definition as SciPy's). Computed
+//!   for all peaks in O(n) with monotone stacks.
+//! * Width at half prominence: the reference level is `x[p] - prominence / 2`; on each side the
+//!   width ends where the signal crosses the level, by linear interpolation between samples.
+//!   MATLAB's clamp: it never extends past the lowest point (the saddle) between the peak and the
+//!   nearest sample at least as high as the peak. So next to an equal-height peak the width stops
+//!   at the valley between them (`[0 3 2 3 0]` gives widths 1.5, not SciPy's 3). Where a valley
+//!   bottom is flat, the bound is the bottom sample nearest the peak.
+//! * Widths are in samples; multiply by the sample period for time.
+
+use crate::AnalyzeError;
+
+/// A peak of a signal.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Peak {
+    pub index: usize,
+    pub value: f64,
+    pub prominence: f64,
+    /// Width at half prominence, samples.
+    pub width: f64,
+    /// Left and right ends of the width, fractional sample positions.
+    pub left_ip: f64,
+    pub right_ip: f64,
+}
+
+/// Selection like MATLAB's `MinPeakProminence` and `MinPeakWidth` (in samples); 0 keeps all.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PeakOptions {
+    pub min_prominence: f64,
+    pub min_width: f64,
+}
+
+/// Nearest index to the left of each sample, within its stretch, whose value is strictly greater
+/// (`strict`) or at least as great (`!strict`), and the minimum (value, index nearest to the
+/// sample) of the samples strictly between that index and the sample, the sample itself included.
+fn left_scan(x: &[f64], strict: bool) -> Vec<(Option<usize>, f64, usize)> {
+    let mut out = Vec::with_capacity(x.len());
+    // Stack of (index, min value of its region, index of that min).
+    let mut stack: Vec<(usize, f64, usize)> = Vec::new();
+    for (i, &v) in x.iter().enumerate() {
+        let (mut mv, mut mi) = (v, i);
+        while let Some(&(j, jm, jmi)) = stack.last() {
+            let pop = if strict { x[j] <= v } else { x[j] < v };
+            if !pop {
+                break;
+            }
+            // Ties in the min go to the sample nearer to i (the later one): keep (mv, mi) on equality.
+            if jm < mv {
+                mv = jm;
+                mi = jmi;
+            }
+            stack.pop();
+        }
+        out.push((stack.last().map(|e| e.0), mv, mi));
+        stack.push((i, mv, mi));
+    }
+    out
+}
+
+fn peaks_in_stretch(x: &[f64], offset: usize, out: &mut Vec<Peak>) {
+    let n = x.len();
+    if n < 3 {
+        return;
+    }
+    // Candidate peaks (plateaus at their first sample).
+    let mut cands = Vec::new();
+    let mut i = 1;
+    while i < n - 1 {
+        if x[i] > x[i - 1] {
+            let mut j = i;
+            while j + 1 < n && x[j + 1] == x[i] {
+                j += 1;
+            }
+            if j + 1 < n && x[j + 1] < x[i] {
+                cands.push(i);
+            }
+            i = j + 1;
+        } else {
+            i += 1;
+        }
+    }
+    if cands.is_empty() {
+        return;
+    }
+    let rev: Vec<f64> = x.iter().rev().copied().collect();
+    let (l_strict, r_strict_rev) = (left_scan(x, true), left_scan(&rev, true));
+    let (l_loose, r_loose_rev) = (left_scan(x, false), left_scan(&rev, false));
+    let mirror = |k: usize| n - 1 - k;
+    for &p in &cands {
+        let v = x[p];
+        let left_min = l_strict[p].1;
+        let right_min = r_strict_rev[mirror(p)].1;
+        let prominence = v - left_min.max(right_min);
+        // Width bounds: the saddle towards the nearest sample >= v on each side (or the border).
+        let lb = l_loose[p].2;
+        let rb = mirror(r_loose_rev[mirror(p)].2);
+        let reference = v - prominence / 2.0;
+        let mut k = p;
+        while k > lb && x[k] > reference {
+            k -= 1;
+        }
+        let left_ip = if x[k] > reference {
+            lb as f64
+        } else {
+            k as f64 + (reference - x[k]) / (x[k + 1] - x[k])
+        };
+        let mut k = p;
+        while k < rb && x[k] > reference {
+            k += 1;
+        }
+        let right_ip = if x[k] > reference {
+            rb as f64
+        } else {
+            k as f64 - (reference - x[k]) / (x[k - 1] - x[k])
+        };
+        out.push(Peak {
+            index: p + offset,
+            value: v,
+            prominence,
+            width: right_ip - left_ip,
+            left_ip: left_ip + offset as f64,
+            right_ip: right_ip + offset as f64,
+        });
+    }
+}
+
+/// All peaks of `x` passing `opts`, in order.
+pub fn find_peaks(x: &[f64], opts: &PeakOptions) -> Result<Vec<Peak>, AnalyzeError> {
+    if opts.min_prominence.is_nan() || opts.min_width.is_nan() {
+        return Err(AnalyzeError::NotPositive {
+            name: "peak options",
+            value: f64::NAN,
+        });
+    }
+    let mut out = Vec::new();
+    let mut start = 0;
+    while start < x.len() {
+        if x[start].is_nan() {
+            start += 1;
+            continue;
+        }
+        let end = x[start..]
+            .iter()
+            .position(|v| v.is_nan())
+            .map_or(x.len(), |k| start + k);
+        peaks_in_stretch(&x[start..end], start, &mut out);
+        start = end;
+    }
+    out.retain(|p| p.prominence >= opts.min_prominence && p.width >= opts.min_width);
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn all(x: &[f64]) -> Vec<Peak> {
+        find_peaks(x, &PeakOptions::default()).unwrap()
+    }
+
+    /// Hand-checked cases (MATLAB `findpeaks` with 'WidthReference','halfprom').
+    #[test]
+    fn hand_cases() {
+        // Two equal peaks: prominence 3 each, widths clamped at the saddle: 1.5 each.
+        let p = all(&[0.0, 3.0, 2.0, 3.0, 0.0]);
+        assert_eq!(p.iter().map(|p| p.index).collect::<Vec<_>>(), vec![1, 3]);
+        for pk in &p {
+            assert_eq!(pk.prominence, 3.0);
+            assert!((pk.width - 1.5).abs() < 1e-12, "{pk:?}");
+        }
+        assert!((p[0].left_ip - 0.5).abs() < 1e-12 && (p[0].right_ip - 2.0).abs() < 1e-12);
+        assert!((p[1].left_ip - 2.0).abs() < 1e-12 && (p[1].right_ip - 3.5).abs() < 1e-12);
+        // A lower peak beside a higher one: [0 2 1 3 0]: peak 1 prominence 2 - max(0, 1) = 1,
+        // reference 1.5, left crossing at 0.75, right at 1.5 (the signal reaches 1 at index 2).
+        let p = all(&[0.0, 2.0, 1.0, 3.0, 0.0]);
+        assert_eq!((p[0].index, p[0].prominence), (1, 1.0));
+        assert!(
+            (p[0].left_ip - 0.75).abs() < 1e-12 && (p[0].right_ip - 1.5).abs() < 1e-12,
+            "{:?}",
+            p[0]
+        );
+        assert_eq!((p[1].index, p[1].prominence), (3, 3.0));
+        // Plateau at its first sample; ends are never peaks; flat and monotone signals have none.
+        let p = all(&[1.0, 4.0, 4.0, 4.0, 1.0]);
+        assert_eq!((p.len(), p[0].index), (1, 1));
+        assert!(all(&[1.0, 5.0, 1.0]).len() == 1 && all(&[5.0, 1.0, 5.0]).is_empty());
+        assert!(all(&[2.0; 10]).is_empty() && all(&[1.0, 2.0, 3.0]).is_empty());
+        assert!(all(&[]).is_empty() && all(&[1.0]).is_empty());
+        // A plateau that runs into the end is not a peak.
+        assert!(all(&[0.0, 2.0, 2.0]).is_empty());
+    }
+
+    #[test]
+    fn nan_is_a_border() {
+        // The sample next to a NaN cannot be a peak, and prominence does not look across it.
+        let p = all(&[0.0, 5.0, f64::NAN, 1.0, 3.0, 2.0, 9.0, 0.0]);
+        let idx: Vec<usize> = p.iter().map(|p| p.index).collect();
+        assert_eq!(idx, vec![4, 6]);
+        // Peak 3: left minimum 1 (the 5 is behind the NaN), right minimum 2 (before the 9):
+        // 3 - max(1, 2) = 1. Peak 9: 9 - max(1, 0) = 8.
+        assert_eq!((p[0].prominence, p[1].prominence), (1.0, 8.0));
+    }
+
+    #[test]
+    fn options_filter() {
+        let x = [0.0, 1.0, 0.8, 4.0, 0.0, 0.5, 0.0];
+        let p = find_peaks(
+            &x,
+            &PeakOptions {
+                min_prominence: 0.6,
+                min_width: 0.0,
+            },
+        )
+        .unwrap();
+        assert_eq!(p.iter().map(|p| p.index).collect::<Vec<_>>(), vec![3]);
+        let wide = find_peaks(
+            &x,
+            &PeakOptions {
+                min_prominence: 0.0,
+                min_width: 1.2,
+            },
+        )
+        .unwrap();
+        assert!(wide.iter().all(|p| p.width >= 1.2));
+    }
+
+    /// Brute-force definitions of prominence and of the width interval, for the property tests.
+    fn brute(x: &[f64], p: usize) -> (f64, f64, f64) {
+        let v = x[p];
+        let mut lmin = v;
+        let mut i = p;
+        while i > 0 && x[i - 1] <= v {
+            i -= 1;
+            lmin = lmin.min(x[i]);
+        }
+        let mut rmin = v;
+        let mut j = p;
+        while j + 1 < x.len() && x[j + 1] <= v {
+            j += 1;
+            rmin = rmin.min(x[j]);
+        }
+        let prom = v - lmin.max(rmin);
+        let reference = v - prom / 2.0;
+        // Saddles toward the nearest sample >= v (nearest-to-peak minimum).
+        let mut a = p;
+        while a > 0 && x[a - 1] < v {
+            a -= 1;
+        }
+        let lb = (a..p)
+            .rev()
+            .fold(p, |best, k| if x[k] < x[best] { k } else { best });
+        let mut b = p;
+        while b + 1 < x.len() && x[b + 1] < v {
+            b += 1;
+        }
+        let rb = (p + 1..=b).fold(p, |best, k| if x[k] < x[best] { k } else { best });
+        let mut l = lb as f64;
+        for k in (lb..p).rev() {
+            if x[k] <= reference {
+                l = k as f64 + (reference - x[k]) / (x[k + 1] - x[k]);
+                break;
+            }
+        }
+        let mut r = rb as f64;
+        for k in p + 1..=rb {
+            if x[k] <= reference {
+                r = k as f64 - (reference - x[k]) / (x[k - 1] - x[k]);
+                break;
+            }
+        }
+        (prom, l, r)
+    }
+
+    proptest! {
+        /// Prominence and width equal their brute-force definitions on random signals, with
+        /// many ties (values on a coarse grid, like a quantised DAQ or stair steps).
+        #[test]
+        fn matches_brute_force(v in proptest::collection::vec(0u8..6, 0..60), stairs in 1usize..4) {
+            let x: Vec<f64> = v.iter().flat_map(|&k| std::iter::repeat_n(k as f64, stairs)).collect();
+            for pk in all(&x) {
+                let (prom, l, r) = brute(&x, pk.index);
+                prop_assert_eq!(pk.prominence, prom);
+                prop_assert!((pk.left_ip - l).abs() < 1e-12 && (pk.right_ip - r).abs() < 1e-12, "{:?} vs {} {}", pk, l, r);
+                prop_assert!(pk.width >= 0.0);
+            }
+            // Every strict local maximum (not at an end) is reported.
+            for i in 1..x.len().saturating_sub(1) {
+                if x[i] > x[i - 1] && x[i] > x[i + 1] {
+                    prop_assert!(all(&x).iter().any(|p| p.index == i));
+                }
+            }
+        }
+    }
+}
