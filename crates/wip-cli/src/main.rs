@@ -25,6 +25,8 @@ enum Command {
     Convert(cmd::convert::Args),
     /// Read telemetry files and report channels, rate, gaps, dropouts, throughput.
     Inspect(cmd::inspect::Args),
+    /// Mechanical specific energy calculator (eq:MSE), penetration per impact and ROP.
+    Mse(cmd::mse::Args),
 }
 
 fn main() -> ExitCode {
@@ -46,6 +48,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Simulate(args) => cmd::simulate::run(args),
         Command::Convert(args) => cmd::convert::run(args),
         Command::Inspect(args) => cmd::inspect::run(args),
+        Command::Mse(args) => cmd::mse::run(args),
     }
 }
 

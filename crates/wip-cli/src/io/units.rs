@@ -35,6 +35,37 @@ pub fn si_factor(unit: &str) -> Result<(Quantity, f64, f64)> {
     })
 }
 
+/// A length with its unit, to meters: `1.41in`, `1.41 in`, `58.3mm`, `3.58cm`, `0.0583m`,
+/// `0.19ft` (a bare number is meters).
+pub fn parse_length_m(s: &str) -> Result<f64, String> {
+    let t = s.trim();
+    let split = t
+        .find(|c: char| c.is_ascii_alphabetic() || c == '"')
+        .unwrap_or(t.len());
+    let (num, unit) = t.split_at(split);
+    let x: f64 = num
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}`: not a length (e.g. 1.41in, 58.3mm)"))?;
+    let factor = match unit.trim().to_ascii_lowercase().as_str() {
+        "" | "m" => 1.0,
+        "mm" => 1e-3,
+        "cm" => 1e-2,
+        "in" | "\"" => 0.0254,
+        "ft" => 0.3048,
+        u => {
+            return Err(format!(
+                "`{s}`: unknown length unit `{u}` (m, cm, mm, in, ft)"
+            ))
+        }
+    };
+    let m = x * factor;
+    if !(m.is_finite() && m > 0.0) {
+        return Err(format!("`{s}`: a length must be positive"));
+    }
+    Ok(m)
+}
+
 /// The unit implied by a column name's suffix (`p_vent_psig` -> psig, `f_load_n` -> N).
 pub fn unit_from_name(name: &str) -> Option<&'static str> {
     let lower = name.to_ascii_lowercase();
@@ -77,5 +108,12 @@ mod tests {
         assert_eq!(unit_from_name("p_vent_psig"), Some("psig"));
         assert_eq!(unit_from_name("f_load_n"), Some("N"));
         assert_eq!(unit_from_name("t_h_k"), None);
+        assert!((parse_length_m("1.41in").unwrap() - 0.035814).abs() < 1e-12);
+        assert!((parse_length_m(" 58.3 mm").unwrap() - 0.0583).abs() < 1e-12);
+        assert_eq!(parse_length_m("0.5").unwrap(), 0.5);
+        assert!(parse_length_m("3 furlong")
+            .unwrap_err()
+            .contains("unknown length unit `furlong`"));
+        assert!(parse_length_m("-1mm").is_err() && parse_length_m("abc").is_err());
     }
 }
