@@ -101,6 +101,13 @@ pub struct Diagnostics {
     pub a_v1_m2: f64,
 }
 
+struct ExhaustSide {
+    t_e: f64,
+    p_e: f64,
+    mdot_leak: f64,
+    mdot_v2: f64,
+}
+
 /// A drill: validated parameters and the constants derived from them.
 #[derive(Debug, Clone)]
 pub struct Drill {
@@ -254,22 +261,12 @@ impl Drill {
                 self.quasi_steady_rho_0e(rho_h, p_h, ydot, v_e, v_e_dot, guess)
             }
         };
-        let (_, t_e, rho_e, p_e) = exhaust_state(gas, rho_0e, ydot, self.rho_atm, p.t_0atm_k);
+        let ex = self.exhaust_side(rho_h, p_h, ydot, rho_0e);
+        let (t_e, p_e, mdot_leak, mdot_v2) = (ex.t_e, ex.p_e, ex.mdot_leak, ex.mdot_v2);
         // Mass flows.
         let a_v1 = self.valve_area(t, opening);
         let mdot_v1 =
             signed_orifice_flow(gas, p.c_v1, a_v1, p_v, rho_v, p_h, rho_h, p.orifice_r_lam);
-        let mdot_leak = leakage(gas, rho_h, ydot, p_h, p_e, p.h_gap_m, p.l_h_m, p.d_h_m);
-        let mdot_v2 = signed_orifice_flow(
-            gas,
-            p.c_v2,
-            self.a_v2_m2,
-            p_e,
-            rho_e,
-            p.p_atm_pa,
-            self.rho_atm,
-            p.orifice_r_lam,
-        );
         // Densities and pressures.
         let rho_v_dot = vent_density_rate(p.mdot_in_kg_s, mdot_v1, self.v_v_eff_m3);
         let p_v_dot = vent_pressure_rate(gas, p_v, rho_v, rho_v_dot);
@@ -334,6 +331,31 @@ impl Drill {
         self.evaluate(t, x, r).0
     }
 
+    /// The exhaust chamber's state and flows for a stagnation density (`eq:T0e`..`eq:pe`,
+    /// `eq:leakage`, exhaust orifice): shared by the right-hand side and the quasi-steady closure.
+    fn exhaust_side(&self, rho_h: f64, p_h: f64, ydot: f64, rho_0e: f64) -> ExhaustSide {
+        let p = &self.params;
+        let gas = &p.gas;
+        let (_, t_e, rho_e, p_e) = exhaust_state(gas, rho_0e, ydot, self.rho_atm, p.t_0atm_k);
+        let mdot_leak = leakage(gas, rho_h, ydot, p_h, p_e, p.h_gap_m, p.l_h_m, p.d_h_m);
+        let mdot_v2 = signed_orifice_flow(
+            gas,
+            p.c_v2,
+            self.a_v2_m2,
+            p_e,
+            rho_e,
+            p.p_atm_pa,
+            self.rho_atm,
+            p.orifice_r_lam,
+        );
+        ExhaustSide {
+            t_e,
+            p_e,
+            mdot_leak,
+            mdot_v2,
+        }
+    }
+
     /// The `rho_0e` at which `eq:ExhaustDensityRate` vanishes for the given hammer-side state.
     #[allow(clippy::too_many_arguments)]
     pub fn quasi_steady_rho_0e(
@@ -346,21 +368,9 @@ impl Drill {
         guess: f64,
     ) -> f64 {
         let p = &self.params;
-        let gas = &p.gas;
         let f = |rho_0e: f64| {
-            let (_, _, rho_e, p_e) = exhaust_state(gas, rho_0e, ydot, self.rho_atm, p.t_0atm_k);
-            let leak = leakage(gas, rho_h, ydot, p_h, p_e, p.h_gap_m, p.l_h_m, p.d_h_m);
-            let out = signed_orifice_flow(
-                gas,
-                p.c_v2,
-                self.a_v2_m2,
-                p_e,
-                rho_e,
-                p.p_atm_pa,
-                self.rho_atm,
-                p.orifice_r_lam,
-            );
-            exhaust_density_rate(out, leak, v_e, v_e_dot, rho_0e)
+            let ex = self.exhaust_side(rho_h, p_h, ydot, rho_0e);
+            exhaust_density_rate(ex.mdot_v2, ex.mdot_leak, v_e, v_e_dot, rho_0e)
         };
         // f decreases strictly in rho_0e; bracket around the last root, widening geometrically.
         let guess = if guess.is_finite() && guess > 0.0 {

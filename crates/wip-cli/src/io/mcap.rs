@@ -182,6 +182,17 @@ struct ChannelRec {
     metadata: BTreeMap<String, String>,
 }
 
+impl From<mcap::records::Channel> for ChannelRec {
+    fn from(c: mcap::records::Channel) -> Self {
+        Self {
+            topic: c.topic,
+            schema_id: c.schema_id,
+            encoding: c.message_encoding,
+            metadata: c.metadata,
+        }
+    }
+}
+
 /// One decoded message: channel id, first-sample time, period, values.
 struct Msg {
     channel: u16,
@@ -333,15 +344,7 @@ impl McapSource {
                                 .insert(header.id, (header.name, header.encoding));
                         }
                         Record::Channel(c) => {
-                            self.channels.insert(
-                                c.id,
-                                ChannelRec {
-                                    topic: c.topic,
-                                    schema_id: c.schema_id,
-                                    encoding: c.message_encoding,
-                                    metadata: c.metadata,
-                                },
-                            );
+                            self.channels.insert(c.id, c.into());
                         }
                         Record::Metadata(m) if m.name == COMMENTS => {
                             self.header.comments = m.metadata.into_values().collect();
@@ -579,15 +582,7 @@ fn read_summary(f: &mut File) -> Option<(Vec<Rec>, Vec<ChunkSpan>)> {
             Record::Schema { header, .. } => {
                 recs.push(Rec::Schema(header.id, header.name, header.encoding))
             }
-            Record::Channel(c) => recs.push(Rec::Channel(
-                c.id,
-                ChannelRec {
-                    topic: c.topic,
-                    schema_id: c.schema_id,
-                    encoding: c.message_encoding,
-                    metadata: c.metadata,
-                },
-            )),
+            Record::Channel(c) => recs.push(Rec::Channel(c.id, c.into())),
             Record::ChunkIndex(ci) => chunks.push((
                 ci.message_start_time,
                 ci.message_end_time,
