@@ -367,7 +367,6 @@ impl Drill {
         v_e_dot: f64,
         guess: f64,
     ) -> f64 {
-        let p = &self.params;
         let f = |rho_0e: f64| {
             let ex = self.exhaust_side(rho_h, p_h, ydot, rho_0e);
             exhaust_density_rate(ex.mdot_v2, ex.mdot_leak, v_e, v_e_dot, rho_0e)
