@@ -18,7 +18,9 @@
 
 use thiserror::Error;
 
+pub mod config;
 pub mod deriv;
+pub mod detect;
 pub mod filter;
 pub mod peaks;
 pub mod totals;
