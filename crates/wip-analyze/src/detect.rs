@@ -163,12 +163,12 @@ mod tests {
                 (c[1].parse().unwrap(), c[3].parse().unwrap(), c[8] == "true")
             })
             .collect();
-        (
+        Log {
             dt,
-            rows.iter().map(|r| r[1]).collect(),
-            rows.iter().map(|r| r[2]).collect(),
-            t,
-        )
+            pv: rows.iter().map(|r| r[1]).collect(),
+            ph: rows.iter().map(|r| r[2]).collect(),
+            truth: t,
+        }
     }
 
     /// Every strike above 1 J is found once and nothing else is found (the committed 50 kHz
