@@ -21,8 +21,10 @@ use thiserror::Error;
 pub mod config;
 pub mod deriv;
 pub mod detect;
+pub mod events;
 pub mod filter;
 pub mod peaks;
+pub mod shoot;
 pub mod totals;
 
 /// Analysis errors, with the numbers that explain them.
@@ -37,4 +39,8 @@ pub enum AnalyzeError {
     LengthMismatch { expected: usize, got: usize },
     #[error("`{name}` must be finite and > 0, got {value}")]
     NotPositive { name: &'static str, value: f64 },
+    #[error("{0}")]
+    BadSignal(&'static str),
+    #[error("hammer model: {0}")]
+    Model(String),
 }

@@ -1,0 +1,114 @@
+//! The analysis chain (detection, events, shooting) on the committed synthetic logs, measured
+//! against the model's truth (issue 4's accuracy report). Normal strikes only.
+
+use std::path::Path;
+
+use wip_analyze::config::AnalysisConfig;
+use wip_analyze::detect::detect_strikes;
+use wip_analyze::events::strike_events;
+use wip_analyze::filter::window_len;
+use wip_analyze::shoot::{shoot, Hammer};
+use wip_model::{LcCase, Preset, PA_PER_PSI};
+
+struct Truth {
+    t0: f64,
+    t_h: f64,
+    e: f64,
+    abnormal: bool,
+}
+
+fn load(name: &str) -> (f64, Vec<f64>, Vec<f64>, Vec<Truth>) {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata");
+    let text = std::fs::read_to_string(dir.join(format!("{name}.csv"))).unwrap();
+    let rows: Vec<Vec<f64>> = text
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .skip(1)
+        .map(|l| {
+            l.split(',')
+                .map(|c| c.parse().unwrap_or(f64::NAN))
+                .collect()
+        })
+        .collect();
+    let truth = std::fs::read_to_string(dir.join(format!("{name}_truth.csv"))).unwrap();
+    let t = truth
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .skip(1)
+        .map(|l| {
+            let c: Vec<&str> = l.split(',').collect();
+            Truth {
+                t0: c[1].parse().unwrap(),
+                t_h: c[2].parse().unwrap_or(f64::NAN),
+                e: c[3].parse().unwrap(),
+                abnormal: c[8] == "true",
+            }
+        })
+        .collect();
+    (
+        rows[1][0] - rows[0][0],
+        rows.iter().map(|r| r[1]).collect(),
+        rows.iter().map(|r| r[2]).collect(),
+        t,
+    )
+}
+
+fn stats(mut v: Vec<f64>) -> (f64, f64, f64) {
+    v.sort_by(f64::total_cmp);
+    let q = |f: f64| v[((v.len() - 1) as f64 * f).round() as usize];
+    (q(0.5), q(0.95), v[v.len() - 1])
+}
+
+#[test]
+fn accuracy_against_model_truth() {
+    let hammer = Hammer::from_params(&Preset::Calibrated(LcCase::A1).params()).unwrap();
+    // (log, median |t_hp - t_h| target s, median |dE|/E target)
+    for (name, t_target, e_target) in [("lc50k", 0.1e-3, 0.05), ("rock1k", 0.5e-3, 0.10)] {
+        let (dt, pv, ph, truth) = load(name);
+        let found = detect_strikes(&pv, &ph, dt, &AnalysisConfig::default()).unwrap();
+        let (mut dts, mut des) = (vec![], vec![]);
+        let mut classified_normal = 0;
+        for d in &found {
+            let Some(tr) = truth
+                .iter()
+                .find(|t| (d.i0 as f64 * dt - t.t0).abs() < 10e-3)
+            else {
+                continue;
+            };
+            let ev = strike_events(
+                &pv[d.i0..=d.i_se],
+                &ph[d.i0..=d.i_se],
+                dt,
+                window_len(1.0 / dt),
+            )
+            .unwrap();
+            let Some(t_hp) = ev.t_hp else { continue };
+            if tr.abnormal {
+                continue;
+            }
+            let ph_pa: Vec<f64> = ph[d.i0..=d.i_se].iter().map(|p| p * PA_PER_PSI).collect();
+            let shot = shoot(&hammer, &ph_pa, dt, t_hp * dt).unwrap();
+            if !shot.converged || shot.y0_m < 0.0 || shot.l_int_m > hammer.l_max_m {
+                continue;
+            }
+            classified_normal += 1;
+            dts.push(((d.i0 as f64 + t_hp) * dt - (tr.t0 + tr.t_h)).abs());
+            des.push((shot.e_p_j - tr.e).abs() / tr.e);
+        }
+        let normal_truth = truth.iter().filter(|t| !t.abnormal).count();
+        let (tm, t95, tmax) = stats(dts.clone());
+        let (em, e95, emax) = stats(des.clone());
+        eprintln!(
+            "{name}: {} of {normal_truth} normal strikes analysed; |t_hp - t_h| median {:.3} ms, p95 {:.3} ms, max {:.3} ms; |E_p - E|/E median {:.1} %, p95 {:.1} %, max {:.1} %",
+            classified_normal,
+            tm * 1e3,
+            t95 * 1e3,
+            tmax * 1e3,
+            em * 100.0,
+            e95 * 100.0,
+            emax * 100.0
+        );
+        assert!(tm <= t_target, "{name}: median |t_hp - t_h| {tm}");
+        assert!(em <= e_target, "{name}: median |E_p - E|/E {em}");
+    }
+}
