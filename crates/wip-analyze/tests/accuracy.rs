@@ -53,6 +53,50 @@ fn load(name: &str) -> (f64, Vec<f64>, Vec<f64>, Vec<Truth>) {
     )
 }
 
+/// Every strike above 1 J is found once and nothing else is found. A detection matches a true
+/// strike when its `t0` is within 10 ms of the true valve opening: the paper valve law opens
+/// quadratically, so the vent drop becomes visible a few ms after the area function starts.
+#[test]
+fn detection_recall_and_precision() {
+    let tol_s = 10e-3;
+    for name in ["lc50k", "rock1k"] {
+        let (dt, pv, ph, truth) = load(name);
+        let found = detect_strikes(&pv, &ph, dt, &AnalysisConfig::default()).unwrap();
+        let t_found: Vec<f64> = found.iter().map(|d| d.i0 as f64 * dt).collect();
+        let wanted: Vec<f64> = truth.iter().filter(|t| t.e > 1.0).map(|t| t.t0).collect();
+        let hits = wanted
+            .iter()
+            .filter(|t| t_found.iter().any(|f| (f - *t).abs() <= tol_s))
+            .count();
+        let true_pos = t_found
+            .iter()
+            .filter(|f| truth.iter().any(|t| (*f - t.t0).abs() <= tol_s))
+            .count();
+        let lag: Vec<f64> = t_found
+            .iter()
+            .filter_map(|f| truth.iter().map(|t| f - t.t0).find(|d| d.abs() <= tol_s))
+            .collect();
+        let (median, _, max) = stats(lag.clone());
+        let min = lag.iter().copied().fold(f64::INFINITY, f64::min);
+        eprintln!(
+            "{name}: {} strikes > 1 J, found {}, recall {hits}/{}, precision {true_pos}/{}; t0 found - true: min {:.2} ms, median {:.2} ms, max {:.2} ms",
+            wanted.len(),
+            found.len(),
+            wanted.len(),
+            found.len(),
+            min * 1e3,
+            median * 1e3,
+            max * 1e3
+        );
+        assert_eq!(
+            hits,
+            wanted.len(),
+            "{name}: missed strikes; found at {t_found:?}"
+        );
+        assert_eq!(true_pos, found.len(), "{name}: false strikes");
+    }
+}
+
 fn stats(mut v: Vec<f64>) -> (f64, f64, f64) {
     v.sort_by(f64::total_cmp);
     let q = |f: f64| v[((v.len() - 1) as f64 * f).round() as usize];
