@@ -30,6 +30,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    restore_sigpipe();
     let cli = Cli::parse();
     match run(cli) {
         Ok(code) => code,
@@ -49,6 +50,17 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Convert(args) => cmd::convert::run(args),
         Command::Inspect(args) => cmd::inspect::run(args),
         Command::Mse(args) => cmd::mse::run(args),
+    }
+}
+
+/// A closed pipe (`wip ... | head`) ends the process quietly, as it does `cat`: Rust ignores
+/// SIGPIPE by default, which turns every later `println!` into a panic.
+fn restore_sigpipe() {
+    #[cfg(unix)]
+    // SAFETY: called first thing in `main`, before any other thread exists; SIG_DFL is a valid
+    // disposition for SIGPIPE.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
 }
 

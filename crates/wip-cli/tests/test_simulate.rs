@@ -260,3 +260,33 @@ fn errors_are_clear_and_exit_codes_distinct() {
     let out = wip().args(["simulate", "--no-such-flag"]).output().unwrap();
     assert_eq!(out.status.code(), Some(2), "usage errors exit 2");
 }
+
+/// `wip ... | head`: a closed pipe ends `wip` quietly, never with a panic.
+#[test]
+fn closed_pipe_is_not_a_panic() {
+    use std::io::Read;
+    use std::process::{Command as Std, Stdio};
+    // 200 reports of about 700 bytes: far more than a pipe buffer holds, so the writes after
+    // the reader has gone fail with EPIPE.
+    let file = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata/rock1k.mcap");
+    let mut child = Std::new(assert_cmd::cargo::cargo_bin("wip"))
+        .arg("inspect")
+        .args(std::iter::repeat_n(&file, 200))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut out = child.stdout.take().unwrap();
+    let mut first = [0u8; 16];
+    out.read_exact(&mut first).unwrap();
+    drop(out);
+    let mut err = String::new();
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut err)
+        .unwrap();
+    child.wait().unwrap();
+    assert!(!err.contains("panicked"), "{err}");
+}
