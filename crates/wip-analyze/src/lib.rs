@@ -23,6 +23,7 @@ pub mod deriv;
 pub mod detect;
 pub mod events;
 pub mod filter;
+pub mod loadcell;
 pub mod peaks;
 pub mod shoot;
 pub mod totals;
