@@ -18,6 +18,7 @@
 
 use thiserror::Error;
 
+pub mod calibrate;
 pub mod config;
 pub mod deriv;
 pub mod detect;

@@ -2,7 +2,9 @@
 //! `alg:y0_iterative`, `eq:AbnormalStrikeLmaxCond`, `eq:AbnormalStrikeLintaveCond`).
 //!
 //! The hammer ODE `eq:HammerFBDImplemented` without walls, driven by the measured `p_h`
-//! (linearly interpolated between samples) with `p_e = p_atm`:
+//! (linearly interpolated between samples) and `p_e`. `alg:y0_iterative` takes `p_e(t)`; without
+//! an exhaust sensor it is `p_atm`, as in the paper's analyses ([`shoot`]), else
+//! [`shoot_with_exhaust`]. With `p_e = p_atm`:
 //! `M_h s'' = p_h,gauge A_h + F_sh - c_2 s' - k (y0 + s)`, where `s` is the travel from `y0`.
 //! It is integrated with the `wip-model` Dormand–Prince RK45, at `rtol 1e-8`, with steps no
 //! longer than one sample so that the piecewise-linear input is followed.
@@ -82,14 +84,15 @@ fn p_at(ph_pa: &[f64], dt_s: f64, t: f64) -> f64 {
 fn fly(
     h: &Hammer,
     ph_pa: &[f64],
+    pe_pa: Option<&[f64]>,
     dt_s: f64,
     y0: f64,
     t_end: f64,
     stop_at: Option<f64>,
 ) -> Result<(Vector2<f64>, bool), AnalyzeError> {
     let rhs = |t: f64, x: &Vector2<f64>| {
-        let f =
-            p_at(ph_pa, dt_s, t) * h.a_h_m2 + h.f_sh_n - h.c2_kg_s * x[1] - h.k_n_m * (y0 + x[0]);
+        let dp = p_at(ph_pa, dt_s, t) - pe_pa.map_or(0.0, |pe| p_at(pe, dt_s, t));
+        let f = dp * h.a_h_m2 + h.f_sh_n - h.c2_kg_s * x[1] - h.k_n_m * (y0 + x[0]);
         Vector2::new(x[1], f / h.m_h_kg)
     };
     let target = stop_at.unwrap_or(f64::INFINITY);
@@ -105,6 +108,22 @@ fn fly(
 /// `alg:y0_iterative`. `ph_pa` is the gauge hammer pressure from `t0` on; `t_hp_s` the strike
 /// time after `t0`.
 pub fn shoot(h: &Hammer, ph_pa: &[f64], dt_s: f64, t_hp_s: f64) -> Result<Shot, AnalyzeError> {
+    shoot_with_exhaust(h, ph_pa, None, dt_s, t_hp_s)
+}
+
+/// `alg:y0_iterative` with a measured gauge exhaust pressure `pe_pa` (same samples as `ph_pa`).
+pub fn shoot_with_exhaust(
+    h: &Hammer,
+    ph_pa: &[f64],
+    pe_pa: Option<&[f64]>,
+    dt_s: f64,
+    t_hp_s: f64,
+) -> Result<Shot, AnalyzeError> {
+    if pe_pa.is_some_and(|pe| pe.len() != ph_pa.len() || pe.iter().any(|v| !v.is_finite())) {
+        return Err(AnalyzeError::BadSignal(
+            "exhaust pressure must be finite and as long as the hammer pressure",
+        ));
+    }
     if ph_pa.len() < 2 || ph_pa.iter().any(|v| !v.is_finite()) {
         return Err(AnalyzeError::BadSignal(
             "hammer pressure has a dropout or is too short during the stroke",
@@ -120,7 +139,7 @@ pub fn shoot(h: &Hammer, ph_pa: &[f64], dt_s: f64, t_hp_s: f64) -> Result<Shot, 
     const TOL_M: f64 = 1e-7;
     let mut y0 = 0.0;
     for it in 1..=200 {
-        let (x, _) = fly(h, ph_pa, dt_s, y0, t_hp_s, None)?;
+        let (x, _) = fly(h, ph_pa, pe_pa, dt_s, y0, t_hp_s, None)?;
         let y0_new = h.l_max_m - x[0];
         let err = (y0 - y0_new).abs();
         if err < TOL_M {
@@ -136,7 +155,7 @@ pub fn shoot(h: &Hammer, ph_pa: &[f64], dt_s: f64, t_hp_s: f64) -> Result<Shot, 
         }
         y0 = RELAX * y0_new + (1.0 - RELAX) * y0;
     }
-    let (x, _) = fly(h, ph_pa, dt_s, y0, t_hp_s, None)?;
+    let (x, _) = fly(h, ph_pa, pe_pa, dt_s, y0, t_hp_s, None)?;
     Ok(Shot {
         y0_m: y0,
         l_int_m: x[0],
@@ -162,7 +181,7 @@ pub fn energy_at_travel(
         ));
     }
     let t_end = (ph_pa.len() - 1) as f64 * dt_s;
-    let (x, hit) = fly(h, ph_pa, dt_s, y0_m, t_end, Some(travel_m))?;
+    let (x, hit) = fly(h, ph_pa, None, dt_s, y0_m, t_end, Some(travel_m))?;
     Ok(hit.then(|| 0.5 * h.m_h_kg * x[1] * x[1]))
 }
 

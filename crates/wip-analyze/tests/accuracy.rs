@@ -206,3 +206,135 @@ fn load_cell_against_model_truth() {
     assert_eq!(dts.len(), found.len(), "every strike seen by the load cell");
     assert!(tm <= 0.1e-3 && em <= 0.05, "median {tm} s, {em}");
 }
+
+/// Load-cell telemetry straight from the model (calibrated-1a drill at the telemetry scenarios'
+/// `mdot_in = 3e-4 kg/s`, 20 cycles at 50 kHz, lab sensors on p_v, p_h and F_LC), with the model's
+/// exhaust pressure as an ideal exhaust sensor: (dt, p_v, p_h, F_LC, p_e), pressures in psig.
+fn model_load_cell_run() -> (f64, Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>) {
+    use wip_model::sensors::{Instruments, SensorConfig};
+    use wip_model::{simulate_cycles, CycleConfig, CycleInputs, Drill};
+    let rate = 50_000.0;
+    let mut params = Preset::Calibrated(LcCase::A1).params();
+    params.mdot_in_kg_s = 3e-4;
+    let p_atm = params.p_atm_pa;
+    let drill = Drill::new(params).unwrap();
+    let nominal = CycleInputs::nominal(&drill);
+    let cfg = CycleConfig {
+        n_cycles: 20,
+        sample_rate_hz: Some(rate),
+        ..Default::default()
+    };
+    let mut ins = Instruments::new(SensorConfig::default(), rate, 21);
+    let (mut pv, mut ph, mut fl, mut pe) = (vec![], vec![], vec![], vec![]);
+    simulate_cycles(&drill, &cfg, &mut |_| nominal, &mut |s| {
+        let g = |p: f64| (p - p_atm) / PA_PER_PSI;
+        let r = ins.read(s.t_s, g(s.p_v_pa), g(s.p_h_pa), 37.0 - s.f_h_n);
+        pv.push(r.p_vent_psig);
+        ph.push(r.p_hammer_psig);
+        fl.push(r.f_load_n);
+        pe.push(g(s.p_e_pa));
+    })
+    .unwrap();
+    (1.0 / rate, pv, ph, fl, pe)
+}
+
+/// Calibration strikes of a run: detection, events, load-cell speed; with or without p_e.
+fn cal_strikes(
+    dt: f64,
+    pv: &[f64],
+    ph: &[f64],
+    f_lc: &[f64],
+    pe: Option<&[f64]>,
+    hammer: &Hammer,
+) -> Vec<wip_analyze::calibrate::CalStrike> {
+    use wip_analyze::calibrate::CalStrike;
+    use wip_analyze::loadcell::{load_cell_strike, tare_n, F_THR};
+    let mut strikes = vec![];
+    for d in detect_strikes(pv, ph, dt, &AnalysisConfig::default()).unwrap() {
+        let ev = strike_events(
+            &pv[d.i0..=d.i_se],
+            &ph[d.i0..=d.i_se],
+            dt,
+            window_len(1.0 / dt),
+        )
+        .unwrap();
+        let pre = (0.010 / dt) as usize;
+        let tare = tare_n(&f_lc[d.i0.saturating_sub(pre)..d.i0]).unwrap_or(37.0);
+        let (Some(t_hp), Some(lc)) = (
+            ev.t_hp,
+            load_cell_strike(&f_lc[d.i0..=d.i_se], dt, tare, hammer.m_h_kg, F_THR).unwrap(),
+        ) else {
+            continue;
+        };
+        let to_pa = |x: &[f64]| {
+            x[d.i0..=d.i_se]
+                .iter()
+                .map(|p| p * PA_PER_PSI)
+                .collect::<Vec<f64>>()
+        };
+        strikes.push(CalStrike {
+            ph_pa: to_pa(ph),
+            pe_pa: pe.map(to_pa),
+            t_hp_s: t_hp * dt,
+            ydot_lc_mps: lc.ydot_lc_mps,
+        });
+    }
+    strikes
+}
+
+/// Issue 4: `c2` calibration recovers the `c2` that generated the load-cell telemetry (1.75 kg/s)
+/// within 10 % when the exhaust pressure is measured: 1.664 kg/s on 20 strikes (the scatter of
+/// `ydot_LC - ydot_p`, 0.14 m/s, gives about ±0.09 kg/s standard error). With `p_e = p_atm` (no
+/// exhaust sensor, the paper's practice) the model's exhaust back-pressure (up to 1.6 psig during
+/// the stroke, 1.8 % of the hammer-pressure impulse) is absorbed into c2: 2.23 kg/s on the same
+/// strikes, 2.28 kg/s on the committed 6-strike log.
+#[test]
+fn c2_calibration_recovers_the_generating_c2() {
+    use wip_analyze::calibrate::calibrate_c2;
+    let hammer = Hammer::from_params(&Preset::Calibrated(LcCase::A1).params()).unwrap();
+    let (dt, pv, ph, fl, pe) = model_load_cell_run();
+    let with_pe = calibrate_c2(
+        &hammer,
+        &cal_strikes(dt, &pv, &ph, &fl, Some(&pe), &hammer),
+        dt,
+    )
+    .unwrap();
+    let without =
+        calibrate_c2(&hammer, &cal_strikes(dt, &pv, &ph, &fl, None, &hammer), dt).unwrap();
+    eprintln!("c2 with a measured exhaust pressure: {with_pe:?}");
+    eprintln!("c2 with p_e = p_atm: {without:?}");
+    assert_eq!(with_pe.n, 20);
+    assert!(
+        (with_pe.c2_kg_s - 1.75).abs() <= 0.175,
+        "c2 {} kg/s",
+        with_pe.c2_kg_s
+    );
+    assert!(
+        without.c2_kg_s > with_pe.c2_kg_s,
+        "back-pressure read as friction"
+    );
+    // The committed log (no exhaust channel) gives the same biased value.
+    let text = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata/lc50k.csv"),
+    )
+    .unwrap();
+    let f_lc: Vec<f64> = text
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .skip(1)
+        .map(|l| l.split(',').nth(3).unwrap().parse().unwrap())
+        .collect();
+    let (dt, pv, ph, _) = load("lc50k");
+    let committed = calibrate_c2(
+        &hammer,
+        &cal_strikes(dt, &pv, &ph, &f_lc, None, &hammer),
+        dt,
+    )
+    .unwrap();
+    eprintln!("c2 on testdata/lc50k with p_e = p_atm: {committed:?}");
+    assert!(
+        committed.c2_kg_s > 1.75 && committed.c2_kg_s < 2.8,
+        "{}",
+        committed.c2_kg_s
+    );
+}

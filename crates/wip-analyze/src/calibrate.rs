@@ -1,0 +1,132 @@
+//! `c2` calibration from load-cell runs (SPEC §4.10; paper `sec:LCExperimentsandModelComp`,
+//! which found 1.75 kg/s): the `c2 >= 0` that zeroes the mean of `ydot_LC(t_hLC) - ydot_p(t_hp)`
+//! over the strikes. `ydot_p` falls as friction grows, so the mean difference rises strictly in
+//! `c2` and the root is found by Brent's method on `[0, 20] kg/s`.
+
+use crate::shoot::{shoot_with_exhaust, Hammer};
+use crate::AnalyzeError;
+
+/// One load-cell strike for the calibration: the gauge hammer pressure from `t0`, its `t_hp`
+/// after `t0`, and the load-cell speed at `t_hLC`.
+#[derive(Debug, Clone)]
+pub struct CalStrike {
+    pub ph_pa: Vec<f64>,
+    /// Measured gauge exhaust pressure, if the rig has the sensor (else `p_e = p_atm`).
+    pub pe_pa: Option<Vec<f64>>,
+    pub t_hp_s: f64,
+    pub ydot_lc_mps: f64,
+}
+
+/// Result of the calibration: `c2` and the statistics of `ydot_LC - ydot_p` there.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct C2Fit {
+    pub c2_kg_s: f64,
+    pub n: usize,
+    pub mean_dv_mps: f64,
+    pub std_dv_mps: f64,
+    pub min_dv_mps: f64,
+    pub max_dv_mps: f64,
+}
+
+fn differences(
+    h: &Hammer,
+    strikes: &[CalStrike],
+    dt_s: f64,
+    c2: f64,
+) -> Result<Vec<f64>, AnalyzeError> {
+    let hc = Hammer { c2_kg_s: c2, ..*h };
+    strikes
+        .iter()
+        .map(|s| {
+            Ok(s.ydot_lc_mps
+                - shoot_with_exhaust(&hc, &s.ph_pa, s.pe_pa.as_deref(), dt_s, s.t_hp_s)?.v_mps)
+        })
+        .collect()
+}
+
+/// Calibrate `c2` on the strikes (sampled every `dt_s`).
+pub fn calibrate_c2(h: &Hammer, strikes: &[CalStrike], dt_s: f64) -> Result<C2Fit, AnalyzeError> {
+    if strikes.is_empty() {
+        return Err(AnalyzeError::TooShort { needed: 1, got: 0 });
+    }
+    let mean_at =
+        |c2: f64| differences(h, strikes, dt_s, c2).map(|d| d.iter().sum::<f64>() / d.len() as f64);
+    let (lo, hi) = (0.0, 20.0);
+    let (f_lo, f_hi) = (mean_at(lo)?, mean_at(hi)?);
+    let c2 = if f_lo >= 0.0 {
+        // Even without friction the pressure method is slower than the load cell: c2 = 0.
+        0.0
+    } else if f_hi <= 0.0 {
+        hi
+    } else {
+        let mut err = None;
+        let root = wip_model::brent(
+            |c| match mean_at(c) {
+                Ok(v) => v,
+                Err(e) => {
+                    err = Some(e);
+                    f64::NAN
+                }
+            },
+            lo,
+            hi,
+            1e-6,
+            100,
+        );
+        if let Some(e) = err {
+            return Err(e);
+        }
+        root.ok_or(AnalyzeError::BadSignal(
+            "c2 calibration did not bracket a root",
+        ))?
+    };
+    let d = differences(h, strikes, dt_s, c2)?;
+    let n = d.len() as f64;
+    let mean = d.iter().sum::<f64>() / n;
+    let std = if d.len() > 1 {
+        (d.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+    } else {
+        0.0
+    };
+    Ok(C2Fit {
+        c2_kg_s: c2,
+        n: d.len(),
+        mean_dv_mps: mean,
+        std_dv_mps: std,
+        min_dv_mps: d.iter().copied().fold(f64::INFINITY, f64::min),
+        max_dv_mps: d.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Velocities made with a known c2 are calibrated back to it.
+    #[test]
+    fn recovers_a_known_c2() {
+        let h = Hammer::from_params(&wip_model::Preset::Calibrated(wip_model::LcCase::A1).params())
+            .unwrap();
+        let dt = 2e-5;
+        let strikes: Vec<CalStrike> = [2.5e5, 3.0e5, 3.5e5]
+            .iter()
+            .map(|&p| {
+                let ph: Vec<f64> = (0..900)
+                    .map(|i| p * (1.0 - (-(i as f64) / 60.0).exp()))
+                    .collect();
+                let truth =
+                    crate::shoot::shoot(&Hammer { c2_kg_s: 1.75, ..h }, &ph, dt, 0.014).unwrap();
+                CalStrike {
+                    ph_pa: ph,
+                    pe_pa: None,
+                    t_hp_s: 0.014,
+                    ydot_lc_mps: truth.v_mps,
+                }
+            })
+            .collect();
+        let fit = calibrate_c2(&h, &strikes, dt).unwrap();
+        assert!((fit.c2_kg_s - 1.75).abs() < 1e-4, "{fit:?}");
+        assert!(fit.mean_dv_mps.abs() < 1e-6 && fit.n == 3);
+        assert!(calibrate_c2(&h, &[], dt).is_err());
+    }
+}
