@@ -26,6 +26,7 @@ pub mod events;
 pub mod filter;
 pub mod loadcell;
 pub mod peaks;
+pub mod record;
 pub mod shoot;
 pub mod totals;
 

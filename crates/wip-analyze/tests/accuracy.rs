@@ -338,3 +338,45 @@ fn c2_calibration_recovers_the_generating_c2() {
         committed.c2_kg_s
     );
 }
+
+/// Whole-log records on the rock log: classification against the generator's labels, and the
+/// run totals' order (SPEC §4.9: sum_norm <= sum_all|L_int, and the L_max bound the largest).
+#[test]
+fn records_and_totals_of_the_rock_log() {
+    use wip_analyze::record::{analyze_log, Class};
+    let (dt, pv, ph, truth) = load("rock1k");
+    let hammer = Hammer::from_params(&Preset::Calibrated(LcCase::A1).params()).unwrap();
+    let (recs, tot) =
+        analyze_log(&pv, &ph, None, dt, 0.0, &hammer, &AnalysisConfig::default()).unwrap();
+    let mut confusion = [[0usize; 2]; 2]; // [truth abnormal][classified abnormal]
+    for r in &recs {
+        let Some(t) = truth.iter().find(|t| (r.t0_s - t.t0).abs() < 10e-3) else {
+            continue;
+        };
+        confusion[t.abnormal as usize][(r.class == Class::Abnormal) as usize] += 1;
+    }
+    eprintln!("rock1k records: {tot:?}");
+    eprintln!(
+        "classification vs generator labels: normal->normal {}, normal->abnormal {}, abnormal->normal {}, abnormal->abnormal {}",
+        confusion[0][0], confusion[0][1], confusion[1][0], confusion[1][1]
+    );
+    assert_eq!(tot.n_total, 100);
+    assert_eq!(tot.n_norm + tot.n_abn, tot.n_total);
+    assert!(
+        tot.sum_norm_j <= tot.sum_all_lint_j && tot.sum_all_lint_j <= tot.sum_all_lmax_j,
+        "{tot:?}"
+    );
+    for r in &recs {
+        assert!(
+            r.e_lmax_j.is_some() && r.e_lint_j.is_some(),
+            "strike {}: both bounds",
+            r.strike
+        );
+        assert_eq!(r.class == Class::Normal, r.reason.is_none());
+    }
+    // Agreement with the generator's degraded-valve labels: measured 87 of 100 (53 + 34); a
+    // mildly degraded opening (up to 45 % of the bore) can still give a strike with all events in
+    // order, and some nominal cycles fail the shooting conditions. Asserted with a margin: 80 %.
+    let agree = confusion[0][0] + confusion[1][1];
+    assert!(agree >= 80, "{confusion:?}");
+}
