@@ -97,6 +97,38 @@ fn detection_recall_and_precision() {
     }
 }
 
+/// The load-cell column (`f_load_n`, the fourth) of a committed log.
+fn load_f_lc(name: &str) -> Vec<f64> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata");
+    let text = std::fs::read_to_string(dir.join(format!("{name}.csv"))).unwrap();
+    text.lines()
+        .filter(|l| !l.starts_with('#'))
+        .skip(1)
+        .map(|l| l.split(',').nth(3).unwrap().parse().unwrap())
+        .collect()
+}
+
+/// The true strike whose valve opening is within 10 ms of a detected `t0`.
+fn truth_at(truth: &[Truth], t0: f64) -> Option<&Truth> {
+    truth.iter().find(|t| (t0 - t.t0).abs() < 10e-3)
+}
+
+/// The events of a detected strike's window.
+fn events_of(
+    pv: &[f64],
+    ph: &[f64],
+    dt: f64,
+    d: &wip_analyze::detect::Detected,
+) -> wip_analyze::events::Events {
+    strike_events(
+        &pv[d.i0..=d.i_se],
+        &ph[d.i0..=d.i_se],
+        dt,
+        window_len(1.0 / dt),
+    )
+    .unwrap()
+}
+
 fn stats(mut v: Vec<f64>) -> (f64, f64, f64) {
     v.sort_by(f64::total_cmp);
     let q = |f: f64| v[((v.len() - 1) as f64 * f).round() as usize];
@@ -113,19 +145,10 @@ fn accuracy_against_model_truth() {
         let (mut dts, mut des) = (vec![], vec![]);
         let mut classified_normal = 0;
         for d in &found {
-            let Some(tr) = truth
-                .iter()
-                .find(|t| (d.i0 as f64 * dt - t.t0).abs() < 10e-3)
-            else {
+            let Some(tr) = truth_at(&truth, d.i0 as f64 * dt) else {
                 continue;
             };
-            let ev = strike_events(
-                &pv[d.i0..=d.i_se],
-                &ph[d.i0..=d.i_se],
-                dt,
-                window_len(1.0 / dt),
-            )
-            .unwrap();
+            let ev = events_of(&pv, &ph, dt, d);
             let Some(t_hp) = ev.t_hp else { continue };
             if tr.abnormal {
                 continue;
@@ -162,22 +185,12 @@ fn accuracy_against_model_truth() {
 #[test]
 fn load_cell_against_model_truth() {
     use wip_analyze::loadcell::{load_cell_strike, tare_n, F_THR};
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata");
-    let text = std::fs::read_to_string(dir.join("lc50k.csv")).unwrap();
-    let f_lc: Vec<f64> = text
-        .lines()
-        .filter(|l| !l.starts_with('#'))
-        .skip(1)
-        .map(|l| l.split(',').nth(3).unwrap().parse().unwrap())
-        .collect();
+    let f_lc = load_f_lc("lc50k");
     let (dt, pv, ph, truth) = load("lc50k");
     let found = detect_strikes(&pv, &ph, dt, &AnalysisConfig::default()).unwrap();
     let (mut dts, mut des) = (vec![], vec![]);
     for d in &found {
-        let Some(tr) = truth
-            .iter()
-            .find(|t| (d.i0 as f64 * dt - t.t0).abs() < 10e-3)
-        else {
+        let Some(tr) = truth_at(&truth, d.i0 as f64 * dt) else {
             continue;
         };
         // t0 of the integration: the model's valve opening is not observable; the load-cell
@@ -251,13 +264,7 @@ fn cal_strikes(
     use wip_analyze::loadcell::{load_cell_strike, tare_n, F_THR};
     let mut strikes = vec![];
     for d in detect_strikes(pv, ph, dt, &AnalysisConfig::default()).unwrap() {
-        let ev = strike_events(
-            &pv[d.i0..=d.i_se],
-            &ph[d.i0..=d.i_se],
-            dt,
-            window_len(1.0 / dt),
-        )
-        .unwrap();
+        let ev = events_of(pv, ph, dt, &d);
         let pre = (0.010 / dt) as usize;
         let tare = tare_n(&f_lc[d.i0.saturating_sub(pre)..d.i0]).unwrap_or(37.0);
         let (Some(t_hp), Some(lc)) = (
@@ -314,16 +321,7 @@ fn c2_calibration_recovers_the_generating_c2() {
         "back-pressure read as friction"
     );
     // The committed log (no exhaust channel) gives the same biased value.
-    let text = std::fs::read_to_string(
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata/lc50k.csv"),
-    )
-    .unwrap();
-    let f_lc: Vec<f64> = text
-        .lines()
-        .filter(|l| !l.starts_with('#'))
-        .skip(1)
-        .map(|l| l.split(',').nth(3).unwrap().parse().unwrap())
-        .collect();
+    let f_lc = load_f_lc("lc50k");
     let (dt, pv, ph, _) = load("lc50k");
     let committed = calibrate_c2(
         &hammer,
