@@ -80,6 +80,8 @@ pub fn analyze_log(
 ) -> Result<(Vec<StrikeRecord>, Totals), AnalyzeError> {
     let n_filter = window_len(1.0 / dt_s);
     let mut records = Vec::new();
+    // Sample windows of the records, for the second pass.
+    let mut windows = Vec::new();
     for (k, d) in detect_strikes(pv, ph, dt_s, cfg)?.into_iter().enumerate() {
         let (a, b) = (d.i0, d.i_se);
         let ev = strike_events(&pv[a..=b], &ph[a..=b], dt_s, n_filter)?;
@@ -138,14 +140,17 @@ pub fn analyze_log(
             },
         };
         records.push(rec);
+        windows.push((a, b));
     }
     // Second pass: the abnormal bounds need the normal strikes' mean L_int.
     let normals: Vec<f64> = records.iter().filter_map(|r| r.l_int_m).collect();
     let mean_l_int =
         (!normals.is_empty()).then(|| normals.iter().sum::<f64>() / normals.len() as f64);
-    for r in records.iter_mut().filter(|r| r.class == Class::Abnormal) {
-        let a = ((r.t0_s - t_start_s) / dt_s).round() as usize;
-        let b = ((r.t_se_s - t_start_s) / dt_s).round() as usize;
+    for (r, &(a, b)) in records
+        .iter_mut()
+        .zip(&windows)
+        .filter(|(r, _)| r.class == Class::Abnormal)
+    {
         let ph_pa: Vec<f64> = ph[a..=b].iter().map(|p| p * PA_PER_PSI).collect();
         if ph_pa.iter().any(|v| !v.is_finite()) {
             continue;

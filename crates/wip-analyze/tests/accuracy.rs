@@ -1,8 +1,6 @@
 //! The analysis chain (detection, events, shooting) on the committed synthetic logs, measured
 //! against the model's truth (issue 4's accuracy report). Normal strikes only.
 
-use std::path::Path;
-
 use wip_analyze::config::AnalysisConfig;
 use wip_analyze::detect::detect_strikes;
 use wip_analyze::events::strike_events;
@@ -10,47 +8,12 @@ use wip_analyze::filter::window_len;
 use wip_analyze::shoot::{shoot, Hammer};
 use wip_model::{LcCase, Preset, PA_PER_PSI};
 
-struct Truth {
-    t0: f64,
-    t_h: f64,
-    e: f64,
-    abnormal: bool,
-}
+mod common;
+use common::{read_log, read_truth, Truth};
 
 fn load(name: &str) -> (f64, Vec<f64>, Vec<f64>, Vec<Truth>) {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata");
-    let text = std::fs::read_to_string(dir.join(format!("{name}.csv"))).unwrap();
-    let rows: Vec<Vec<f64>> = text
-        .lines()
-        .filter(|l| !l.starts_with('#'))
-        .skip(1)
-        .map(|l| {
-            l.split(',')
-                .map(|c| c.parse().unwrap_or(f64::NAN))
-                .collect()
-        })
-        .collect();
-    let truth = std::fs::read_to_string(dir.join(format!("{name}_truth.csv"))).unwrap();
-    let t = truth
-        .lines()
-        .filter(|l| !l.starts_with('#'))
-        .skip(1)
-        .map(|l| {
-            let c: Vec<&str> = l.split(',').collect();
-            Truth {
-                t0: c[1].parse().unwrap(),
-                t_h: c[2].parse().unwrap_or(f64::NAN),
-                e: c[3].parse().unwrap(),
-                abnormal: c[8] == "true",
-            }
-        })
-        .collect();
-    (
-        rows[1][0] - rows[0][0],
-        rows.iter().map(|r| r[1]).collect(),
-        rows.iter().map(|r| r[2]).collect(),
-        t,
-    )
+    let (dt, pv, ph, _) = read_log(name);
+    (dt, pv, ph, read_truth(name))
 }
 
 /// Every strike above 1 J is found once and nothing else is found. A detection matches a true
@@ -97,15 +60,9 @@ fn detection_recall_and_precision() {
     }
 }
 
-/// The load-cell column (`f_load_n`, the fourth) of a committed log.
+/// The load-cell column (`f_load_n`) of a committed log.
 fn load_f_lc(name: &str) -> Vec<f64> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata");
-    let text = std::fs::read_to_string(dir.join(format!("{name}.csv"))).unwrap();
-    text.lines()
-        .filter(|l| !l.starts_with('#'))
-        .skip(1)
-        .map(|l| l.split(',').nth(3).unwrap().parse().unwrap())
-        .collect()
+    read_log(name).3
 }
 
 /// The true strike whose valve opening is within 10 ms of a detected `t0`.
