@@ -1,6 +1,18 @@
 //! Every threshold, window and tolerance of the analysis, with the paper's values as defaults
 //! (`tab:PressureStrikeDetection`, `eq:t_hfind`, `alg:y0_iterative`).
 
+/// How the vent-derivative peaks are normalised before their prominence thresholds apply
+/// (SPEC §4.4).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Norm {
+    /// By the largest magnitude over the whole log (the paper; two passes when streaming).
+    Global,
+    /// By the largest magnitude over the trailing `window_s` (single pass, for live use): the
+    /// blocks of [`crate::detect::NORM_BLOCK_S`] from `window_s` before the peak's block up to
+    /// and including it.
+    Trailing { window_s: f64 },
+}
+
 /// Analysis settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AnalysisConfig {
@@ -21,6 +33,14 @@ pub struct AnalysisConfig {
     /// normalised `-dp_v/dt` stays above this fraction of its value at the peak (0.05). The paper
     /// says only that `t0` is "shifted to capture the leading edge"; this is our definition.
     pub leading_edge_frac: f64,
+    /// Bases of a peak's prominence are sought at most this far either side of it (0.5 s), so that
+    /// a strike's detection depends only on the signal near it: what lets the streaming and
+    /// chunked detectors reproduce the whole-array result exactly. `None` is MATLAB's unbounded
+    /// search (whole-array only). A named deviation; on the committed test logs it changes no
+    /// detection (test `bounded_prominence_changes_nothing`).
+    pub prominence_half_window_s: Option<f64>,
+    /// Normalisation of the vent derivatives.
+    pub norm: Norm,
 }
 
 impl Default for AnalysisConfig {
@@ -33,6 +53,8 @@ impl Default for AnalysisConfig {
             max_pair_gap_s: 0.045,
             strike_window_s: 0.18,
             leading_edge_frac: 0.05,
+            prominence_half_window_s: Some(0.5),
+            norm: Norm::Global,
         }
     }
 }

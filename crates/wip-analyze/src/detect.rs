@@ -1,28 +1,50 @@
 //! Strike detection, `alg:HammerStrikeDetection` with the `tab:PressureStrikeDetection`
-//! thresholds (SPEC §4.4), on whole arrays (the streaming detector must reproduce this exactly).
+//! thresholds (SPEC §4.4), on whole arrays and on stretches ([`Part`]s) of a log, exactly alike.
 //!
 //! 1. `dp_v/dt` and `d2p_v/dt2` by [`crate::deriv::df5`] of the vent pressure smoothed by the
 //!    paper's zero-phase 1.6 ms moving mean ([`crate::filter`]). The smoothing is our choice: the
 //!    paper's vent gauge is a 1 kHz sample-and-hold, and on its stair steps the raw 5-point
 //!    derivative is a train of spikes at the stair edges, which puts `t0` on whichever edge is
 //!    steepest. The vent pressure *drops* at opening, so the peaks sought are those of `-dp_v/dt`
-//!    and `-d2p_v/dt2`, each divided by its largest magnitude over the whole log.
-//! 2. Peaks of `p_h` with prominence >= `mt1thr` (4 psi) and width >= `wthr` (0.4 ms); of the
-//!    normalised `-dp_v/dt` with prominence >= `mt2thr`; of `-d2p_v/dt2` with >= `mt3thr`.
+//!    and `-d2p_v/dt2`.
+//! 2. Peaks of `p_h` with prominence >= `mt1thr` (4 psi) and width >= `wthr` (0.4 ms); of
+//!    `-dp_v/dt` with prominence >= `mt2thr` times the normalising magnitude; of `-d2p_v/dt2`
+//!    with prominence >= `mt3thr` times its magnitude. The magnitude is the largest `|dp_v/dt|` (`|d2p_v/dt2|`)
+//!    over the whole log ([`Norm::Global`], the paper) or over the trailing window
+//!    ([`Norm::Trailing`]). Comparing the prominence with the threshold times the magnitude is
+//!    the paper's "normalise, then threshold", without rewriting the signal.
 //! 3. Each `p_h` peak is paired with the closest earlier `-dp_v/dt` peak; the pair is a strike if
 //!    they are at most `tthr` apart. A `-dp_v/dt` peak makes at most one strike (the first `p_h`
 //!    peak after it).
-//! 4. `t0` is the closest `-d2p_v/dt2` peak at or before the `-dp_v/dt` peak, then moved back to
-//!    the leading edge of the drop (see [`AnalysisConfig::leading_edge_frac`]); `t_se = t0 + 0.18 s`.
+//! 4. `t0` is the closest `-d2p_v/dt2` peak at or before the `-dp_v/dt` peak (no further back
+//!    than `tthr`; else the `-dp_v/dt` peak itself), then moved back to the leading edge of the
+//!    drop (see [`AnalysisConfig::leading_edge_frac`]), again no further than `tthr` before the
+//!    `-dp_v/dt` peak; `t_se = t0 + 0.18 s`.
 //! 5. Strike windows do not overlap: a candidate whose `t0` falls inside the previous strike's
 //!    window is the same vent drop seen twice and is dropped (our rule; the valve cannot reopen
 //!    before it has closed and the vent has recharged).
+//!
+//! **Locality, and why the stream equals the whole array.** Every quantity above is a function of
+//! the samples within a bounded distance of the strike: the smoothing re-sums at fixed sample
+//! indices of the log ([`crate::filter::zero_phase_mean_part`]), the derivative stencils are five
+//! samples, the prominence search is bounded ([`AnalysisConfig::prominence_half_window_s`], a named
+//! deviation from MATLAB's unbounded search) and the `t0` searches are capped at `tthr`. So a
+//! [`Part`] of the log that reaches [`Detector::look_back`] samples before and
+//! [`Detector::look_ahead`] after the `p_h` peaks it owns finds exactly the candidates the whole
+//! log does. The last rule (5) is sequential; [`Detector::accept`] applies it to the candidates of
+//! consecutive parts in order.
 
-use crate::config::AnalysisConfig;
+use std::collections::VecDeque;
+use std::ops::Range;
+
+use crate::config::{AnalysisConfig, Norm};
 use crate::deriv::{df5, Boundary};
-use crate::filter::{window_len, zero_phase_mean};
-use crate::peaks::{find_peaks, PeakOptions};
+use crate::filter::{part_margin, window_len, zero_phase_mean_part};
+use crate::peaks::{find_peaks, Peak, PeakOptions};
 use crate::AnalyzeError;
+
+/// Block length of the per-block derivative magnitudes behind [`Norm`], s.
+pub const NORM_BLOCK_S: f64 = 0.1;
 
 /// A strike found in the pressures.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -35,15 +57,380 @@ pub struct Detected {
     pub i_ph: usize,
 }
 
-fn normalised_negative(d: &[f64]) -> Vec<f64> {
-    let m = d
-        .iter()
-        .filter(|v| v.is_finite())
-        .fold(0.0f64, |a, v| a.max(v.abs()));
-    if m == 0.0 {
-        return vec![0.0; d.len()];
+/// A strike before the non-overlap rule; sample indices of the log.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Candidate {
+    pub i0: usize,
+    pub i_dpv: usize,
+    pub i_ph: usize,
+}
+
+/// A stretch of a log: its samples `g0 .. g0 + len` (psig; load-cell force in N if any).
+/// `at_start` / `at_end` say whether it begins / ends the log.
+#[derive(Debug, Clone, Copy)]
+pub struct Part<'a> {
+    pub pv: &'a [f64],
+    pub ph: &'a [f64],
+    pub lc: Option<&'a [f64]>,
+    pub g0: usize,
+    pub at_start: bool,
+    pub at_end: bool,
+}
+
+impl<'a> Part<'a> {
+    /// The whole log as one part.
+    pub fn whole(pv: &'a [f64], ph: &'a [f64], lc: Option<&'a [f64]>) -> Self {
+        Self {
+            pv,
+            ph,
+            lc,
+            g0: 0,
+            at_start: true,
+            at_end: true,
+        }
     }
-    d.iter().map(|v| -v / m).collect()
+
+    /// One past the last sample, as an index of the log.
+    pub fn end(&self) -> usize {
+        self.g0 + self.pv.len()
+    }
+
+    fn check(&self) -> Result<(), AnalyzeError> {
+        let n = self.pv.len();
+        for got in [Some(self.ph.len()), self.lc.map(<[f64]>::len)]
+            .into_iter()
+            .flatten()
+        {
+            if got != n {
+                return Err(AnalyzeError::LengthMismatch { expected: n, got });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Largest finite `|dp_v/dt|` and `|d2p_v/dt2|` per block of samples (blocks aligned at the first
+/// sample of the log). Maxima are exact, so blocks seen by several parts merge exactly.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Scales {
+    block: usize,
+    first: usize,
+    d1: VecDeque<f64>,
+    d2: VecDeque<f64>,
+}
+
+impl Scales {
+    pub fn new(block: usize) -> Self {
+        Self {
+            block: block.max(1),
+            ..Default::default()
+        }
+    }
+
+    fn slot(&mut self, b: usize) -> Option<usize> {
+        if self.d1.is_empty() {
+            self.first = b;
+        }
+        if b < self.first {
+            return None;
+        }
+        while self.d1.len() <= b - self.first {
+            self.d1.push_back(0.0);
+            self.d2.push_back(0.0);
+        }
+        Some(b - self.first)
+    }
+
+    /// Fold in the magnitudes of the log samples `g0 .. g0 + d1.len()` restricted to `valid`.
+    fn update(&mut self, g0: usize, d1: &[f64], d2: &[f64], valid: Range<usize>) {
+        let mut g = valid.start;
+        while g < valid.end {
+            let b = g / self.block;
+            let stop = ((b + 1) * self.block).min(valid.end);
+            let fold = |d: &[f64]| {
+                d[g - g0..stop - g0]
+                    .iter()
+                    .filter(|v| v.is_finite())
+                    .fold(0.0f64, |a, v| a.max(v.abs()))
+            };
+            let (m1, m2) = (fold(d1), fold(d2));
+            if let Some(k) = self.slot(b) {
+                self.d1[k] = self.d1[k].max(m1);
+                self.d2[k] = self.d2[k].max(m2);
+            }
+            g = stop;
+        }
+    }
+
+    /// Merge another set of maxima (from another part of the same log).
+    pub fn merge(&mut self, other: &Scales) {
+        for (i, (&a, &b)) in other.d1.iter().zip(&other.d2).enumerate() {
+            if let Some(k) = self.slot(other.first + i) {
+                self.d1[k] = self.d1[k].max(a);
+                self.d2[k] = self.d2[k].max(b);
+            }
+        }
+    }
+
+    /// The largest magnitudes over everything seen.
+    pub fn global(&self) -> (f64, f64) {
+        let m = |d: &VecDeque<f64>| d.iter().fold(0.0f64, |a, &v| a.max(v));
+        (m(&self.d1), m(&self.d2))
+    }
+
+    /// The largest magnitudes over the `k` blocks before sample `g`'s block and that block.
+    fn trailing(&self, g: usize, k: usize) -> (f64, f64) {
+        let b = g / self.block;
+        let lo = b.saturating_sub(k).max(self.first);
+        let (mut a1, mut a2) = (0.0f64, 0.0f64);
+        for bb in lo..=b {
+            if let Some(i) = bb.checked_sub(self.first).filter(|&i| i < self.d1.len()) {
+                a1 = a1.max(self.d1[i]);
+                a2 = a2.max(self.d2[i]);
+            }
+        }
+        (a1, a2)
+    }
+
+    /// Drop the blocks wholly before sample `g` (bounded memory when streaming).
+    pub fn forget_before(&mut self, g: usize) {
+        let b = g / self.block;
+        while self.first < b && !self.d1.is_empty() {
+            self.d1.pop_front();
+            self.d2.pop_front();
+            self.first += 1;
+        }
+    }
+}
+
+/// The detection at one sample rate with one configuration.
+#[derive(Debug, Clone)]
+pub struct Detector {
+    pub cfg: AnalysisConfig,
+    pub dt_s: f64,
+    n_filter: usize,
+    half_window: Option<usize>,
+    max_gap: usize,
+    window: usize,
+    norm_blocks: usize,
+    scales: Scales,
+    global: Option<(f64, f64)>,
+}
+
+impl Detector {
+    pub fn new(dt_s: f64, cfg: &AnalysisConfig) -> Result<Self, AnalyzeError> {
+        if !(dt_s.is_finite() && dt_s > 0.0) {
+            return Err(AnalyzeError::BadSpacing { h: dt_s });
+        }
+        let samples = |name: &'static str, s: f64| {
+            if s.is_finite() && s >= 0.0 {
+                Ok((s / dt_s).round() as usize)
+            } else {
+                Err(AnalyzeError::NotPositive { name, value: s })
+            }
+        };
+        let half_window = cfg
+            .prominence_half_window_s
+            .map(|s| samples("prominence_half_window_s", s))
+            .transpose()?;
+        let block = samples("NORM_BLOCK_S", NORM_BLOCK_S)?.max(1);
+        let norm_blocks = match cfg.norm {
+            Norm::Global => 0,
+            Norm::Trailing { window_s } => samples("norm window_s", window_s)?.div_ceil(block),
+        };
+        Ok(Self {
+            cfg: *cfg,
+            dt_s,
+            n_filter: window_len(1.0 / dt_s),
+            half_window,
+            max_gap: samples("max_pair_gap_s", cfg.max_pair_gap_s)?,
+            window: samples("strike_window_s", cfg.strike_window_s)?,
+            norm_blocks,
+            scales: Scales::new(block),
+            global: None,
+        })
+    }
+
+    /// Samples of the strike window (`t_se - t0`).
+    pub fn window(&self) -> usize {
+        self.window
+    }
+
+    /// The smoothing filter's window, samples.
+    pub fn n_filter(&self) -> usize {
+        self.n_filter
+    }
+
+    /// Samples at a cut end of a part whose derivatives are not exact.
+    pub fn margin(&self) -> usize {
+        part_margin(self.n_filter) + 8
+    }
+
+    /// Samples a part needs before the first `p_h` peak it owns: the `tthr` searches twice, the
+    /// prominence window, the cut-end margin, and the 10 ms load-cell tare.
+    pub fn look_back(&self) -> usize {
+        2 * self.max_gap + self.half_window.unwrap_or(0) + self.margin() + self.tare_len() + 2
+    }
+
+    /// Samples a part needs after the last `p_h` peak it owns: the prominence window or the
+    /// strike window, the cut-end margin and a normalisation block.
+    pub fn look_ahead(&self) -> usize {
+        self.half_window.unwrap_or(0).max(self.window) + self.margin() + self.scales.block + 2
+    }
+
+    /// Samples before `t0` over which the load-cell tare is taken (10 ms).
+    pub fn tare_len(&self) -> usize {
+        (0.010 / self.dt_s) as usize
+    }
+
+    /// Set the whole log's magnitudes for [`Norm::Global`] (from a first pass, [`Self::scan`]).
+    pub fn set_global(&mut self, scales: &Scales) {
+        self.global = Some(scales.global());
+    }
+
+    /// Preload the per-block magnitudes (from a first pass) for [`Norm::Trailing`].
+    pub fn set_scales(&mut self, scales: Scales) {
+        self.scales = scales;
+    }
+
+    /// A fresh, empty set of per-block magnitudes for this rate.
+    pub fn new_scales(&self) -> Scales {
+        Scales::new(self.scales.block)
+    }
+
+    fn valid(&self, part: &Part) -> Range<usize> {
+        let m = self.margin();
+        let lo = if part.at_start { part.g0 } else { part.g0 + m };
+        let hi = if part.at_end {
+            part.end()
+        } else {
+            part.end().saturating_sub(m)
+        };
+        lo..hi.max(lo)
+    }
+
+    fn derivs(&self, part: &Part) -> Result<(Vec<f64>, Vec<f64>), AnalyzeError> {
+        let smooth =
+            zero_phase_mean_part(part.pv, self.n_filter, part.g0, part.at_start, part.at_end)?;
+        let d1 = df5(&smooth, self.dt_s, Boundary::Corrected)?;
+        let d2 = df5(&d1, self.dt_s, Boundary::Corrected)?;
+        Ok((d1, d2))
+    }
+
+    /// First pass: fold the part's exact derivative magnitudes into `scales`.
+    pub fn scan(&self, part: &Part, scales: &mut Scales) -> Result<(), AnalyzeError> {
+        part.check()?;
+        if part.pv.len() < 5 {
+            return Ok(());
+        }
+        let (d1, d2) = self.derivs(part)?;
+        scales.update(part.g0, &d1, &d2, self.valid(part));
+        Ok(())
+    }
+
+    /// The candidates whose `p_h` peak lies in `own` (indices of the log). Exact when the part
+    /// reaches [`Self::look_back`] before `own` and [`Self::look_ahead`] after it (or the log's
+    /// ends).
+    pub fn candidates(
+        &mut self,
+        part: &Part,
+        own: Range<usize>,
+    ) -> Result<Vec<Candidate>, AnalyzeError> {
+        part.check()?;
+        if part.pv.len() < 5 || own.is_empty() {
+            return Ok(vec![]);
+        }
+        let (d1, d2) = self.derivs(part)?;
+        self.scales.update(part.g0, &d1, &d2, self.valid(part));
+        let global = match self.cfg.norm {
+            Norm::Global => Some(self.global.ok_or(AnalyzeError::BadSignal(
+                "global normalisation needs the first pass (Detector::set_global)",
+            ))?),
+            Norm::Trailing { .. } => None,
+        };
+        let g0 = part.g0;
+        let scale_at =
+            |i: usize| global.unwrap_or_else(|| self.scales.trailing(g0 + i, self.norm_blocks));
+        let hw = self.half_window;
+        let ph = find_peaks(
+            part.ph,
+            &PeakOptions {
+                min_prominence: self.cfg.min_ph_prominence_psi,
+                min_width: self.cfg.min_ph_width_s / self.dt_s,
+                half_window: hw,
+            },
+        )?;
+        let neg = |d: &[f64]| d.iter().map(|v| -v).collect::<Vec<f64>>();
+        let (n1, n2) = (neg(&d1), neg(&d2));
+        let all = PeakOptions {
+            half_window: hw,
+            ..Default::default()
+        };
+        let above = |peaks: Vec<Peak>, thr: f64, pick: fn((f64, f64)) -> f64| -> Vec<Peak> {
+            peaks
+                .into_iter()
+                .filter(|p| {
+                    let m = pick(scale_at(p.index));
+                    m > 0.0 && p.prominence >= thr * m
+                })
+                .collect()
+        };
+        let p1 = above(find_peaks(&n1, &all)?, self.cfg.min_dpv_prominence, |s| s.0);
+        let p2 = above(find_peaks(&n2, &all)?, self.cfg.min_d2pv_prominence, |s| {
+            s.1
+        });
+        let mut out = Vec::new();
+        for (q, pk) in ph.iter().enumerate() {
+            let k = pk.index;
+            if !own.contains(&(g0 + k)) {
+                continue;
+            }
+            // Closest -dp_v/dt peak strictly before the p_h peak.
+            let j = p1.partition_point(|p| p.index < k);
+            if j == 0 {
+                continue;
+            }
+            let dpv = p1[j - 1].index;
+            // Within tthr, and the first p_h peak after that -dp_v/dt peak.
+            if k - dpv > self.max_gap || (q > 0 && ph[q - 1].index > dpv) {
+                continue;
+            }
+            let lim = dpv.saturating_sub(self.max_gap);
+            // Closest -d2p_v/dt2 peak at or before it, within tthr, else the -dp_v/dt peak.
+            let m = p2.partition_point(|p| p.index <= dpv);
+            let mut i0 = match m.checked_sub(1).map(|m| p2[m].index) {
+                Some(i) if i >= lim => i,
+                _ => dpv,
+            };
+            // Leading edge: back while the drop rate is still a fraction of its peak.
+            let edge = self.cfg.leading_edge_frac * n1[dpv];
+            while i0 > lim && n1[i0 - 1] > edge {
+                i0 -= 1;
+            }
+            out.push(Candidate {
+                i0: g0 + i0,
+                i_dpv: g0 + dpv,
+                i_ph: g0 + k,
+            });
+        }
+        Ok(out)
+    }
+
+    /// The non-overlap rule (5) over candidates in order; `last_i0` carries the `t0` of the last
+    /// accepted strike from one call to the next.
+    pub fn accept(&self, c: &Candidate, last_i0: &mut Option<usize>) -> bool {
+        if last_i0.is_some_and(|l| c.i0 <= l + self.window) {
+            return false;
+        }
+        *last_i0 = Some(c.i0);
+        true
+    }
+
+    /// Drop the normalisation blocks no longer needed before sample `g` (streaming).
+    pub fn forget_before(&mut self, g: usize) {
+        let keep = self.norm_blocks * self.scales.block + self.look_back();
+        self.scales.forget_before(g.saturating_sub(keep));
+    }
 }
 
 /// Find the strikes of a log sampled every `dt_s` (psig in, sample indices out).
@@ -54,76 +441,29 @@ pub fn detect_strikes(
     cfg: &AnalysisConfig,
 ) -> Result<Vec<Detected>, AnalyzeError> {
     let n = p_vent_psig.len();
-    if p_hammer_psig.len() != n {
-        return Err(AnalyzeError::LengthMismatch {
-            expected: n,
-            got: p_hammer_psig.len(),
-        });
-    }
+    let part = Part::whole(p_vent_psig, p_hammer_psig, None);
+    part.check()?;
     if n < 5 {
         return Ok(vec![]);
     }
-    let smooth = zero_phase_mean(p_vent_psig, window_len(1.0 / dt_s))?;
-    let d1 = df5(&smooth, dt_s, Boundary::Corrected)?;
-    let d2 = df5(&d1, dt_s, Boundary::Corrected)?;
-    let (nd1, nd2) = (normalised_negative(&d1), normalised_negative(&d2));
-    let min_width = cfg.min_ph_width_s / dt_s;
-    let ph = find_peaks(
-        p_hammer_psig,
-        &PeakOptions {
-            min_prominence: cfg.min_ph_prominence_psi,
-            min_width,
-        },
-    )?;
-    let p1 = find_peaks(
-        &nd1,
-        &PeakOptions {
-            min_prominence: cfg.min_dpv_prominence,
-            min_width: 0.0,
-        },
-    )?;
-    let p2 = find_peaks(
-        &nd2,
-        &PeakOptions {
-            min_prominence: cfg.min_d2pv_prominence,
-            min_width: 0.0,
-        },
-    )?;
-    let window = (cfg.strike_window_s / dt_s).round() as usize;
-    let max_gap = (cfg.max_pair_gap_s / dt_s).round() as usize;
-    let mut out: Vec<Detected> = Vec::new();
-    let mut last_dpv: Option<usize> = None;
-    for pk in &ph {
-        let k = pk.index;
-        // Closest -dp_v/dt peak strictly before the p_h peak.
-        let j = p1.partition_point(|p| p.index < k);
-        if j == 0 {
-            continue;
-        }
-        let dpv = p1[j - 1].index;
-        if k - dpv > max_gap || last_dpv == Some(dpv) {
-            continue;
-        }
-        last_dpv = Some(dpv);
-        // Closest -d2p_v/dt2 peak at or before it, else the -dp_v/dt peak itself.
-        let m = p2.partition_point(|p| p.index <= dpv);
-        let mut i0 = if m > 0 { p2[m - 1].index } else { dpv };
-        // Leading edge: back while the drop rate is still a fraction of its peak.
-        let edge = cfg.leading_edge_frac * nd1[dpv];
-        while i0 > 0 && nd1[i0 - 1] > edge {
-            i0 -= 1;
-        }
-        if out.last().is_some_and(|prev| i0 <= prev.i_se) {
-            continue;
-        }
-        out.push(Detected {
-            i0,
-            i_se: (i0 + window).min(n - 1),
-            i_dpv: dpv,
-            i_ph: k,
-        });
+    let mut det = Detector::new(dt_s, cfg)?;
+    if cfg.norm == Norm::Global {
+        let mut s = det.new_scales();
+        det.scan(&part, &mut s)?;
+        det.set_global(&s);
     }
-    Ok(out)
+    let mut last = None;
+    Ok(det
+        .candidates(&part, 0..n)?
+        .into_iter()
+        .filter(|c| det.accept(c, &mut last))
+        .map(|c| Detected {
+            i0: c.i0,
+            i_se: (c.i0 + det.window).min(n - 1),
+            i_dpv: c.i_dpv,
+            i_ph: c.i_ph,
+        })
+        .collect())
 }
 
 #[cfg(test)]

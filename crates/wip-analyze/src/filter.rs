@@ -22,9 +22,15 @@ pub fn window_len(sample_rate_hz: f64) -> usize {
     ((WINDOW_S * sample_rate_hz).round() as usize).max(1)
 }
 
-/// Causal N-tap mean over `x`, starting from the steady state of input `x[0]` (as if the input had
-/// been `x[0]` forever), in place. Running sum with periodic exact re-summation to bound rounding.
-fn causal_mean(x: &mut [f64], n: usize) {
+/// Period, in samples of the log, of the exact re-summation of the running sums.
+pub const RESYNC: usize = 1024;
+
+/// Causal N-tap mean over `x`, in place, starting from the steady state of input `x[0]` (as if
+/// the input had been `x[0]` forever). A running sum, re-summed exactly wherever `resync(i)` says
+/// (and wherever it stops being finite), which bounds rounding and, because the caller ties
+/// `resync` to the sample's index in the log, makes each output a function of the log alone, not
+/// of where this stretch of it began.
+fn causal_mean(x: &mut [f64], n: usize, resync: impl Fn(usize) -> bool) {
     if n <= 1 || x.is_empty() {
         return;
     }
@@ -36,7 +42,7 @@ fn causal_mean(x: &mut [f64], n: usize) {
         let old = window.pop_front().unwrap_or(x0);
         window.push_back(*xi);
         sum += *xi - old;
-        if i % 1024 == 1023 || !sum.is_finite() {
+        if resync(i) || !sum.is_finite() {
             sum = window.iter().sum();
         }
         *xi = sum * inv;
@@ -45,6 +51,30 @@ fn causal_mean(x: &mut [f64], n: usize) {
 
 /// Zero-phase N-sample moving mean of `x`.
 pub fn zero_phase_mean(x: &[f64], n: usize) -> Result<Vec<f64>, AnalyzeError> {
+    zero_phase_mean_part(x, n, 0, true, true)
+}
+
+/// Samples at each cut end of a [`zero_phase_mean_part`] whose values are not exact.
+pub fn part_margin(n: usize) -> usize {
+    if n <= 1 {
+        0
+    } else {
+        n + RESYNC + 1
+    }
+}
+
+/// Zero-phase mean of a stretch `x` of a log, its first sample being sample `g0` of the log.
+/// `at_start` / `at_end`: the stretch begins / ends the log, and that end is padded as filtfilt
+/// does. A cut end (not an end of the log) is not padded, and the [`part_margin`] samples nearest
+/// to it are not exact; every other value equals, bit for bit, the whole log's
+/// [`zero_phase_mean`] at the same sample.
+pub fn zero_phase_mean_part(
+    x: &[f64],
+    n: usize,
+    g0: usize,
+    at_start: bool,
+    at_end: bool,
+) -> Result<Vec<f64>, AnalyzeError> {
     if n == 0 {
         return Err(AnalyzeError::NotPositive {
             name: "window",
@@ -52,23 +82,25 @@ pub fn zero_phase_mean(x: &[f64], n: usize) -> Result<Vec<f64>, AnalyzeError> {
         });
     }
     let len = x.len();
-    if n == 1 || len == 0 {
-        return Ok(x.to_vec());
-    }
-    if len == 1 {
+    if n == 1 || len <= 1 {
         return Ok(x.to_vec());
     }
     let pad = (3 * (n - 1)).min(len - 1);
-    let mut y = Vec::with_capacity(len + 2 * pad);
+    let (pl, pr) = (if at_start { pad } else { 0 }, if at_end { pad } else { 0 });
+    let mut y = Vec::with_capacity(len + pl + pr);
     let (first, last) = (x[0], x[len - 1]);
-    y.extend((1..=pad).rev().map(|k| 2.0 * first - x[k]));
+    y.extend((1..=pl).rev().map(|k| 2.0 * first - x[k]));
     y.extend_from_slice(x);
-    y.extend((1..=pad).map(|k| 2.0 * last - x[len - 1 - k]));
-    causal_mean(&mut y, n);
+    y.extend((1..=pr).map(|k| 2.0 * last - x[len - 1 - k]));
+    // Index in the log of y[i]: g0 - pl + i (negative inside the start padding).
+    let total = y.len();
+    let log_index = |i: usize| g0 as i64 - pl as i64 + i as i64;
+    let on_grid = |g: i64| g.rem_euclid(RESYNC as i64) == 0;
+    causal_mean(&mut y, n, |i| on_grid(log_index(i)));
     y.reverse();
-    causal_mean(&mut y, n);
+    causal_mean(&mut y, n, |i| on_grid(log_index(total - 1 - i)));
     y.reverse();
-    Ok(y[pad..pad + len].to_vec())
+    Ok(y[pl..pl + len].to_vec())
 }
 
 #[cfg(test)]
@@ -155,5 +187,29 @@ mod tests {
         assert_eq!(zero_phase_mean(&[2.5], 5).unwrap(), vec![2.5]);
         assert!(zero_phase_mean(&[1.0], 0).is_err());
         assert_eq!(zero_phase_mean(&[1.0, 2.0], 1).unwrap(), vec![1.0, 2.0]);
+    }
+
+    /// A stretch cut out of a log gives, away from its cut ends, exactly the whole log's values.
+    #[test]
+    fn parts_equal_the_whole_bit_for_bit() {
+        let x: Vec<f64> = (0..9000)
+            .map(|i| (i as f64 * 0.013).sin() * 40.0 + ((i * 7919) % 101) as f64 * 0.01)
+            .collect();
+        for n in [2usize, 5, 80] {
+            let whole = zero_phase_mean(&x, n).unwrap();
+            let m = part_margin(n);
+            for (a, b) in [(0usize, 4000usize), (1234, 7777), (3000, 9000), (0, 9000)] {
+                let part = zero_phase_mean_part(&x[a..b], n, a, a == 0, b == x.len()).unwrap();
+                let lo = if a == 0 { 0 } else { a + m };
+                let hi = if b == x.len() { b } else { b - m };
+                for g in lo..hi {
+                    assert_eq!(
+                        part[g - a].to_bits(),
+                        whole[g].to_bits(),
+                        "n {n} part {a}..{b} at {g}"
+                    );
+                }
+            }
+        }
     }
 }

@@ -15,6 +15,11 @@
 //!   at the valley between them (`[0 3 2 3 0]` gives widths 1.5, not SciPy's 3). Where a valley
 //!   bottom is flat, the bound is the bottom sample nearest the peak.
 //! * Widths are in samples; multiply by the sample period for time.
+//! * Optional bounded search ([`PeakOptions::half_window`], SciPy's `wlen / 2`): the bases are
+//!   sought no further than `W` samples either side of the peak. The detector uses it so that a
+//!   peak's prominence depends only on the signal within `W` of it, which is what lets a streaming
+//!   or chunked detector give exactly the whole-array answer (a named deviation from MATLAB, whose
+//!   search is unbounded; see [`crate::detect`]).
 
 use crate::AnalyzeError;
 
@@ -36,6 +41,28 @@ pub struct Peak {
 pub struct PeakOptions {
     pub min_prominence: f64,
     pub min_width: f64,
+    /// Search the bases at most this many samples either side of the peak (`None`: unbounded,
+    /// MATLAB's rule).
+    pub half_window: Option<usize>,
+}
+
+/// For each sample `i` (ascending), the minimum of `x[i - w ..= i]` (clipped at 0) and its index,
+/// ties to the later index (nearest to `i`). Monotone deque, O(n).
+fn sliding_min_left(x: &[f64], w: usize) -> Vec<(f64, usize)> {
+    let mut out = Vec::with_capacity(x.len());
+    let mut dq: std::collections::VecDeque<usize> = std::collections::VecDeque::new();
+    for (i, &v) in x.iter().enumerate() {
+        while dq.back().is_some_and(|&j| x[j] >= v) {
+            dq.pop_back();
+        }
+        dq.push_back(i);
+        while dq.front().is_some_and(|&j| j + w < i) {
+            dq.pop_front();
+        }
+        let j = dq[0];
+        out.push((x[j], j));
+    }
+    out
 }
 
 /// Nearest index to the left of each sample, within its stretch, whose value is strictly greater
@@ -65,7 +92,7 @@ fn left_scan(x: &[f64], strict: bool) -> Vec<(Option<usize>, f64, usize)> {
     out
 }
 
-fn peaks_in_stretch(x: &[f64], offset: usize, out: &mut Vec<Peak>) {
+fn peaks_in_stretch(x: &[f64], offset: usize, half_window: Option<usize>, out: &mut Vec<Peak>) {
     let n = x.len();
     if n < 3 {
         return;
@@ -94,14 +121,31 @@ fn peaks_in_stretch(x: &[f64], offset: usize, out: &mut Vec<Peak>) {
     let (l_strict, r_strict_rev) = (left_scan(x, true), left_scan(&rev, true));
     let (l_loose, r_loose_rev) = (left_scan(x, false), left_scan(&rev, false));
     let mirror = |k: usize| n - 1 - k;
+    // With a bounded search, a side whose higher sample lies beyond the window takes the minimum
+    // of the window instead (the region `(max(higher, p - W - 1), p]`).
+    let windowed = half_window.map(|w| (w, sliding_min_left(x, w), sliding_min_left(&rev, w)));
+    let beyond = |higher: Option<usize>, p: usize, w: usize| higher.is_none_or(|h| h + w < p);
     for &p in &cands {
         let v = x[p];
-        let left_min = l_strict[p].1;
-        let right_min = r_strict_rev[mirror(p)].1;
-        let prominence = v - left_min.max(right_min);
+        let (mut left_min, mut right_min) = (l_strict[p].1, r_strict_rev[mirror(p)].1);
         // Width bounds: the saddle towards the nearest sample >= v on each side (or the border).
-        let lb = l_loose[p].2;
-        let rb = mirror(r_loose_rev[mirror(p)].2);
+        let (mut lb, mut rb) = (l_loose[p].2, mirror(r_loose_rev[mirror(p)].2));
+        if let Some((w, lw, rw)) = &windowed {
+            let (w, q) = (*w, mirror(p));
+            if beyond(l_strict[p].0, p, w) {
+                left_min = lw[p].0;
+            }
+            if beyond(r_strict_rev[q].0, q, w) {
+                right_min = rw[q].0;
+            }
+            if beyond(l_loose[p].0, p, w) {
+                lb = lw[p].1;
+            }
+            if beyond(r_loose_rev[q].0, q, w) {
+                rb = mirror(rw[q].1);
+            }
+        }
+        let prominence = v - left_min.max(right_min);
         let reference = v - prominence / 2.0;
         let mut k = p;
         while k > lb && x[k] > reference {
@@ -151,7 +195,7 @@ pub fn find_peaks(x: &[f64], opts: &PeakOptions) -> Result<Vec<Peak>, AnalyzeErr
             .iter()
             .position(|v| v.is_nan())
             .map_or(x.len(), |k| start + k);
-        peaks_in_stretch(&x[start..end], start, &mut out);
+        peaks_in_stretch(&x[start..end], start, opts.half_window, &mut out);
         start = end;
     }
     out.retain(|p| p.prominence >= opts.min_prominence && p.width >= opts.min_width);
@@ -217,7 +261,7 @@ mod tests {
             &x,
             &PeakOptions {
                 min_prominence: 0.6,
-                min_width: 0.0,
+                ..Default::default()
             },
         )
         .unwrap();
@@ -225,8 +269,8 @@ mod tests {
         let wide = find_peaks(
             &x,
             &PeakOptions {
-                min_prominence: 0.0,
                 min_width: 1.2,
+                ..Default::default()
             },
         )
         .unwrap();
@@ -235,16 +279,22 @@ mod tests {
 
     /// Brute-force definitions of prominence and of the width interval, for the property tests.
     fn brute(x: &[f64], p: usize) -> (f64, f64, f64) {
+        brute_w(x, p, usize::MAX)
+    }
+
+    /// The same with the bases sought at most `w` samples away.
+    fn brute_w(x: &[f64], p: usize, w: usize) -> (f64, f64, f64) {
         let v = x[p];
+        let (lo, hi) = (p.saturating_sub(w), p.saturating_add(w).min(x.len() - 1));
         let mut lmin = v;
         let mut i = p;
-        while i > 0 && x[i - 1] <= v {
+        while i > lo && x[i - 1] <= v {
             i -= 1;
             lmin = lmin.min(x[i]);
         }
         let mut rmin = v;
         let mut j = p;
-        while j + 1 < x.len() && x[j + 1] <= v {
+        while j < hi && x[j + 1] <= v {
             j += 1;
             rmin = rmin.min(x[j]);
         }
@@ -252,14 +302,14 @@ mod tests {
         let reference = v - prom / 2.0;
         // Saddles toward the nearest sample >= v (nearest-to-peak minimum).
         let mut a = p;
-        while a > 0 && x[a - 1] < v {
+        while a > lo && x[a - 1] < v {
             a -= 1;
         }
         let lb = (a..p)
             .rev()
             .fold(p, |best, k| if x[k] < x[best] { k } else { best });
         let mut b = p;
-        while b + 1 < x.len() && x[b + 1] < v {
+        while b < hi && x[b + 1] < v {
             b += 1;
         }
         let rb = (p + 1..=b).fold(p, |best, k| if x[k] < x[best] { k } else { best });
@@ -291,6 +341,15 @@ mod tests {
                 prop_assert_eq!(pk.prominence, prom);
                 prop_assert!((pk.left_ip - l).abs() < 1e-12 && (pk.right_ip - r).abs() < 1e-12, "{:?} vs {} {}", pk, l, r);
                 prop_assert!(pk.width >= 0.0);
+            }
+            // With a bounded search, the brute force bounded the same way.
+            for w in [1usize, 3, 10] {
+                let o = PeakOptions { half_window: Some(w), ..Default::default() };
+                for pk in find_peaks(&x, &o).unwrap() {
+                    let (prom, l, r) = brute_w(&x, pk.index, w);
+                    prop_assert_eq!(pk.prominence, prom, "w {} {:?}", w, pk);
+                    prop_assert!((pk.left_ip - l).abs() < 1e-12 && (pk.right_ip - r).abs() < 1e-12, "w {} {:?} vs {} {}", w, pk, l, r);
+                }
             }
             // Every strict local maximum (not at an end) is reported.
             for i in 1..x.len().saturating_sub(1) {

@@ -1,0 +1,175 @@
+//! The streaming analysis equals the whole-array analysis exactly, whatever the block sizes
+//! (issue 4, item 8; SPEC §4 "Streaming"), and the bounded prominence search changes no
+//! detection on the committed logs.
+
+mod common;
+
+use common::read_log;
+use proptest::prelude::*;
+use wip_analyze::config::{AnalysisConfig, Norm};
+use wip_analyze::detect::{detect_strikes, Detector, Part};
+use wip_analyze::record::{analyze_log, ScaleScan, StrikeRecord, StrikeStream, Totals};
+use wip_analyze::shoot::Hammer;
+use wip_model::{LcCase, Preset};
+
+fn hammer() -> Hammer {
+    Hammer::from_params(&Preset::Calibrated(LcCase::A1).params()).unwrap()
+}
+
+struct Log {
+    dt: f64,
+    pv: Vec<f64>,
+    ph: Vec<f64>,
+    lc: Option<Vec<f64>>,
+}
+
+fn log(name: &str, with_lc: bool) -> Log {
+    let (dt, pv, ph, lc) = read_log(name);
+    Log {
+        dt,
+        pv,
+        ph,
+        lc: with_lc.then_some(lc),
+    }
+}
+
+/// Stream `log` in blocks whose sizes cycle through `sizes`; also checks every record emitted
+/// early is the final one (except the abnormal `E|L_int`, which needs the run's mean).
+fn stream(log: &Log, cfg: &AnalysisConfig, sizes: &[usize]) -> (Vec<StrikeRecord>, Totals) {
+    let scales = (cfg.norm == Norm::Global).then(|| {
+        let mut scan = ScaleScan::new(log.dt, cfg).unwrap();
+        let mut i = 0;
+        for &s in sizes.iter().cycle() {
+            if i >= log.pv.len() {
+                break;
+            }
+            let j = (i + s).min(log.pv.len());
+            scan.push(&log.pv[i..j]).unwrap();
+            i = j;
+        }
+        let streamed = scan.finish().unwrap();
+        // The first pass's magnitudes equal the whole log's, bit for bit.
+        let det = Detector::new(log.dt, cfg).unwrap();
+        let mut whole = det.new_scales();
+        let part = Part::whole(&log.pv, &log.ph, None);
+        det.scan(&part, &mut whole).unwrap();
+        assert_eq!(streamed.global(), whole.global());
+        streamed
+    });
+    let mut st = StrikeStream::new(
+        log.dt,
+        0.0,
+        &hammer(),
+        cfg,
+        log.lc.is_some(),
+        scales.as_ref(),
+    )
+    .unwrap();
+    let mut early = Vec::new();
+    let mut max_buffered = 0;
+    let mut i = 0;
+    for &s in sizes.iter().cycle() {
+        if i >= log.pv.len() {
+            break;
+        }
+        let j = (i + s).min(log.pv.len());
+        let lc = log.lc.as_ref().map(|l| &l[i..j]);
+        early.extend_from_slice(st.push(&log.pv[i..j], &log.ph[i..j], lc).unwrap());
+        max_buffered = max_buffered.max(st.buffered());
+        i = j;
+    }
+    let (recs, totals) = st.finish().unwrap();
+    if sizes.iter().all(|&s| s < log.pv.len() / 4) {
+        assert!(
+            2 * early.len() > recs.len(),
+            "strikes are emitted as they finish"
+        );
+    }
+    for e in &early {
+        let mut r = recs[e.strike].clone();
+        if e.e_lint_j.is_none() {
+            r.e_lint_j = None;
+        }
+        assert_eq!(&r, e);
+    }
+    // Bounded state: look-back, look-ahead and a chunk of twice both, plus the largest block
+    // (independent of the log's length).
+    let largest = (*sizes.iter().max().unwrap()).min(log.pv.len());
+    let det = Detector::new(log.dt, cfg).unwrap();
+    let overlap = det.look_back() + det.look_ahead();
+    assert!(
+        max_buffered <= 3 * overlap + largest,
+        "{max_buffered} vs {overlap}"
+    );
+    (recs, totals)
+}
+
+fn check_all_sizes(name: &str, with_lc: bool, cfg: &AnalysisConfig) {
+    let l = log(name, with_lc);
+    let whole = analyze_log(&l.pv, &l.ph, l.lc.as_deref(), l.dt, 0.0, &hammer(), cfg).unwrap();
+    assert!(whole.0.len() >= 6, "{name}: {} strikes", whole.0.len());
+    for sizes in [
+        &[1usize][..],
+        &[7],
+        &[1000],
+        &[l.pv.len()],
+        &[3, 1, 4096, 59],
+    ] {
+        let s = stream(&l, cfg, sizes);
+        assert_eq!(s.0, whole.0, "{name} blocks {sizes:?}");
+        assert_eq!(s.1, whole.1, "{name} blocks {sizes:?}");
+    }
+}
+
+#[test]
+fn stream_equals_whole_array_rock1k() {
+    check_all_sizes("rock1k", false, &AnalysisConfig::default());
+}
+
+#[test]
+fn stream_equals_whole_array_lc50k_with_load_cell() {
+    check_all_sizes("lc50k", true, &AnalysisConfig::default());
+}
+
+#[test]
+fn stream_equals_whole_array_trailing_norm() {
+    let cfg = AnalysisConfig {
+        norm: Norm::Trailing { window_s: 30.0 },
+        ..Default::default()
+    };
+    check_all_sizes("rock1k", false, &cfg);
+    // The trailing window finds the same strikes as the global one on this log.
+    let l = log("rock1k", false);
+    let g = detect_strikes(&l.pv, &l.ph, l.dt, &AnalysisConfig::default()).unwrap();
+    let t = detect_strikes(&l.pv, &l.ph, l.dt, &cfg).unwrap();
+    assert_eq!(g, t);
+}
+
+#[test]
+fn bounded_prominence_changes_nothing() {
+    for name in ["rock1k", "lc50k"] {
+        let l = log(name, false);
+        let bounded = detect_strikes(&l.pv, &l.ph, l.dt, &AnalysisConfig::default()).unwrap();
+        let unbounded = AnalysisConfig {
+            prominence_half_window_s: None,
+            ..Default::default()
+        };
+        let matlab = detect_strikes(&l.pv, &l.ph, l.dt, &unbounded).unwrap();
+        assert_eq!(bounded, matlab, "{name}");
+        assert!(StrikeStream::new(l.dt, 0.0, &hammer(), &unbounded, false, None).is_err());
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(12))]
+    /// Any sequence of block sizes.
+    #[test]
+    fn any_block_sizes(sizes in proptest::collection::vec(1usize..5000, 1..8)) {
+        let l = log("rock1k", false);
+        let cfg = AnalysisConfig::default();
+        let whole = analyze_log(&l.pv, &l.ph, None, l.dt, 0.0, &hammer(), &cfg).unwrap();
+        let s = stream(&l, &cfg, &sizes);
+        prop_assert_eq!(s.0, whole.0);
+        prop_assert_eq!(s.1, whole.1);
+    }
+}
