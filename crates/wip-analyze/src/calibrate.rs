@@ -3,8 +3,50 @@
 //! over the strikes. `ydot_p` falls as friction grows, so the mean difference rises strictly in
 //! `c2` and the root is found by Brent's method on `[0, 20] kg/s`.
 
+use crate::config::AnalysisConfig;
+use crate::record::{analyze_log, Class};
 use crate::shoot::{shoot_with_exhaust, Hammer};
 use crate::AnalyzeError;
+
+/// The calibration strikes of one load-cell log: its **normal** strikes (SPEC §4.8) that the load
+/// cell also saw, with `ydot_LC = sqrt(2 E_LC / M_h)`. Abnormal strikes are left out: their `t_hp`
+/// is not a strike time (a slow or partial opening), and one of them drives the fit to nonsense
+/// (measured: `c2 = 0` with a mean difference of 6e53 m/s on a 40-strike log with 15 % degraded
+/// cycles). Pressures in psig, force in N; `pe_psig` is the exhaust pressure if the rig has one.
+pub fn calibration_strikes(
+    pv_psig: &[f64],
+    ph_psig: &[f64],
+    f_lc_n: &[f64],
+    pe_psig: Option<&[f64]>,
+    dt_s: f64,
+    hammer: &Hammer,
+    cfg: &AnalysisConfig,
+) -> Result<Vec<CalStrike>, AnalyzeError> {
+    let (records, _) = analyze_log(pv_psig, ph_psig, Some(f_lc_n), dt_s, 0.0, hammer, cfg)?;
+    let window = (cfg.strike_window_s / dt_s).round() as usize;
+    let n = ph_psig.len();
+    Ok(records
+        .iter()
+        .filter(|r| r.class == Class::Normal)
+        .filter_map(|r| {
+            let (t_hp, e_lc) = (r.t_hp_s?, r.e_lc_j?);
+            let i0 = (r.t0_s / dt_s).round() as usize;
+            let b = (i0 + window).min(n - 1);
+            let to_pa = |x: &[f64]| {
+                x[i0..=b]
+                    .iter()
+                    .map(|p| p * wip_model::PA_PER_PSI)
+                    .collect::<Vec<f64>>()
+            };
+            Some(CalStrike {
+                ph_pa: to_pa(ph_psig),
+                pe_pa: pe_psig.map(to_pa),
+                t_hp_s: t_hp,
+                ydot_lc_mps: (2.0 * e_lc / hammer.m_h_kg).sqrt(),
+            })
+        })
+        .collect())
+}
 
 /// One load-cell strike for the calibration: the gauge hammer pressure from `t0`, its `t_hp`
 /// after `t0`, and the load-cell speed at `t_hLC`.

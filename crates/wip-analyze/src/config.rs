@@ -27,6 +27,11 @@ pub struct AnalysisConfig {
     pub min_d2pv_prominence: f64,
     /// `tthr`: largest time from a `-dp_v/dt` peak to its `p_h` peak, s (0.045).
     pub max_pair_gap_s: f64,
+    /// A `-dp_v/dt` peak may follow its `p_h` peak by this much, s (2 ms). The paper pairs a `p_h`
+    /// peak with an *earlier* `-dp_v/dt` peak; at 1 kHz the steepest vent drop can fall a sample
+    /// after the hammer-pressure peak (measured: 2 of 394 model strikes, both of 17 J, were
+    /// missed without it). Our addition; 0 is the paper's rule.
+    pub pair_slack_s: f64,
     /// `Delta t_L`: strike window length, `t_se = t0 + 0.18 s`.
     pub strike_window_s: f64,
     /// The leading edge of the vent drop: `t0` moves back from the `-d2p_v/dt2` peak while the
@@ -51,6 +56,7 @@ impl Default for AnalysisConfig {
             min_dpv_prominence: 0.12,
             min_d2pv_prominence: 0.1,
             max_pair_gap_s: 0.045,
+            pair_slack_s: 0.002,
             strike_window_s: 0.18,
             leading_edge_frac: 0.05,
             prominence_half_window_s: Some(0.5),

@@ -13,9 +13,10 @@
 //!    over the whole log ([`Norm::Global`], the paper) or over the trailing window
 //!    ([`Norm::Trailing`]). Comparing the prominence with the threshold times the magnitude is
 //!    the paper's "normalise, then threshold", without rewriting the signal.
-//! 3. Each `p_h` peak is paired with the closest earlier `-dp_v/dt` peak; the pair is a strike if
-//!    they are at most `tthr` apart. A `-dp_v/dt` peak makes at most one strike (the first `p_h`
-//!    peak after it).
+//! 3. Each `p_h` peak is paired with the closest earlier `-dp_v/dt` peak (or one at most
+//!    [`AnalysisConfig::pair_slack_s`] later, our addition for coarse sampling); the pair is a
+//!    strike if the `p_h` peak is at most `tthr` after it. A `-dp_v/dt` peak makes at most one
+//!    strike (the first `p_h` peak paired with it).
 //! 4. `t0` is the closest `-d2p_v/dt2` peak at or before the `-dp_v/dt` peak (no further back
 //!    than `tthr`; else the `-dp_v/dt` peak itself), then moved back to the leading edge of the
 //!    drop (see [`AnalysisConfig::leading_edge_frac`]), again no further than `tthr` before the
@@ -211,6 +212,7 @@ pub struct Detector {
     n_filter: usize,
     half_window: Option<usize>,
     max_gap: usize,
+    slack: usize,
     window: usize,
     norm_blocks: usize,
     scales: Scales,
@@ -244,6 +246,7 @@ impl Detector {
             n_filter: window_len(1.0 / dt_s),
             half_window,
             max_gap: samples("max_pair_gap_s", cfg.max_pair_gap_s)?,
+            slack: samples("pair_slack_s", cfg.pair_slack_s)?,
             window: samples("strike_window_s", cfg.strike_window_s)?,
             norm_blocks,
             scales: Scales::new(block),
@@ -275,7 +278,11 @@ impl Detector {
     /// Samples a part needs after the last `p_h` peak it owns: the prominence window or the
     /// strike window, the cut-end margin and a normalisation block.
     pub fn look_ahead(&self) -> usize {
-        self.half_window.unwrap_or(0).max(self.window) + self.margin() + self.scales.block + 2
+        self.half_window.unwrap_or(0).max(self.window)
+            + self.slack
+            + self.margin()
+            + self.scales.block
+            + 2
     }
 
     /// Samples before `t0` over which the load-cell tare is taken (10 ms).
@@ -385,14 +392,17 @@ impl Detector {
             if !own.contains(&(g0 + k)) {
                 continue;
             }
-            // Closest -dp_v/dt peak strictly before the p_h peak.
-            let j = p1.partition_point(|p| p.index < k);
+            // Closest -dp_v/dt peak before the p_h peak (or at most `slack` after it).
+            let j = p1.partition_point(|p| p.index <= k + self.slack);
             if j == 0 {
                 continue;
             }
             let dpv = p1[j - 1].index;
-            // Within tthr, and the first p_h peak after that -dp_v/dt peak.
-            if k - dpv > self.max_gap || (q > 0 && ph[q - 1].index > dpv) {
+            // Within tthr, and the first p_h peak paired with that -dp_v/dt peak.
+            if k + self.slack < dpv
+                || k > dpv + self.max_gap
+                || (q > 0 && ph[q - 1].index + self.slack >= dpv)
+            {
                 continue;
             }
             let lim = dpv.saturating_sub(self.max_gap);

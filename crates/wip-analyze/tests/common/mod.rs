@@ -3,8 +3,13 @@
 
 use std::path::{Path, PathBuf};
 
+/// `testdata/`, or the directory in `WIP_ACCURACY_DIR` (the larger logs `scripts/accuracy`
+/// generates, same names).
 fn testdata() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata")
+    match std::env::var_os("WIP_ACCURACY_DIR") {
+        Some(d) => PathBuf::from(d),
+        None => Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata"),
+    }
 }
 
 /// A log's sample period and its `p_vent_psig`, `p_hammer_psig`, `f_load_n` columns.
@@ -30,6 +35,7 @@ pub struct Truth {
     pub t0: f64,
     pub t_h: f64,
     pub e: f64,
+    pub t_close: f64,
     pub abnormal: bool,
 }
 
@@ -45,6 +51,7 @@ pub fn read_truth(name: &str) -> Vec<Truth> {
                 t0: c[1].parse().unwrap(),
                 t_h: c[2].parse().unwrap_or(f64::NAN),
                 e: c[3].parse().unwrap(),
+                t_close: c[6].parse().unwrap(),
                 abnormal: c[8] == "true",
             }
         })
