@@ -59,6 +59,9 @@ pub struct Totals {
     pub n_total: usize,
     pub n_norm: usize,
     pub n_abn: usize,
+    /// Detections that could not be processed (the paper's `N_missed`): the strike window has a
+    /// dropout in `p_h` or is too short for the events. They are not in the records.
+    pub n_missed: usize,
     pub sum_norm_j: f64,
     pub sum_all_lint_j: f64,
     pub sum_all_lmax_j: f64,
@@ -71,8 +74,9 @@ pub struct Totals {
 pub struct Analysed {
     pub cand: Candidate,
     /// Complete except `strike` (numbered when accepted) and, for an abnormal strike, `e_lint_j`
-    /// (it needs the run's mean `L_int`).
-    pub record: StrikeRecord,
+    /// (it needs the run's mean `L_int`). `None`: the detection could not be processed (a
+    /// "missed" strike, counted in [`Totals::n_missed`]).
+    pub record: Option<StrikeRecord>,
     /// An abnormal strike's hammer pressure from `t0` to `t_se`, gauge Pa, for `E|L_int`.
     pub ph_window_pa: Option<Vec<f64>>,
 }
@@ -89,7 +93,17 @@ fn analyse_one(
     let a = c.i0 - g0;
     let b = (c.i0 + det.window()).min(part.end() - 1) - g0;
     let (pv, ph) = (part.pv, part.ph);
-    let ev = strike_events(&pv[a..=b], &ph[a..=b], dt_s, det.n_filter())?;
+    let missed = Analysed {
+        cand: *c,
+        record: None,
+        ph_window_pa: None,
+    };
+    if ph[a..=b].iter().any(|v| !v.is_finite()) {
+        return Ok(missed);
+    }
+    let Ok(ev) = strike_events(&pv[a..=b], &ph[a..=b], dt_s, det.n_filter()) else {
+        return Ok(missed);
+    };
     let ph_pa: Vec<f64> = ph[a..=b].iter().map(|p| p * PA_PER_PSI).collect();
     let mut rec = StrikeRecord {
         strike: 0,
@@ -142,7 +156,7 @@ fn analyse_one(
         },
     };
     let mut window = None;
-    if rec.class == Class::Abnormal && ph_pa.iter().all(|v| v.is_finite()) {
+    if rec.class == Class::Abnormal {
         // `eq:AbnormalStrikeLmaxCond` needs nothing from the rest of the run.
         rec.e_lmax_j =
             Some(energy_at_travel(hammer, &ph_pa, dt_s, 0.0, hammer.l_max_m)?.unwrap_or(0.0));
@@ -150,7 +164,7 @@ fn analyse_one(
     }
     Ok(Analysed {
         cand: *c,
-        record: rec,
+        record: Some(rec),
         ph_window_pa: window,
     })
 }
@@ -170,31 +184,53 @@ pub fn analyse_part(
         .collect()
 }
 
-/// The run-level steps over the analysed strikes of one log, fed in order: the non-overlap rule,
-/// strike numbers, then ([`Self::finish`]) the abnormal `E|L_int` bound and the totals.
+/// The run-level steps over the analysed strikes of a run's logs, fed in order: the non-overlap
+/// rule, strike numbers (per file), then ([`Self::finish`]) the abnormal `E|L_int` bound (it needs
+/// the mean `L_int` of the whole run's normal strikes) and the totals.
+///
+/// Memory: the abnormal strikes' hammer-pressure windows are held until [`Self::finish`], 8 bytes
+/// per sample of the 0.18 s window (1.4 kB at 1 kHz, 72 kB at 50 kHz per abnormal strike).
 #[derive(Debug, Clone, Default)]
 pub struct Run {
     records: Vec<StrikeRecord>,
-    /// Record index and hammer-pressure window of the abnormal strikes.
-    pending: Vec<(usize, Vec<f64>)>,
+    /// Record index, sample period and hammer-pressure window of the abnormal strikes.
+    pending: Vec<(usize, f64, Vec<f64>)>,
     last_i0: Option<usize>,
+    file_start: usize,
+    n_missed: usize,
 }
 
 impl Run {
-    /// Take the analysed strikes of the next part; returns how many were kept.
+    /// Take the analysed strikes of the next part of the current file; returns how many were
+    /// kept.
     pub fn extend(&mut self, det: &Detector, analysed: Vec<Analysed>) -> usize {
         let before = self.records.len();
-        for mut a in analysed {
+        for a in analysed {
             if !det.accept(&a.cand, &mut self.last_i0) {
                 continue;
             }
-            a.record.strike = self.records.len();
+            let Some(mut rec) = a.record else {
+                self.n_missed += 1;
+                continue;
+            };
+            rec.strike = self.records.len() - self.file_start;
             if let Some(w) = a.ph_window_pa {
-                self.pending.push((self.records.len(), w));
+                self.pending.push((self.records.len(), det.dt_s, w));
             }
-            self.records.push(a.record);
+            self.records.push(rec);
         }
         self.records.len() - before
+    }
+
+    /// The next parts start a new stretch of samples (after a long gap): new sample indices.
+    pub fn next_segment(&mut self) {
+        self.last_i0 = None;
+    }
+
+    /// The next parts belong to the run's next file: strike numbers start again at 0.
+    pub fn next_file(&mut self) {
+        self.last_i0 = None;
+        self.file_start = self.records.len();
     }
 
     /// Strikes kept so far (abnormal ones still without `E|L_int`).
@@ -203,18 +239,14 @@ impl Run {
     }
 
     /// The abnormal `E|L_int` bound (it needs the normal strikes' mean `L_int`) and the totals.
-    pub fn finish(
-        mut self,
-        hammer: &Hammer,
-        dt_s: f64,
-    ) -> Result<(Vec<StrikeRecord>, Totals), AnalyzeError> {
+    pub fn finish(mut self, hammer: &Hammer) -> Result<(Vec<StrikeRecord>, Totals), AnalyzeError> {
         let normals: Vec<f64> = self.records.iter().filter_map(|r| r.l_int_m).collect();
         let mean_l_int =
             (!normals.is_empty()).then(|| normals.iter().sum::<f64>() / normals.len() as f64);
         if let Some(m) = mean_l_int {
-            for (k, w) in &self.pending {
+            for (k, dt_s, w) in &self.pending {
                 self.records[*k].e_lint_j =
-                    Some(energy_at_travel(hammer, w, dt_s, hammer.l_max_m - m, m)?.unwrap_or(0.0));
+                    Some(energy_at_travel(hammer, w, *dt_s, hammer.l_max_m - m, m)?.unwrap_or(0.0));
             }
         }
         let records = self.records;
@@ -223,6 +255,7 @@ impl Run {
             n_total: records.len(),
             n_norm,
             n_abn: records.len() - n_norm,
+            n_missed: self.n_missed,
             sum_norm_j: records.iter().filter_map(|r| r.e_p_j).sum(),
             sum_all_lint_j: records.iter().filter_map(|r| r.e_lint_j).sum(),
             sum_all_lmax_j: records.iter().filter_map(|r| r.e_lmax_j).sum(),
@@ -253,7 +286,7 @@ pub fn analyze_log(
     let mut run = Run::default();
     let analysed = analyse_part(&mut det, hammer, &part, 0..pv.len(), t_start_s)?;
     run.extend(&det, analysed);
-    run.finish(hammer, dt_s)
+    run.finish(hammer)
 }
 
 /// The streaming analysis: feed sample blocks of any size; strikes come out once the samples
@@ -396,8 +429,7 @@ impl StrikeStream {
         if end > self.next_own || end == 0 {
             self.process(end, true)?;
         }
-        let dt_s = self.det.dt_s;
-        self.run.finish(&self.hammer, dt_s)
+        self.run.finish(&self.hammer)
     }
 }
 

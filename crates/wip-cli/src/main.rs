@@ -25,6 +25,9 @@ enum Command {
     Convert(cmd::convert::Args),
     /// Read telemetry files and report channels, rate, gaps, dropouts, throughput.
     Inspect(cmd::inspect::Args),
+    /// Find every strike in telemetry files or a campaign, reconstruct its energy, and write
+    /// per-strike tables and per-run summaries (MSE).
+    Analyze(cmd::analyze::Args),
     /// Mechanical specific energy calculator (eq:MSE), penetration per impact and ROP.
     Mse(cmd::mse::Args),
 }
@@ -50,6 +53,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Convert(args) => cmd::convert::run(args),
         Command::Inspect(args) => cmd::inspect::run(args),
         Command::Mse(args) => cmd::mse::run(args),
+        Command::Analyze(args) => cmd::analyze::run(args),
     }
 }
 

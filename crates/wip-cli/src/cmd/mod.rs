@@ -1,3 +1,4 @@
+pub mod analyze;
 pub mod convert;
 pub mod inspect;
 pub mod mse;

@@ -286,6 +286,10 @@ impl BlockSource for CsvSource {
         &self.report
     }
 
+    fn bytes_read(&self) -> u64 {
+        self.rdr.position().byte()
+    }
+
     fn next_block(&mut self) -> Result<Option<Block>> {
         if let Some(e) = self.error.take() {
             self.done = true;

@@ -617,6 +617,10 @@ impl BlockSource for McapSource {
         &self.aligner.report
     }
 
+    fn bytes_read(&self) -> u64 {
+        self.offset
+    }
+
     fn next_block(&mut self) -> Result<Option<Block>> {
         if self.done {
             return Ok(None);

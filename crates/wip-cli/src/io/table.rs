@@ -17,7 +17,12 @@ pub enum Kind {
     /// Nullable float (an empty CSV cell).
     OptF64,
     I64,
+    /// Nullable integer (an empty CSV cell).
+    OptI64,
     Bool,
+    Str,
+    /// Nullable text (an empty CSV cell).
+    OptStr,
 }
 
 /// One cell.
@@ -26,7 +31,10 @@ pub enum Cell {
     F(f64),
     OptF(Option<f64>),
     I(i64),
+    OptI(Option<i64>),
     B(bool),
+    S(String),
+    OptS(Option<String>),
 }
 
 /// Output format from a path's extension.
@@ -69,7 +77,10 @@ enum ColBuf {
     F(Vec<f64>),
     OptF(Vec<Option<f64>>),
     I(Vec<i64>),
+    OptI(Vec<Option<i64>>),
     B(Vec<bool>),
+    S(Vec<String>),
+    OptS(Vec<Option<String>>),
 }
 
 /// A table being written.
@@ -163,7 +174,11 @@ impl TableWriter {
                     Cell::OptF(Some(x)) => fmt_f64(*x),
                     Cell::OptF(None) => String::new(),
                     Cell::I(i) => i.to_string(),
+                    Cell::OptI(Some(i)) => i.to_string(),
+                    Cell::OptI(None) => String::new(),
                     Cell::B(b) => b.to_string(),
+                    Cell::S(t) => t.clone(),
+                    Cell::OptS(t) => t.clone().unwrap_or_default(),
                 });
                 w.write_record(cells).context("csv write failed")?;
             }
@@ -174,7 +189,10 @@ impl TableWriter {
                         (ColBuf::OptF(v), Cell::OptF(x)) => v.push(*x),
                         (ColBuf::OptF(v), Cell::F(x)) => v.push(Some(*x)),
                         (ColBuf::I(v), Cell::I(x)) => v.push(*x),
+                        (ColBuf::OptI(v), Cell::OptI(x)) => v.push(*x),
                         (ColBuf::B(v), Cell::B(x)) => v.push(*x),
+                        (ColBuf::S(v), Cell::S(x)) => v.push(x.clone()),
+                        (ColBuf::OptS(v), Cell::OptS(x)) => v.push(x.clone()),
                         _ => bail!("internal: cell type does not match its column"),
                     }
                 }
@@ -207,7 +225,10 @@ impl TableWriter {
                     ColBuf::F(v) => Column::new(name, std::mem::take(v)),
                     ColBuf::OptF(v) => Column::new(name, std::mem::take(v)),
                     ColBuf::I(v) => Column::new(name, std::mem::take(v)),
+                    ColBuf::OptI(v) => Column::new(name, std::mem::take(v)),
                     ColBuf::B(v) => Column::new(name, std::mem::take(v)),
+                    ColBuf::S(v) => Column::new(name, std::mem::take(v)),
+                    ColBuf::OptS(v) => Column::new(name, std::mem::take(v)),
                 }
             })
             .collect();
@@ -242,8 +263,9 @@ impl TableWriter {
 fn dtype(k: Kind) -> DataType {
     match k {
         Kind::F64 | Kind::OptF64 => DataType::Float64,
-        Kind::I64 => DataType::Int64,
+        Kind::I64 | Kind::OptI64 => DataType::Int64,
         Kind::Bool => DataType::Boolean,
+        Kind::Str | Kind::OptStr => DataType::String,
     }
 }
 
@@ -252,7 +274,10 @@ fn new_buf(k: Kind) -> ColBuf {
         Kind::F64 => ColBuf::F(Vec::with_capacity(BATCH_ROWS)),
         Kind::OptF64 => ColBuf::OptF(Vec::with_capacity(BATCH_ROWS)),
         Kind::I64 => ColBuf::I(Vec::new()),
+        Kind::OptI64 => ColBuf::OptI(Vec::new()),
         Kind::Bool => ColBuf::B(Vec::new()),
+        Kind::Str => ColBuf::S(Vec::new()),
+        Kind::OptStr => ColBuf::OptS(Vec::new()),
     }
 }
 
@@ -261,7 +286,10 @@ fn buf_len(b: &ColBuf) -> usize {
         ColBuf::F(v) => v.len(),
         ColBuf::OptF(v) => v.len(),
         ColBuf::I(v) => v.len(),
+        ColBuf::OptI(v) => v.len(),
         ColBuf::B(v) => v.len(),
+        ColBuf::S(v) => v.len(),
+        ColBuf::OptS(v) => v.len(),
     }
 }
 

@@ -173,6 +173,10 @@ pub trait BlockSource {
     /// The next block; `Ok(None)` at the end. After an error the source yields nothing more.
     fn next_block(&mut self) -> Result<Option<Block>>;
     fn report(&self) -> &ReadReport;
+    /// Bytes of the file consumed so far (for progress; approximate).
+    fn bytes_read(&self) -> u64 {
+        0
+    }
 }
 
 /// Merges per-channel runs of samples (MCAP messages) into aligned blocks on a common sample

@@ -1,0 +1,188 @@
+//! The run manifest (SPEC §3.4): a TOML campaign file, one `[[run]]` per drilled hole or test.
+//!
+//! ```toml
+//! [[run]]
+//! id = "2a"
+//! files = ["logs/2a_*.mcap"]     # globs, relative to the manifest's folder; matched in order
+//! simulant = "sandstone"
+//! ucs_mpa = 28.75
+//! bit_od = "1.41in"              # a length with its unit, or a number in meters
+//! depth = "58.3mm"               # drilled depth H_d
+//! target_po_psig = 100.0
+//! [run.channels]                 # optional: channel names and units when they differ from SPEC
+//! vent = { name = "PV", unit = "kPa" }
+//! hammer = { name = "PH", unit = "psig" }
+//! load = { name = "LC", unit = "lbf" }
+//! ```
+//!
+//! Unknown keys are errors (a misspelt `bit_OD` would otherwise silently drop the MSE).
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use serde::Deserialize;
+
+use crate::io::units::parse_length_m;
+
+/// A channel's name (CSV column or MCAP topic) and unit, overriding the file's.
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ChannelMap {
+    pub name: Option<String>,
+    pub unit: Option<String>,
+}
+
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Channels {
+    pub vent: Option<ChannelMap>,
+    pub hammer: Option<ChannelMap>,
+    pub load: Option<ChannelMap>,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(untagged)]
+enum Length {
+    Text(String),
+    Meters(f64),
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RunToml {
+    id: String,
+    files: Vec<String>,
+    simulant: Option<String>,
+    ucs_mpa: Option<f64>,
+    bit_od: Option<Length>,
+    depth: Option<Length>,
+    target_po_psig: Option<f64>,
+    #[serde(default)]
+    channels: Channels,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ManifestToml {
+    run: Vec<RunToml>,
+}
+
+/// One run to analyse: from the manifest or from the command line.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunSpec {
+    pub id: String,
+    pub files: Vec<PathBuf>,
+    /// Globs that matched nothing (reported as errors for this run).
+    pub unmatched: Vec<String>,
+    pub simulant: Option<String>,
+    pub ucs_mpa: Option<f64>,
+    pub bit_od_m: Option<f64>,
+    pub depth_m: Option<f64>,
+    pub target_po_psig: Option<f64>,
+    pub channels: Channels,
+}
+
+fn length(v: Option<Length>, what: &str, run: &str, path: &Path) -> Result<Option<f64>> {
+    v.map(|l| match l {
+        Length::Text(s) => parse_length_m(&s).map_err(anyhow::Error::msg),
+        Length::Meters(m) if m.is_finite() && m > 0.0 => Ok(m),
+        Length::Meters(m) => bail!("{m}: a length must be positive"),
+    })
+    .transpose()
+    .with_context(|| format!("{}: run `{run}`: `{what}`", path.display()))
+}
+
+/// Read a manifest; file globs are resolved relative to its folder.
+pub fn read(path: &Path) -> Result<Vec<RunSpec>> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("{}: cannot read the manifest", path.display()))?;
+    let m: ManifestToml = toml::from_str(&text)
+        .with_context(|| format!("{}: not a valid manifest", path.display()))?;
+    let dir = path.parent().unwrap_or(Path::new(""));
+    let mut ids = std::collections::BTreeSet::new();
+    m.run
+        .into_iter()
+        .map(|r| {
+            if !ids.insert(r.id.clone()) {
+                bail!("{}: run id `{}` appears twice", path.display(), r.id);
+            }
+            let (mut files, mut unmatched) = (Vec::new(), Vec::new());
+            for pattern in &r.files {
+                let full = dir.join(pattern);
+                let pat = full.to_string_lossy();
+                let mut hits: Vec<PathBuf> = glob::glob(&pat)
+                    .with_context(|| {
+                        format!("{}: run `{}`: bad glob `{pattern}`", path.display(), r.id)
+                    })?
+                    .filter_map(Result::ok)
+                    .collect();
+                hits.sort();
+                if hits.is_empty() {
+                    unmatched.push(pat.into_owned());
+                }
+                files.extend(hits);
+            }
+            Ok(RunSpec {
+                bit_od_m: length(r.bit_od, "bit_od", &r.id, path)?,
+                depth_m: length(r.depth, "depth", &r.id, path)?,
+                id: r.id,
+                files,
+                unmatched,
+                simulant: r.simulant,
+                ucs_mpa: r.ucs_mpa,
+                target_po_psig: r.target_po_psig,
+                channels: r.channels,
+            })
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn committed_campaign() {
+        let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata/campaign.toml");
+        let runs = read(&p).unwrap();
+        assert_eq!(runs.len(), 2);
+        assert_eq!(runs[1].id, "rock1k");
+        assert!((runs[1].bit_od_m.unwrap() - 1.41 * 0.0254).abs() < 1e-12);
+        assert!((runs[1].depth_m.unwrap() - 0.0583).abs() < 1e-12);
+        assert_eq!(runs[1].files.len(), 1);
+        assert!(runs[0].unmatched.is_empty() && runs[0].bit_od_m.is_none());
+        assert_eq!(
+            runs[0].channels.load.as_ref().unwrap().name.as_deref(),
+            Some("f_load_n")
+        );
+    }
+
+    #[test]
+    fn errors_name_the_file_and_the_key() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("m.toml");
+        std::fs::write(
+            &p,
+            "[[run]]\nid = \"a\"\nfiles = [\"x.csv\"]\nbit_OD = \"1in\"\n",
+        )
+        .unwrap();
+        let e = format!("{:#}", read(&p).unwrap_err());
+        assert!(
+            e.contains("m.toml: not a valid manifest") && e.contains("bit_OD"),
+            "{e}"
+        );
+        std::fs::write(
+            &p,
+            "[[run]]\nid = \"a\"\nfiles = [\"x.csv\"]\ndepth = \"3 parsecs\"\n",
+        )
+        .unwrap();
+        let e = format!("{:#}", read(&p).unwrap_err());
+        assert!(
+            e.contains("run `a`: `depth`") && e.contains("unknown length unit"),
+            "{e}"
+        );
+        std::fs::write(&p, "[[run]]\nid = \"a\"\nfiles = [\"missing_*.csv\"]\n").unwrap();
+        let runs = read(&p).unwrap();
+        assert!(runs[0].files.is_empty() && runs[0].unmatched.len() == 1);
+    }
+}

@@ -1,0 +1,78 @@
+//! The progress bar of `wip analyze` (indicatif, on stderr): bytes read over both passes, samples
+//! and strikes so far, ETA. Hidden when stderr is not a terminal or with `--quiet`.
+
+use std::io::IsTerminal;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+
+pub struct Progress {
+    bar: Option<ProgressBar>,
+    samples: AtomicU64,
+    strikes: AtomicU64,
+}
+
+impl Progress {
+    /// `total_bytes`: the files' sizes; each is read twice.
+    pub fn new(total_bytes: u64, quiet: bool) -> Self {
+        let bar = (!quiet && std::io::stderr().is_terminal()).then(|| {
+            let b = ProgressBar::with_draw_target(
+                Some(2 * total_bytes),
+                ProgressDrawTarget::stderr_with_hz(4),
+            );
+            b.set_style(
+                ProgressStyle::with_template(
+                    "{elapsed_precise} [{bar:30}] {binary_bytes}/{binary_total_bytes} read (2 passes), {msg}, ETA {eta}",
+                )
+                .unwrap_or_else(|_| ProgressStyle::default_bar())
+                .progress_chars("=> "),
+            );
+            b
+        });
+        Self {
+            bar,
+            samples: AtomicU64::new(0),
+            strikes: AtomicU64::new(0),
+        }
+    }
+
+    fn message(&self) {
+        if let Some(b) = &self.bar {
+            b.set_message(format!(
+                "{:.1} M samples analysed, {} strikes",
+                self.samples.load(Ordering::Relaxed) as f64 * 1e-6,
+                self.strikes.load(Ordering::Relaxed)
+            ));
+        }
+    }
+
+    pub fn bytes(&self, n: u64) {
+        if let Some(b) = &self.bar {
+            b.inc(n);
+        }
+    }
+
+    pub fn samples(&self, n: u64) {
+        self.samples.fetch_add(n, Ordering::Relaxed);
+        self.message();
+    }
+
+    pub fn strikes(&self, n: u64) {
+        self.strikes.fetch_add(n, Ordering::Relaxed);
+        self.message();
+    }
+
+    /// Print a line above the bar (or plainly without one).
+    pub fn println(&self, line: &str) {
+        match &self.bar {
+            Some(b) => b.println(line),
+            None => eprintln!("{line}"),
+        }
+    }
+
+    pub fn finish(&self) {
+        if let Some(b) = &self.bar {
+            b.finish_and_clear();
+        }
+    }
+}

@@ -1,0 +1,366 @@
+//! `wip analyze` end to end (issue 5): determinism across threads and formats, goldens, the
+//! piece split against the whole-array analysis, errors and exit codes.
+
+use std::path::{Path, PathBuf};
+
+use assert_cmd::Command;
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn wip() -> Command {
+    let mut c = Command::cargo_bin("wip").unwrap();
+    c.current_dir(root());
+    c
+}
+
+const OUTPUTS: [&str; 5] = [
+    "strikes.csv",
+    "strikes.parquet",
+    "summary.json",
+    "summary.csv",
+    "summary.md",
+];
+
+fn analyze(args: &[&str], out: &Path) -> std::process::Output {
+    wip()
+        .arg("analyze")
+        .args(args)
+        .args(["--out", out.to_str().unwrap(), "--quiet"])
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn threads_1_and_2_give_byte_identical_outputs() {
+    let d = tempfile::tempdir().unwrap();
+    let (a, b) = (d.path().join("t1"), d.path().join("t2"));
+    for (dir, n) in [(&a, "1"), (&b, "2")] {
+        let o = analyze(
+            &["--manifest", "testdata/campaign.toml", "--threads", n],
+            dir,
+        );
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    for f in OUTPUTS {
+        let (x, y) = (
+            std::fs::read(a.join(f)).unwrap(),
+            std::fs::read(b.join(f)).unwrap(),
+        );
+        assert!(!x.is_empty());
+        assert!(x == y, "{f} differs between --threads 1 and 2");
+    }
+}
+
+/// The strike table without its `file` column.
+fn strikes_without_file(dir: &Path) -> Vec<String> {
+    std::fs::read_to_string(dir.join("strikes.csv"))
+        .unwrap()
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .map(|l| {
+            let mut c: Vec<&str> = l.split(',').collect();
+            c.remove(1);
+            c.join(",")
+        })
+        .collect()
+}
+
+#[test]
+fn csv_and_mcap_twins_give_identical_strike_tables() {
+    let d = tempfile::tempdir().unwrap();
+    for name in ["rock1k", "lc50k"] {
+        let (a, b) = (
+            d.path().join(format!("{name}c")),
+            d.path().join(format!("{name}m")),
+        );
+        let csv = format!("testdata/{name}.csv");
+        let mcap = format!("testdata/{name}.mcap");
+        assert!(analyze(&[&csv, "--run-id", name], &a).status.success());
+        assert!(analyze(&[&mcap, "--run-id", name], &b).status.success());
+        let (x, y) = (strikes_without_file(&a), strikes_without_file(&b));
+        assert!(x.len() > 6, "{name}: {} rows", x.len());
+        assert_eq!(x, y, "{name}");
+    }
+}
+
+/// The committed golden outputs of the campaign. A change in any number fails this test; to
+/// regenerate (a deliberate step, see testdata/README.md) run it with `WIP_REGEN_GOLDENS=1`.
+#[test]
+fn golden_outputs_of_the_campaign() {
+    let d = tempfile::tempdir().unwrap();
+    let o = analyze(&["--manifest", "testdata/campaign.toml"], d.path());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let golden = root().join("testdata/golden");
+    let regen = std::env::var_os("WIP_REGEN_GOLDENS").is_some();
+    if regen {
+        std::fs::create_dir_all(&golden).unwrap();
+    }
+    // The Parquet file is checked against the CSV instead (`parquet_matches_csv`): its bytes
+    // follow the polars writer, not our numbers.
+    for f in ["strikes.csv", "summary.json", "summary.csv", "summary.md"] {
+        let got = std::fs::read_to_string(d.path().join(f)).unwrap();
+        if regen {
+            std::fs::write(golden.join(f), &got).unwrap();
+            continue;
+        }
+        let want = std::fs::read_to_string(golden.join(f))
+            .unwrap_or_else(|e| panic!("testdata/golden/{f}: {e}"));
+        if got != want {
+            let line = got
+                .lines()
+                .zip(want.lines())
+                .position(|(a, b)| a != b)
+                .unwrap_or(got.lines().count().min(want.lines().count()));
+            panic!(
+                "testdata/golden/{f} differs from this build's output at line {}:\n  golden: {:?}\n  now:    {:?}\n(regenerate deliberately: WIP_REGEN_GOLDENS=1 cargo test -p wip-cli --test test_analyze golden)",
+                line + 1,
+                want.lines().nth(line),
+                got.lines().nth(line)
+            );
+        }
+    }
+}
+
+#[test]
+fn parquet_matches_csv() {
+    use polars::prelude::{ParquetReader, SerReader};
+    let d = tempfile::tempdir().unwrap();
+    assert!(analyze(&["--manifest", "testdata/campaign.toml"], d.path())
+        .status
+        .success());
+    let f = std::fs::File::open(d.path().join("strikes.parquet")).unwrap();
+    let df = ParquetReader::new(f).finish().unwrap();
+    let names: Vec<String> = df
+        .get_column_names()
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    let csv = std::fs::read_to_string(d.path().join("strikes.csv")).unwrap();
+    let mut lines = csv.lines().filter(|l| !l.starts_with('#'));
+    let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
+    assert_eq!(names, header);
+    let rows: Vec<Vec<String>> = lines
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect();
+    assert_eq!(df.height(), rows.len());
+    let e = df.column("e_lint_j").unwrap().f64().unwrap();
+    let class = df.column("class").unwrap().str().unwrap();
+    for (i, r) in rows.iter().enumerate() {
+        let want: Option<f64> = r[16].parse().ok();
+        assert_eq!(e.get(i), want, "row {i}");
+        assert_eq!(class.get(i), Some(r[11].as_str()));
+    }
+}
+
+/// Read a wip CSV log: sample period and the SPEC columns.
+fn read_log(path: &Path) -> (f64, Vec<f64>, Vec<f64>) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let rows: Vec<Vec<f64>> = text
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .skip(1)
+        .map(|l| {
+            l.split(',')
+                .map(|c| c.parse().unwrap_or(f64::NAN))
+                .collect()
+        })
+        .collect();
+    let col = |k: usize| rows.iter().map(|r| r[k]).collect();
+    (rows[1][0] - rows[0][0], col(1), col(2))
+}
+
+/// A log long enough for several pieces (1 kHz, 500 cycles, about 290 s = 3 pieces): the
+/// parallel piece split gives exactly the whole-array library result.
+#[test]
+fn pieces_equal_the_whole_array_analysis() {
+    use wip_analyze::config::AnalysisConfig;
+    use wip_analyze::record::analyze_log;
+    let d = tempfile::tempdir().unwrap();
+    let log = d.path().join("long.csv");
+    let o = wip()
+        .args([
+            "simulate",
+            "--scenario",
+            "rock",
+            "--strikes",
+            "500",
+            "--seed",
+            "5",
+        ])
+        .args(["--channels", "spec", "--out", log.to_str().unwrap()])
+        .args(["--truth", d.path().join("truth.csv").to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = d.path().join("out");
+    let o = analyze(&[log.to_str().unwrap(), "--threads", "2"], &out);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (dt, pv, ph) = read_log(&log);
+    assert!(
+        pv.len() > 2 * 131_072,
+        "{} samples: not several pieces",
+        pv.len()
+    );
+    let hammer = {
+        let mut p = wip_model::Preset::Calibrated(wip_model::LcCase::A1).params();
+        p.c2_kg_s = 1.75;
+        wip_analyze::shoot::Hammer::from_params(&p).unwrap()
+    };
+    let (recs, totals) =
+        analyze_log(&pv, &ph, None, dt, 0.0, &hammer, &AnalysisConfig::default()).unwrap();
+    let table = std::fs::read_to_string(out.join("strikes.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = table
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    assert_eq!(rows.len(), recs.len());
+    assert!(recs.len() > 450, "{} strikes", recs.len());
+    let opt = |s: &str| s.parse::<f64>().ok();
+    for (r, row) in recs.iter().zip(&rows) {
+        // t0 on the log's clock: the file's first sample is t = 0.
+        assert_eq!(
+            row[3].parse::<f64>().unwrap(),
+            r.t0_s,
+            "strike {}",
+            r.strike
+        );
+        assert_eq!(opt(row[15]), r.e_p_j, "strike {}", r.strike);
+        assert_eq!(opt(row[16]), r.e_lint_j, "strike {}", r.strike);
+        assert_eq!(opt(row[17]), r.e_lmax_j, "strike {}", r.strike);
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(
+        summary["runs"][0]["sum_all_lint_j"].as_f64().unwrap(),
+        totals.sum_all_lint_j
+    );
+}
+
+#[test]
+fn a_bad_file_is_skipped_and_the_rest_is_complete() {
+    let d = tempfile::tempdir().unwrap();
+    let bad = d.path().join("bad.csv");
+    std::fs::write(
+        &bad,
+        "t_s,p_vent_psig,p_hammer_psig\n0.0,1,2\n0.001,abc,2\n",
+    )
+    .unwrap();
+    let (good_dir, mixed_dir) = (d.path().join("good"), d.path().join("mixed"));
+    let good = analyze(&["testdata/rock1k.csv", "--run-id", "r"], &good_dir);
+    assert!(good.status.success());
+    let mixed = analyze(
+        &[
+            "testdata/rock1k.csv",
+            bad.to_str().unwrap(),
+            "--run-id",
+            "r",
+        ],
+        &mixed_dir,
+    );
+    assert_eq!(mixed.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&mixed.stderr);
+    assert!(
+        err.contains("bad.csv:3: column `p_vent_psig`: `abc` is not a number")
+            && err.contains("file skipped"),
+        "{err}"
+    );
+    for f in ["strikes.csv", "summary.json", "summary.md"] {
+        assert_eq!(
+            std::fs::read(good_dir.join(f)).unwrap(),
+            std::fs::read(mixed_dir.join(f)).unwrap(),
+            "{f}: the good file's results are complete and unchanged"
+        );
+    }
+    // A manifest glob that matches nothing: that run reports it, the other runs are complete.
+    let m = d.path().join("m.toml");
+    let rock = root().join("testdata/rock1k.csv");
+    std::fs::write(
+        &m,
+        format!(
+            "[[run]]\nid = \"gone\"\nfiles = [\"nothing_*.mcap\"]\n\n[[run]]\nid = \"r\"\nfiles = [{:?}]\n",
+            rock.display().to_string()
+        ),
+    )
+    .unwrap();
+    let o = analyze(&["--manifest", m.to_str().unwrap()], &d.path().join("m"));
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("run `gone`: no file matches"));
+    let s = std::fs::read_to_string(d.path().join("m/summary.csv")).unwrap();
+    assert!(s.lines().nth(2).unwrap().starts_with("r,"), "{s}");
+}
+
+#[test]
+fn usage_errors_exit_2() {
+    let d = tempfile::tempdir().unwrap();
+    for args in [
+        vec![],
+        vec![
+            "testdata/rock1k.csv",
+            "--manifest",
+            "testdata/campaign.toml",
+        ],
+        vec!["testdata/rock1k.csv", "--norm", "window:soon"],
+        vec!["testdata/rock1k.csv", "--threads", "0"],
+    ] {
+        let o = analyze(&args, d.path());
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+    }
+    let o = wip().args(["analyze", "--help"]).output().unwrap();
+    let help = String::from_utf8_lossy(&o.stdout);
+    for opt in [
+        "--manifest",
+        "--out",
+        "--run-id",
+        "--bit-od",
+        "--depth",
+        "--po",
+        "--threads",
+        "--norm",
+        "--quiet",
+        "Examples:",
+    ] {
+        assert!(help.contains(opt), "help lacks {opt}");
+    }
+}
+
+#[test]
+fn without_bit_and_depth_energies_still_come_and_mse_is_explained() {
+    let d = tempfile::tempdir().unwrap();
+    let o = analyze(&["testdata/lc50k.mcap"], d.path());
+    assert!(o.status.success());
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("MSE needs the bit OD and the drilled depth")
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.path().join("summary.json")).unwrap())
+            .unwrap();
+    let r = &v["runs"][0];
+    assert_eq!(r["run_id"], "lc50k");
+    assert!(r["mse_lint_mj_m3"].is_null() && r["sum_norm_j"].as_f64().unwrap() > 50.0);
+    // With them, MSE = sum / (pi/4 OD^2 H_d).
+    let o = analyze(
+        &[
+            "testdata/lc50k.mcap",
+            "--bit-od",
+            "1.41in",
+            "--depth",
+            "10mm",
+            "--po",
+            "100",
+        ],
+        &d.path().join("b"),
+    );
+    assert!(o.status.success());
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.path().join("b/summary.json")).unwrap())
+            .unwrap();
+    let r = &v["runs"][0];
+    let area = std::f64::consts::PI / 4.0 * (1.41f64 * 0.0254).powi(2);
+    let want = r["sum_all_lint_j"].as_f64().unwrap() / (area * 0.010) * 1e-6;
+    assert!((r["mse_lint_mj_m3"].as_f64().unwrap() - want).abs() < 1e-9 * want);
+    assert_eq!(r["target_po_psig"].as_f64(), Some(100.0));
+}
