@@ -28,6 +28,8 @@ enum Command {
     /// Find every strike in telemetry files or a campaign, reconstruct its energy, and write
     /// per-strike tables and per-run summaries (MSE).
     Analyze(cmd::analyze::Args),
+    /// Fit the hammer's viscous friction c2 from load-cell logs (tab:ErrorStatistics layout).
+    Calibrate(cmd::calibrate::Args),
     /// Mechanical specific energy calculator (eq:MSE), penetration per impact and ROP.
     Mse(cmd::mse::Args),
 }
@@ -54,6 +56,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Inspect(args) => cmd::inspect::run(args),
         Command::Mse(args) => cmd::mse::run(args),
         Command::Analyze(args) => cmd::analyze::run(args),
+        Command::Calibrate(args) => cmd::calibrate::run(args),
     }
 }
 

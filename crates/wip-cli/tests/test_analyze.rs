@@ -364,3 +364,32 @@ fn without_bit_and_depth_energies_still_come_and_mse_is_explained() {
     assert!((r["mse_lint_mj_m3"].as_f64().unwrap() - want).abs() < 1e-9 * want);
     assert_eq!(r["target_po_psig"].as_f64(), Some(100.0));
 }
+
+#[test]
+fn calibrate_fits_c2_on_the_load_cell_log() {
+    let o = wip()
+        .args(["calibrate", "testdata/lc50k.mcap", "--json"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    // With p_e = p_atm the fit reads the model's exhaust back-pressure as friction: 2.28 kg/s
+    // against the generating 1.75 (README, issue 4 note); the table's rows exist.
+    let c2 = v["c2_kg_s"].as_f64().unwrap();
+    assert!(c2 > 1.75 && c2 < 2.8, "{c2}");
+    assert_eq!(v["n_fit"], 6);
+    assert!(v["delta_t_h_s"]["max"].as_f64().unwrap().abs() < 1e-4);
+    assert!(v["delta_ydot_mps"]["mean"].as_f64().unwrap().abs() < 1e-6);
+    let d = tempfile::tempdir().unwrap();
+    let no_lc = d.path().join("no_lc.csv");
+    let rows: String = (0..100)
+        .map(|i| format!("{},90.0,0.5\n", i as f64 * 1e-3))
+        .collect();
+    std::fs::write(&no_lc, format!("t_s,p_vent_psig,p_hammer_psig\n{rows}")).unwrap();
+    let o = wip()
+        .args(["calibrate", no_lc.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no load-cell channel"));
+}

@@ -1,4 +1,5 @@
 pub mod analyze;
+pub mod calibrate;
 pub mod convert;
 pub mod inspect;
 pub mod mse;

@@ -185,6 +185,43 @@ impl Reader {
     }
 }
 
+/// A whole (short) log in memory, for the load-cell calibration: sample period and the vent,
+/// hammer and load-cell samples (psig, N). A gap longer than [`MAX_FILL_S`] is an error here.
+pub fn read_whole(
+    path: &Path,
+    ch: &Channels,
+) -> Result<(f64, Vec<f64>, Vec<f64>, Option<Vec<f64>>)> {
+    let mut r = Reader::open(path, ch)?;
+    let dt = 1.0 / r.rate_hz();
+    let (mut pv, mut ph, mut lc) = (Vec::new(), Vec::new(), r.has_load().then(Vec::new));
+    let mut segments = 0;
+    while let Some(c) = r.next()? {
+        match c {
+            Chunk::Segment { t_start_s } => {
+                segments += 1;
+                if segments > 1 {
+                    bail!(
+                        "{}: a gap longer than {MAX_FILL_S} s before t = {t_start_s} s; split the file",
+                        path.display()
+                    );
+                }
+            }
+            Chunk::Data {
+                pv: v,
+                ph: h,
+                lc: l,
+            } => {
+                pv.extend(v);
+                ph.extend(h);
+                if let (Some(a), Some(b)) = (lc.as_mut(), l) {
+                    a.extend(b);
+                }
+            }
+        }
+    }
+    Ok((dt, pv, ph, lc))
+}
+
 /// A segment's analysed strikes, in order, and its detector (for the non-overlap rule).
 pub struct SegmentOut {
     pub det: Detector,
