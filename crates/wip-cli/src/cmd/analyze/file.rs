@@ -185,12 +185,12 @@ impl Reader {
     }
 }
 
+/// A log in memory: sample period, vent and hammer pressure (psig), load-cell force (N).
+pub type WholeLog = (f64, Vec<f64>, Vec<f64>, Option<Vec<f64>>);
+
 /// A whole (short) log in memory, for the load-cell calibration: sample period and the vent,
 /// hammer and load-cell samples (psig, N). A gap longer than [`MAX_FILL_S`] is an error here.
-pub fn read_whole(
-    path: &Path,
-    ch: &Channels,
-) -> Result<(f64, Vec<f64>, Vec<f64>, Option<Vec<f64>>)> {
+pub fn read_whole(path: &Path, ch: &Channels) -> Result<WholeLog> {
     let mut r = Reader::open(path, ch)?;
     let dt = 1.0 / r.rate_hz();
     let (mut pv, mut ph, mut lc) = (Vec::new(), Vec::new(), r.has_load().then(Vec::new));
