@@ -369,8 +369,11 @@ impl Detector {
         )?;
         let neg = |d: &[f64]| d.iter().map(|v| -v).collect::<Vec<f64>>();
         let (n1, n2) = (neg(&d1), neg(&d2));
-        let all = PeakOptions {
+        // With a global magnitude the threshold is known before the search, which then skips the
+        // widths of the peaks below it; the trailing magnitude varies and is applied after.
+        let opts = |thr: f64, pick: fn((f64, f64)) -> f64| PeakOptions {
             half_window: hw,
+            min_prominence: global.map_or(0.0, |g| thr * pick(g)),
             ..Default::default()
         };
         let above = |peaks: Vec<Peak>, thr: f64, pick: fn((f64, f64)) -> f64| -> Vec<Peak> {
@@ -382,10 +385,9 @@ impl Detector {
                 })
                 .collect()
         };
-        let p1 = above(find_peaks(&n1, &all)?, self.cfg.min_dpv_prominence, |s| s.0);
-        let p2 = above(find_peaks(&n2, &all)?, self.cfg.min_d2pv_prominence, |s| {
-            s.1
-        });
+        let (t1, t2) = (self.cfg.min_dpv_prominence, self.cfg.min_d2pv_prominence);
+        let p1 = above(find_peaks(&n1, &opts(t1, |s| s.0))?, t1, |s| s.0);
+        let p2 = above(find_peaks(&n2, &opts(t2, |s| s.1))?, t2, |s| s.1);
         let mut out = Vec::new();
         for (q, pk) in ph.iter().enumerate() {
             let k = pk.index;

@@ -46,53 +46,95 @@ pub struct PeakOptions {
     pub half_window: Option<usize>,
 }
 
-/// For each sample `i` (ascending), the minimum of `x[i - w ..= i]` (clipped at 0) and its index,
-/// ties to the later index (nearest to `i`). Monotone deque, O(n).
-fn sliding_min_left(x: &[f64], w: usize) -> Vec<(f64, usize)> {
-    let mut out = Vec::with_capacity(x.len());
-    let mut dq: std::collections::VecDeque<usize> = std::collections::VecDeque::new();
-    for (i, &v) in x.iter().enumerate() {
-        while dq.back().is_some_and(|&j| x[j] >= v) {
-            dq.pop_back();
-        }
-        dq.push_back(i);
-        while dq.front().is_some_and(|&j| j + w < i) {
-            dq.pop_front();
-        }
-        let j = dq[0];
-        out.push((x[j], j));
-    }
-    out
-}
-
-/// Nearest index to the left of each sample, within its stretch, whose value is strictly greater
-/// (`strict`) or at least as great (`!strict`), and the minimum (value, index nearest to the
-/// sample) of the samples strictly between that index and the sample, the sample itself included.
-fn left_scan(x: &[f64], strict: bool) -> Vec<(Option<usize>, f64, usize)> {
-    let mut out = Vec::with_capacity(x.len());
+/// Per candidate (ascending), scanning `x` forward (`forward`) or backward: the nearest index on
+/// the side scanned from whose value is strictly greater (`strict`) or at least as great, and the
+/// minimum (value, index nearest to the candidate) of the samples strictly between that index and
+/// the candidate, the candidate included. One monotone stack over all samples, O(n); outputs only
+/// at the candidates.
+fn bases(
+    x: &[f64],
+    strict: bool,
+    forward: bool,
+    cands: &[usize],
+) -> Vec<(Option<usize>, f64, usize)> {
+    let n = x.len();
+    let mut out = vec![(None, 0.0, 0); cands.len()];
     // Stack of (index, min value of its region, index of that min).
     let mut stack: Vec<(usize, f64, usize)> = Vec::new();
-    for (i, &v) in x.iter().enumerate() {
+    let mut ci: isize = if forward { 0 } else { cands.len() as isize - 1 };
+    for step in 0..n {
+        let i = if forward { step } else { n - 1 - step };
+        let v = x[i];
         let (mut mv, mut mi) = (v, i);
         while let Some(&(j, jm, jmi)) = stack.last() {
             let pop = if strict { x[j] <= v } else { x[j] < v };
             if !pop {
                 break;
             }
-            // Ties in the min go to the sample nearer to i (the later one): keep (mv, mi) on equality.
+            // Ties in the min go to the sample nearer to i: keep (mv, mi) on equality.
             if jm < mv {
                 mv = jm;
                 mi = jmi;
             }
             stack.pop();
         }
-        out.push((stack.last().map(|e| e.0), mv, mi));
+        if ci >= 0 && (ci as usize) < cands.len() && cands[ci as usize] == i {
+            out[ci as usize] = (stack.last().map(|e| e.0), mv, mi);
+            ci += if forward { 1 } else { -1 };
+        }
         stack.push((i, mv, mi));
     }
     out
 }
 
-fn peaks_in_stretch(x: &[f64], offset: usize, half_window: Option<usize>, out: &mut Vec<Peak>) {
+/// Per candidate (ascending): the minimum of the `w + 1` samples ending (`forward`) or starting
+/// (backward) at it, clipped at the stretch, and its index, ties to the one nearest the
+/// candidate. Monotone deque, O(n).
+fn window_min(x: &[f64], w: usize, forward: bool, cands: &[usize]) -> Vec<(f64, usize)> {
+    let n = x.len();
+    let mut out = vec![(0.0, 0); cands.len()];
+    let mut dq: std::collections::VecDeque<usize> = std::collections::VecDeque::new();
+    let mut ci: isize = if forward { 0 } else { cands.len() as isize - 1 };
+    for step in 0..n {
+        let i = if forward { step } else { n - 1 - step };
+        let v = x[i];
+        while dq.back().is_some_and(|&j| x[j] >= v) {
+            dq.pop_back();
+        }
+        dq.push_back(i);
+        while dq.front().is_some_and(|&j| j.abs_diff(i) > w) {
+            dq.pop_front();
+        }
+        if ci >= 0 && (ci as usize) < cands.len() && cands[ci as usize] == i {
+            let j = dq[0];
+            out[ci as usize] = (x[j], j);
+            ci += if forward { 1 } else { -1 };
+        }
+    }
+    out
+}
+
+/// The loose base of candidate `p` towards one side by a direct walk: the minimum (nearest to `p`
+/// on ties) of the samples before the first one at least as high as `x[p]`, no further than
+/// `limit` (inclusive).
+fn loose_walk(x: &[f64], p: usize, limit: usize, forward: bool) -> usize {
+    let v = x[p];
+    let (mut best, mut k) = (p, p);
+    loop {
+        if k == limit {
+            return best;
+        }
+        k = if forward { k + 1 } else { k - 1 };
+        if x[k] >= v {
+            return best;
+        }
+        if x[k] < x[best] {
+            best = k;
+        }
+    }
+}
+
+fn peaks_in_stretch(x: &[f64], offset: usize, opts: &PeakOptions, out: &mut Vec<Peak>) {
     let n = x.len();
     if n < 3 {
         return;
@@ -117,35 +159,105 @@ fn peaks_in_stretch(x: &[f64], offset: usize, half_window: Option<usize>, out: &
     if cands.is_empty() {
         return;
     }
-    let rev: Vec<f64> = x.iter().rev().copied().collect();
-    let (l_strict, r_strict_rev) = (left_scan(x, true), left_scan(&rev, true));
-    let (l_loose, r_loose_rev) = (left_scan(x, false), left_scan(&rev, false));
-    let mirror = |k: usize| n - 1 - k;
-    // With a bounded search, a side whose higher sample lies beyond the window takes the minimum
-    // of the window instead (the region `(max(higher, p - W - 1), p]`).
-    let windowed = half_window.map(|w| (w, sliding_min_left(x, w), sliding_min_left(&rev, w)));
-    let beyond = |higher: Option<usize>, p: usize, w: usize| higher.is_none_or(|h| h + w < p);
-    for &p in &cands {
+    let half_window = opts.half_window;
+    // A side whose higher sample lies beyond the window takes the minimum of the window instead
+    // (the region `(max(higher, p - W - 1), p]`).
+    let beyond = |higher: Option<usize>, p: usize, w: usize| match higher {
+        None => true,
+        Some(h) => h.abs_diff(p) > w,
+    };
+    let (ls, rs) = (bases(x, true, true, &cands), bases(x, true, false, &cands));
+    // Window minima per candidate and side, where a bounded search needs them: by a direct scan
+    // when few candidates need them (the usual case: only the tallest peaks have no higher
+    // sample within the window), else by monotone deques over the whole stretch.
+    let windowed = half_window.map(|w| {
+        let needed = cands
+            .iter()
+            .enumerate()
+            .filter(|&(c, &p)| beyond(ls[c].0, p, w) || beyond(rs[c].0, p, w))
+            .count();
+        let mins = |forward: bool| -> Vec<(f64, usize)> {
+            if needed.saturating_mul(w + 1) > 4 * n {
+                return window_min(x, w, forward, &cands);
+            }
+            cands
+                .iter()
+                .enumerate()
+                .map(|(c, &p)| {
+                    let side = if forward { &ls } else { &rs };
+                    if !beyond(side[c].0, p, w) {
+                        return (f64::NAN, p);
+                    }
+                    // Outward from p, strictly smaller replaces: ties stay nearest to p.
+                    let (mut best, mut k) = (p, p);
+                    let limit = if forward { p.saturating_sub(w) } else { (p + w).min(n - 1) };
+                    while k != limit {
+                        k = if forward { k - 1 } else { k + 1 };
+                        if x[k] < x[best] {
+                            best = k;
+                        }
+                    }
+                    (x[best], best)
+                })
+                .collect()
+        };
+        (w, mins(true), mins(false))
+    });
+    let prominence: Vec<f64> = cands
+        .iter()
+        .enumerate()
+        .map(|(c, &p)| {
+            let (mut lmin, mut rmin) = (ls[c].1, rs[c].1);
+            if let Some((w, lw, rw)) = &windowed {
+                if beyond(ls[c].0, p, *w) {
+                    lmin = lw[c].0;
+                }
+                if beyond(rs[c].0, p, *w) {
+                    rmin = rw[c].0;
+                }
+            }
+            x[p] - lmin.max(rmin)
+        })
+        .collect();
+    // Only the peaks passing the prominence need their widths.
+    let keep: Vec<usize> = (0..cands.len())
+        .filter(|&c| prominence[c] >= opts.min_prominence)
+        .collect();
+    // Width bounds: the saddle towards the nearest sample >= v on each side (or the border, or
+    // the window's edge). Few survivors: a direct walk each; else the O(n) stacks.
+    let saddles: Vec<(usize, usize)> = if keep.len() * 8 < cands.len() {
+        keep.iter()
+            .map(|&c| {
+                let p = cands[c];
+                let (lo, hi) = match half_window {
+                    Some(w) => (p.saturating_sub(w), (p + w).min(n - 1)),
+                    None => (0, n - 1),
+                };
+                (loose_walk(x, p, lo, false), loose_walk(x, p, hi, true))
+            })
+            .collect()
+    } else {
+        let (ll, rl) = (bases(x, false, true, &cands), bases(x, false, false, &cands));
+        keep.iter()
+            .map(|&c| {
+                let p = cands[c];
+                let (mut lb, mut rb) = (ll[c].2, rl[c].2);
+                if let Some((w, lw, rw)) = &windowed {
+                    if beyond(ll[c].0, p, *w) {
+                        lb = lw[c].1;
+                    }
+                    if beyond(rl[c].0, p, *w) {
+                        rb = rw[c].1;
+                    }
+                }
+                (lb, rb)
+            })
+            .collect()
+    };
+    for (&c, &(lb, rb)) in keep.iter().zip(&saddles) {
+        let p = cands[c];
         let v = x[p];
-        let (mut left_min, mut right_min) = (l_strict[p].1, r_strict_rev[mirror(p)].1);
-        // Width bounds: the saddle towards the nearest sample >= v on each side (or the border).
-        let (mut lb, mut rb) = (l_loose[p].2, mirror(r_loose_rev[mirror(p)].2));
-        if let Some((w, lw, rw)) = &windowed {
-            let (w, q) = (*w, mirror(p));
-            if beyond(l_strict[p].0, p, w) {
-                left_min = lw[p].0;
-            }
-            if beyond(r_strict_rev[q].0, q, w) {
-                right_min = rw[q].0;
-            }
-            if beyond(l_loose[p].0, p, w) {
-                lb = lw[p].1;
-            }
-            if beyond(r_loose_rev[q].0, q, w) {
-                rb = mirror(rw[q].1);
-            }
-        }
-        let prominence = v - left_min.max(right_min);
+        let prominence = prominence[c];
         let reference = v - prominence / 2.0;
         let mut k = p;
         while k > lb && x[k] > reference {
@@ -195,7 +307,7 @@ pub fn find_peaks(x: &[f64], opts: &PeakOptions) -> Result<Vec<Peak>, AnalyzeErr
             .iter()
             .position(|v| v.is_nan())
             .map_or(x.len(), |k| start + k);
-        peaks_in_stretch(&x[start..end], start, opts.half_window, &mut out);
+        peaks_in_stretch(&x[start..end], start, opts, &mut out);
         start = end;
     }
     out.retain(|p| p.prominence >= opts.min_prominence && p.width >= opts.min_width);
@@ -334,7 +446,7 @@ mod tests {
         /// Prominence and width equal their brute-force definitions on random signals, with
         /// many ties (values on a coarse grid, like a quantised DAQ or stair steps).
         #[test]
-        fn matches_brute_force(v in proptest::collection::vec(0u8..6, 0..60), stairs in 1usize..4) {
+        fn matches_brute_force(v in proptest::collection::vec(0u8..6, 0..120), stairs in 1usize..4) {
             let x: Vec<f64> = v.iter().flat_map(|&k| std::iter::repeat_n(k as f64, stairs)).collect();
             for pk in all(&x) {
                 let (prom, l, r) = brute(&x, pk.index);
@@ -350,6 +462,14 @@ mod tests {
                     prop_assert_eq!(pk.prominence, prom, "w {} {:?}", w, pk);
                     prop_assert!((pk.left_ip - l).abs() < 1e-12 && (pk.right_ip - r).abs() < 1e-12, "w {} {:?} vs {} {}", w, pk, l, r);
                 }
+            }
+            // A prominence threshold (the walk for the saddles of the few survivors) keeps exactly
+            // the peaks of the unfiltered result (the stacks) at or above it.
+            for (thr, w) in [(1.5, None), (3.0, None), (2.0, Some(4usize)), (0.5, Some(2))] {
+                let o = PeakOptions { min_prominence: thr, half_window: w, ..Default::default() };
+                let base = PeakOptions { half_window: w, ..Default::default() };
+                let want: Vec<Peak> = find_peaks(&x, &base).unwrap().into_iter().filter(|p| p.prominence >= thr).collect();
+                prop_assert_eq!(find_peaks(&x, &o).unwrap(), want);
             }
             // Every strict local maximum (not at an end) is reported.
             for i in 1..x.len().saturating_sub(1) {
