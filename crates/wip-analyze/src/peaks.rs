@@ -87,31 +87,74 @@ fn bases(
     out
 }
 
-/// Per candidate (ascending): the minimum of the `w + 1` samples ending (`forward`) or starting
-/// (backward) at it, clipped at the stretch, and its index, ties to the one nearest the
-/// candidate. Monotone deque, O(n).
-fn window_min(x: &[f64], w: usize, forward: bool, cands: &[usize]) -> Vec<(f64, usize)> {
-    let n = x.len();
-    let mut out = vec![(0.0, 0); cands.len()];
-    let mut dq: std::collections::VecDeque<usize> = std::collections::VecDeque::new();
-    let mut ci: isize = if forward { 0 } else { cands.len() as isize - 1 };
-    for step in 0..n {
-        let i = if forward { step } else { n - 1 - step };
-        let v = x[i];
-        while dq.back().is_some_and(|&j| x[j] >= v) {
-            dq.pop_back();
-        }
-        dq.push_back(i);
-        while dq.front().is_some_and(|&j| j.abs_diff(i) > w) {
-            dq.pop_front();
-        }
-        if ci >= 0 && (ci as usize) < cands.len() && cands[ci as usize] == i {
-            let j = dq[0];
-            out[ci as usize] = (x[j], j);
-            ci += if forward { 1 } else { -1 };
-        }
+/// Range minima by blocks: per block of [`BlockMin::B`] samples, its minimum and the first and
+/// last index where it occurs. A query scans the partial blocks at its ends and the block
+/// minima between: O(B + range / B).
+struct BlockMin<'a> {
+    x: &'a [f64],
+    mins: Vec<(f64, usize, usize)>,
+}
+
+impl<'a> BlockMin<'a> {
+    const B: usize = 128;
+
+    fn new(x: &'a [f64]) -> Self {
+        let mins = x
+            .chunks(Self::B)
+            .enumerate()
+            .map(|(b, c)| {
+                let m = c.iter().copied().fold(f64::INFINITY, f64::min);
+                let first = c.iter().position(|&v| v == m).unwrap_or(0);
+                let last = c.iter().rposition(|&v| v == m).unwrap_or(0);
+                (m, b * Self::B + first, b * Self::B + last)
+            })
+            .collect();
+        Self { x, mins }
     }
-    out
+
+    /// Minimum of `x[a..=b]` and its largest index (nearest to `b`).
+    fn min_nearest_end(&self, a: usize, b: usize) -> (f64, usize) {
+        let (mut best, mut at) = (f64::INFINITY, b);
+        let mut k = b as isize;
+        // Backward from b: strictly smaller replaces, so ties stay nearest to b.
+        while k >= a as isize {
+            let i = k as usize;
+            if i % Self::B == Self::B - 1 && i + 1 >= Self::B && (i + 1 - Self::B) >= a {
+                let (m, _, last) = self.mins[i / Self::B];
+                if m < best {
+                    (best, at) = (m, last);
+                }
+                k -= Self::B as isize;
+                continue;
+            }
+            if self.x[i] < best {
+                (best, at) = (self.x[i], i);
+            }
+            k -= 1;
+        }
+        (best, at)
+    }
+
+    /// Minimum of `x[a..=b]` and its smallest index (nearest to `a`).
+    fn min_nearest_start(&self, a: usize, b: usize) -> (f64, usize) {
+        let (mut best, mut at) = (f64::INFINITY, a);
+        let mut i = a;
+        while i <= b {
+            if i % Self::B == 0 && i + Self::B - 1 <= b {
+                let (m, first, _) = self.mins[i / Self::B];
+                if m < best {
+                    (best, at) = (m, first);
+                }
+                i += Self::B;
+                continue;
+            }
+            if self.x[i] < best {
+                (best, at) = (self.x[i], i);
+            }
+            i += 1;
+        }
+        (best, at)
+    }
 }
 
 /// The loose base of candidate `p` towards one side by a direct walk: the minimum (nearest to `p`
@@ -167,37 +210,24 @@ fn peaks_in_stretch(x: &[f64], offset: usize, opts: &PeakOptions, out: &mut Vec<
         Some(h) => h.abs_diff(p) > w,
     };
     let (ls, rs) = (bases(x, true, true, &cands), bases(x, true, false, &cands));
-    // Window minima per candidate and side, where a bounded search needs them: by a direct scan
-    // when few candidates need them (the usual case: only the tallest peaks have no higher
-    // sample within the window), else by monotone deques over the whole stretch.
+    // Window minima per candidate and side, where a bounded search needs them (only the
+    // candidates with no higher sample within the window): range-minimum queries over blocks.
     let windowed = half_window.map(|w| {
-        let needed = cands
-            .iter()
-            .enumerate()
-            .filter(|&(c, &p)| beyond(ls[c].0, p, w) || beyond(rs[c].0, p, w))
-            .count();
-        let mins = |forward: bool| -> Vec<(f64, usize)> {
-            if needed.saturating_mul(w + 1) > 4 * n {
-                return window_min(x, w, forward, &cands);
-            }
+        let blocks = BlockMin::new(x);
+        let mins = |left: bool| -> Vec<(f64, usize)> {
+            let side = if left { &ls } else { &rs };
             cands
                 .iter()
                 .enumerate()
                 .map(|(c, &p)| {
-                    let side = if forward { &ls } else { &rs };
                     if !beyond(side[c].0, p, w) {
                         return (f64::NAN, p);
                     }
-                    // Outward from p, strictly smaller replaces: ties stay nearest to p.
-                    let (mut best, mut k) = (p, p);
-                    let limit = if forward { p.saturating_sub(w) } else { (p + w).min(n - 1) };
-                    while k != limit {
-                        k = if forward { k - 1 } else { k + 1 };
-                        if x[k] < x[best] {
-                            best = k;
-                        }
+                    if left {
+                        blocks.min_nearest_end(p.saturating_sub(w), p)
+                    } else {
+                        blocks.min_nearest_start(p, (p + w).min(n - 1))
                     }
-                    (x[best], best)
                 })
                 .collect()
         };
@@ -237,7 +267,10 @@ fn peaks_in_stretch(x: &[f64], offset: usize, opts: &PeakOptions, out: &mut Vec<
             })
             .collect()
     } else {
-        let (ll, rl) = (bases(x, false, true, &cands), bases(x, false, false, &cands));
+        let (ll, rl) = (
+            bases(x, false, true, &cands),
+            bases(x, false, false, &cands),
+        );
         keep.iter()
             .map(|&c| {
                 let p = cands[c];
@@ -477,6 +510,22 @@ mod tests {
                     prop_assert!(all(&x).iter().any(|p| p.index == i));
                 }
             }
+        }
+    }
+
+    proptest! {
+        /// Block range minima equal a scan, with ties to the end asked for.
+        #[test]
+        fn block_minima(v in proptest::collection::vec(0u8..4, 1..700), a in 0usize..700, len in 0usize..700) {
+            let x: Vec<f64> = v.iter().map(|&k| k as f64).collect();
+            let a = a % x.len();
+            let b = (a + len).min(x.len() - 1);
+            let bm = BlockMin::new(&x);
+            let m = x[a..=b].iter().copied().fold(f64::INFINITY, f64::min);
+            let last = (a..=b).rev().find(|&i| x[i] == m).unwrap();
+            let first = (a..=b).find(|&i| x[i] == m).unwrap();
+            prop_assert_eq!(bm.min_nearest_end(a, b), (m, last));
+            prop_assert_eq!(bm.min_nearest_start(a, b), (m, first));
         }
     }
 }

@@ -10,7 +10,7 @@
 //!   only), each with the detector's look-back and look-ahead around it, and analysed on the
 //!   thread pool. Results are put back in piece order, so the output does not depend on the
 //!   number of threads; the pieces give exactly the whole-array result (`wip-analyze`'s tests).
-//!   At most `2 × threads + 2` pieces are in flight, so memory is bounded.
+//!   At most `threads + 1` pieces are in flight, so memory is bounded.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -455,7 +455,7 @@ pub fn analyse_file(
     let rate_hz = r.rate_hz();
     let dt = 1.0 / rate_hz;
     let has_load = r.has_load();
-    let max_in_flight = 2 * pool.current_num_threads() + 2;
+    let max_in_flight = pool.current_num_threads() + 1;
     // Per segment: its detector and the range of piece numbers it produced.
     let mut seg_pieces: Vec<(Detector, std::ops::Range<usize>)> = Vec::new();
     let mut samples = 0u64;
