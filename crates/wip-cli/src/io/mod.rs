@@ -2,6 +2,8 @@
 
 pub mod atomic;
 pub mod csv;
+#[cfg(test)]
+pub mod fuzz;
 pub mod mcap;
 pub mod table;
 pub mod telemetry;
