@@ -98,7 +98,8 @@ fn analyse_one(
         record: None,
         ph_window_pa: None,
     };
-    if ph[a..=b].iter().any(|v| !v.is_finite()) {
+    // A dropout, or a value that is not finite once in pascals (1e308 psi), in the window.
+    if ph[a..=b].iter().any(|v| !(v * PA_PER_PSI).is_finite()) {
         return Ok(missed);
     }
     let Ok(ev) = strike_events(&pv[a..=b], &ph[a..=b], dt_s, det.n_filter()) else {
@@ -158,8 +159,9 @@ fn analyse_one(
     let mut window = None;
     if rec.class == Class::Abnormal {
         // `eq:AbnormalStrikeLmaxCond` needs nothing from the rest of the run.
-        rec.e_lmax_j =
-            Some(energy_at_travel(hammer, &ph_pa, dt_s, 0.0, hammer.l_max_m)?.unwrap_or(0.0));
+        rec.e_lmax_j = energy_at_travel(hammer, &ph_pa, dt_s, 0.0, hammer.l_max_m)
+            .ok()
+            .map(|e| e.unwrap_or(0.0));
         window = Some(ph_pa);
     }
     Ok(Analysed {

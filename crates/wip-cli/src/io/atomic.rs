@@ -63,16 +63,76 @@ impl AtomicFile {
     }
 }
 
-impl AtomicFile {
-    /// For writers that own the file themselves: sync through another handle and rename.
-    pub fn commit_synced(mut self, handle: &File) -> Result<()> {
-        handle
-            .sync_all()
-            .with_context(|| format!("{}: sync failed", self.tmp.display()))?;
+/// A complete temporary file, synced, waiting for its rename ([`Staged::commit`]); dropped
+/// uncommitted, it is removed. Staging several files and then committing them together keeps the
+/// window in which a kill leaves a mix of old and new files to the renames alone.
+pub struct Staged {
+    tmp: PathBuf,
+    target: PathBuf,
+}
+
+impl Staged {
+    pub fn commit(mut self) -> Result<()> {
         std::fs::rename(&self.tmp, &self.target)
             .with_context(|| format!("{}: cannot rename into place", self.target.display()))?;
         self.tmp = PathBuf::new();
         Ok(())
+    }
+}
+
+impl Drop for Staged {
+    fn drop(&mut self) {
+        if !self.tmp.as_os_str().is_empty() {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+impl AtomicFile {
+    /// Finish writing and sync, but do not rename yet.
+    pub fn stage_file(mut self, w: BufWriter<File>) -> Result<Staged> {
+        let file = w
+            .into_inner()
+            .map_err(|e| e.into_error())
+            .with_context(|| format!("{}: write failed", self.tmp.display()))?;
+        file.sync_all()
+            .with_context(|| format!("{}: sync failed", self.tmp.display()))?;
+        Ok(self.staged())
+    }
+
+    /// [`Self::stage_file`] for writers that own the file: sync through another handle.
+    pub fn stage_synced(mut self, handle: &File) -> Result<Staged> {
+        handle
+            .sync_all()
+            .with_context(|| format!("{}: sync failed", self.tmp.display()))?;
+        Ok(self.staged())
+    }
+
+    fn staged(&mut self) -> Staged {
+        Staged {
+            tmp: std::mem::take(&mut self.tmp),
+            target: self.target.clone(),
+        }
+    }
+
+    /// Remove temporary files that a killed run left beside `target`.
+    pub fn remove_stale(target: &Path) {
+        let (Some(dir), Some(name)) = (target.parent(), target.file_name()) else {
+            return;
+        };
+        let dir = if dir.as_os_str().is_empty() {
+            Path::new(".")
+        } else {
+            dir
+        };
+        let prefix = format!(".{}.tmp-", name.to_string_lossy());
+        if let Ok(entries) = std::fs::read_dir(dir) {
+            for e in entries.flatten() {
+                if e.file_name().to_string_lossy().starts_with(&prefix) {
+                    let _ = std::fs::remove_file(e.path());
+                }
+            }
+        }
     }
 }
 

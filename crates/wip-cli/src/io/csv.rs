@@ -44,11 +44,53 @@ fn parse_cell(s: &[u8]) -> Option<f64> {
     s.parse::<f64>().ok()
 }
 
+/// Longest line accepted, bytes. A hostile file of one endless line would otherwise make the
+/// reader buffer all of it.
+pub const MAX_LINE: usize = 1 << 20;
+
+/// A reader that fails on a line longer than [`MAX_LINE`], naming the line.
+pub struct LineLimit<R> {
+    inner: R,
+    since_newline: usize,
+    line: u64,
+}
+
+impl<R> LineLimit<R> {
+    pub fn new(inner: R) -> Self {
+        Self {
+            inner,
+            since_newline: 0,
+            line: 1,
+        }
+    }
+}
+
+impl<R: std::io::Read> std::io::Read for LineLimit<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        for &b in &buf[..n] {
+            if b == b'\n' {
+                self.since_newline = 0;
+                self.line += 1;
+            } else {
+                self.since_newline += 1;
+                if self.since_newline > MAX_LINE {
+                    return Err(std::io::Error::new(
+                        std::io::ErrorKind::InvalidData,
+                        format!("line {} is longer than {MAX_LINE} bytes", self.line),
+                    ));
+                }
+            }
+        }
+        Ok(n)
+    }
+}
+
 /// Streaming CSV telemetry reader.
 pub struct CsvSource {
     path: PathBuf,
     header: Header,
-    rdr: csv::Reader<BufReader<File>>,
+    rdr: csv::Reader<BufReader<LineLimit<File>>>,
     /// File line of the header row (1-based).
     header_line: u64,
     time_col: usize,
@@ -82,7 +124,7 @@ impl CsvSource {
     /// Open keeping only rows with `from <= t_s <= to`.
     pub fn open_range(path: &Path, range_s: (Option<f64>, Option<f64>)) -> Result<Self> {
         let file = File::open(path).with_context(|| format!("{}: cannot open", path.display()))?;
-        let mut br = BufReader::with_capacity(1 << 20, file);
+        let mut br = BufReader::with_capacity(1 << 20, LineLimit::new(file));
         let mut comments = Vec::new();
         let mut metas = Vec::new();
         let mut line_no = 0u64;
@@ -212,6 +254,9 @@ impl CsvSource {
         }
         loop {
             let more = self.rdr.read_byte_record(&mut self.record).map_err(|e| {
+                if matches!(e.kind(), csv::ErrorKind::Io(_)) {
+                    return anyhow::anyhow!("{}: {e}", self.path.display());
+                }
                 let line = e.position().map_or(0, |p| p.line()) + self.header_line;
                 anyhow::anyhow!("{}:{line}: {e}", self.path.display())
             })?;

@@ -71,7 +71,9 @@ fn mutate(rng: &mut Rng, a: &[u8], b: &[u8], text: bool) -> Vec<u8> {
             }
             4 => {
                 let at = pick(rng, n + 1);
-                let junk: Vec<u8> = (0..pick(rng, 16) + 1).map(|_| rng.next_u64() as u8).collect();
+                let junk: Vec<u8> = (0..pick(rng, 16) + 1)
+                    .map(|_| rng.next_u64() as u8)
+                    .collect();
                 x.splice(at..at, junk);
             }
             5 if n > 0 => x.truncate(pick(rng, n)),
@@ -215,7 +217,10 @@ mod tests {
     #[test]
     fn fuzz_csv_reader_and_analysis() {
         use crate::cmd::analyze::{analysis_hammer, file::analyse_file, manifest::Channels};
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
         let hammer = analysis_hammer(1.75).unwrap();
         let cfg = wip_analyze::config::AnalysisConfig::default();
         let progress = crate::cmd::analyze::progress::Progress::new(0, true);
@@ -242,11 +247,14 @@ mod tests {
     /// The manifest parser.
     #[test]
     fn fuzz_manifest_and_analysis() {
-        fuzz("manifest", "toml", true, |p| {
-            match crate::cmd::analyze::manifest::read(p) {
+        fuzz(
+            "manifest",
+            "toml",
+            true,
+            |p| match crate::cmd::analyze::manifest::read(p) {
                 Ok(r) => format!("ok {}", r.len()),
                 Err(e) => signature(&e),
-            }
-        });
+            },
+        );
     }
 }

@@ -238,7 +238,12 @@ impl TableWriter {
     }
 
     /// Finish the file and move it into place.
-    pub fn finish(mut self) -> Result<()> {
+    pub fn finish(self) -> Result<()> {
+        self.finish_staged()?.commit()
+    }
+
+    /// Finish the file, complete and synced, but leave the rename to the caller.
+    pub fn finish_staged(mut self) -> Result<super::atomic::Staged> {
         self.flush_parquet()?;
         let file = self.file.take().expect("file present until finish");
         let target = file.target().display().to_string();
@@ -247,14 +252,14 @@ impl TableWriter {
                 let inner = (*w)
                     .into_inner()
                     .map_err(|e| anyhow::anyhow!("{target}: write failed: {}", e.error()))?;
-                file.commit_file(inner)
+                file.stage_file(inner)
             }
             Backend::Parquet { writer, sync, .. } => {
                 writer
                     .finish()
                     .with_context(|| format!("{target}: parquet footer"))?;
                 drop(writer);
-                file.commit_synced(&sync)
+                file.stage_synced(&sync)
             }
         }
     }

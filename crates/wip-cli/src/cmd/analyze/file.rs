@@ -13,7 +13,7 @@
 //!   At most `threads + 1` pieces are in flight, so memory is bounded.
 
 use std::collections::BTreeMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::mpsc;
 
 use anyhow::{bail, Context, Result};
@@ -30,6 +30,56 @@ use crate::io::units::{si_factor, Quantity, PA_PER_PSI};
 
 /// Longest gap filled with NaN samples; a longer one starts a new segment.
 pub const MAX_FILL_S: f64 = 10.0;
+
+/// And never more NaN samples than this for one gap (a hostile period cannot make the fill
+/// allocate without bound).
+pub const MAX_FILL_SAMPLES: usize = 1 << 20;
+
+/// Sample rates the analysis accepts, Hz (SPEC: 1 to 50 kHz; a margin either side).
+pub const RATE_RANGE_HZ: (f64, f64) = (10.0, 1.0e6);
+
+/// Longest run of dropouts in one channel that is bridged by linear interpolation.
+pub const BRIDGE_MAX: usize = 2;
+
+/// Bridge the short NaN runs of `x` that have a valid sample on each side (`before`: the last
+/// sample already handed out, if valid); the last [`BRIDGE_MAX`] samples are left for later.
+/// Returns how many samples were filled.
+fn bridge(x: &mut [f64], before: &mut Option<f64>) -> u64 {
+    let n = x.len();
+    let mut filled = 0;
+    let mut i = 0;
+    while i < n {
+        if !x[i].is_nan() {
+            i += 1;
+            continue;
+        }
+        let start = i;
+        while i < n && x[i].is_nan() {
+            i += 1;
+        }
+        let len = i - start;
+        let left = if start == 0 {
+            *before
+        } else {
+            Some(x[start - 1])
+        };
+        if let (Some(a), true) = (left, i < n && len <= BRIDGE_MAX) {
+            let b = x[i];
+            for k in 0..len {
+                x[start + k] = a + (b - a) * (k + 1) as f64 / (len + 1) as f64;
+            }
+            filled += len as u64;
+        }
+    }
+    filled
+}
+
+/// A pressure (psig) or force (N) beyond this is no reading but a glitch, and is read as a
+/// dropout: one 1e308 sample would otherwise swamp the running sums of the smoothing.
+pub const IMPLAUSIBLE: f64 = 1e7;
+
+/// This many gaps in a row, each after at most two samples, are a change of the sample rate.
+const RATE_CHANGE_GAPS: usize = 8;
 
 /// Samples per piece of pass 2 (own range): about 2^17, and at least 4 times the overlap.
 fn piece_len(det: &Detector) -> usize {
@@ -49,7 +99,18 @@ enum Chunk {
 
 /// Channel indices and unit conversions of a file.
 struct Reader {
+    path: PathBuf,
     src: Box<dyn BlockSource>,
+    /// Consecutive gaps, each after a short block (a rate change).
+    short_gaps: usize,
+    /// Samples beyond [`IMPLAUSIBLE`], read as dropouts.
+    implausible: u64,
+    /// Bridging: samples held back per channel, the last valid one handed out, the count.
+    held: [Vec<f64>; 3],
+    last_valid: [Option<f64>; 3],
+    bridged: u64,
+    deferred_err: Option<anyhow::Error>,
+    deferred_seg: Option<Chunk>,
     idx: [Option<usize>; 3],
     conv: [(f64, f64); 3],
     period_ns: i64,
@@ -103,11 +164,31 @@ fn channel(
 impl Reader {
     fn open(path: &Path, ch: &Channels) -> Result<Self> {
         let src = open_telemetry(path, (None, None))?;
-        let (v, cv) = channel(src.as_ref(), Role::Vent, ch.vent.as_ref(), false)?;
-        let (h, chh) = channel(src.as_ref(), Role::Hammer, ch.hammer.as_ref(), false)?;
-        let (l, cl) = channel(src.as_ref(), Role::Load, ch.load.as_ref(), true)?;
+        let at = || path.display().to_string();
+        let (v, cv) =
+            channel(src.as_ref(), Role::Vent, ch.vent.as_ref(), false).with_context(at)?;
+        let (h, chh) =
+            channel(src.as_ref(), Role::Hammer, ch.hammer.as_ref(), false).with_context(at)?;
+        let (l, cl) = channel(src.as_ref(), Role::Load, ch.load.as_ref(), true).with_context(at)?;
         let period_ns = src.header().period_ns as i64;
+        let rate = 1e9 / period_ns.max(1) as f64;
+        if !(RATE_RANGE_HZ.0..=RATE_RANGE_HZ.1).contains(&rate) {
+            bail!(
+                "{}: sample rate {rate} Hz is outside what the analysis accepts ({} Hz to {} Hz)",
+                path.display(),
+                RATE_RANGE_HZ.0,
+                RATE_RANGE_HZ.1
+            );
+        }
         Ok(Self {
+            path: path.to_path_buf(),
+            short_gaps: 0,
+            implausible: 0,
+            held: [Vec::new(), Vec::new(), Vec::new()],
+            last_valid: [None; 3],
+            bridged: 0,
+            deferred_err: None,
+            deferred_seg: None,
             src,
             idx: [v, h, l],
             conv: [cv, chh, cl],
@@ -125,12 +206,102 @@ impl Reader {
         self.idx[2].is_some()
     }
 
-    fn convert(&self, k: usize, x: &[f64]) -> Vec<f64> {
+    /// To psig / N; a value beyond [`IMPLAUSIBLE`] becomes a dropout (counted).
+    fn convert(&mut self, k: usize, x: &[f64]) -> Vec<f64> {
         let (s, o) = self.conv[k];
-        x.iter().map(|v| (v + o) * s).collect()
+        x.iter()
+            .map(|v| {
+                let u = (v + o) * s;
+                if u.abs() > IMPLAUSIBLE {
+                    self.implausible += 1;
+                    f64::NAN
+                } else {
+                    u
+                }
+            })
+            .collect()
     }
 
+    /// The next chunk with isolated dropouts bridged: a run of at most [`BRIDGE_MAX`] NaN
+    /// samples in one channel, with valid samples on both sides, is filled by linear
+    /// interpolation (counted in `bridged`). The last [`BRIDGE_MAX`] samples of each chunk are
+    /// held back until the next one shows what follows them.
     fn next(&mut self) -> Result<Option<Chunk>> {
+        loop {
+            let raw = match self.next_raw() {
+                Ok(r) => r,
+                Err(e) => {
+                    // Deliver what is held first; the error comes on the next call.
+                    if let Some(c) = self.flush_held() {
+                        self.deferred_err = Some(e);
+                        return Ok(Some(c));
+                    }
+                    return Err(e);
+                }
+            };
+            match raw {
+                Some(Chunk::Data { pv, ph, lc }) => {
+                    let h = &mut self.held;
+                    h[0].extend(pv);
+                    h[1].extend(ph);
+                    if let (Some(l), true) = (lc, self.idx[2].is_some()) {
+                        h[2].extend(l);
+                    }
+                    let n = h[0].len();
+                    if n <= BRIDGE_MAX {
+                        continue;
+                    }
+                    for (ch, last) in h.iter_mut().zip(self.last_valid.iter_mut()) {
+                        if !ch.is_empty() {
+                            self.bridged += bridge(ch, last);
+                        }
+                    }
+                    let keep = n - BRIDGE_MAX;
+                    let mut take = |k: usize| -> Vec<f64> {
+                        let rest = self.held[k].split_off(keep.min(self.held[k].len()));
+                        let out = std::mem::replace(&mut self.held[k], rest);
+                        if let Some(&v) = out.last() {
+                            self.last_valid[k] = v.is_finite().then_some(v);
+                        }
+                        out
+                    };
+                    let (pv, ph) = (take(0), take(1));
+                    let lc = self.idx[2].is_some().then(|| take(2));
+                    return Ok(Some(Chunk::Data { pv, ph, lc }));
+                }
+                Some(seg @ Chunk::Segment { .. }) => {
+                    if let Some(c) = self.flush_held() {
+                        self.deferred_seg = Some(seg);
+                        return Ok(Some(c));
+                    }
+                    self.last_valid = [None; 3];
+                    return Ok(Some(seg));
+                }
+                None => return Ok(self.flush_held()),
+            }
+        }
+    }
+
+    /// The held samples, unbridged at their end (nothing follows them).
+    fn flush_held(&mut self) -> Option<Chunk> {
+        if self.held[0].is_empty() {
+            return None;
+        }
+        let mut take = |k: usize| std::mem::take(&mut self.held[k]);
+        let (pv, ph) = (take(0), take(1));
+        let lc = take(2);
+        let lc = self.idx[2].is_some().then_some(lc);
+        Some(Chunk::Data { pv, ph, lc })
+    }
+
+    fn next_raw(&mut self) -> Result<Option<Chunk>> {
+        if let Some(e) = self.deferred_err.take() {
+            return Err(e);
+        }
+        if let Some(s) = self.deferred_seg.take() {
+            self.last_valid = [None; 3];
+            return Ok(Some(s));
+        }
         let b = match self.pending.take() {
             Some(b) => b,
             None => match self.src.next_block()? {
@@ -149,8 +320,18 @@ impl Reader {
             Some(next) if b.t0_ns > next => {
                 let missing = ((b.t0_ns - next) as f64 / self.period_ns as f64).round() as usize;
                 let t0 = b.t0_ns;
+                self.short_gaps = if b.len() <= 2 { self.short_gaps + 1 } else { 0 };
+                if self.short_gaps >= RATE_CHANGE_GAPS {
+                    bail!(
+                        "{}: the sample rate changes near t = {} s (from {} Hz to about {:.0} Hz): split the file at the change",
+                        self.path.display(),
+                        t0 as f64 * 1e-9,
+                        self.rate_hz(),
+                        self.rate_hz() / (missing + 1) as f64
+                    );
+                }
                 self.pending = Some(b);
-                if missing as f64 > MAX_FILL_S * self.rate_hz() {
+                if missing as f64 > MAX_FILL_S * self.rate_hz() || missing > MAX_FILL_SAMPLES {
                     self.next_ns = Some(t0);
                     return Ok(Some(Chunk::Segment {
                         t_start_s: t0 as f64 * 1e-9,
@@ -168,7 +349,7 @@ impl Reader {
         }
         let n = b.len();
         self.next_ns = Some(b.t0_ns + n as i64 * self.period_ns);
-        let col = |k: usize| self.idx[k].map(|i| self.convert(k, &b.values[i]));
+        let mut col = |k: usize| self.idx[k].map(|i| self.convert(k, &b.values[i]));
         Ok(Some(Chunk::Data {
             pv: col(0).unwrap_or_default(),
             ph: col(1).unwrap_or_default(),
@@ -228,8 +409,11 @@ pub struct SegmentOut {
     pub analysed: Vec<Analysed>,
 }
 
-/// What one file gives.
+/// What one file gives. `error`: reading stopped there; everything before it was analysed.
 pub struct FileOut {
+    pub error: Option<anyhow::Error>,
+    /// Things the engineer should know (implausible values, a saturated gauge).
+    pub warnings: Vec<String>,
     pub segments: Vec<SegmentOut>,
     pub rate_hz: f64,
     pub samples: u64,
@@ -238,19 +422,51 @@ pub struct FileOut {
     pub has_load: bool,
 }
 
-/// Pass 1: the per-segment magnitudes.
+/// Flat tops at the hammer pressure's maximum: runs of at least 3 equal samples at it.
+#[derive(Default)]
+struct Saturation {
+    max: f64,
+    runs: usize,
+    run: usize,
+}
+
+impl Saturation {
+    fn push(&mut self, ph: &[f64]) {
+        for &v in ph {
+            if v.is_nan() || v < self.max {
+                self.run = 0;
+                continue;
+            }
+            if v > self.max {
+                (self.max, self.runs, self.run) = (v, 0, 1);
+                continue;
+            }
+            self.run += 1;
+            if self.run == 3 {
+                self.runs += 1;
+            }
+        }
+    }
+}
+
+/// Pass 1: the per-segment magnitudes, and warnings (implausible values, a saturated gauge).
 fn scan(
     path: &Path,
     ch: &Channels,
     cfg: &AnalysisConfig,
     progress: &Progress,
-) -> Result<Vec<Scales>> {
+) -> Result<(Vec<Scales>, Vec<String>)> {
     let mut r = Reader::open(path, ch)?;
     let dt = 1.0 / r.rate_hz();
     let mut out = Vec::new();
     let mut scan: Option<ScaleScan> = None;
     let mut last_bytes = 0;
-    while let Some(c) = r.next()? {
+    let mut sat = Saturation {
+        max: f64::NEG_INFINITY,
+        ..Default::default()
+    };
+    // A read error ends the pass; the second pass stops at the same place.
+    while let Ok(Some(c)) = r.next() {
         match c {
             Chunk::Segment { .. } => {
                 if let Some(s) = scan.take() {
@@ -258,10 +474,11 @@ fn scan(
                 }
                 scan = Some(ScaleScan::new(dt, cfg)?);
             }
-            Chunk::Data { pv, .. } => {
+            Chunk::Data { pv, ph, .. } => {
                 if let Some(s) = scan.as_mut() {
                     s.push(&pv)?;
                 }
+                sat.push(&ph);
             }
         }
         let b = r.bytes_read();
@@ -271,7 +488,30 @@ fn scan(
     if let Some(s) = scan.take() {
         out.push(s.finish()?);
     }
-    Ok(out)
+    let mut warnings = Vec::new();
+    if r.bridged > 0 {
+        warnings.push(format!(
+            "{}: {} isolated dropouts (runs of at most {BRIDGE_MAX} samples) bridged by linear interpolation",
+            path.display(),
+            r.bridged
+        ));
+    }
+    if r.implausible > 0 {
+        warnings.push(format!(
+            "{}: {} values beyond ±{IMPLAUSIBLE:e} (psig or N) read as dropouts",
+            path.display(),
+            r.implausible
+        ));
+    }
+    if sat.runs >= 3 {
+        warnings.push(format!(
+            "{}: the hammer pressure is flat at its maximum, {} psig, in {} places: the gauge looks saturated, and the strikes there are unreliable",
+            path.display(),
+            sat.max,
+            sat.runs
+        ));
+    }
+    Ok((out, warnings))
 }
 
 /// One piece of pass 2, owning its samples.
@@ -446,7 +686,7 @@ pub fn analyse_file(
     pool: &rayon::ThreadPool,
     progress: &Progress,
 ) -> Result<FileOut> {
-    let scales = scan(path, ch, cfg, progress)?;
+    let (scales, warnings) = scan(path, ch, cfg, progress)?;
     let mut global = Scales::default();
     for s in &scales {
         global.merge(s);
@@ -462,6 +702,7 @@ pub fn analyse_file(
     let mut last_bytes = 0;
     let (mut first_t, mut last_t) = (None::<f64>, 0.0f64);
     let mut results = BTreeMap::new();
+    let mut read_error = None;
     pool.in_place_scope(|scope| -> Result<()> {
         let (tx, rx) = mpsc::channel::<PieceResult>();
         let mut d = Dispatcher {
@@ -487,7 +728,13 @@ pub fn analyse_file(
         };
         let read = (|| -> Result<()> {
             loop {
-                let chunk = r.next()?;
+                let chunk = match r.next() {
+                    Ok(c) => c,
+                    Err(e) => {
+                        read_error = Some(e);
+                        None
+                    }
+                };
                 let b = r.bytes_read();
                 progress.bytes(b.saturating_sub(last_bytes));
                 last_bytes = b;
@@ -535,7 +782,7 @@ pub fn analyse_file(
         d.wait_all();
         read?;
         if let Some(e) = d.first_err.take() {
-            return Err(anyhow::Error::new(e).context("analysis"));
+            return Err(anyhow::Error::new(e).context(format!("{}: analysis", path.display())));
         }
         results = std::mem::take(&mut d.results);
         Ok(())
@@ -551,6 +798,8 @@ pub fn analyse_file(
         .collect();
     let span_s = first_t.map_or(0.0, |f| (last_t - f).max(0.0));
     Ok(FileOut {
+        warnings,
+        error: read_error,
         segments,
         rate_hz,
         samples,

@@ -208,8 +208,7 @@ fn analyse_all(
                 let Some(&(_, _, path, ch)) = jobs.get(k) else {
                     break;
                 };
-                let res = analyse_file(path, ch, cfg, hammer, &pool, progress)
-                    .with_context(|| path.display().to_string());
+                let res = analyse_file(path, ch, cfg, hammer, &pool, progress);
                 if let Ok(out) = &res {
                     let n: usize = out.segments.iter().map(|s| s.analysed.len()).sum();
                     progress.strikes(n as u64);
@@ -256,6 +255,16 @@ fn finish_run(
     for (path, res) in spec.files.iter().zip(outs) {
         match res {
             Ok(out) => {
+                for w in &out.warnings {
+                    progress.println(&format!("wip: warning: {w}"));
+                }
+                if let Some(e) = &out.error {
+                    progress.println(&format!(
+                        "wip: error: {e:#} (the {} samples before it are analysed)",
+                        out.samples
+                    ));
+                    *failed = true;
+                }
                 let fi = files.len();
                 files.push(path.display().to_string());
                 run.next_file();
@@ -375,10 +384,18 @@ fn strike_row(run: &RunResult, file: usize, r: &StrikeRecord) -> Vec<Cell> {
     ]
 }
 
-/// Write the five output files (each atomically).
+/// Write the five output files: each complete in a temporary file first, then all renamed
+/// into place one after the other. A kill or Ctrl-C before the renames leaves the previous
+/// outputs; no file is ever half-written. (A kill between two of the five renames, a window of
+/// microseconds, would leave some files from each run.) Stale temporary files of a killed run
+/// are removed first.
 pub fn write_outputs(dir: &Path, runs: &[RunResult]) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
+    for name in OUTPUTS {
+        AtomicFile::remove_stale(&dir.join(name));
+    }
     let comments = [format!("wip {} analyze", env!("CARGO_PKG_VERSION"))];
+    let mut staged = Vec::new();
     for name in ["strikes.csv", "strikes.parquet"] {
         let mut t = TableWriter::create(&dir.join(name), &STRIKE_COLUMNS, &comments)?;
         for run in runs {
@@ -386,15 +403,15 @@ pub fn write_outputs(dir: &Path, runs: &[RunResult]) -> Result<()> {
                 t.write_row(&strike_row(run, *f, r))?;
             }
         }
-        t.finish()?;
+        staged.push(t.finish_staged()?);
     }
     let summaries: Vec<&Summary> = runs.iter().map(|r| &r.summary).collect();
     let json =
         serde_json::json!({ "runs": summaries.iter().map(|s| s.to_json()).collect::<Vec<_>>() });
-    write_text(
+    staged.push(write_text(
         &dir.join("summary.json"),
         &(serde_json::to_string_pretty(&json)? + "\n"),
-    )?;
+    )?);
     let mut csv_text = String::new();
     if let Some(first) = summaries.first() {
         let keys: Vec<&str> = first.fields.iter().map(|(k, _)| k.as_str()).collect();
@@ -416,11 +433,23 @@ pub fn write_outputs(dir: &Path, runs: &[RunResult]) -> Result<()> {
             csv_text.push('\n');
         }
     }
-    write_text(&dir.join("summary.csv"), &csv_text)?;
+    staged.push(write_text(&dir.join("summary.csv"), &csv_text)?);
     let owned: Vec<Summary> = summaries.into_iter().cloned().collect();
-    write_text(&dir.join("summary.md"), &markdown(&owned))?;
+    staged.push(write_text(&dir.join("summary.md"), &markdown(&owned))?);
+    for s in staged {
+        s.commit()?;
+    }
     Ok(())
 }
+
+/// The files `wip analyze` writes.
+pub const OUTPUTS: [&str; 5] = [
+    "strikes.csv",
+    "strikes.parquet",
+    "summary.json",
+    "summary.csv",
+    "summary.md",
+];
 
 fn csv_field(t: &str) -> String {
     if t.contains([',', '"', '\n']) {
@@ -430,13 +459,13 @@ fn csv_field(t: &str) -> String {
     }
 }
 
-fn write_text(path: &Path, text: &str) -> Result<()> {
+fn write_text(path: &Path, text: &str) -> Result<crate::io::atomic::Staged> {
     use std::io::Write;
     let mut f = AtomicFile::create(path)?;
     let mut w = f.take();
     w.write_all(text.as_bytes())
         .with_context(|| format!("{}: write failed", path.display()))?;
-    f.commit_file(w)
+    f.stage_file(w)
 }
 
 pub fn run(a: Args) -> Result<ExitCode> {

@@ -219,7 +219,7 @@ mod tests {
         assert_eq!(stats(&[5.0])[3], None);
         assert_eq!(stats(&[]), [None; 4]);
         assert_eq!(human(94.71234), "94.71");
-        assert_eq!(human(0.0583), "0.0583");
+        assert_eq!(human(0.0583), "0.05830");
         assert_eq!(human(13700.0), "13700");
         assert_eq!(human(2.3e-4), "2.300e-4");
     }
