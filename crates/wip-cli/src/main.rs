@@ -7,6 +7,7 @@ use clap::{Parser, Subcommand};
 
 mod cmd;
 mod io;
+mod plot;
 
 /// Pneumatic percussive drill telemetry and model (JPL WiP drill).
 #[derive(Debug, Parser)]
@@ -30,6 +31,8 @@ enum Command {
     Analyze(cmd::analyze::Args),
     /// Fit the hammer's viscous friction c2 from load-cell logs (tab:ErrorStatistics layout).
     Calibrate(cmd::calibrate::Args),
+    /// Draw the figures of a `wip analyze` output directory (PNG and SVG).
+    Plot(cmd::plot::Args),
     /// Mechanical specific energy calculator (eq:MSE), penetration per impact and ROP.
     Mse(cmd::mse::Args),
 }
@@ -57,6 +60,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Mse(args) => cmd::mse::run(args),
         Command::Analyze(args) => cmd::analyze::run(args),
         Command::Calibrate(args) => cmd::calibrate::run(args),
+        Command::Plot(args) => cmd::plot::run(args),
     }
 }
 

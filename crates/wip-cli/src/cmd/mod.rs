@@ -3,4 +3,5 @@ pub mod calibrate;
 pub mod convert;
 pub mod inspect;
 pub mod mse;
+pub mod plot;
 pub mod simulate;

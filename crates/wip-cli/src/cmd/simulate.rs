@@ -107,6 +107,11 @@ pub struct Args {
     /// .parquet file, or the sweep table (--sweep) to .csv or .parquet.
     #[arg(long, value_name = "FILE")]
     out: Option<PathBuf>,
+    /// Draw figures into this directory (PNG and SVG): the strike's traces (single strike:
+    /// pressures and F_LC; speed and energy) or, for a one-parameter sweep, t_h and E on log-log
+    /// axes with their power-law fits.
+    #[arg(long, value_name = "DIR")]
+    plot: Option<PathBuf>,
     /// Print one JSON document instead of the readable summary.
     #[arg(long)]
     json: bool,
@@ -480,7 +485,7 @@ fn run_single(a: &Args, params: Params) -> Result<ExitCode> {
     let drill = Drill::new(params.clone())?;
     let opts = StrikeOptions {
         rtol: a.rtol,
-        sample_rate_hz: a.out.as_ref().map(|_| rate_hz(a)),
+        sample_rate_hz: (a.out.is_some() || a.plot.is_some()).then(|| rate_hz(a)),
         ..Default::default()
     };
     let mut sink = TraceSink::new(
@@ -492,8 +497,34 @@ fn run_single(a: &Args, params: Params) -> Result<ExitCode> {
         None,
         n_trace_channels(a.channels),
     )?;
-    let r = simulate_strike(&drill, &opts, &mut |s| sink.push(s))?;
+    let mut kept = Vec::new();
+    let r = simulate_strike(&drill, &opts, &mut |s| {
+        sink.push(s);
+        if a.plot.is_some() {
+            kept.push(*s);
+        }
+    })?;
     let rows = sink.finish()?;
+    if let Some(dir) = &a.plot {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("{}: cannot create", dir.display()))?;
+        let fig = crate::plot::model::StrikeTraces {
+            title: format!(
+                "{}, p_o {:.1} psig",
+                preset(a).name(),
+                params.p_o_pa / PA_PER_PSI
+            ),
+            samples: kept,
+            p_atm_pa: p_atm,
+            wob_n: a.wob_n,
+            m_h_kg: params.m_h_kg,
+            t_h_s: r.t_h_s,
+        };
+        let files = crate::plot::save(&fig, &dir.join("strike_traces"))?;
+        if !a.json {
+            eprintln!("wip simulate: figure -> {}", files[0].display());
+        }
+    }
     let po = params.p_o_pa / PA_PER_PSI;
     if a.json {
         let v = json!({
@@ -697,6 +728,32 @@ fn run_sweep(a: &Args, base: Params) -> Result<ExitCode> {
         (None, None)
     };
     let names: Vec<&str> = axes.iter().map(|(n, _)| n.as_str()).collect();
+    if let Some(dir) = &a.plot {
+        if axes.len() != 1 {
+            bail!(
+                "--plot draws one-parameter sweeps (this one has {} axes)",
+                axes.len()
+            );
+        }
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("{}: cannot create", dir.display()))?;
+        let th: Vec<(f64, f64)> = rows
+            .iter()
+            .filter_map(|(pt, r)| r.t_h_s.map(|t| (pt[0], t)))
+            .collect();
+        let e: Vec<(f64, f64)> = rows.iter().map(|(pt, r)| (pt[0], r.e_strike_j)).collect();
+        let fig = crate::plot::model::SweepFits {
+            name: names[0].to_string(),
+            t_fit: power_law_fit(&th).map(|f| (f.0, f.1)),
+            e_fit: power_law_fit(&e).map(|f| (f.0, f.1)),
+            t_h: th,
+            e,
+        };
+        let files = crate::plot::save(&fig, &dir.join("sweep_fits"))?;
+        if !a.json {
+            eprintln!("wip simulate: figure -> {}", files[0].display());
+        }
+    }
     if let Some(out) = &a.out {
         let mut schema: Vec<(&str, Kind)> = names.iter().map(|n| (*n, Kind::F64)).collect();
         schema.extend([

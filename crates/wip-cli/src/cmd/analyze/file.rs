@@ -163,7 +163,11 @@ fn channel(
 
 impl Reader {
     fn open(path: &Path, ch: &Channels) -> Result<Self> {
-        let src = open_telemetry(path, (None, None))?;
+        Self::open_range(path, ch, (None, None))
+    }
+
+    fn open_range(path: &Path, ch: &Channels, range_s: (Option<f64>, Option<f64>)) -> Result<Self> {
+        let src = open_telemetry(path, range_s)?;
         let at = || path.display().to_string();
         let (v, cv) =
             channel(src.as_ref(), Role::Vent, ch.vent.as_ref(), false).with_context(at)?;
@@ -364,6 +368,37 @@ impl Reader {
     fn bytes_read(&self) -> u64 {
         self.src.bytes_read()
     }
+}
+
+/// A stretch of a log for drawing: time of its first sample, sample period, vent and hammer
+/// pressure (psig), load-cell force (N). Gaps inside it are dropouts, as in the analysis.
+pub fn read_range(path: &Path, ch: &Channels, from_s: f64, to_s: f64) -> Result<(f64, WholeLog)> {
+    let mut r = Reader::open_range(path, ch, (Some(from_s), Some(to_s)))?;
+    let dt = 1.0 / r.rate_hz();
+    let (mut pv, mut ph, mut lc) = (Vec::new(), Vec::new(), r.has_load().then(Vec::new));
+    let mut t0 = None;
+    while let Some(c) = r.next()? {
+        match c {
+            Chunk::Segment { t_start_s } => {
+                if t0.is_some() {
+                    break;
+                }
+                t0 = Some(t_start_s);
+            }
+            Chunk::Data {
+                pv: v,
+                ph: h,
+                lc: l,
+            } => {
+                pv.extend(v);
+                ph.extend(h);
+                if let (Some(a), Some(b)) = (lc.as_mut(), l) {
+                    a.extend(b);
+                }
+            }
+        }
+    }
+    Ok((t0.unwrap_or(from_s), (dt, pv, ph, lc)))
 }
 
 /// A log in memory: sample period, vent and hammer pressure (psig), load-cell force (N).

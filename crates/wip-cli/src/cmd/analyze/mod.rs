@@ -79,6 +79,9 @@ pub struct Args {
     /// Viscous friction of the hammer, kg/s (paper calibration 1.75; `wip calibrate` fits it).
     #[arg(long, default_value_t = 1.75, value_name = "KG_S")]
     c2: f64,
+    /// Also draw the figures into DIR/plots (PNG and SVG; see `wip plot`).
+    #[arg(long)]
+    plots: bool,
     /// No progress bar and no summary table on stdout.
     #[arg(long, short)]
     quiet: bool,
@@ -97,7 +100,8 @@ Examples:
   wip analyze --manifest testdata/campaign.toml --out results
   wip analyze logs/2a_*.mcap --out results --run-id 2a --bit-od 1.41in --depth 58.3mm --po 100
   wip analyze run.csv --out results --norm window:30s --threads 2 --quiet
-  wip analyze rig.csv --out results --vent PV --hammer PH --load LC";
+  wip analyze rig.csv --out results --vent PV --hammer PH --load LC
+  wip analyze --manifest testdata/campaign.toml --out results --plots";
 
 /// `global` or `window:<seconds>` (`window:30s`, `window:30`).
 fn parse_norm(s: &str) -> Result<Norm, String> {
@@ -505,6 +509,23 @@ pub fn run(a: Args) -> Result<ExitCode> {
     }
     progress.finish();
     write_outputs(&a.out, &results)?;
+    if a.plots {
+        let specs = runs.clone();
+        let files = crate::plot::analysis::plot_dir(&a.out, &|id| {
+            specs
+                .iter()
+                .find(|r| r.id == id)
+                .map(|r| r.channels.clone())
+                .unwrap_or_default()
+        })?;
+        if !a.quiet {
+            eprintln!(
+                "wip analyze: {} figures -> {}",
+                files.len(),
+                a.out.join("plots").display()
+            );
+        }
+    }
     for r in &results {
         if r.spec.bit_od_m.is_none() || r.spec.depth_m.is_none() {
             eprintln!(

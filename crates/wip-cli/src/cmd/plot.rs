@@ -1,0 +1,60 @@
+//! `wip plot DIR`: the figures of an existing `wip analyze` output directory (issue 6), into
+//! `DIR/plots/` as PNG and SVG. The strike windows are read again from the logs named in
+//! `strikes.csv`; give the channel mapping if the logs do not use the SPEC names.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Result;
+
+use super::analyze::manifest::{self, ChannelMap, Channels};
+
+/// Draw the figures of a `wip analyze` output directory (PNG and SVG, into DIR/plots).
+#[derive(Debug, clap::Args)]
+#[command(
+    after_help = "Examples:\n  wip plot results\n  wip plot results --manifest testdata/campaign.toml\n  wip plot results --vent PV --hammer PH"
+)]
+pub struct Args {
+    /// The output directory of `wip analyze`.
+    dir: PathBuf,
+    /// The campaign manifest the directory came from (for its channel mappings).
+    #[arg(long, value_name = "TOML")]
+    manifest: Option<PathBuf>,
+    /// Vent-pressure channel when it is not `p_vent_psig`.
+    #[arg(long, value_name = "NAME")]
+    vent: Option<String>,
+    /// Hammer-pressure channel when it is not `p_hammer_psig`.
+    #[arg(long, value_name = "NAME")]
+    hammer: Option<String>,
+    /// Load-cell channel when it is not `f_load_n`.
+    #[arg(long, value_name = "NAME")]
+    load: Option<String>,
+}
+
+pub fn run(a: Args) -> Result<ExitCode> {
+    let specs = match &a.manifest {
+        Some(m) => manifest::read(m)?,
+        None => vec![],
+    };
+    let map = |n: &Option<String>| {
+        n.as_ref().map(|name| ChannelMap {
+            name: Some(name.clone()),
+            unit: None,
+        })
+    };
+    let flags = Channels {
+        vent: map(&a.vent),
+        hammer: map(&a.hammer),
+        load: map(&a.load),
+    };
+    let files = crate::plot::analysis::plot_dir(&a.dir, &|id| {
+        specs
+            .iter()
+            .find(|r| r.id == id)
+            .map_or_else(|| flags.clone(), |r| r.channels.clone())
+    })?;
+    for f in &files {
+        println!("{}", f.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,620 @@
+//! Figures of an analysis output directory (issue 6): read back `strikes.csv` and
+//! `summary.json`, and the strike windows from the logs named in them.
+//!
+//! Per run, in `DIR/plots/`:
+//! * `RUN_overview`: the first strikes, normalised `p_v`, `p_h` (and `F_LC`), with each strike's
+//!   window `[t0, t_se]` shaded and numbered (`fig:multipleStrikeExample`);
+//! * `RUN_strike_normal`, `RUN_strike_abnormal`: the first normal and the first abnormal strike,
+//!   `p_v` and `p_h` with events A (valve opens, `t0`), B (`t_pkh`), C (strike, `t_hp`), D (valve
+//!   closes, `t_close`) (`fig:singleStrikeExample`, `fig:ExprNormalAbnormalStrikeExample`);
+//! * `RUN_energy`: `E_p` of the normal strikes and both bounds over all strikes
+//!   (`fig:HistEp_Hole1n2`);
+//! * `RUN_parameters`: `L_int`, `t_close`, `p_v(t0)`, `t_hp` (`fig:Hist_Hole12567`);
+//! * load-cell runs: `RUN_lc_strike_time` (`t_hLC` against `t_hp`, and the difference) and
+//!   `RUN_lc_energy` (`E_LC` against `E_p`) (`fig:CompHistth`, `fig:CompHistE`).
+//!
+//! For the campaign, when runs have a UCS and an MSE: `mse_vs_ucs` (`fig:MSEvsUCS_all`).
+//!
+//! Only the windows drawn are read from the logs, so a 1-hour log costs no more than a short
+//! one (the CSV reader scans to the window; the MCAP reader seeks by the chunk index). The traces
+//! are decimated to at most 4000 points for drawing.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use super::{histogram, pe, save, span, Figure, FONT};
+use super::{ALL, BOUND_LINT, BOUND_LMAX, GREY, HAMMER, LOAD, NORMAL, VENT};
+use crate::cmd::analyze::file::read_range;
+use crate::cmd::analyze::manifest::Channels;
+
+/// A strike as read back from `strikes.csv`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Strike {
+    pub run_id: String,
+    pub file: String,
+    pub strike: i64,
+    pub t0_s: f64,
+    pub t_se_s: f64,
+    pub pv_t0_psig: f64,
+    pub t_pkh_s: f64,
+    pub t_hp_s: Option<f64>,
+    pub t_close_s: f64,
+    pub t_hlc_s: Option<f64>,
+    pub normal: bool,
+    pub l_int_m: Option<f64>,
+    pub e_p_j: Option<f64>,
+    pub e_lint_j: Option<f64>,
+    pub e_lmax_j: Option<f64>,
+    pub e_lc_j: Option<f64>,
+}
+
+/// A run as read back: its strikes and the summary fields the figures use.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Run {
+    pub id: String,
+    pub strikes: Vec<Strike>,
+    pub ucs_mpa: Option<f64>,
+    pub mse_lint: Option<f64>,
+    pub mse_lmax: Option<f64>,
+}
+
+fn parse_strikes(path: &Path) -> Result<Vec<Strike>> {
+    let mut rdr = csv::ReaderBuilder::new()
+        .comment(Some(b'#'))
+        .from_path(path)
+        .with_context(|| format!("{}: cannot read", path.display()))?;
+    let mut out = Vec::new();
+    for (k, rec) in rdr.records().enumerate() {
+        let r = rec.with_context(|| format!("{}: row {}", path.display(), k + 1))?;
+        let f = |i: usize| -> Option<f64> { r.get(i).and_then(|c| c.parse().ok()) };
+        let need = |i: usize| {
+            f(i).with_context(|| {
+                format!(
+                    "{}: row {}: column {i} is not a number",
+                    path.display(),
+                    k + 1
+                )
+            })
+        };
+        out.push(Strike {
+            run_id: r.get(0).unwrap_or("").to_string(),
+            file: r.get(1).unwrap_or("").to_string(),
+            strike: need(2)? as i64,
+            t0_s: need(3)?,
+            t_se_s: need(4)?,
+            pv_t0_psig: need(5)?,
+            t_pkh_s: need(6)?,
+            t_hp_s: f(8),
+            t_close_s: need(9)?,
+            t_hlc_s: f(10),
+            normal: r.get(11) == Some("normal"),
+            l_int_m: f(14),
+            e_p_j: f(15),
+            e_lint_j: f(16),
+            e_lmax_j: f(17),
+            e_lc_j: f(18),
+        });
+    }
+    Ok(out)
+}
+
+/// Read an analysis output directory.
+pub fn read_outputs(dir: &Path) -> Result<Vec<Run>> {
+    let strikes = parse_strikes(&dir.join("strikes.csv"))?;
+    let sp = dir.join("summary.json");
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(&sp).with_context(|| format!("{}: cannot read", sp.display()))?,
+    )
+    .with_context(|| format!("{}: not JSON", sp.display()))?;
+    let runs = summary["runs"].as_array().cloned().unwrap_or_default();
+    Ok(runs
+        .iter()
+        .map(|r| {
+            let id = r["run_id"].as_str().unwrap_or("").to_string();
+            Run {
+                strikes: strikes.iter().filter(|s| s.run_id == id).cloned().collect(),
+                ucs_mpa: r["ucs_mpa"].as_f64(),
+                mse_lint: r["mse_lint_mj_m3"].as_f64(),
+                mse_lmax: r["mse_lmax_mj_m3"].as_f64(),
+                id,
+            }
+        })
+        .collect())
+}
+
+/// A stretch of signals for drawing, times on the log's clock.
+struct Trace {
+    t: Vec<f64>,
+    pv: Vec<f64>,
+    ph: Vec<f64>,
+    lc: Option<Vec<f64>>,
+}
+
+fn trace(file: &str, ch: &Channels, from: f64, to: f64) -> Result<Trace> {
+    let (t0, (dt, pv, ph, lc)) = read_range(Path::new(file), ch, from, to)?;
+    let t = (0..pv.len()).map(|i| t0 + i as f64 * dt).collect();
+    Ok(Trace { t, pv, ph, lc })
+}
+
+const MAX_POINTS: usize = 4000;
+
+fn series(t: &[f64], v: &[f64], scale: f64, t_off: f64) -> Vec<(f64, f64)> {
+    let pts: Vec<(f64, f64)> = t
+        .iter()
+        .zip(v)
+        .filter(|(_, v)| v.is_finite())
+        .map(|(t, v)| (t - t_off, v * scale))
+        .collect();
+    super::decimate(&pts, MAX_POINTS)
+}
+
+fn norm(v: &[f64]) -> f64 {
+    let m = v
+        .iter()
+        .filter(|x| x.is_finite())
+        .fold(0.0f64, |a, x| a.max(x.abs()));
+    if m > 0.0 {
+        1.0 / m
+    } else {
+        1.0
+    }
+}
+
+struct Overview<'a> {
+    run: &'a str,
+    strikes: Vec<&'a Strike>,
+    tr: Trace,
+}
+
+impl Figure for Overview<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
+        let (t0, t1) = (
+            self.tr.t.first().copied().unwrap_or(0.0),
+            self.tr.t.last().copied().unwrap_or(1.0),
+        );
+        let tr = &self.tr;
+        let mut lines = vec![("p_v / max", &tr.pv, VENT), ("p_h / max", &tr.ph, HAMMER)];
+        if let Some(lc) = &tr.lc {
+            lines.push(("F_LC / max", lc, LOAD));
+        }
+        let (ylo, _) = span(
+            lines
+                .iter()
+                .flat_map(|(_, v, _)| {
+                    let k = norm(v);
+                    v.iter().map(move |x| x * k)
+                })
+                .chain([0.0]),
+            0.05,
+        );
+        let (ylo, yhi) = (ylo.min(-0.1), 1.15);
+        let mut chart = ChartBuilder::on(root)
+            .caption(
+                format!(
+                    "{}: strikes with detected start and end (normalised signals)",
+                    self.run
+                ),
+                (FONT, 26),
+            )
+            .margin(16)
+            .x_label_area_size(50)
+            .y_label_area_size(60)
+            .build_cartesian_2d(t0..t1, ylo..yhi)
+            .map_err(pe)?;
+        chart
+            .configure_mesh()
+            .x_desc("t (s)")
+            .y_desc("signal / max |signal|")
+            .label_style((FONT, 16))
+            .axis_desc_style((FONT, 18))
+            .draw()
+            .map_err(pe)?;
+        for s in &self.strikes {
+            chart
+                .draw_series(std::iter::once(Rectangle::new(
+                    [(s.t0_s, ylo), (s.t_se_s, yhi)],
+                    GREY.mix(0.12).filled(),
+                )))
+                .map_err(pe)?;
+            for (x, c) in [(s.t0_s, LOAD), (s.t_se_s, HAMMER)] {
+                chart
+                    .draw_series(LineSeries::new([(x, ylo), (x, yhi)], c.stroke_width(2)))
+                    .map_err(pe)?;
+            }
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    format!("{}", s.strike),
+                    (s.t0_s + 0.01 * (t1 - t0), 1.1),
+                    (FONT, 20),
+                )))
+                .map_err(pe)?;
+        }
+        for (name, v, c) in lines {
+            chart
+                .draw_series(LineSeries::new(
+                    series(&tr.t, v, norm(v), 0.0),
+                    c.stroke_width(2),
+                ))
+                .map_err(pe)?
+                .label(name)
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], c.stroke_width(3)));
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font((FONT, 16))
+            .position(SeriesLabelPosition::LowerRight)
+            .draw()
+            .map_err(pe)?;
+        Ok(())
+    }
+}
+
+struct Single<'a> {
+    run: &'a str,
+    s: &'a Strike,
+    tr: Trace,
+}
+
+impl Figure for Single<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
+        let s = self.s;
+        let tr = &self.tr;
+        let ms = |t: f64| (t - s.t0_s) * 1e3;
+        let (x0, x1) = (ms(tr.t[0]), ms(*tr.t.last().unwrap_or(&s.t_se_s)));
+        let (lo, hi) = span(tr.pv.iter().chain(&tr.ph).copied(), 0.08);
+        let class = if s.normal { "normal" } else { "abnormal" };
+        let mut chart = ChartBuilder::on(root)
+            .caption(
+                format!("{}: strike {} ({class}), events A-D", self.run, s.strike),
+                (FONT, 26),
+            )
+            .margin(16)
+            .x_label_area_size(50)
+            .y_label_area_size(70)
+            .build_cartesian_2d(x0..x1, lo..hi)
+            .map_err(pe)?;
+        chart
+            .configure_mesh()
+            .x_desc("t - t0 (ms)")
+            .y_desc("pressure (psig)")
+            .label_style((FONT, 16))
+            .axis_desc_style((FONT, 18))
+            .draw()
+            .map_err(pe)?;
+        for (name, v, c) in [("p_v", &tr.pv, VENT), ("p_h", &tr.ph, HAMMER)] {
+            chart
+                .draw_series(LineSeries::new(
+                    series(&tr.t, v, 1.0, s.t0_s)
+                        .into_iter()
+                        .map(|(t, y)| (t * 1e3, y)),
+                    c.stroke_width(2),
+                ))
+                .map_err(pe)?
+                .label(name)
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], c.stroke_width(3)));
+        }
+        let events = [
+            ("A valve opens", Some(0.0)),
+            ("B p_h peak", Some(s.t_pkh_s)),
+            ("C strike", s.t_hp_s),
+            ("D valve closes", Some(s.t_close_s)),
+        ];
+        for (k, (name, t)) in events.iter().enumerate() {
+            let Some(t) = t else { continue };
+            let x = t * 1e3;
+            chart
+                .draw_series(LineSeries::new(
+                    [(x, lo), (x, hi)],
+                    BLACK.mix(0.6).stroke_width(1),
+                ))
+                .map_err(pe)?;
+            let y = hi - (hi - lo) * (0.05 + 0.06 * k as f64);
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    name.to_string(),
+                    (x + 0.3, y),
+                    (FONT, 18),
+                )))
+                .map_err(pe)?;
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font((FONT, 16))
+            .position(SeriesLabelPosition::LowerRight)
+            .draw()
+            .map_err(pe)?;
+        Ok(())
+    }
+}
+
+struct Energy<'a> {
+    run: &'a Run,
+}
+
+impl Figure for Energy<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
+        let s = &self.run.strikes;
+        let ep: Vec<f64> = s.iter().filter_map(|x| x.e_p_j).collect();
+        let lint: Vec<f64> = s.iter().filter_map(|x| x.e_lint_j).collect();
+        let lmax: Vec<f64> = s.iter().filter_map(|x| x.e_lmax_j).collect();
+        let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+        histogram(
+            root,
+            &format!(
+                "{}: strike energy, normal strikes and all strikes under both bounds",
+                self.run.id
+            ),
+            "E (J)",
+            &[
+                ("E|L_max, all", &lmax, BOUND_LMAX),
+                ("E|L_int, all", &lint, BOUND_LINT),
+                ("E_p, normal", &ep, NORMAL),
+            ],
+            &[("mean E_p", mean(&ep), ALL)],
+        )
+    }
+}
+
+struct Parameters<'a> {
+    run: &'a Run,
+}
+
+impl Figure for Parameters<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
+        let s = &self.run.strikes;
+        let normal: Vec<&Strike> = s.iter().filter(|x| x.normal).collect();
+        let l_int: Vec<f64> = normal
+            .iter()
+            .filter_map(|x| x.l_int_m.map(|v| v * 1e3))
+            .collect();
+        let t_close: Vec<f64> = s.iter().map(|x| x.t_close_s * 1e3).collect();
+        let pv: Vec<f64> = s.iter().map(|x| x.pv_t0_psig).collect();
+        let t_hp: Vec<f64> = normal
+            .iter()
+            .filter_map(|x| x.t_hp_s.map(|v| v * 1e3))
+            .collect();
+        let panels = root.split_evenly((2, 2));
+        let id = &self.run.id;
+        histogram(
+            &panels[0],
+            &format!("{id}: L_int, normal"),
+            "L_int (mm)",
+            &[("normal", &l_int, NORMAL)],
+            &[],
+        )?;
+        histogram(
+            &panels[1],
+            &format!("{id}: t_close, all"),
+            "t_close (ms)",
+            &[("all", &t_close, ALL)],
+            &[],
+        )?;
+        histogram(
+            &panels[2],
+            &format!("{id}: p_v(t0), all"),
+            "p_v(t0) (psig)",
+            &[("all", &pv, VENT)],
+            &[],
+        )?;
+        histogram(
+            &panels[3],
+            &format!("{id}: t_hp, normal"),
+            "t_hp (ms)",
+            &[("normal", &t_hp, HAMMER)],
+            &[],
+        )?;
+        Ok(())
+    }
+}
+
+/// A scatter of (x, y) pairs against the identity line, and the histogram of y - x.
+struct Compare<'a> {
+    title: String,
+    x_desc: &'a str,
+    y_desc: &'a str,
+    d_desc: &'a str,
+    pairs: Vec<(f64, f64)>,
+}
+
+impl Figure for Compare<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
+        let panels = root.split_evenly((1, 2));
+        let (lo, hi) = span(self.pairs.iter().flat_map(|p| [p.0, p.1]), 0.05);
+        let mut chart = ChartBuilder::on(&panels[0])
+            .caption(&self.title, (FONT, 22))
+            .margin(12)
+            .x_label_area_size(48)
+            .y_label_area_size(70)
+            .build_cartesian_2d(lo..hi, lo..hi)
+            .map_err(pe)?;
+        chart
+            .configure_mesh()
+            .x_desc(self.x_desc)
+            .y_desc(self.y_desc)
+            .label_style((FONT, 16))
+            .axis_desc_style((FONT, 18))
+            .draw()
+            .map_err(pe)?;
+        chart
+            .draw_series(LineSeries::new([(lo, lo), (hi, hi)], GREY.stroke_width(2)))
+            .map_err(pe)?
+            .label("identity")
+            .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], GREY.stroke_width(2)));
+        chart
+            .draw_series(
+                self.pairs
+                    .iter()
+                    .map(|&(x, y)| Circle::new((x, y), 4, NORMAL.filled())),
+            )
+            .map_err(pe)?
+            .label(format!("{} strikes", self.pairs.len()))
+            .legend(|(x, y)| Circle::new((x + 10, y), 4, NORMAL.filled()));
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font((FONT, 16))
+            .position(SeriesLabelPosition::UpperLeft)
+            .draw()
+            .map_err(pe)?;
+        let d: Vec<f64> = self.pairs.iter().map(|p| p.1 - p.0).collect();
+        histogram(
+            &panels[1],
+            "difference",
+            self.d_desc,
+            &[("strikes", &d, ALL)],
+            &[],
+        )
+    }
+}
+
+struct MseUcs<'a> {
+    runs: Vec<&'a Run>,
+}
+
+impl Figure for MseUcs<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
+        let pts = |f: fn(&Run) -> Option<f64>| -> Vec<(f64, f64, String)> {
+            self.runs
+                .iter()
+                .filter_map(|r| Some((r.ucs_mpa?, f(r)?, r.id.clone())))
+                .collect()
+        };
+        let (a, b) = (pts(|r| r.mse_lint), pts(|r| r.mse_lmax));
+        let (x0, x1) = span(a.iter().chain(&b).map(|p| p.0).chain([0.0]), 0.15);
+        let (_, y1) = span(a.iter().chain(&b).map(|p| p.1).chain([0.0]), 0.15);
+        let mut chart = ChartBuilder::on(root)
+            .caption("MSE against the simulant's UCS", (FONT, 26))
+            .margin(16)
+            .x_label_area_size(50)
+            .y_label_area_size(70)
+            .build_cartesian_2d(x0.min(0.0)..x1, 0.0..y1)
+            .map_err(pe)?;
+        chart
+            .configure_mesh()
+            .x_desc("UCS (MPa)")
+            .y_desc("MSE (MJ/m^3)")
+            .label_style((FONT, 16))
+            .axis_desc_style((FONT, 18))
+            .draw()
+            .map_err(pe)?;
+        for (name, p, c) in [("MSE|L_int", &a, BOUND_LINT), ("MSE|L_max", &b, BOUND_LMAX)] {
+            chart
+                .draw_series(
+                    p.iter()
+                        .map(|(x, y, _)| Circle::new((*x, *y), 7, c.filled())),
+                )
+                .map_err(pe)?
+                .label(name)
+                .legend(move |(x, y)| Circle::new((x + 10, y), 6, c.filled()));
+            chart
+                .draw_series(
+                    p.iter()
+                        .map(|(x, y, id)| Text::new(id.clone(), (*x, *y), (FONT, 16))),
+                )
+                .map_err(pe)?;
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font((FONT, 16))
+            .position(SeriesLabelPosition::UpperLeft)
+            .draw()
+            .map_err(pe)?;
+        Ok(())
+    }
+}
+
+/// Write every figure of the output directory `dir` into `dir/plots/`; `channels` gives each
+/// run's channel mapping (by run id). Returns the files written.
+pub fn plot_dir(dir: &Path, channels: &dyn Fn(&str) -> Channels) -> Result<Vec<PathBuf>> {
+    let runs = read_outputs(dir)?;
+    let out = dir.join("plots");
+    std::fs::create_dir_all(&out).with_context(|| format!("{}: cannot create", out.display()))?;
+    let mut files = Vec::new();
+    for run in &runs {
+        let id = &run.id;
+        let ch = &channels(id);
+        let stem = |name: &str| out.join(format!("{id}_{name}"));
+        if let Some(first) = run.strikes.first() {
+            let shown: Vec<&Strike> = run
+                .strikes
+                .iter()
+                .filter(|s| s.file == first.file)
+                .take(7)
+                .collect();
+            let (a, b) = (
+                shown[0].t0_s - 0.1,
+                shown.last().map_or(first.t_se_s, |s| s.t_se_s) + 0.1,
+            );
+            let tr = trace(&first.file, ch, a, b)?;
+            if !tr.t.is_empty() {
+                files.extend(save(
+                    &Overview {
+                        run: id,
+                        strikes: shown,
+                        tr,
+                    },
+                    &stem("overview"),
+                )?);
+            }
+        }
+        for (normal, name) in [(true, "strike_normal"), (false, "strike_abnormal")] {
+            if let Some(s) = run.strikes.iter().find(|s| s.normal == normal) {
+                let tr = trace(&s.file, ch, s.t0_s - 0.01, s.t_se_s)?;
+                if !tr.t.is_empty() {
+                    files.extend(save(&Single { run: id, s, tr }, &stem(name))?);
+                }
+            }
+        }
+        if !run.strikes.is_empty() {
+            files.extend(save(&Energy { run }, &stem("energy"))?);
+            files.extend(save(&Parameters { run }, &stem("parameters"))?);
+        }
+        let lc: Vec<&Strike> = run
+            .strikes
+            .iter()
+            .filter(|s| s.normal && s.t_hlc_s.is_some() && s.e_lc_j.is_some())
+            .collect();
+        if !lc.is_empty() {
+            let t = Compare {
+                title: format!("{id}: strike time, load cell against pressure"),
+                x_desc: "t_hp (ms)",
+                y_desc: "t_hLC (ms)",
+                d_desc: "t_hLC - t_hp (ms)",
+                pairs: lc
+                    .iter()
+                    .filter_map(|s| Some((s.t_hp_s? * 1e3, s.t_hlc_s? * 1e3)))
+                    .collect(),
+            };
+            files.extend(save(&t, &stem("lc_strike_time"))?);
+            let e = Compare {
+                title: format!("{id}: strike energy, load cell against pressure"),
+                x_desc: "E_p (J)",
+                y_desc: "E_LC (J)",
+                d_desc: "E_LC - E_p (J)",
+                pairs: lc
+                    .iter()
+                    .filter_map(|s| Some((s.e_p_j?, s.e_lc_j?)))
+                    .collect(),
+            };
+            files.extend(save(&e, &stem("lc_energy"))?);
+        }
+    }
+    let with_ucs: Vec<&Run> = runs
+        .iter()
+        .filter(|r| r.ucs_mpa.is_some() && (r.mse_lint.is_some() || r.mse_lmax.is_some()))
+        .collect();
+    if !with_ucs.is_empty() {
+        files.extend(save(&MseUcs { runs: with_ucs }, &out.join("mse_vs_ucs"))?);
+    }
+    Ok(files)
+}
