@@ -22,7 +22,7 @@ use wip_analyze::record::{analyze_log, Class};
 
 use super::analyze::analysis_hammer;
 use super::analyze::file::read_whole;
-use super::analyze::manifest::{ChannelMap, Channels};
+use super::analyze::manifest::ChannelArgs;
 use super::analyze::summary::stats;
 
 /// Fit the hammer's viscous friction c2 from load-cell logs and print the error statistics.
@@ -37,32 +37,15 @@ pub struct Args {
     /// c2 used to pick the normal strikes, kg/s.
     #[arg(long, default_value_t = 1.75, value_name = "KG_S")]
     c2: f64,
-    /// Vent-pressure channel when it is not `p_vent_psig`.
-    #[arg(long, value_name = "NAME")]
-    vent: Option<String>,
-    /// Hammer-pressure channel when it is not `p_hammer_psig`.
-    #[arg(long, value_name = "NAME")]
-    hammer: Option<String>,
-    /// Load-cell channel when it is not `f_load_n`.
-    #[arg(long, value_name = "NAME")]
-    load: Option<String>,
+    #[command(flatten)]
+    channels: ChannelArgs,
     /// Print JSON.
     #[arg(long)]
     json: bool,
 }
 
 pub fn run(a: Args) -> Result<ExitCode> {
-    let map = |n: &Option<String>| {
-        n.as_ref().map(|name| ChannelMap {
-            name: Some(name.clone()),
-            unit: None,
-        })
-    };
-    let ch = Channels {
-        vent: map(&a.vent),
-        hammer: map(&a.hammer),
-        load: map(&a.load),
-    };
+    let ch = a.channels.channels();
     let cfg = AnalysisConfig::default();
     let select = analysis_hammer(a.c2)?;
     let mut logs = Vec::new();

@@ -7,7 +7,7 @@ use std::process::ExitCode;
 
 use anyhow::Result;
 
-use super::analyze::manifest::{self, ChannelMap, Channels};
+use super::analyze::manifest::{self, ChannelArgs};
 
 /// Draw the figures of a `wip analyze` output directory (PNG and SVG, into DIR/plots).
 #[derive(Debug, clap::Args)]
@@ -20,15 +20,8 @@ pub struct Args {
     /// The campaign manifest the directory came from (for its channel mappings).
     #[arg(long, value_name = "TOML")]
     manifest: Option<PathBuf>,
-    /// Vent-pressure channel when it is not `p_vent_psig`.
-    #[arg(long, value_name = "NAME")]
-    vent: Option<String>,
-    /// Hammer-pressure channel when it is not `p_hammer_psig`.
-    #[arg(long, value_name = "NAME")]
-    hammer: Option<String>,
-    /// Load-cell channel when it is not `f_load_n`.
-    #[arg(long, value_name = "NAME")]
-    load: Option<String>,
+    #[command(flatten)]
+    channels: ChannelArgs,
 }
 
 pub fn run(a: Args) -> Result<ExitCode> {
@@ -36,17 +29,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
         Some(m) => manifest::read(m)?,
         None => vec![],
     };
-    let map = |n: &Option<String>| {
-        n.as_ref().map(|name| ChannelMap {
-            name: Some(name.clone()),
-            unit: None,
-        })
-    };
-    let flags = Channels {
-        vent: map(&a.vent),
-        hammer: map(&a.hammer),
-        load: map(&a.load),
-    };
+    let flags = a.channels.channels();
     let files = crate::plot::analysis::plot_dir(&a.dir, &|id| {
         specs
             .iter()

@@ -25,7 +25,7 @@ use anyhow::{Context, Result};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::{histogram, pe, save, span, Figure, FONT};
+use super::{histogram, legend, mesh, pe, save, span, Figure, FONT};
 use super::{ALL, BOUND_LINT, BOUND_LMAX, GREY, HAMMER, LOAD, NORMAL, VENT};
 use crate::cmd::analyze::file::read_range;
 use crate::cmd::analyze::manifest::Channels;
@@ -204,14 +204,7 @@ impl Figure for Overview<'_> {
             .y_label_area_size(60)
             .build_cartesian_2d(t0..t1, ylo..yhi)
             .map_err(pe)?;
-        chart
-            .configure_mesh()
-            .x_desc("t (s)")
-            .y_desc("signal / max |signal|")
-            .label_style((FONT, 16))
-            .axis_desc_style((FONT, 18))
-            .draw()
-            .map_err(pe)?;
+        mesh(&mut chart, "t (s)", "signal / max |signal|")?;
         for s in &self.strikes {
             chart
                 .draw_series(std::iter::once(Rectangle::new(
@@ -242,14 +235,7 @@ impl Figure for Overview<'_> {
                 .label(name)
                 .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], c.stroke_width(3)));
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font((FONT, 16))
-            .position(SeriesLabelPosition::LowerRight)
-            .draw()
-            .map_err(pe)?;
+        legend(&mut chart, SeriesLabelPosition::LowerRight)?;
         Ok(())
     }
 }
@@ -278,14 +264,7 @@ impl Figure for Single<'_> {
             .y_label_area_size(70)
             .build_cartesian_2d(x0..x1, lo..hi)
             .map_err(pe)?;
-        chart
-            .configure_mesh()
-            .x_desc("t - t0 (ms)")
-            .y_desc("pressure (psig)")
-            .label_style((FONT, 16))
-            .axis_desc_style((FONT, 18))
-            .draw()
-            .map_err(pe)?;
+        mesh(&mut chart, "t - t0 (ms)", "pressure (psig)")?;
         for (name, v, c) in [("p_v", &tr.pv, VENT), ("p_h", &tr.ph, HAMMER)] {
             chart
                 .draw_series(LineSeries::new(
@@ -322,14 +301,7 @@ impl Figure for Single<'_> {
                 )))
                 .map_err(pe)?;
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font((FONT, 16))
-            .position(SeriesLabelPosition::LowerRight)
-            .draw()
-            .map_err(pe)?;
+        legend(&mut chart, SeriesLabelPosition::LowerRight)?;
         Ok(())
     }
 }
@@ -434,14 +406,7 @@ impl Figure for Compare<'_> {
             .y_label_area_size(70)
             .build_cartesian_2d(lo..hi, lo..hi)
             .map_err(pe)?;
-        chart
-            .configure_mesh()
-            .x_desc(self.x_desc)
-            .y_desc(self.y_desc)
-            .label_style((FONT, 16))
-            .axis_desc_style((FONT, 18))
-            .draw()
-            .map_err(pe)?;
+        mesh(&mut chart, self.x_desc, self.y_desc)?;
         chart
             .draw_series(LineSeries::new([(lo, lo), (hi, hi)], GREY.stroke_width(2)))
             .map_err(pe)?
@@ -456,14 +421,7 @@ impl Figure for Compare<'_> {
             .map_err(pe)?
             .label(format!("{} strikes", self.pairs.len()))
             .legend(|(x, y)| Circle::new((x + 10, y), 4, NORMAL.filled()));
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font((FONT, 16))
-            .position(SeriesLabelPosition::UpperLeft)
-            .draw()
-            .map_err(pe)?;
+        legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
         let d: Vec<f64> = self.pairs.iter().map(|p| p.1 - p.0).collect();
         histogram(
             &panels[1],
@@ -497,14 +455,7 @@ impl Figure for MseUcs<'_> {
             .y_label_area_size(70)
             .build_cartesian_2d(x0.min(0.0)..x1, 0.0..y1)
             .map_err(pe)?;
-        chart
-            .configure_mesh()
-            .x_desc("UCS (MPa)")
-            .y_desc("MSE (MJ/m^3)")
-            .label_style((FONT, 16))
-            .axis_desc_style((FONT, 18))
-            .draw()
-            .map_err(pe)?;
+        mesh(&mut chart, "UCS (MPa)", "MSE (MJ/m^3)")?;
         for (name, p, c) in [("MSE|L_int", &a, BOUND_LINT), ("MSE|L_max", &b, BOUND_LMAX)] {
             chart
                 .draw_series(
@@ -521,14 +472,7 @@ impl Figure for MseUcs<'_> {
                 )
                 .map_err(pe)?;
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font((FONT, 16))
-            .position(SeriesLabelPosition::UpperLeft)
-            .draw()
-            .map_err(pe)?;
+        legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
         Ok(())
     }
 }

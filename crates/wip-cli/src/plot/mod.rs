@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Once;
 
 use anyhow::{anyhow, Context, Result};
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
@@ -121,6 +122,37 @@ pub fn bins(v: &[f64], lo: f64, hi: f64, n: usize) -> Vec<(f64, f64, f64)> {
         .collect()
 }
 
+/// The axes: mesh, labels and their descriptions, in the figures' fonts.
+pub fn mesh<DB: DrawingBackend>(
+    chart: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    x_desc: impl Into<String>,
+    y_desc: impl Into<String>,
+) -> Result<()> {
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .label_style((FONT, 16))
+        .axis_desc_style((FONT, 18))
+        .draw()
+        .map_err(pe)
+}
+
+/// The series legend, boxed, at `pos`.
+pub fn legend<'a, DB: DrawingBackend + 'a>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    pos: SeriesLabelPosition,
+) -> Result<()> {
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font((FONT, 16))
+        .position(pos)
+        .draw()
+        .map_err(pe)
+}
+
 /// Draw a histogram of `v` on a prepared chart area, with a caption and axis labels.
 pub fn histogram<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
@@ -144,14 +176,7 @@ pub fn histogram<DB: DrawingBackend>(
         .y_label_area_size(60)
         .build_cartesian_2d(lo..hi, 0.0..top * 1.15)
         .map_err(pe)?;
-    chart
-        .configure_mesh()
-        .x_desc(x_desc)
-        .y_desc("strikes")
-        .label_style((FONT, 16))
-        .axis_desc_style((FONT, 18))
-        .draw()
-        .map_err(pe)?;
+    mesh(&mut chart, x_desc, "strikes")?;
     for ((name, _, colour), b) in series.iter().zip(&binned) {
         let c = *colour;
         chart
@@ -175,14 +200,7 @@ pub fn histogram<DB: DrawingBackend>(
             .label(format!("{name} = {x:.3}"))
             .legend(move |(a, b)| PathElement::new([(a, b), (a + 16, b)], colour.stroke_width(3)));
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font((FONT, 16))
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
-        .map_err(pe)?;
+    legend(&mut chart, SeriesLabelPosition::UpperRight)?;
     Ok(())
 }
 
@@ -196,7 +214,8 @@ mod tests {
         assert_eq!(span([], 0.1), (0.0, 1.0));
         assert_eq!(decimate(&[1, 2, 3, 4, 5], 2), vec![1, 4]);
         let b = bins(&[0.0, 0.5, 1.0, 9.9, f64::NAN], 0.0, 10.0, 10);
-        assert_eq!(b[0].2, 3.0);
-        assert_eq!(b[9].2, 1.0);
+        // Bins of width 1: 0.0 and 0.5 in the first, 1.0 in the second, 9.9 in the last.
+        assert_eq!((b[0].2, b[1].2, b[9].2), (2.0, 1.0, 1.0));
+        assert_eq!(b.iter().map(|x| x.2).sum::<f64>(), 4.0, "NaN is not counted");
     }
 }

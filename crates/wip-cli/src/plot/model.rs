@@ -8,7 +8,7 @@ use plotters::prelude::*;
 use wip_model::trace::Sample;
 use wip_model::PA_PER_PSI;
 
-use super::{pe, span, Figure, FONT};
+use super::{legend, mesh, pe, span, Figure, FONT};
 use super::{ALL, EXHAUST, HAMMER, LOAD, NORMAL, VENT};
 
 /// A simulated strike's trace.
@@ -48,14 +48,7 @@ impl Figure for StrikeTraces {
             .build_cartesian_2d(t0..t1, plo..phi)
             .map_err(pe)?
             .set_secondary_coord(t0..t1, flo..fhi);
-        chart
-            .configure_mesh()
-            .x_desc("t (ms)")
-            .y_desc("pressure (psig)")
-            .label_style((FONT, 16))
-            .axis_desc_style((FONT, 18))
-            .draw()
-            .map_err(pe)?;
+        mesh(&mut chart, "t (ms)", "pressure (psig)")?;
         chart
             .configure_secondary_axes()
             .y_desc("F_LC (N)")
@@ -82,14 +75,7 @@ impl Figure for StrikeTraces {
             .map_err(pe)?
             .label("F_LC (right axis)")
             .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], LOAD.stroke_width(3)));
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font((FONT, 16))
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(pe)?;
+        legend(&mut chart, SeriesLabelPosition::UpperRight)?;
         let v: Vec<f64> = s.iter().map(|x| x.ydot_m_s).collect();
         let e: Vec<f64> = v.iter().map(|v| 0.5 * self.m_h_kg * v * v).collect();
         let (vlo, vhi) = span(v.iter().copied(), 0.05);
@@ -103,14 +89,7 @@ impl Figure for StrikeTraces {
             .build_cartesian_2d(t0..t1, vlo..vhi)
             .map_err(pe)?
             .set_secondary_coord(t0..t1, 0.0..ehi);
-        chart
-            .configure_mesh()
-            .x_desc("t (ms)")
-            .y_desc("speed (m/s)")
-            .label_style((FONT, 16))
-            .axis_desc_style((FONT, 18))
-            .draw()
-            .map_err(pe)?;
+        mesh(&mut chart, "t (ms)", "speed (m/s)")?;
         chart
             .configure_secondary_axes()
             .y_desc("energy (J)")
@@ -147,14 +126,7 @@ impl Figure for StrikeTraces {
                 )))
                 .map_err(pe)?;
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font((FONT, 16))
-            .position(SeriesLabelPosition::UpperLeft)
-            .draw()
-            .map_err(pe)?;
+        legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
         Ok(())
     }
 }
@@ -230,14 +202,7 @@ fn loglog<DB: DrawingBackend>(
             .label(format!("fit {a:.4} x^{b:.3}"))
             .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.stroke_width(2)));
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font((FONT, 16))
-        .position(SeriesLabelPosition::UpperLeft)
-        .draw()
-        .map_err(pe)?;
+    legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
     Ok(())
 }
 

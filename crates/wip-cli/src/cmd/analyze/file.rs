@@ -371,9 +371,33 @@ impl Reader {
 }
 
 /// A stretch of a log for drawing: time of its first sample, sample period, vent and hammer
-/// pressure (psig), load-cell force (N). Gaps inside it are dropouts, as in the analysis.
+/// pressure (psig), load-cell force (N). Gaps inside it are dropouts, as in the analysis; it
+/// stops at a long gap.
 pub fn read_range(path: &Path, ch: &Channels, from_s: f64, to_s: f64) -> Result<(f64, WholeLog)> {
-    let mut r = Reader::open_range(path, ch, (Some(from_s), Some(to_s)))?;
+    let r = Reader::open_range(path, ch, (Some(from_s), Some(to_s)))?;
+    let (t0, log, _) = collect(r)?;
+    Ok((t0.unwrap_or(from_s), log))
+}
+
+/// A log in memory: sample period, vent and hammer pressure (psig), load-cell force (N).
+pub type WholeLog = (f64, Vec<f64>, Vec<f64>, Option<Vec<f64>>);
+
+/// A whole (short) log in memory, for the load-cell calibration. A gap longer than
+/// [`MAX_FILL_S`] is an error here.
+pub fn read_whole(path: &Path, ch: &Channels) -> Result<WholeLog> {
+    let (_, log, next) = collect(Reader::open(path, ch)?)?;
+    if let Some(t) = next {
+        bail!(
+            "{}: a gap longer than {MAX_FILL_S} s before t = {t} s; split the file",
+            path.display()
+        );
+    }
+    Ok(log)
+}
+
+/// The first segment of a reader's samples: its start time, the samples, and the start of the
+/// next segment if there is one.
+fn collect(mut r: Reader) -> Result<(Option<f64>, WholeLog, Option<f64>)> {
     let dt = 1.0 / r.rate_hz();
     let (mut pv, mut ph, mut lc) = (Vec::new(), Vec::new(), r.has_load().then(Vec::new));
     let mut t0 = None;
@@ -381,7 +405,7 @@ pub fn read_range(path: &Path, ch: &Channels, from_s: f64, to_s: f64) -> Result<
         match c {
             Chunk::Segment { t_start_s } => {
                 if t0.is_some() {
-                    break;
+                    return Ok((t0, (dt, pv, ph, lc), Some(t_start_s)));
                 }
                 t0 = Some(t_start_s);
             }
@@ -398,44 +422,7 @@ pub fn read_range(path: &Path, ch: &Channels, from_s: f64, to_s: f64) -> Result<
             }
         }
     }
-    Ok((t0.unwrap_or(from_s), (dt, pv, ph, lc)))
-}
-
-/// A log in memory: sample period, vent and hammer pressure (psig), load-cell force (N).
-pub type WholeLog = (f64, Vec<f64>, Vec<f64>, Option<Vec<f64>>);
-
-/// A whole (short) log in memory, for the load-cell calibration: sample period and the vent,
-/// hammer and load-cell samples (psig, N). A gap longer than [`MAX_FILL_S`] is an error here.
-pub fn read_whole(path: &Path, ch: &Channels) -> Result<WholeLog> {
-    let mut r = Reader::open(path, ch)?;
-    let dt = 1.0 / r.rate_hz();
-    let (mut pv, mut ph, mut lc) = (Vec::new(), Vec::new(), r.has_load().then(Vec::new));
-    let mut segments = 0;
-    while let Some(c) = r.next()? {
-        match c {
-            Chunk::Segment { t_start_s } => {
-                segments += 1;
-                if segments > 1 {
-                    bail!(
-                        "{}: a gap longer than {MAX_FILL_S} s before t = {t_start_s} s; split the file",
-                        path.display()
-                    );
-                }
-            }
-            Chunk::Data {
-                pv: v,
-                ph: h,
-                lc: l,
-            } => {
-                pv.extend(v);
-                ph.extend(h);
-                if let (Some(a), Some(b)) = (lc.as_mut(), l) {
-                    a.extend(b);
-                }
-            }
-        }
-    }
-    Ok((dt, pv, ph, lc))
+    Ok((t0, (dt, pv, ph, lc), None))
 }
 
 /// A segment's analysed strikes, in order, and its detector (for the non-overlap rule).

@@ -32,6 +32,37 @@ pub struct ChannelMap {
     pub unit: Option<String>,
 }
 
+/// Channel names from the command line, for logs that do not use the SPEC names.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct ChannelArgs {
+    /// Vent-pressure channel (column or topic) when it is not `p_vent_psig`.
+    #[arg(long, value_name = "NAME")]
+    pub vent: Option<String>,
+    /// Hammer-pressure channel when it is not `p_hammer_psig`.
+    #[arg(long, value_name = "NAME")]
+    pub hammer: Option<String>,
+    /// Load-cell channel when it is not `f_load_n` (optional; used when present).
+    #[arg(long, value_name = "NAME")]
+    pub load: Option<String>,
+}
+
+impl ChannelArgs {
+    /// As a mapping (names only; units stay the files').
+    pub fn channels(&self) -> Channels {
+        let map = |n: &Option<String>| {
+            n.as_ref().map(|name| ChannelMap {
+                name: Some(name.clone()),
+                unit: None,
+            })
+        };
+        Channels {
+            vent: map(&self.vent),
+            hammer: map(&self.hammer),
+            load: map(&self.load),
+        }
+    }
+}
+
 #[derive(Debug, Clone, Default, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Channels {

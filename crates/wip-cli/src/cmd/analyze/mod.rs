@@ -31,7 +31,7 @@ use crate::io::atomic::AtomicFile;
 use crate::io::table::{Cell, Kind, TableWriter};
 use crate::io::units::parse_length_m;
 use file::{analyse_file, FileOut};
-use manifest::{Channels, RunSpec};
+use manifest::{ChannelArgs, Channels, RunSpec};
 use progress::Progress;
 use summary::{markdown, summarise, Summary, Val};
 
@@ -67,15 +67,8 @@ pub struct Args {
     /// `window:30s` (the trailing 30 s, as a live system would).
     #[arg(long, default_value = "global", value_parser = parse_norm, value_name = "global|window:DUR")]
     norm: Norm,
-    /// Vent-pressure channel (column or topic) when it is not `p_vent_psig`.
-    #[arg(long, value_name = "NAME")]
-    vent: Option<String>,
-    /// Hammer-pressure channel when it is not `p_hammer_psig`.
-    #[arg(long, value_name = "NAME")]
-    hammer: Option<String>,
-    /// Load-cell channel when it is not `f_load_n` (optional; used when present).
-    #[arg(long, value_name = "NAME")]
-    load: Option<String>,
+    #[command(flatten)]
+    channels: ChannelArgs,
     /// Viscous friction of the hammer, kg/s (paper calibration 1.75; `wip calibrate` fits it).
     #[arg(long, default_value_t = 1.75, value_name = "KG_S")]
     c2: f64,
@@ -147,12 +140,6 @@ fn runs_of(a: &Args) -> Result<Vec<RunSpec>> {
             .file_stem()
             .map_or("run".into(), |s| s.to_string_lossy().into_owned())
     });
-    let map = |n: &Option<String>| {
-        n.as_ref().map(|name| manifest::ChannelMap {
-            name: Some(name.clone()),
-            unit: None,
-        })
-    };
     Ok(vec![RunSpec {
         id,
         files: a.files.clone(),
@@ -162,11 +149,7 @@ fn runs_of(a: &Args) -> Result<Vec<RunSpec>> {
         bit_od_m: a.bit_od,
         depth_m: a.depth,
         target_po_psig: a.po,
-        channels: Channels {
-            vent: map(&a.vent),
-            hammer: map(&a.hammer),
-            load: map(&a.load),
-        },
+        channels: a.channels.channels(),
     }])
 }
 
