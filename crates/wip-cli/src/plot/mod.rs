@@ -216,6 +216,10 @@ mod tests {
         let b = bins(&[0.0, 0.5, 1.0, 9.9, f64::NAN], 0.0, 10.0, 10);
         // Bins of width 1: 0.0 and 0.5 in the first, 1.0 in the second, 9.9 in the last.
         assert_eq!((b[0].2, b[1].2, b[9].2), (2.0, 1.0, 1.0));
-        assert_eq!(b.iter().map(|x| x.2).sum::<f64>(), 4.0, "NaN is not counted");
+        assert_eq!(
+            b.iter().map(|x| x.2).sum::<f64>(),
+            4.0,
+            "NaN is not counted"
+        );
     }
 }
