@@ -49,17 +49,9 @@ impl AtomicFile {
         &self.target
     }
 
-    pub fn commit_file(mut self, w: BufWriter<File>) -> Result<()> {
-        let file = w
-            .into_inner()
-            .map_err(|e| e.into_error())
-            .with_context(|| format!("{}: write failed", self.tmp.display()))?;
-        file.sync_all()
-            .with_context(|| format!("{}: sync failed", self.tmp.display()))?;
-        std::fs::rename(&self.tmp, &self.target)
-            .with_context(|| format!("{}: cannot rename into place", self.target.display()))?;
-        self.tmp = PathBuf::new();
-        Ok(())
+    /// Finish, sync and rename into place.
+    pub fn commit_file(self, w: BufWriter<File>) -> Result<()> {
+        self.stage_file(w)?.commit()
     }
 }
 
