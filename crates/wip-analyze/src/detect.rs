@@ -110,6 +110,65 @@ impl<'a> Part<'a> {
     }
 }
 
+/// The samples of a log held by a streaming reader: a stretch starting at log index `g0`,
+/// growing at its end and forgotten from its start. The one buffer behind
+/// [`crate::record::StrikeStream`] and `wip analyze`'s piece cutter.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Held {
+    pub pv: Vec<f64>,
+    pub ph: Vec<f64>,
+    pub lc: Option<Vec<f64>>,
+    /// Log index of the first held sample.
+    pub g0: usize,
+}
+
+impl Held {
+    pub fn new(with_load_cell: bool) -> Self {
+        Self {
+            lc: with_load_cell.then(Vec::new),
+            ..Default::default()
+        }
+    }
+
+    /// One past the last held sample, as an index of the log.
+    pub fn end(&self) -> usize {
+        self.g0 + self.pv.len()
+    }
+
+    /// Append samples (the load cell only if this buffer holds one).
+    pub fn push(&mut self, pv: &[f64], ph: &[f64], lc: Option<&[f64]>) {
+        self.pv.extend_from_slice(pv);
+        self.ph.extend_from_slice(ph);
+        if let (Some(b), Some(l)) = (self.lc.as_mut(), lc) {
+            b.extend_from_slice(l);
+        }
+    }
+
+    /// Forget the samples before log index `g` (nothing if `g` is at or before the start).
+    pub fn forget_before(&mut self, g: usize) {
+        let k = g.saturating_sub(self.g0).min(self.pv.len());
+        self.pv.drain(..k);
+        self.ph.drain(..k);
+        if let Some(l) = self.lc.as_mut() {
+            l.drain(..k);
+        }
+        self.g0 += k;
+    }
+
+    /// The held samples up to log index `end` as a [`Part`].
+    pub fn part(&self, end: usize, at_end: bool) -> Part<'_> {
+        let n = end.saturating_sub(self.g0).min(self.pv.len());
+        Part {
+            pv: &self.pv[..n],
+            ph: &self.ph[..n],
+            lc: self.lc.as_deref().map(|l| &l[..n]),
+            g0: self.g0,
+            at_start: self.g0 == 0,
+            at_end,
+        }
+    }
+}
+
 /// Largest finite `|dp_v/dt|` and `|d2p_v/dt2|` per block of samples (blocks aligned at the first
 /// sample of the log). Maxima are exact, so blocks seen by several parts merge exactly.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -348,7 +407,11 @@ impl Detector {
             return Ok(vec![]);
         }
         let (d1, d2) = self.derivs(part)?;
-        self.scales.update(part.g0, &d1, &d2, self.valid(part));
+        // Only the trailing window reads the per-block magnitudes; the global one was fixed by
+        // the first pass.
+        if matches!(self.cfg.norm, Norm::Trailing { .. }) {
+            self.scales.update(part.g0, &d1, &d2, self.valid(part));
+        }
         let global = match self.cfg.norm {
             Norm::Global => Some(self.global.ok_or(AnalyzeError::BadSignal(
                 "global normalisation needs the first pass (Detector::set_global)",

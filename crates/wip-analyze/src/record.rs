@@ -12,7 +12,7 @@
 //!   strike in the log, `E|L_int` is undefined (`None`).
 
 use crate::config::{AnalysisConfig, Norm};
-use crate::detect::{Candidate, Detector, Part, Scales};
+use crate::detect::{Candidate, Detector, Held, Part, Scales};
 use crate::events::strike_events;
 use crate::loadcell::{load_cell_strike, tare_n, F_THR};
 use crate::shoot::{energy_at_travel, shoot, Hammer};
@@ -302,11 +302,8 @@ pub struct StrikeStream {
     det: Detector,
     hammer: Hammer,
     t_start_s: f64,
-    pv: Vec<f64>,
-    ph: Vec<f64>,
-    lc: Option<Vec<f64>>,
-    /// Index in the log of the first buffered sample, and of the first `p_h` peak not yet owned.
-    g_base: usize,
+    held: Held,
+    /// Index in the log of the first `p_h` peak not yet owned.
     next_own: usize,
     run: Run,
 }
@@ -345,17 +342,14 @@ impl StrikeStream {
             det,
             hammer: *hammer,
             t_start_s,
-            pv: Vec::new(),
-            ph: Vec::new(),
-            lc: with_load_cell.then(Vec::new),
-            g_base: 0,
+            held: Held::new(with_load_cell),
             next_own: 0,
             run: Run::default(),
         })
     }
 
     fn end(&self) -> usize {
-        self.g_base + self.pv.len()
+        self.held.end()
     }
 
     /// Append a block (same length in every channel; `lc` iff built with a load cell) and
@@ -367,17 +361,16 @@ impl StrikeStream {
         lc: Option<&[f64]>,
     ) -> Result<&[StrikeRecord], AnalyzeError> {
         let n = pv.len();
-        if ph.len() != n || lc.is_some_and(|l| l.len() != n) || lc.is_some() != self.lc.is_some() {
+        if ph.len() != n
+            || lc.is_some_and(|l| l.len() != n)
+            || lc.is_some() != self.held.lc.is_some()
+        {
             return Err(AnalyzeError::LengthMismatch {
                 expected: n,
                 got: ph.len(),
             });
         }
-        self.pv.extend_from_slice(pv);
-        self.ph.extend_from_slice(ph);
-        if let (Some(buf), Some(l)) = (self.lc.as_mut(), lc) {
-            buf.extend_from_slice(l);
-        }
+        self.held.push(pv, ph, lc);
         let before = self.run.records.len();
         let (ahead, chunk) = (self.det.look_ahead(), stream_chunk(&self.det));
         while self.end().saturating_sub(ahead) >= self.next_own + chunk {
@@ -388,14 +381,7 @@ impl StrikeStream {
     }
 
     fn process(&mut self, own_end: usize, at_end: bool) -> Result<(), AnalyzeError> {
-        let part = Part {
-            pv: &self.pv,
-            ph: &self.ph,
-            lc: self.lc.as_deref(),
-            g0: self.g_base,
-            at_start: self.g_base == 0,
-            at_end,
-        };
+        let part = self.held.part(self.held.end(), at_end);
         let analysed = analyse_part(
             &mut self.det,
             &self.hammer,
@@ -406,23 +392,15 @@ impl StrikeStream {
         self.run.extend(&self.det, analysed);
         self.next_own = own_end;
         // Keep only the look-back before the next owned sample.
-        let keep_from = self.next_own.saturating_sub(self.det.look_back());
-        if keep_from > self.g_base {
-            let k = keep_from - self.g_base;
-            self.pv.drain(..k);
-            self.ph.drain(..k);
-            if let Some(l) = self.lc.as_mut() {
-                l.drain(..k);
-            }
-            self.g_base = keep_from;
-        }
-        self.det.forget_before(self.g_base);
+        self.held
+            .forget_before(self.next_own.saturating_sub(self.det.look_back()));
+        self.det.forget_before(self.held.g0);
         Ok(())
     }
 
     /// Samples held in the buffers now (the bounded state).
     pub fn buffered(&self) -> usize {
-        self.pv.len()
+        self.held.pv.len()
     }
 
     /// The end of the log: the last strikes, the `E|L_int` bounds and the totals.

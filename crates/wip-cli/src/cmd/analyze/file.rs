@@ -18,7 +18,7 @@ use std::sync::mpsc;
 
 use anyhow::{bail, Context, Result};
 use wip_analyze::config::AnalysisConfig;
-use wip_analyze::detect::{Detector, Part, Scales};
+use wip_analyze::detect::{Detector, Held, Scales};
 use wip_analyze::record::{analyse_part, Analysed, ScaleScan};
 use wip_analyze::shoot::Hammer;
 
@@ -539,22 +539,15 @@ fn scan(
 /// One piece of pass 2, owning its samples.
 struct Piece {
     seq: usize,
-    g0: usize,
-    at_start: bool,
+    data: Held,
     at_end: bool,
     own: std::ops::Range<usize>,
-    pv: Vec<f64>,
-    ph: Vec<f64>,
-    lc: Option<Vec<f64>>,
 }
 
-/// The samples of the current segment not yet handed out, and the pieces in flight.
+/// The samples of the current segment not yet handed out.
 struct Cutter {
     det: Detector,
-    pv: Vec<f64>,
-    ph: Vec<f64>,
-    lc: Option<Vec<f64>>,
-    g_base: usize,
+    held: Held,
     next_own: usize,
     seq: usize,
 }
@@ -563,25 +556,14 @@ impl Cutter {
     fn new(det: Detector, with_lc: bool) -> Self {
         Self {
             det,
-            pv: Vec::new(),
-            ph: Vec::new(),
-            lc: with_lc.then(Vec::new),
-            g_base: 0,
+            held: Held::new(with_lc),
             next_own: 0,
             seq: 0,
         }
     }
 
     fn end(&self) -> usize {
-        self.g_base + self.pv.len()
-    }
-
-    fn push(&mut self, pv: Vec<f64>, ph: Vec<f64>, lc: Option<Vec<f64>>) {
-        self.pv.extend(pv);
-        self.ph.extend(ph);
-        if let (Some(b), Some(l)) = (self.lc.as_mut(), lc) {
-            b.extend(l);
-        }
+        self.held.end()
     }
 
     /// The next piece if enough samples have arrived (or all remaining at the end).
@@ -602,28 +584,23 @@ impl Cutter {
         } else {
             return None;
         };
-        let data_end = if at_end { end } else { own_end + la };
-        let (a, b) = (self.g_base, data_end);
+        let part = self
+            .held
+            .part(if at_end { end } else { own_end + la }, at_end);
         let piece = Piece {
             seq: self.seq,
-            g0: a,
-            at_start: a == 0,
+            data: Held {
+                pv: part.pv.to_vec(),
+                ph: part.ph.to_vec(),
+                lc: part.lc.map(<[f64]>::to_vec),
+                g0: part.g0,
+            },
             at_end,
             own: self.next_own..own_end,
-            pv: self.pv[..b - a].to_vec(),
-            ph: self.ph[..b - a].to_vec(),
-            lc: self.lc.as_ref().map(|l| l[..b - a].to_vec()),
         };
         self.seq += 1;
         self.next_own = own_end;
-        let keep_from = self.next_own.saturating_sub(lb).max(self.g_base);
-        let k = keep_from - self.g_base;
-        self.pv.drain(..k);
-        self.ph.drain(..k);
-        if let Some(l) = self.lc.as_mut() {
-            l.drain(..k);
-        }
-        self.g_base = keep_from;
+        self.held.forget_before(self.next_own.saturating_sub(lb));
         Some(piece)
     }
 }
@@ -634,14 +611,7 @@ fn analyse_piece(
     p: &Piece,
     t_start_s: f64,
 ) -> Result<Vec<Analysed>, wip_analyze::AnalyzeError> {
-    let part = Part {
-        pv: &p.pv,
-        ph: &p.ph,
-        lc: p.lc.as_deref(),
-        g0: p.g0,
-        at_start: p.at_start,
-        at_end: p.at_end,
-    };
+    let part = p.data.part(p.data.end(), p.at_end);
     analyse_part(&mut det, hammer, &part, p.own.clone(), t_start_s)
 }
 
@@ -785,7 +755,7 @@ pub fn analyse_file(
                         samples += pv.len() as u64;
                         last_t = t_start_s + (c.end() + pv.len() - 1) as f64 * dt;
                         progress.samples(pv.len() as u64);
-                        c.push(pv, ph, lc);
+                        c.held.push(&pv, &ph, lc.as_deref());
                         while let Some(p) = c.cut(false) {
                             let det = c.det.clone();
                             d.send(p, &det, t_start_s);
