@@ -2,6 +2,8 @@
 
 use std::path::{Path, PathBuf};
 
+mod common;
+
 use assert_cmd::Command;
 
 fn wip() -> Command {
@@ -268,27 +270,13 @@ fn csv_errors_name_file_line_and_column() {
 fn foreign_mcap_is_refused() {
     let d = temp();
     let path = d.path().join("ros.mcap");
-    {
-        let f = std::io::BufWriter::new(std::fs::File::create(&path).unwrap());
-        let mut w = mcap::WriteOptions::new().profile("ros2").create(f).unwrap();
-        let schema = w
-            .add_schema("std_msgs/Float64", "ros2msg", b"float64 data")
-            .unwrap();
-        let ch = w
-            .add_channel(schema, "/wip/vent_pressure", "cdr", &Default::default())
-            .unwrap();
-        w.write_to_known_channel(
-            &mcap::records::MessageHeader {
-                channel_id: ch,
-                sequence: 0,
-                log_time: 0,
-                publish_time: 0,
-            },
-            &[0u8; 12],
-        )
-        .unwrap();
-        w.finish().unwrap();
-    }
+    common::one_message_mcap(
+        &path,
+        "ros2",
+        ("std_msgs/Float64", "ros2msg"),
+        "cdr",
+        &[0u8; 12],
+    );
     let r = run(&["convert", p(&path), p(&d.path().join("x.csv"))]);
     assert_eq!(r.code, 1);
     assert!(

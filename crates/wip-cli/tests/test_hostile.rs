@@ -3,6 +3,8 @@
 
 use std::path::{Path, PathBuf};
 
+mod common;
+
 use assert_cmd::Command;
 
 fn root() -> PathBuf {
@@ -447,28 +449,13 @@ fn truncated_and_damaged_mcap() {
 fn foreign_or_empty_mcap() {
     let d = tempfile::tempdir().unwrap();
     // A channel in another encoding.
-    let f = std::io::BufWriter::new(std::fs::File::create(d.path().join("cdr.mcap")).unwrap());
-    let mut w = mcap::WriteOptions::new()
-        .profile("wip.telemetry")
-        .create(f)
-        .unwrap();
-    let schema = w
-        .add_schema("wip.SampleBlock", "jsonschema", b"{}")
-        .unwrap();
-    let ch = w
-        .add_channel(schema, "/wip/vent_pressure", "cdr", &Default::default())
-        .unwrap();
-    w.write_to_known_channel(
-        &mcap::records::MessageHeader {
-            channel_id: ch,
-            sequence: 0,
-            log_time: 0,
-            publish_time: 0,
-        },
+    common::one_message_mcap(
+        &d.path().join("cdr.mcap"),
+        "wip.telemetry",
+        ("wip.SampleBlock", "jsonschema"),
+        "cdr",
         b"\x00\x01",
-    )
-    .unwrap();
-    w.finish().unwrap();
+    );
     let o = analyze_in(d.path(), &["cdr.mcap"]);
     assert_eq!(o.code, Some(1));
     assert!(o.stderr.contains("channel `/wip/vent_pressure` has schema `wip.SampleBlock` (jsonschema) and encoding `cdr`; the `wip.telemetry` profile needs schema `wip.SampleBlock` with json messages"), "{}", o.stderr);
