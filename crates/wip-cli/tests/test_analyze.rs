@@ -393,3 +393,22 @@ fn calibrate_fits_c2_on_the_load_cell_log() {
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("no load-cell channel"));
 }
+
+/// The trailing-window normalisation through the CLI's pieces: thread-independent, and on the
+/// rock log the same strikes as the global one (as the library's test finds on whole arrays).
+#[test]
+fn trailing_window_normalisation() {
+    let d = tempfile::tempdir().unwrap();
+    let mut tables = Vec::new();
+    for (n, norm) in [("1", "window:30s"), ("2", "window:30s"), ("2", "global")] {
+        let out = d.path().join(format!("{n}{norm}").replace(':', "_"));
+        let o = analyze(
+            &["testdata/rock1k.csv", "--threads", n, "--norm", norm],
+            &out,
+        );
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        tables.push(std::fs::read_to_string(out.join("strikes.csv")).unwrap());
+    }
+    assert_eq!(tables[0], tables[1]);
+    assert_eq!(tables[1], tables[2]);
+}

@@ -737,12 +737,14 @@ pub fn analyse_file(
                             seg_pieces.push((c.det, seg_start..next_seq));
                         }
                         let mut det = Detector::new(dt, cfg)?;
-                        let seg_scales = scales
-                            .get(seg_pieces.len())
-                            .cloned()
-                            .unwrap_or_else(|| det.new_scales());
                         det.set_global(&global);
-                        det.set_scales(seg_scales);
+                        // Only the trailing window reads the per-block magnitudes; without
+                        // them each piece's detector clone stays small.
+                        if matches!(cfg.norm, wip_analyze::config::Norm::Trailing { .. }) {
+                            if let Some(s) = scales.get(seg_pieces.len()) {
+                                det.set_scales(s.clone());
+                            }
+                        }
                         t_start_s = t;
                         first_t.get_or_insert(t);
                         let mut c = Cutter::new(det, has_load);
