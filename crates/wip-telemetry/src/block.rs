@@ -1,21 +1,25 @@
 //! Telemetry in memory: channels, aligned multi-channel sample blocks, and what a reader saw.
 //!
-//! A file's channels share one sample clock (SPEC §3: the DAQ samples every sensor at one rate):
+//! A file's channels share one sample clock (the DAQ samples every sensor at one rate):
 //! a [`Block`] is a run of consecutive samples of every channel, `values[c][i]` the sample `i` of
 //! channel `c` at `t0_ns + i * period_ns`, NaN for a dropout (`null` in MCAP, an empty cell in
 //! CSV). Values stay in their file's unit ([`Channel::unit`]).
 
 use std::collections::VecDeque;
 
-use anyhow::{bail, Result};
+use std::path::Path;
 
-/// Samples per block: about 1000 samples or 50 ms, whichever is shorter (SPEC §3.3).
+use crate::error::{AlignError, ChannelError, Result};
+
+/// Samples per block: about 1000 samples or 50 ms, whichever is shorter (the `wip.telemetry`
+/// profile's block size).
 pub fn block_len(period_ns: u64) -> usize {
     let by_time = (50_000_000 / period_ns.max(1)) as usize;
     by_time.clamp(1, 1000)
 }
 
-/// The SPEC §3.1 channel a column or topic carries, if any.
+/// The drill channel a column or topic carries, if any: vent pressure, hammer pressure, load-cell
+/// force.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Role {
     Vent,
@@ -67,7 +71,7 @@ pub struct Channel {
 }
 
 impl Channel {
-    /// A channel known by its CSV column name: SPEC topics for the SPEC columns, `/wip/<name>`
+    /// A channel known by its CSV column name: the standard topics for the standard columns, `/wip/<name>`
     /// otherwise; unit from the name's suffix.
     pub fn from_column(name: &str) -> Self {
         let topic =
@@ -95,10 +99,10 @@ impl Header {
         1e9 / self.period_ns as f64
     }
 
-    /// Index of the channel carrying `role`: by SPEC column name or topic, or by the name given
+    /// Index of the channel carrying `role`: by its standard column name or topic, or by the name given
     /// in `mapping` (a column name or a topic). A clear error names what was looked for and what
     /// the file has.
-    pub fn role_index(&self, role: Role, mapping: Option<&str>) -> Result<usize> {
+    pub fn role_index(&self, role: Role, mapping: Option<&str>) -> Result<usize, ChannelError> {
         let found = match mapping {
             Some(m) => self
                 .channels
@@ -115,11 +119,11 @@ impl Header {
                 |m| format!("`{m}`"),
             );
             let have: Vec<&str> = self.channels.iter().map(|c| c.name.as_str()).collect();
-            anyhow::anyhow!(
-                "missing {} channel: no {wanted} (the file has {})",
-                role.label(),
-                have.join(", ")
-            )
+            ChannelError::Missing {
+                role: role.label(),
+                wanted,
+                have: have.join(", "),
+            }
         })
     }
 }
@@ -172,6 +176,8 @@ pub trait BlockSource {
     fn header(&self) -> &Header;
     /// The next block; `Ok(None)` at the end. After an error the source yields nothing more.
     fn next_block(&mut self) -> Result<Option<Block>>;
+    /// The file being read.
+    fn path(&self) -> &Path;
     fn report(&self) -> &ReadReport;
     /// Bytes of the file consumed so far (for progress; approximate).
     fn bytes_read(&self) -> u64 {
@@ -212,7 +218,7 @@ impl Aligner {
     }
 
     /// Add a run of samples of channel `c` starting at `t0_ns`.
-    pub fn push(&mut self, c: usize, t0_ns: i64, values: &[f64]) -> Result<()> {
+    pub fn push(&mut self, c: usize, t0_ns: i64, values: &[f64]) -> Result<(), AlignError> {
         let p = self.period_ns as i64;
         // After a gap that is not a whole number of periods (CSV files can have them), the
         // grid restarts at the first block past the gap, once everything before it is out.
@@ -231,11 +237,15 @@ impl Aligner {
         let origin = *self.t_origin_ns.get_or_insert(t0_ns);
         let rel = t0_ns - origin;
         if rel.rem_euclid(p) != 0 {
-            bail!("block at t = {t0_ns} ns is off the sample grid (period {p} ns, first sample at {origin} ns)");
+            return Err(AlignError::OffGrid {
+                t0_ns,
+                period_ns: p,
+                origin_ns: origin,
+            });
         }
         let idx = rel.div_euclid(p);
         if self.ends[c].is_some_and(|e| idx < e) {
-            bail!("block at t = {t0_ns} ns overlaps or precedes the previous block of its channel");
+            return Err(AlignError::Overlap { t0_ns });
         }
         // Samples before the emit point are already out (a channel that starts early).
         let skip = (self.emit - idx).clamp(0, values.len() as i64) as usize;

@@ -1,4 +1,4 @@
-//! Atomic file output (SPEC §6): everything is written to a temporary file beside the target
+//! Atomic file output: everything is written to a temporary file beside the target
 //! and renamed over it only when complete, so an interrupted or failed run leaves either the
 //! previous file or the new one, never half of one.
 
@@ -6,7 +6,7 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
+use crate::error::{ErrorKind, Position, Result, TelemetryError};
 
 /// A file being written; [`AtomicFile::commit`] makes it visible under its final name.
 /// Dropped without commit, the temporary file is removed.
@@ -22,16 +22,15 @@ impl AtomicFile {
             .parent()
             .filter(|p| !p.as_os_str().is_empty())
             .unwrap_or(Path::new("."));
-        let name = target
-            .file_name()
-            .with_context(|| format!("{}: not a file path", target.display()))?;
+        let name = target.file_name().ok_or_else(|| {
+            TelemetryError::new(target, Position::File, ErrorKind::NotAFilePath)
+        })?;
         let tmp = dir.join(format!(
             ".{}.tmp-{}",
             name.to_string_lossy(),
             std::process::id()
         ));
-        let file =
-            File::create(&tmp).with_context(|| format!("{}: cannot create", tmp.display()))?;
+        let file = File::create(&tmp).map_err(|e| TelemetryError::io(&tmp, "cannot create", e))?;
         Ok(Self {
             target: target.to_path_buf(),
             tmp,
@@ -66,7 +65,7 @@ pub struct Staged {
 impl Staged {
     pub fn commit(mut self) -> Result<()> {
         std::fs::rename(&self.tmp, &self.target)
-            .with_context(|| format!("{}: cannot rename into place", self.target.display()))?;
+            .map_err(|e| TelemetryError::io(&self.target, "cannot rename into place", e))?;
         self.tmp = PathBuf::new();
         Ok(())
     }
@@ -85,10 +84,9 @@ impl AtomicFile {
     pub fn stage_file(mut self, w: BufWriter<File>) -> Result<Staged> {
         let file = w
             .into_inner()
-            .map_err(|e| e.into_error())
-            .with_context(|| format!("{}: write failed", self.tmp.display()))?;
+            .map_err(|e| TelemetryError::io(&self.tmp, "write failed", e.into_error()))?;
         file.sync_all()
-            .with_context(|| format!("{}: sync failed", self.tmp.display()))?;
+            .map_err(|e| TelemetryError::io(&self.tmp, "sync failed", e))?;
         Ok(self.staged())
     }
 
@@ -96,7 +94,7 @@ impl AtomicFile {
     pub fn stage_synced(mut self, handle: &File) -> Result<Staged> {
         handle
             .sync_all()
-            .with_context(|| format!("{}: sync failed", self.tmp.display()))?;
+            .map_err(|e| TelemetryError::io(&self.tmp, "sync failed", e))?;
         Ok(self.staged())
     }
 
@@ -141,18 +139,18 @@ mod tests {
     use super::*;
     use std::io::Write;
 
-    fn write_all(target: &Path, bytes: &[u8]) -> Result<()> {
-        let mut f = AtomicFile::create(target)?;
+    fn write_all(target: &Path, bytes: &[u8]) {
+        let mut f = AtomicFile::create(target).unwrap();
         let mut w = f.take();
-        w.write_all(bytes)?;
-        f.commit_file(w)
+        w.write_all(bytes).unwrap();
+        f.commit_file(w).unwrap()
     }
 
     #[test]
     fn uncommitted_file_leaves_previous_content() {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("a.csv");
-        write_all(&p, b"old").unwrap();
+        write_all(&p, b"old");
         {
             let mut f = AtomicFile::create(&p).unwrap();
             let mut w = f.take();
@@ -166,7 +164,7 @@ mod tests {
             1,
             "temporary file removed"
         );
-        write_all(&p, b"new").unwrap();
+        write_all(&p, b"new");
         assert_eq!(std::fs::read(&p).unwrap(), b"new");
     }
 }

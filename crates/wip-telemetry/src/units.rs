@@ -1,4 +1,4 @@
-//! Units at the edge (SPEC §3.1): pressures in psig, psia, psi, kPa, bar, Pa; forces in N, lbf.
+//! Units at the edge: pressures in psig, psia, psi, kPa, bar, Pa; forces in N, lbf.
 //! Values travel through `wip` in their file's unit (so conversions between formats are
 //! bit-exact) and are converted to SI (gauge Pa, N) only where numbers are computed.
 //!
@@ -6,9 +6,10 @@
 //! convention of the paper's logs); `psia` is absolute and is made gauge with
 //! `p_atm = 101352.9 Pa` (`tab:parametersTable`).
 
-use anyhow::{bail, Result};
+use crate::error::ChannelError;
 
-pub const PA_PER_PSI: f64 = wip_model::PA_PER_PSI;
+/// Pascal per psi, exact by the definitions of the pound-force and the inch.
+pub const PA_PER_PSI: f64 = 6_894.757_293_168_361;
 pub const P_ATM_PA: f64 = 101_352.9;
 pub const N_PER_LBF: f64 = 4.448_221_615_260_5;
 
@@ -20,7 +21,7 @@ pub enum Quantity {
 }
 
 /// Multiply-and-offset to SI: `si = (x + offset) * scale`; pressure SI is gauge Pa.
-pub fn si_factor(unit: &str) -> Result<(Quantity, f64, f64)> {
+pub fn si_factor(unit: &str) -> Result<(Quantity, f64, f64), ChannelError> {
     Ok(match unit.trim().to_ascii_lowercase().as_str() {
         "psig" | "psi" => (Quantity::Pressure, PA_PER_PSI, 0.0),
         "psia" => (Quantity::Pressure, PA_PER_PSI, -P_ATM_PA / PA_PER_PSI),
@@ -30,7 +31,9 @@ pub fn si_factor(unit: &str) -> Result<(Quantity, f64, f64)> {
         "n" => (Quantity::Force, 1.0, 0.0),
         "lbf" => (Quantity::Force, N_PER_LBF, 0.0),
         other => {
-            bail!("unknown unit `{other}` (pressure: psig, psia, psi, kPa, bar, Pa; force: N, lbf)")
+            return Err(ChannelError::UnknownUnit {
+                unit: other.to_string(),
+            })
         }
     })
 }

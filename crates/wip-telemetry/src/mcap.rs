@@ -1,4 +1,4 @@
-//! MCAP telemetry, profile `wip.telemetry` (SPEC §3.3).
+//! MCAP telemetry, profile `wip.telemetry` (`docs/mcap-profile.md`).
 //!
 //! * One channel per sensor, message encoding `json`, schema `wip.SampleBlock` (jsonschema):
 //!   `{"timestamp": {"sec", "nsec"}, "sample_period_ns", "values": [number|null]}`; `timestamp`
@@ -19,13 +19,13 @@ use std::fs::File;
 use std::io::{BufReader, BufWriter, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 
-use anyhow::{bail, Context, Result};
+use crate::error::{ErrorKind, Position, Result, TelemetryError};
 use mcap::records::{MessageHeader, Metadata, Record};
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use serde::Deserialize;
 
-use super::atomic::AtomicFile;
-use super::telemetry::{block_len, Aligner, Block, BlockSource, Channel, Header, ReadReport, Role};
+use crate::atomic::AtomicFile;
+use crate::block::{block_len, Aligner, Block, BlockSource, Channel, Header, ReadReport, Role};
 
 pub const PROFILE: &str = "wip.telemetry";
 pub const SCHEMA_NAME: &str = "wip.SampleBlock";
@@ -49,14 +49,20 @@ impl McapSink {
     pub fn create(path: &Path, header: &Header) -> Result<Self> {
         let mut file = AtomicFile::create(path)?;
         let w = file.take();
-        let ctx = || format!("{}: cannot write MCAP", path.display());
+        let ctx = |e: mcap::McapError| {
+            TelemetryError::new(
+                path,
+                Position::File,
+                ErrorKind::Write(format!("cannot write MCAP: {e}")),
+            )
+        };
         let mut writer = mcap::WriteOptions::new()
             .profile(PROFILE)
             .library(format!("wip {}", env!("CARGO_PKG_VERSION")))
             .compression(Some(mcap::Compression::Zstd))
             .chunk_size(Some(1 << 20))
             .create(w)
-            .with_context(ctx)?;
+            .map_err(ctx)?;
         if !header.comments.is_empty() {
             let metadata = header
                 .comments
@@ -69,11 +75,11 @@ impl McapSink {
                     name: COMMENTS.into(),
                     metadata,
                 })
-                .with_context(ctx)?;
+                .map_err(ctx)?;
         }
         let schema = writer
             .add_schema(SCHEMA_NAME, "jsonschema", SCHEMA_JSON.as_bytes())
-            .with_context(ctx)?;
+            .map_err(ctx)?;
         let mut ids = Vec::new();
         for ch in &header.channels {
             let mut meta = BTreeMap::new();
@@ -87,7 +93,7 @@ impl McapSink {
             ids.push(
                 writer
                     .add_channel(schema, &ch.topic, "json", &meta)
-                    .with_context(ctx)?,
+                    .map_err(ctx)?,
             );
         }
         let n = ids.len();
@@ -103,20 +109,15 @@ impl McapSink {
 
     pub fn write_block(&mut self, b: &Block) -> Result<()> {
         use std::fmt::Write as _;
+        let target = self.file.target();
+        let err = |kind| TelemetryError::new(target, Position::File, kind);
         if b.t0_ns < 0 {
-            bail!(
-                "{}: MCAP times start at 0; block at {} ns",
-                self.file.target().display(),
-                b.t0_ns
-            );
+            return Err(err(ErrorKind::NegativeTime { t0_ns: b.t0_ns }));
         }
         let t = b.t0_ns as u64;
         let (sec, nsec) = (t / 1_000_000_000, t % 1_000_000_000);
         if sec > u32::MAX as u64 {
-            bail!(
-                "{}: time {sec} s does not fit the profile's u32 seconds",
-                self.file.target().display()
-            );
+            return Err(err(ErrorKind::TimeTooLarge { sec }));
         }
         for (c, values) in b.values.iter().enumerate() {
             self.buf.clear();
@@ -144,7 +145,7 @@ impl McapSink {
             };
             self.writer
                 .write_to_known_channel(&header, self.buf.as_bytes())
-                .with_context(|| format!("{}: MCAP write failed", self.file.target().display()))?;
+                .map_err(|e| err(ErrorKind::Write(format!("MCAP write failed: {e}"))))?;
             self.seq[c] += 1;
         }
         Ok(())
@@ -153,10 +154,13 @@ impl McapSink {
     /// Write the summary, indexes and footer (explicitly: the crate's Drop swallows errors) and
     /// move the file into place.
     pub fn finish(mut self) -> Result<()> {
-        let target = self.file.target().display().to_string();
-        self.writer
-            .finish()
-            .with_context(|| format!("{target}: cannot finish MCAP"))?;
+        self.writer.finish().map_err(|e| {
+            TelemetryError::new(
+                self.file.target(),
+                Position::File,
+                ErrorKind::Write(format!("cannot finish MCAP: {e}")),
+            )
+        })?;
         let w = self.writer.into_inner();
         self.file.commit_file(w)
     }
@@ -220,14 +224,15 @@ pub struct McapSource {
     from_ns: Option<i64>,
     to_ns: Option<i64>,
     eof: bool,
-    error: Option<anyhow::Error>,
+    error: Option<TelemetryError>,
     done: bool,
 }
 
 impl McapSource {
     /// Open a file; `range_s` keeps only samples with `from <= t <= to`.
     pub fn open(path: &Path, range_s: (Option<f64>, Option<f64>)) -> Result<Self> {
-        let mut f = File::open(path).with_context(|| format!("{}: cannot open", path.display()))?;
+        let open = || File::open(path).map_err(|e| TelemetryError::io(path, "cannot open", e));
+        let mut f = open()?;
         let mut start = 0u64;
         let from_ns = range_s.0.map(|s| (s * 1e9).round() as i64);
         let to_ns = range_s.1.map(|s| (s * 1e9).round() as i64);
@@ -244,10 +249,7 @@ impl McapSource {
             .with_skip_start_magic(skip_magic);
         let mut src = Self {
             path: path.to_path_buf(),
-            file: BufReader::with_capacity(
-                1 << 20,
-                File::open(path).with_context(|| format!("{}: cannot open", path.display()))?,
-            ),
+            file: BufReader::with_capacity(1 << 20, open()?),
             reader: LinearReader::new_with_options(opts),
             offset: 0,
             schemas: HashMap::new(),
@@ -273,15 +275,16 @@ impl McapSource {
             src.read_summary_definitions(&mut f)?;
             src.file
                 .seek(SeekFrom::Start(start))
-                .with_context(|| format!("{}: seek failed", path.display()))?;
+                .map_err(|e| TelemetryError::io(path, "seek failed", e))?;
             src.offset = start;
         }
         src.discover()?;
         Ok(src)
     }
 
-    fn loc(&self) -> String {
-        format!("{} (byte {})", self.path.display(), self.offset)
+    /// An error at the current read position.
+    fn err(&self, kind: ErrorKind) -> TelemetryError {
+        TelemetryError::new(&self.path, Position::Byte(self.offset), kind)
     }
 
     /// Pull records until the next message (or the end); defines schemas and channels on the way.
@@ -296,14 +299,14 @@ impl McapSource {
             };
             match event {
                 Err(e) => {
-                    let what = match &e {
+                    let kind = match &e {
                         mcap::McapError::UnexpectedEof | mcap::McapError::UnexpectedEoc => {
-                            "the file ends in the middle of a record (truncated)".to_string()
+                            ErrorKind::Truncated
                         }
-                        other => other.to_string(),
+                        other => ErrorKind::Mcap(other.to_string()),
                     };
                     self.eof = true;
-                    bail!("{}: {what}", self.loc());
+                    return Err(self.err(kind));
                 }
                 Ok(LinearReadEvent::ReadRequest(n)) => {
                     let buf = self.reader.insert(n.max(64 << 10));
@@ -313,10 +316,7 @@ impl McapSource {
                             Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
                             Err(e) => {
                                 self.eof = true;
-                                return Err(anyhow::anyhow!(
-                                    "{}: read failed: {e}",
-                                    self.path.display()
-                                ));
+                                return Err(TelemetryError::io(&self.path, "read failed", e));
                             }
                         }
                     };
@@ -326,18 +326,18 @@ impl McapSource {
                 Ok(LinearReadEvent::Record { data, opcode }) => {
                     let rec = match mcap::parse_record(opcode, data) {
                         Ok(r) => r.into_owned(),
-                        Err(e) => {
-                            let e = e.to_string();
-                            bail!("{}: bad record: {e}", self.loc())
-                        }
+                        Err(e) => return Err(self.err(ErrorKind::BadRecord(e.to_string()))),
                     };
                     match rec {
                         Record::Header(h) if !h.profile.is_empty() && h.profile != PROFILE => {
-                            bail!(
-                                "{}: profile `{}` is not `{PROFILE}`",
-                                self.path.display(),
-                                h.profile
-                            );
+                            return Err(TelemetryError::new(
+                                &self.path,
+                                Position::File,
+                                ErrorKind::WrongProfile {
+                                    found: h.profile,
+                                    expected: PROFILE,
+                                },
+                            ));
                         }
                         Record::Schema { header, .. } => {
                             self.schemas
@@ -361,37 +361,35 @@ impl McapSource {
     }
 
     fn decode(&self, h: &MessageHeader, data: &[u8]) -> Result<Msg> {
-        let ch = self.channels.get(&h.channel_id).with_context(|| {
-            format!(
-                "{}: message on undefined channel {}",
-                self.loc(),
-                h.channel_id
-            )
+        let ch = self.channels.get(&h.channel_id).ok_or_else(|| {
+            self.err(ErrorKind::UndefinedChannel {
+                channel_id: h.channel_id,
+            })
         })?;
         let (sname, senc) = self.schemas.get(&ch.schema_id).cloned().unwrap_or_default();
         if sname != SCHEMA_NAME || ch.encoding != "json" {
-            bail!(
-                "{}: channel `{}` has schema `{sname}` ({senc}) and encoding `{}`; the `{PROFILE}` profile needs schema `{SCHEMA_NAME}` with json messages",
-                self.loc(),
-                ch.topic,
-                ch.encoding
-            );
+            return Err(self.err(ErrorKind::WrongSchema {
+                topic: ch.topic.clone(),
+                schema: sname,
+                schema_encoding: senc,
+                message_encoding: ch.encoding.clone(),
+                profile: PROFILE,
+                schema_name: SCHEMA_NAME,
+            }));
         }
         let m: SampleBlockMsg = serde_json::from_slice(data).map_err(|e| {
-            anyhow::anyhow!(
-                "{}: channel `{}` message {}: not a {SCHEMA_NAME}: {e}",
-                self.loc(),
-                ch.topic,
-                h.sequence
-            )
+            self.err(ErrorKind::BadMessage {
+                topic: ch.topic.clone(),
+                sequence: h.sequence,
+                schema_name: SCHEMA_NAME,
+                detail: e.to_string(),
+            })
         })?;
         if m.timestamp.nsec >= 1_000_000_000 || m.sample_period_ns == 0 {
-            bail!(
-                "{}: channel `{}` message {}: bad timestamp or sample period",
-                self.loc(),
-                ch.topic,
-                h.sequence
-            );
+            return Err(self.err(ErrorKind::BadTimestamp {
+                topic: ch.topic.clone(),
+                sequence: h.sequence,
+            }));
         }
         let t0 = m.timestamp.sec as i64 * 1_000_000_000 + m.timestamp.nsec as i64;
         Ok(Msg {
@@ -433,7 +431,11 @@ impl McapSource {
             }
         }
         if seen.is_empty() {
-            bail!("{}: no messages", self.path.display());
+            return Err(TelemetryError::new(
+                &self.path,
+                Position::File,
+                ErrorKind::NoMessages,
+            ));
         }
         let mut chans: Vec<(u16, Channel)> = seen
             .iter()
@@ -477,16 +479,20 @@ impl McapSource {
 
     fn feed(&mut self, m: Msg) -> Result<()> {
         let Some(&c) = self.order.get(&m.channel) else {
-            bail!(
-                "{}: channel `{}` first appears after the start of the file",
-                self.loc(),
-                self.channels
+            return Err(self.err(ErrorKind::LateChannel {
+                topic: self
+                    .channels
                     .get(&m.channel)
                     .map_or("?", |c| c.topic.as_str())
-            );
+                    .to_string(),
+            }));
         };
         if m.period_ns != self.header.period_ns {
-            bail!("{}: channel `{}` has sample period {} ns, the file {} ns (one sample clock per file)", self.loc(), self.header.channels[c].topic, m.period_ns, self.header.period_ns);
+            return Err(self.err(ErrorKind::PeriodMismatch {
+                topic: self.header.channels[c].topic.clone(),
+                period_ns: m.period_ns,
+                file_period_ns: self.header.period_ns,
+            }));
         }
         if let Some(&last) = self.last_seq.get(&m.channel) {
             if m.sequence > last.wrapping_add(1) {
@@ -508,13 +514,12 @@ impl McapSource {
             vals = &vals[..keep];
         }
         if !vals.is_empty() {
-            self.aligner.push(c, t0, vals).with_context(|| {
-                format!(
-                    "{}: channel `{}`",
-                    self.loc(),
-                    self.header.channels[c].topic
-                )
-            })?;
+            if let Err(error) = self.aligner.push(c, t0, vals) {
+                return Err(self.err(ErrorKind::Align {
+                    topic: self.header.channels[c].topic.clone(),
+                    error,
+                }));
+            }
         }
         Ok(())
     }
@@ -615,6 +620,10 @@ impl BlockSource for McapSource {
 
     fn report(&self) -> &ReadReport {
         &self.aligner.report
+    }
+
+    fn path(&self) -> &Path {
+        &self.path
     }
 
     fn bytes_read(&self) -> u64 {

@@ -1,4 +1,4 @@
-//! CSV telemetry (SPEC §3.2): `#` comment lines, a header row, then one row per sample with
+//! CSV telemetry: `#` comment lines, a header row, then one row per sample with
 //! the time column `t_s` first or anywhere.
 //!
 //! Metadata conventions (written by `wip`, read back exactly):
@@ -16,10 +16,9 @@ use std::fs::File;
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
 
-use anyhow::{bail, Context, Result};
-
-use super::atomic::AtomicFile;
-use super::telemetry::{block_len, Block, BlockSource, Channel, Gap, Header, ReadReport};
+use crate::atomic::AtomicFile;
+use crate::block::{block_len, Block, BlockSource, Channel, Gap, Header, ReadReport};
+use crate::error::{ErrorKind, Position, Result, TelemetryError};
 
 pub const TIME_COLUMN: &str = "t_s";
 const CHANNEL_TAG: &str = "wip.channel:";
@@ -77,12 +76,40 @@ impl<R: std::io::Read> std::io::Read for LineLimit<R> {
                 if self.since_newline > MAX_LINE {
                     return Err(std::io::Error::new(
                         std::io::ErrorKind::InvalidData,
-                        format!("line {} is longer than {MAX_LINE} bytes", self.line),
+                        LineTooLong(self.line),
                     ));
                 }
             }
         }
         Ok(n)
+    }
+}
+
+/// The payload of the I/O error [`LineLimit`] raises, so that the reader can report it as
+/// [`ErrorKind::LineTooLong`].
+#[derive(Debug)]
+struct LineTooLong(u64);
+
+impl std::fmt::Display for LineTooLong {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "line {} is longer than {MAX_LINE} bytes", self.0)
+    }
+}
+
+impl std::error::Error for LineTooLong {}
+
+/// An I/O error of `path`, or [`ErrorKind::LineTooLong`] if [`LineLimit`] raised it.
+fn read_error(path: &Path, e: std::io::Error) -> TelemetryError {
+    match e.get_ref().and_then(|i| i.downcast_ref::<LineTooLong>()) {
+        Some(LineTooLong(line)) => TelemetryError::new(
+            path,
+            Position::File,
+            ErrorKind::LineTooLong {
+                line: *line,
+                limit: MAX_LINE,
+            },
+        ),
+        None => TelemetryError::io(path, "read failed", e),
     }
 }
 
@@ -104,7 +131,7 @@ pub struct CsvSource {
     /// Where the next block starts on the grid when it continues the previous one.
     grid_next: Option<i64>,
     /// An error found after samples that are still to be delivered.
-    error: Option<anyhow::Error>,
+    error: Option<TelemetryError>,
     record: csv::ByteRecord,
     done: bool,
     from_ns: Option<i64>,
@@ -123,7 +150,7 @@ enum Follows {
 impl CsvSource {
     /// Open keeping only rows with `from <= t_s <= to`.
     pub fn open_range(path: &Path, range_s: (Option<f64>, Option<f64>)) -> Result<Self> {
-        let file = File::open(path).with_context(|| format!("{}: cannot open", path.display()))?;
+        let file = File::open(path).map_err(|e| TelemetryError::io(path, "cannot open", e))?;
         let mut br = BufReader::with_capacity(1 << 20, LineLimit::new(file));
         let mut comments = Vec::new();
         let mut metas = Vec::new();
@@ -132,14 +159,9 @@ impl CsvSource {
         // Comment preamble, then the header row.
         let header_row = loop {
             line.clear();
-            let n = br.read_line(&mut line).with_context(|| {
-                format!("{}: read failed at line {}", path.display(), line_no + 1)
-            })?;
+            let n = br.read_line(&mut line).map_err(|e| read_error(path, e))?;
             if n == 0 {
-                bail!(
-                    "{}: no header row (the file is empty or has only comments)",
-                    path.display()
-                );
+                return Err(TelemetryError::new(path, Position::File, ErrorKind::NoHeader));
             }
             line_no += 1;
             let l = line.trim_end_matches(['\n', '\r']);
@@ -160,16 +182,16 @@ impl CsvSource {
             .split(',')
             .map(|s| s.trim().trim_matches('"').to_string())
             .collect();
-        let time_col = names
-            .iter()
-            .position(|n| n == TIME_COLUMN)
-            .with_context(|| {
-                format!(
-                    "{}:{line_no}: no `{TIME_COLUMN}` column in the header ({})",
-                    path.display(),
-                    names.join(", ")
-                )
-            })?;
+        let time_col = names.iter().position(|n| n == TIME_COLUMN).ok_or_else(|| {
+            TelemetryError::new(
+                path,
+                Position::Line(line_no),
+                ErrorKind::NoTimeColumn {
+                    time_column: TIME_COLUMN,
+                    columns: names.join(", "),
+                },
+            )
+        })?;
         let mut channels = Vec::new();
         let mut value_cols = Vec::new();
         for (i, n) in names.iter().enumerate() {
@@ -177,7 +199,11 @@ impl CsvSource {
                 continue;
             }
             if n.is_empty() {
-                bail!("{}:{line_no}: column {} has no name", path.display(), i + 1);
+                return Err(TelemetryError::new(
+                    path,
+                    Position::Line(line_no),
+                    ErrorKind::UnnamedColumn { column: i + 1 },
+                ));
             }
             let mut ch = Channel::from_column(n);
             if let Some((_, kv)) = metas.iter().find(|(name, _)| name == n) {
@@ -226,25 +252,38 @@ impl CsvSource {
             (Some(a), Some(b)) => {
                 let dt = b.0 - a.0;
                 if dt <= 0 {
-                    bail!(
-                        "{}:{}: time {} s does not increase",
-                        src.path.display(),
+                    return Err(src.err(
                         b.2,
-                        b.0 as f64 * 1e-9
-                    );
+                        ErrorKind::TimeNotIncreasing {
+                            t_s: b.0 as f64 * 1e-9,
+                        },
+                    ));
                 }
                 src.header.period_ns = dt as u64;
                 src.block_len = block_len(dt as u64);
                 src.ahead = Some(a);
                 src.pending_second = Some(b);
             }
-            (Some(_), None) => bail!(
-                "{}: one sample only; a sample rate needs at least two rows",
-                src.path.display()
-            ),
-            _ => bail!("{}: header only, no samples", src.path.display()),
+            (Some(_), None) => {
+                return Err(TelemetryError::new(
+                    path,
+                    Position::File,
+                    ErrorKind::OneSample,
+                ))
+            }
+            _ => {
+                return Err(TelemetryError::new(
+                    path,
+                    Position::File,
+                    ErrorKind::HeaderOnly,
+                ))
+            }
         }
         Ok(src)
+    }
+
+    fn err(&self, line: u64, kind: ErrorKind) -> TelemetryError {
+        TelemetryError::new(&self.path, Position::Line(line), kind)
     }
 
     /// Next data row: (time ns, values, file line).
@@ -253,13 +292,17 @@ impl CsvSource {
             return Ok(Some(r));
         }
         loop {
-            let more = self.rdr.read_byte_record(&mut self.record).map_err(|e| {
-                if matches!(e.kind(), csv::ErrorKind::Io(_)) {
-                    return anyhow::anyhow!("{}: {e}", self.path.display());
-                }
-                let line = e.position().map_or(0, |p| p.line()) + self.header_line;
-                anyhow::anyhow!("{}:{line}: {e}", self.path.display())
-            })?;
+            let more = self
+                .rdr
+                .read_byte_record(&mut self.record)
+                .map_err(|e| {
+                    let line = e.position().map_or(0, |p| p.line()) + self.header_line;
+                    let text = e.to_string();
+                    match e.into_kind() {
+                        csv::ErrorKind::Io(io) => read_error(&self.path, io),
+                        _ => self.err(line, ErrorKind::Csv(text)),
+                    }
+                })?;
             if !more {
                 return Ok(None);
             }
@@ -277,37 +320,43 @@ impl CsvSource {
             }
             let ncols = self.value_cols.len() + 1;
             if self.record.len() != ncols {
-                bail!(
-                    "{}:{line}: expected {ncols} fields, found {}",
-                    self.path.display(),
-                    self.record.len()
-                );
+                return Err(self.err(
+                    line,
+                    ErrorKind::FieldCount {
+                        expected: ncols,
+                        found: self.record.len(),
+                    },
+                ));
             }
             let t_raw = self.record.get(self.time_col).unwrap_or_default();
             let t = parse_cell(t_raw)
                 .filter(|t| t.is_finite())
-                .with_context(|| {
-                    format!(
-                        "{}:{line}: time `{}` is not a number",
-                        self.path.display(),
-                        String::from_utf8_lossy(t_raw)
+                .ok_or_else(|| {
+                    self.err(
+                        line,
+                        ErrorKind::BadTime {
+                            text: String::from_utf8_lossy(t_raw).into_owned(),
+                        },
                     )
                 })?;
             let t_ns = (t * 1e9).round();
             if t_ns.abs() >= 9.0e18 {
-                bail!("{}:{line}: time {t} s is out of range", self.path.display());
+                return Err(self.err(line, ErrorKind::TimeOutOfRange { t_s: t }));
             }
             let mut vals = Vec::with_capacity(self.value_cols.len());
             for (k, &c) in self.value_cols.iter().enumerate() {
                 let raw = self.record.get(c).unwrap_or_default();
                 match parse_cell(raw) {
                     Some(v) => vals.push(v),
-                    None => bail!(
-                        "{}:{line}: column `{}`: `{}` is not a number",
-                        self.path.display(),
-                        self.header.channels[k].name,
-                        String::from_utf8_lossy(raw)
-                    ),
+                    None => {
+                        return Err(self.err(
+                            line,
+                            ErrorKind::BadCell {
+                                column: self.header.channels[k].name.clone(),
+                                text: String::from_utf8_lossy(raw).into_owned(),
+                            },
+                        ))
+                    }
                 }
             }
             let t_ns = t_ns as i64;
@@ -329,6 +378,10 @@ impl BlockSource for CsvSource {
 
     fn report(&self) -> &ReadReport {
         &self.report
+    }
+
+    fn path(&self) -> &Path {
+        &self.path
     }
 
     fn bytes_read(&self) -> u64 {
@@ -406,22 +459,22 @@ impl CsvSource {
         let p = self.header.period_ns as i64;
         let dt = row.0 - last_t;
         if dt <= 0 {
-            bail!(
-                "{}:{}: time {} s does not increase (previous {} s)",
-                self.path.display(),
+            return Err(self.err(
                 row.2,
-                row.0 as f64 * 1e-9,
-                last_t as f64 * 1e-9
-            );
+                ErrorKind::TimeGoesBack {
+                    t_s: row.0 as f64 * 1e-9,
+                    previous_s: last_t as f64 * 1e-9,
+                },
+            ));
         }
         if 4 * dt < 3 * p {
-            bail!(
-                "{}:{}: sample interval {} s is shorter than the file's {} s (a rate change or a duplicated row)",
-                self.path.display(),
+            return Err(self.err(
                 row.2,
-                dt as f64 * 1e-9,
-                p as f64 * 1e-9
-            );
+                ErrorKind::ShortInterval {
+                    dt_s: dt as f64 * 1e-9,
+                    period_s: p as f64 * 1e-9,
+                },
+            ));
         }
         Ok(if 4 * dt > 5 * p {
             Follows::AfterGap
@@ -443,7 +496,7 @@ impl CsvSink {
     pub fn create(path: &Path, header: &Header) -> Result<Self> {
         let mut file = AtomicFile::create(path)?;
         let mut w = file.take();
-        let io = |e: std::io::Error| anyhow::anyhow!("{}: write failed: {e}", path.display());
+        let io = |e: std::io::Error| TelemetryError::io(path, "write failed", e);
         for c in &header.comments {
             writeln!(w, "# {c}").map_err(io)?;
         }
@@ -486,7 +539,7 @@ impl CsvSink {
             self.line.push('\n');
             self.w
                 .write_all(self.line.as_bytes())
-                .with_context(|| format!("{}: write failed", self.file.target().display()))?;
+                .map_err(|e| TelemetryError::io(self.file.target(), "write failed", e))?;
         }
         Ok(())
     }

@@ -1,0 +1,214 @@
+//! Errors of the telemetry readers and writers: what went wrong ([`ErrorKind`]), in which file,
+//! and where in it ([`Position`]: a line of a CSV file, a byte offset of an MCAP file).
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+use thiserror::Error;
+
+/// Where in a file an error was found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Position {
+    /// The file as a whole (it cannot be opened, it has no samples, ...).
+    File,
+    /// A line of a text file, 1-based.
+    Line(u64),
+    /// A byte offset of a binary file.
+    Byte(u64),
+}
+
+/// A telemetry error: the file, the position in it, and what is wrong. Displays as
+/// `path:line: what`, `path (byte N): what` or `path: what`; an I/O failure keeps its
+/// [`std::io::Error`] as the [`std::error::Error::source`].
+#[derive(Debug)]
+pub struct TelemetryError {
+    pub path: PathBuf,
+    pub at: Position,
+    pub kind: ErrorKind,
+}
+
+impl TelemetryError {
+    pub fn new(path: &Path, at: Position, kind: ErrorKind) -> Self {
+        Self {
+            path: path.to_path_buf(),
+            at,
+            kind,
+        }
+    }
+
+    /// An I/O failure of `op` ("cannot open", "read failed", ...) on `path`.
+    pub fn io(path: &Path, op: &'static str, source: std::io::Error) -> Self {
+        Self::new(path, Position::File, ErrorKind::Io { op, source })
+    }
+}
+
+impl fmt::Display for TelemetryError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let p = self.path.display();
+        match self.at {
+            Position::File => write!(f, "{p}: {}", self.kind),
+            Position::Line(l) => write!(f, "{p}:{l}: {}", self.kind),
+            Position::Byte(b) => write!(f, "{p} (byte {b}): {}", self.kind),
+        }
+    }
+}
+
+impl std::error::Error for TelemetryError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match &self.kind {
+            ErrorKind::Io { source, .. } => Some(source),
+            _ => None,
+        }
+    }
+}
+
+/// What is wrong with a telemetry file. Numbers and names are kept so that a caller can act on
+/// them; the `Display` text is the message `wip` prints.
+#[derive(Debug, Error)]
+#[non_exhaustive]
+pub enum ErrorKind {
+    /// The operating system refused (the source error says why).
+    #[error("{op}")]
+    Io {
+        op: &'static str,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("unknown telemetry format (use .csv or .mcap)")]
+    UnknownFormat,
+    #[error("not a file path")]
+    NotAFilePath,
+
+    // CSV
+    #[error("no header row (the file is empty or has only comments)")]
+    NoHeader,
+    #[error("no `{time_column}` column in the header ({columns})")]
+    NoTimeColumn {
+        time_column: &'static str,
+        columns: String,
+    },
+    #[error("column {column} has no name")]
+    UnnamedColumn { column: usize },
+    #[error("line {line} is longer than {limit} bytes")]
+    LineTooLong { line: u64, limit: usize },
+    #[error("expected {expected} fields, found {found}")]
+    FieldCount { expected: usize, found: usize },
+    #[error("time `{text}` is not a number")]
+    BadTime { text: String },
+    #[error("time {t_s} s is out of range")]
+    TimeOutOfRange { t_s: f64 },
+    #[error("column `{column}`: `{text}` is not a number")]
+    BadCell { column: String, text: String },
+    /// A CSV syntax error (unbalanced quotes, invalid UTF-8 in a field, ...).
+    #[error("{0}")]
+    Csv(String),
+    #[error("time {t_s} s does not increase")]
+    TimeNotIncreasing { t_s: f64 },
+    #[error("time {t_s} s does not increase (previous {previous_s} s)")]
+    TimeGoesBack { t_s: f64, previous_s: f64 },
+    #[error("sample interval {dt_s} s is shorter than the file's {period_s} s (a rate change or a duplicated row)")]
+    ShortInterval { dt_s: f64, period_s: f64 },
+    #[error("one sample only; a sample rate needs at least two rows")]
+    OneSample,
+    #[error("header only, no samples")]
+    HeaderOnly,
+    #[error("no column `{name}` (the table has {columns})")]
+    NoColumn { name: String, columns: String },
+
+    // MCAP
+    #[error("the file ends in the middle of a record (truncated)")]
+    Truncated,
+    /// A record the MCAP library refused (bad CRC, bad opcode, a record over the length limit).
+    #[error("{0}")]
+    Mcap(String),
+    #[error("bad record: {0}")]
+    BadRecord(String),
+    #[error("profile `{found}` is not `{expected}`")]
+    WrongProfile {
+        found: String,
+        expected: &'static str,
+    },
+    #[error("message on undefined channel {channel_id}")]
+    UndefinedChannel { channel_id: u16 },
+    #[error("channel `{topic}` has schema `{schema}` ({schema_encoding}) and encoding `{message_encoding}`; the `{profile}` profile needs schema `{schema_name}` with json messages")]
+    WrongSchema {
+        topic: String,
+        schema: String,
+        schema_encoding: String,
+        message_encoding: String,
+        profile: &'static str,
+        schema_name: &'static str,
+    },
+    #[error("channel `{topic}` message {sequence}: not a {schema_name}: {detail}")]
+    BadMessage {
+        topic: String,
+        sequence: u32,
+        schema_name: &'static str,
+        detail: String,
+    },
+    #[error("channel `{topic}` message {sequence}: bad timestamp or sample period")]
+    BadTimestamp { topic: String, sequence: u32 },
+    #[error("no messages")]
+    NoMessages,
+    #[error("channel `{topic}` first appears after the start of the file")]
+    LateChannel { topic: String },
+    #[error("channel `{topic}` has sample period {period_ns} ns, the file {file_period_ns} ns (one sample clock per file)")]
+    PeriodMismatch {
+        topic: String,
+        period_ns: u64,
+        file_period_ns: u64,
+    },
+    #[error("channel `{topic}`: {error}")]
+    Align { topic: String, error: AlignError },
+
+    // Writing
+    #[error("write failed: {0}")]
+    Write(String),
+    #[error("MCAP times start at 0; block at {t0_ns} ns")]
+    NegativeTime { t0_ns: i64 },
+    #[error("time {sec} s does not fit the profile's u32 seconds")]
+    TimeTooLarge { sec: u64 },
+}
+
+/// A block that does not fit the sample grid of the blocks before it.
+#[derive(Debug, Clone, PartialEq, Eq, Error)]
+#[non_exhaustive]
+pub enum AlignError {
+    #[error("block at t = {t0_ns} ns is off the sample grid (period {period_ns} ns, first sample at {origin_ns} ns)")]
+    OffGrid {
+        t0_ns: i64,
+        period_ns: i64,
+        origin_ns: i64,
+    },
+    #[error("block at t = {t0_ns} ns overlaps or precedes the previous block of its channel")]
+    Overlap { t0_ns: i64 },
+}
+
+/// A channel that a mapping asks for and the file does not have, or has in the wrong unit.
+#[derive(Debug, Clone, PartialEq, Eq, Error)]
+#[non_exhaustive]
+pub enum ChannelError {
+    #[error("missing {role} channel: no {wanted} (the file has {have})")]
+    Missing {
+        role: &'static str,
+        wanted: String,
+        have: String,
+    },
+    #[error("unknown unit `{unit}` (pressure: psig, psia, psi, kPa, bar, Pa; force: N, lbf)")]
+    UnknownUnit { unit: String },
+    #[error("{role} channel `{name}`: {error}")]
+    Unit {
+        role: &'static str,
+        name: String,
+        error: Box<ChannelError>,
+    },
+    #[error("{role} channel `{name}` has unit `{unit}`, not a {wanted}")]
+    WrongQuantity {
+        role: &'static str,
+        name: String,
+        unit: String,
+        wanted: &'static str,
+    },
+}
+
+pub type Result<T, E = TelemetryError> = std::result::Result<T, E>;
