@@ -413,7 +413,7 @@ impl Detector {
             self.scales.update(part.g0, &d1, &d2, self.valid(part));
         }
         let global = match self.cfg.norm {
-            Norm::Global => Some(self.global.ok_or(AnalyzeError::BadSignal(
+            Norm::Global => Some(self.global.ok_or(AnalyzeError::Misuse(
                 "global normalisation needs the first pass (Detector::set_global)",
             ))?),
             Norm::Trailing { .. } => None,

@@ -1,7 +1,7 @@
 //! Per-strike records of a log: detection, events, shooting, classification and the abnormal
-//! bounds (SPEC §4.4–4.9, §4.11), on whole arrays.
+//! bounds, on whole arrays ([`analyze_log`]) and on parts of a log ([`analyse_part`]).
 //!
-//! * Normal (SPEC §4.8): events in order `t0 < t_pkh < t_hp < t_close <= t_se`, and the shooting
+//! * Normal: events in order `t0 < t_pkh < t_hp < t_close <= t_se`, and the shooting
 //!   converges with `0 <= y0` and `L_int <= L_max`. Otherwise abnormal, with the first failed
 //!   condition as the reason.
 //! * Normal strikes: `E|L_int = E|L_max = E_p`.
@@ -12,7 +12,7 @@
 //!   strike in the log, `E|L_int` is undefined (`None`).
 
 use crate::config::{AnalysisConfig, Norm};
-use crate::detect::{Candidate, Detector, Held, Part, Scales};
+use crate::detect::{Candidate, Detector, Part, Scales};
 use crate::events::strike_events;
 use crate::loadcell::{load_cell_strike, tare_n, F_THR};
 use crate::shoot::{energy_at_travel, shoot, Hammer};
@@ -21,11 +21,73 @@ use crate::AnalyzeError;
 /// Pascal per psi.
 const PA_PER_PSI: f64 = wip_model::PA_PER_PSI;
 
-/// Normal or abnormal (SPEC §4.8).
+/// Normal or abnormal.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Class {
     Normal,
     Abnormal,
+}
+
+impl Class {
+    /// As written in the strike table.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Class::Normal => "normal",
+            Class::Abnormal => "abnormal",
+        }
+    }
+}
+
+/// The first condition of a normal strike that an abnormal one fails.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[non_exhaustive]
+pub enum AbnormalReason {
+    /// The filtered `d2p_h/dt2` has no decisive peak after the `p_h` peak: no `t_hp`.
+    NoImpactPeak,
+    /// `t_pkh < t_hp < t_close` fails.
+    EventsOutOfOrder,
+    /// The hammer pressure cannot drive the shooting (a dropout, too short).
+    UnusablePressure,
+    /// `alg:y0_iterative` did not converge.
+    NotConverged,
+    NegativeY0,
+    TravelBeyondLmax,
+}
+
+impl AbnormalReason {
+    pub const ALL: [AbnormalReason; 6] = [
+        AbnormalReason::NoImpactPeak,
+        AbnormalReason::EventsOutOfOrder,
+        AbnormalReason::UnusablePressure,
+        AbnormalReason::NotConverged,
+        AbnormalReason::NegativeY0,
+        AbnormalReason::TravelBeyondLmax,
+    ];
+
+    /// As written in the strike table's `reason` column.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            AbnormalReason::NoImpactPeak => "no decisive d2p_h/dt2 peak after the p_h peak",
+            AbnormalReason::EventsOutOfOrder => {
+                "events out of order (t_pkh < t_hp < t_close fails)"
+            }
+            AbnormalReason::UnusablePressure => "hammer pressure unusable for the shooting",
+            AbnormalReason::NotConverged => "shooting did not converge",
+            AbnormalReason::NegativeY0 => "shooting gives y0 < 0",
+            AbnormalReason::TravelBeyondLmax => "shooting gives L_int > L_max",
+        }
+    }
+
+    /// The reason written as `text`, if it is one.
+    pub fn parse(text: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|r| r.as_str() == text)
+    }
+}
+
+impl std::fmt::Display for AbnormalReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
 }
 
 /// One analysed strike. Times after `t0` unless named otherwise.
@@ -43,7 +105,7 @@ pub struct StrikeRecord {
     pub t_hlc_s: Option<f64>,
     pub class: Class,
     /// Why a strike is abnormal.
-    pub reason: Option<&'static str>,
+    pub reason: Option<AbnormalReason>,
     pub y0_m: Option<f64>,
     pub l_int_m: Option<f64>,
     pub e_p_j: Option<f64>,
@@ -53,7 +115,7 @@ pub struct StrikeRecord {
     pub shoot_iters: Option<usize>,
 }
 
-/// Run totals of `eq:MSE`'s numerators (SPEC §4.11).
+/// Run totals of `eq:MSE`'s numerators.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Totals {
     pub n_total: usize,
@@ -134,15 +196,15 @@ fn analyse_one(
         }
     }
     rec.reason = match ev.t_hp {
-        None => Some("no decisive d2p_h/dt2 peak after the p_h peak"),
+        None => Some(AbnormalReason::NoImpactPeak),
         Some(t_hp) if !(ev.i_pkh > 0 && (ev.i_pkh as f64) < t_hp && t_hp < ev.i_close as f64) => {
-            Some("events out of order (t_pkh < t_hp < t_close fails)")
+            Some(AbnormalReason::EventsOutOfOrder)
         }
         Some(t_hp) => match shoot(hammer, &ph_pa, dt_s, t_hp * dt_s) {
-            Err(_) => Some("hammer pressure unusable for the shooting"),
-            Ok(s) if !s.converged => Some("shooting did not converge"),
-            Ok(s) if s.y0_m < 0.0 => Some("shooting gives y0 < 0"),
-            Ok(s) if s.l_int_m > hammer.l_max_m => Some("shooting gives L_int > L_max"),
+            Err(_) => Some(AbnormalReason::UnusablePressure),
+            Ok(s) if !s.converged => Some(AbnormalReason::NotConverged),
+            Ok(s) if s.y0_m < 0.0 => Some(AbnormalReason::NegativeY0),
+            Ok(s) if s.l_int_m > hammer.l_max_m => Some(AbnormalReason::TravelBeyondLmax),
             Ok(s) => {
                 rec.class = Class::Normal;
                 (rec.y0_m, rec.l_int_m, rec.e_p_j, rec.shoot_iters) = (
@@ -186,26 +248,35 @@ pub fn analyse_part(
         .collect()
 }
 
-/// The run-level steps over the analysed strikes of a run's logs, fed in order: the non-overlap
-/// rule, strike numbers (per file), then ([`Self::finish`]) the abnormal `E|L_int` bound (it needs
-/// the mean `L_int` of the whole run's normal strikes) and the totals.
-///
-/// Memory: the abnormal strikes' hammer-pressure windows are held until [`Self::finish`], 8 bytes
-/// per sample of the 0.18 s window (1.4 kB at 1 kHz, 72 kB at 50 kHz per abnormal strike).
-#[derive(Debug, Clone, Default)]
-pub struct Run {
-    records: Vec<StrikeRecord>,
-    /// Record index, sample period and hammer-pressure window of the abnormal strikes.
-    pending: Vec<(usize, f64, Vec<f64>)>,
-    last_i0: Option<usize>,
-    file_start: usize,
-    n_missed: usize,
+/// An abnormal strike's hammer pressure from `t0` to `t_se`, gauge Pa, kept for its `E|L_int`
+/// bound until the run's mean `L_int` is known.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AbnormalWindow {
+    /// Index of the strike in its file's records.
+    pub record: usize,
+    pub dt_s: f64,
+    pub ph_pa: Vec<f64>,
 }
 
-impl Run {
-    /// Take the analysed strikes of the next part of the current file; returns how many were
+/// The strikes of one file, in order: the non-overlap rule applied and the strikes numbered
+/// from 0; the abnormal strikes' `E|L_int` is still missing (it needs the whole run's mean
+/// `L_int`: [`fill_lint_bounds`]).
+///
+/// Memory: the abnormal strikes' hammer-pressure windows, 8 bytes per sample of the 0.18 s
+/// window (1.4 kB at 1 kHz, 72 kB at 50 kHz per abnormal strike).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Strikes {
+    pub records: Vec<StrikeRecord>,
+    pub windows: Vec<AbnormalWindow>,
+    /// Detections that could not be processed (see [`Totals::n_missed`]).
+    pub n_missed: usize,
+    last_i0: Option<usize>,
+}
+
+impl Strikes {
+    /// Take the analysed strikes of the next part of the file, in order; returns how many were
     /// kept.
-    pub fn extend(&mut self, det: &Detector, analysed: Vec<Analysed>) -> usize {
+    pub fn accept(&mut self, det: &Detector, analysed: Vec<Analysed>) -> usize {
         let before = self.records.len();
         for a in analysed {
             if !det.accept(&a.cand, &mut self.last_i0) {
@@ -215,60 +286,80 @@ impl Run {
                 self.n_missed += 1;
                 continue;
             };
-            rec.strike = self.records.len() - self.file_start;
+            rec.strike = self.records.len();
             if let Some(w) = a.ph_window_pa {
-                self.pending.push((self.records.len(), det.dt_s, w));
+                self.windows.push(AbnormalWindow {
+                    record: self.records.len(),
+                    dt_s: det.dt_s,
+                    ph_pa: w,
+                });
             }
             self.records.push(rec);
         }
         self.records.len() - before
     }
 
-    /// The next parts start a new stretch of samples (after a long gap): new sample indices.
+    /// The next parts start a new segment (after a long gap): new sample indices, so the
+    /// non-overlap rule starts afresh.
     pub fn next_segment(&mut self) {
         self.last_i0 = None;
     }
+}
 
-    /// The next parts belong to the run's next file: strike numbers start again at 0.
-    pub fn next_file(&mut self) {
-        self.last_i0 = None;
-        self.file_start = self.records.len();
-    }
+/// The mean `L_int` of the normal strikes among `records`, the abnormal `E|L_int` bound's travel.
+pub fn mean_l_int_m<'a>(records: impl IntoIterator<Item = &'a StrikeRecord>) -> Option<f64> {
+    let normals: Vec<f64> = records.into_iter().filter_map(|r| r.l_int_m).collect();
+    (!normals.is_empty()).then(|| normals.iter().sum::<f64>() / normals.len() as f64)
+}
 
-    /// Strikes kept so far (abnormal ones still without `E|L_int`).
-    pub fn records(&self) -> &[StrikeRecord] {
-        &self.records
-    }
-
-    /// The abnormal `E|L_int` bound (it needs the normal strikes' mean `L_int`) and the totals.
-    pub fn finish(mut self, hammer: &Hammer) -> Result<(Vec<StrikeRecord>, Totals), AnalyzeError> {
-        let normals: Vec<f64> = self.records.iter().filter_map(|r| r.l_int_m).collect();
-        let mean_l_int =
-            (!normals.is_empty()).then(|| normals.iter().sum::<f64>() / normals.len() as f64);
-        if let Some(m) = mean_l_int {
-            for (k, dt_s, w) in &self.pending {
-                self.records[*k].e_lint_j =
-                    Some(energy_at_travel(hammer, w, *dt_s, hammer.l_max_m - m, m)?.unwrap_or(0.0));
-            }
+/// The abnormal `E|L_int` bound (`eq:AbnormalStrikeLintaveCond`) of a file's strikes, given the
+/// run's mean `L_int` (without a normal strike in the run it stays undefined).
+pub fn fill_lint_bounds(
+    records: &mut [StrikeRecord],
+    windows: &[AbnormalWindow],
+    mean_l_int_m: Option<f64>,
+    hammer: &Hammer,
+) -> Result<(), AnalyzeError> {
+    let Some(m) = mean_l_int_m else {
+        return Ok(());
+    };
+    for w in windows {
+        let e = energy_at_travel(hammer, &w.ph_pa, w.dt_s, hammer.l_max_m - m, m)?;
+        if let Some(r) = records.get_mut(w.record) {
+            r.e_lint_j = Some(e.unwrap_or(0.0));
         }
-        let records = self.records;
-        let n_norm = normals.len();
-        let totals = Totals {
-            n_total: records.len(),
+    }
+    Ok(())
+}
+
+impl Totals {
+    /// The totals of a run's finished records (`n_missed` counted by the caller).
+    pub fn of<'a>(
+        records: impl IntoIterator<Item = &'a StrikeRecord> + Clone,
+        n_missed: usize,
+    ) -> Self {
+        let n_total = records.clone().into_iter().count();
+        let n_norm = records
+            .clone()
+            .into_iter()
+            .filter(|r| r.l_int_m.is_some())
+            .count();
+        Totals {
+            n_total,
             n_norm,
-            n_abn: records.len() - n_norm,
-            n_missed: self.n_missed,
-            sum_norm_j: records.iter().filter_map(|r| r.e_p_j).sum(),
-            sum_all_lint_j: records.iter().filter_map(|r| r.e_lint_j).sum(),
-            sum_all_lmax_j: records.iter().filter_map(|r| r.e_lmax_j).sum(),
-            mean_l_int_m: mean_l_int,
-        };
-        Ok((records, totals))
+            n_abn: n_total - n_norm,
+            n_missed,
+            sum_norm_j: records.clone().into_iter().filter_map(|r| r.e_p_j).sum(),
+            sum_all_lint_j: records.clone().into_iter().filter_map(|r| r.e_lint_j).sum(),
+            sum_all_lmax_j: records.clone().into_iter().filter_map(|r| r.e_lmax_j).sum(),
+            mean_l_int_m: mean_l_int_m(records),
+        }
     }
 }
 
 /// Analyse a log: vent and hammer pressures in psig, optional load-cell force in N, sampled every
-/// `dt_s` starting at `t_start_s`.
+/// `dt_s` starting at `t_start_s`. The whole-array reference the streaming and parallel paths
+/// ([`crate::driver`]) are tested against.
 pub fn analyze_log(
     pv: &[f64],
     ph: &[f64],
@@ -285,133 +376,23 @@ pub fn analyze_log(
         det.scan(&part, &mut s)?;
         det.set_global(&s);
     }
-    let mut run = Run::default();
+    let mut strikes = Strikes::default();
     let analysed = analyse_part(&mut det, hammer, &part, 0..pv.len(), t_start_s)?;
-    run.extend(&det, analysed);
-    run.finish(hammer)
-}
-
-/// The streaming analysis: feed sample blocks of any size; strikes come out once the samples
-/// they depend on have arrived, and the memory held is bounded by the detector's look-back and
-/// look-ahead plus the abnormal strikes' windows (kept for the run's `E|L_int` bound). The records
-/// equal [`analyze_log`]'s exactly, whatever the block sizes (tested).
-///
-/// [`Norm::Global`] needs the whole log's magnitudes first: a first pass with [`ScaleScan`].
-#[derive(Debug, Clone)]
-pub struct StrikeStream {
-    det: Detector,
-    hammer: Hammer,
-    t_start_s: f64,
-    held: Held,
-    /// Index in the log of the first `p_h` peak not yet owned.
-    next_own: usize,
-    run: Run,
-}
-
-/// Samples accumulated beyond the look-ahead before a part is analysed: twice the overlap the
-/// parts share, so at most a third of the work is repeated, and at least 4096.
-fn stream_chunk(det: &Detector) -> usize {
-    (2 * (det.look_back() + det.look_ahead())).max(4096)
+    strikes.accept(&det, analysed);
+    let Strikes {
+        mut records,
+        windows,
+        n_missed,
+        ..
+    } = strikes;
+    let mean = mean_l_int_m(&records);
+    fill_lint_bounds(&mut records, &windows, mean, hammer)?;
+    let totals = Totals::of(&records, n_missed);
+    Ok((records, totals))
 }
 
 /// Samples the scale scan accumulates before scanning.
 const SCAN_CHUNK: usize = 1 << 14;
-
-impl StrikeStream {
-    /// `global`: the first pass's scales, required for [`Norm::Global`].
-    pub fn new(
-        dt_s: f64,
-        t_start_s: f64,
-        hammer: &Hammer,
-        cfg: &AnalysisConfig,
-        with_load_cell: bool,
-        global: Option<&Scales>,
-    ) -> Result<Self, AnalyzeError> {
-        if cfg.prominence_half_window_s.is_none() {
-            return Err(AnalyzeError::BadSignal(
-                "streaming needs a bounded prominence search (prominence_half_window_s)",
-            ));
-        }
-        let mut det = Detector::new(dt_s, cfg)?;
-        if cfg.norm == Norm::Global {
-            det.set_global(global.ok_or(AnalyzeError::BadSignal(
-                "global normalisation needs the first pass's scales",
-            ))?);
-        }
-        Ok(Self {
-            det,
-            hammer: *hammer,
-            t_start_s,
-            held: Held::new(with_load_cell),
-            next_own: 0,
-            run: Run::default(),
-        })
-    }
-
-    fn end(&self) -> usize {
-        self.held.end()
-    }
-
-    /// Append a block (same length in every channel; `lc` iff built with a load cell) and
-    /// return the strikes finished by it.
-    pub fn push(
-        &mut self,
-        pv: &[f64],
-        ph: &[f64],
-        lc: Option<&[f64]>,
-    ) -> Result<&[StrikeRecord], AnalyzeError> {
-        let n = pv.len();
-        if ph.len() != n
-            || lc.is_some_and(|l| l.len() != n)
-            || lc.is_some() != self.held.lc.is_some()
-        {
-            return Err(AnalyzeError::LengthMismatch {
-                expected: n,
-                got: ph.len(),
-            });
-        }
-        self.held.push(pv, ph, lc);
-        let before = self.run.records.len();
-        let (ahead, chunk) = (self.det.look_ahead(), stream_chunk(&self.det));
-        while self.end().saturating_sub(ahead) >= self.next_own + chunk {
-            let own_end = self.end() - ahead;
-            self.process(own_end, false)?;
-        }
-        Ok(&self.run.records[before..])
-    }
-
-    fn process(&mut self, own_end: usize, at_end: bool) -> Result<(), AnalyzeError> {
-        let part = self.held.part(self.held.end(), at_end);
-        let analysed = analyse_part(
-            &mut self.det,
-            &self.hammer,
-            &part,
-            self.next_own..own_end,
-            self.t_start_s,
-        )?;
-        self.run.extend(&self.det, analysed);
-        self.next_own = own_end;
-        // Keep only the look-back before the next owned sample.
-        self.held
-            .forget_before(self.next_own.saturating_sub(self.det.look_back()));
-        self.det.forget_before(self.held.g0);
-        Ok(())
-    }
-
-    /// Samples held in the buffers now (the bounded state).
-    pub fn buffered(&self) -> usize {
-        self.held.pv.len()
-    }
-
-    /// The end of the log: the last strikes, the `E|L_int` bounds and the totals.
-    pub fn finish(mut self) -> Result<(Vec<StrikeRecord>, Totals), AnalyzeError> {
-        let end = self.end();
-        if end > self.next_own || end == 0 {
-            self.process(end, true)?;
-        }
-        self.run.finish(&self.hammer)
-    }
-}
 
 /// The first pass for [`Norm::Global`]: the vent derivatives' magnitudes, block by block, with
 /// the same arithmetic as the detection (so the scales equal [`analyze_log`]'s exactly).

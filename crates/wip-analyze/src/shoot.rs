@@ -35,9 +35,23 @@ pub struct Hammer {
 }
 
 impl Hammer {
+    /// The hammer `wip analyze` integrates: the `tab:parametersTable` geometry (calibrated
+    /// preset, case 1a) with viscous friction `c2_kg_s` (the paper's calibration is 1.75 kg/s).
+    pub fn paper(c2_kg_s: f64) -> Result<Self, AnalyzeError> {
+        if !(c2_kg_s.is_finite() && c2_kg_s >= 0.0) {
+            return Err(AnalyzeError::NotPositive {
+                name: "c2_kg_s",
+                value: c2_kg_s,
+            });
+        }
+        let mut p = wip_model::Preset::Calibrated(wip_model::LcCase::A1).params();
+        p.c2_kg_s = c2_kg_s;
+        Self::from_params(&p)
+    }
+
     /// From model parameters (geometry of `tab:parametersTable`, `c2` as given).
     pub fn from_params(p: &Params) -> Result<Self, AnalyzeError> {
-        let d = Drill::new(p.clone()).map_err(|e| AnalyzeError::Model(e.to_string()))?;
+        let d = Drill::new(p.clone()).map_err(AnalyzeError::Model)?;
         Ok(Self {
             m_h_kg: p.m_h_kg,
             a_h_m2: d.a_h_m2,
@@ -101,7 +115,7 @@ fn fly(
     let evs: &[Event<'_, 2>] = if stop_at.is_some() { &events } else { &[] };
     let sol = solver(dt_s)
         .solve(rhs, 0.0, Vector2::zeros(), t_end, evs, &mut |_| {})
-        .map_err(|e| AnalyzeError::Model(e.to_string()))?;
+        .map_err(AnalyzeError::Integrator)?;
     Ok((sol.y, matches!(sol.stop, StopReason::Event { .. })))
 }
 

@@ -291,7 +291,7 @@ fn c2_calibration_recovers_the_generating_c2() {
 }
 
 /// Whole-log records on the rock log: classification against the generator's labels, and the
-/// run totals' order (SPEC §4.9: sum_norm <= sum_all|L_int, and the L_max bound the largest).
+/// run totals' order (sum_norm <= sum_all|L_int, and the L_max bound the largest).
 #[test]
 fn records_and_totals_of_the_rock_log() {
     use wip_analyze::record::{analyze_log, Class};
@@ -304,7 +304,7 @@ fn records_and_totals_of_the_rock_log() {
     for r in &recs {
         if let (Some(t), Some(why)) = (truth_at(&truth, r.t0_s), r.reason) {
             if !t.abnormal {
-                rejected.entry(why).or_default().push(t.e);
+                rejected.entry(why.as_str()).or_default().push(t.e);
                 eprintln!(
                     "  {why}: t_pkh {:.1} ms, t_hp {:.1?} ms, t_close {:.1} ms; true t_h {:.1} ms, t_close {:.1} ms",
                     r.t_pkh_s * 1e3,

@@ -1,4 +1,4 @@
-//! Fuzzing the streaming detector (issue 7): hostile sample streams (NaN runs, infinities, huge
+//! Fuzzing the streaming driver: hostile sample streams (NaN runs, infinities, huge
 //! values, constant stretches, spikes, steps, real strikes cut anywhere) in random block sizes.
 //! Checks: no panic, and the stream equals the whole-array analysis (compared through their
 //! `Debug` text, since NaN fields are not `==`). `WIP_FUZZ_SECONDS` sets the time (default 3 s).
@@ -8,7 +8,8 @@ mod common;
 use std::time::Instant;
 
 use wip_analyze::config::AnalysisConfig;
-use wip_analyze::record::{analyze_log, ScaleScan, StrikeStream};
+use wip_analyze::driver::{Driver, Exec};
+use wip_analyze::record::{analyze_log, fill_lint_bounds, mean_l_int_m, ScaleScan, Totals};
 use wip_analyze::shoot::Hammer;
 use wip_model::rng::Rng;
 use wip_model::{LcCase, Preset};
@@ -63,15 +64,23 @@ fn fuzz_streaming_detector() {
             scan.push(c).unwrap();
         }
         let scales = scan.finish().unwrap();
-        let mut st = StrikeStream::new(dt, 0.0, &hammer, &cfg, false, Some(&scales)).unwrap();
-        let mut res = Ok(());
+        let mut st =
+            Driver::new(dt, &cfg, &hammer, false, Exec::Serial, Some(vec![scales])).unwrap();
+        let mut res = st.start_segment(0.0);
         for (ca, cb) in a.chunks(block).zip(b.chunks(block)) {
-            if let Err(e) = st.push(ca, cb, None) {
+            if let Err(e) = res.and_then(|_| st.push_samples(ca, cb, None)) {
                 res = Err(e);
                 break;
             }
+            res = Ok(());
         }
-        let streamed = res.and_then(|_| st.finish());
+        let streamed = res.and_then(|_| st.finish()).and_then(|s| {
+            let mut records = s.records;
+            let mean = mean_l_int_m(&records);
+            fill_lint_bounds(&mut records, &s.windows, mean, &hammer)?;
+            let totals = Totals::of(&records, s.n_missed);
+            Ok((records, totals))
+        });
         assert_eq!(
             format!("{whole:?}"),
             format!("{streamed:?}"),

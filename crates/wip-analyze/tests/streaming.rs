@@ -1,6 +1,6 @@
-//! The streaming analysis equals the whole-array analysis exactly, whatever the block sizes
-//! (issue 4, item 8; SPEC §4 "Streaming"), and the bounded prominence search changes no
-//! detection on the committed logs.
+//! The streaming driver equals the whole-array analysis exactly, whatever the block sizes, in
+//! its serial and its thread-pool form, and the bounded prominence search changes no detection
+//! on the committed logs.
 
 mod common;
 
@@ -8,7 +8,10 @@ use common::read_log;
 use proptest::prelude::*;
 use wip_analyze::config::{AnalysisConfig, Norm};
 use wip_analyze::detect::{detect_strikes, Detector, Part};
-use wip_analyze::record::{analyze_log, ScaleScan, StrikeRecord, StrikeStream, Totals};
+use wip_analyze::driver::{Driver, Exec};
+use wip_analyze::record::{
+    analyze_log, fill_lint_bounds, mean_l_int_m, ScaleScan, StrikeRecord, Strikes, Totals,
+};
 use wip_analyze::shoot::Hammer;
 use wip_model::{LcCase, Preset};
 
@@ -56,15 +59,16 @@ fn stream(log: &Log, cfg: &AnalysisConfig, sizes: &[usize]) -> (Vec<StrikeRecord
         assert_eq!(streamed.global(), whole.global());
         streamed
     });
-    let mut st = StrikeStream::new(
+    let mut st = Driver::new(
         log.dt,
-        0.0,
-        &hammer(),
         cfg,
+        &hammer(),
         log.lc.is_some(),
-        scales.as_ref(),
+        Exec::Serial,
+        scales.map(|s| vec![s]),
     )
     .unwrap();
+    st.start_segment(0.0).unwrap();
     let mut early = Vec::new();
     let mut max_buffered = 0;
     let mut i = 0;
@@ -74,11 +78,13 @@ fn stream(log: &Log, cfg: &AnalysisConfig, sizes: &[usize]) -> (Vec<StrikeRecord
         }
         let j = (i + s).min(log.pv.len());
         let lc = log.lc.as_ref().map(|l| &l[i..j]);
-        early.extend_from_slice(st.push(&log.pv[i..j], &log.ph[i..j], lc).unwrap());
+        let before = st.records().len();
+        st.push_samples(&log.pv[i..j], &log.ph[i..j], lc).unwrap();
+        early.extend_from_slice(&st.records()[before..]);
         max_buffered = max_buffered.max(st.buffered());
         i = j;
     }
-    let (recs, totals) = st.finish().unwrap();
+    let (recs, totals) = finish(st.finish().unwrap());
     if sizes.iter().all(|&s| s < log.pv.len() / 4) {
         assert!(
             2 * early.len() > recs.len(),
@@ -104,6 +110,47 @@ fn stream(log: &Log, cfg: &AnalysisConfig, sizes: &[usize]) -> (Vec<StrikeRecord
     (recs, totals)
 }
 
+/// The run-level steps of a one-file run.
+fn finish(s: Strikes) -> (Vec<StrikeRecord>, Totals) {
+    let Strikes {
+        mut records,
+        windows,
+        n_missed,
+        ..
+    } = s;
+    let mean = mean_l_int_m(&records);
+    fill_lint_bounds(&mut records, &windows, mean, &hammer()).unwrap();
+    let totals = Totals::of(&records, n_missed);
+    (records, totals)
+}
+
+/// The pool form: pass-1 scales, pieces on `threads` workers.
+fn pooled(log: &Log, cfg: &AnalysisConfig, threads: usize) -> (Vec<StrikeRecord>, Totals) {
+    let mut scan = ScaleScan::new(log.dt, cfg).unwrap();
+    scan.push(&log.pv).unwrap();
+    let scales = scan.finish().unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    let mut d = Driver::new(
+        log.dt,
+        cfg,
+        &hammer(),
+        log.lc.is_some(),
+        Exec::Pool(&pool),
+        Some(vec![scales]),
+    )
+    .unwrap();
+    d.start_segment(0.0).unwrap();
+    for (k, c) in log.pv.chunks(777).enumerate() {
+        let r = k * 777..k * 777 + c.len();
+        let lc = log.lc.as_ref().map(|l| &l[r.clone()]);
+        d.push_samples(c, &log.ph[r], lc).unwrap();
+    }
+    finish(d.finish().unwrap())
+}
+
 fn check_all_sizes(name: &str, with_lc: bool, cfg: &AnalysisConfig) {
     let l = log(name, with_lc);
     let whole = analyze_log(&l.pv, &l.ph, l.lc.as_deref(), l.dt, 0.0, &hammer(), cfg).unwrap();
@@ -118,6 +165,11 @@ fn check_all_sizes(name: &str, with_lc: bool, cfg: &AnalysisConfig) {
         let s = stream(&l, cfg, sizes);
         assert_eq!(s.0, whole.0, "{name} blocks {sizes:?}");
         assert_eq!(s.1, whole.1, "{name} blocks {sizes:?}");
+    }
+    for threads in [1, 2, 3] {
+        let p = pooled(&l, cfg, threads);
+        assert_eq!(p.0, whole.0, "{name} pool of {threads}");
+        assert_eq!(p.1, whole.1, "{name} pool of {threads}");
     }
 }
 
@@ -156,7 +208,7 @@ fn bounded_prominence_changes_nothing() {
         };
         let matlab = detect_strikes(&l.pv, &l.ph, l.dt, &unbounded).unwrap();
         assert_eq!(bounded, matlab, "{name}");
-        assert!(StrikeStream::new(l.dt, 0.0, &hammer(), &unbounded, false, None).is_err());
+        assert!(Driver::new(l.dt, &unbounded, &hammer(), false, Exec::Serial, None).is_err());
     }
 }
 

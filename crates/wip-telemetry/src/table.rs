@@ -150,7 +150,8 @@ fn write_error(path: &Path, e: csv::Error) -> TelemetryError {
 }
 
 /// A CSV table read whole: its header and its rows as text. For our own result tables, which
-/// are small (one row per strike or per run).
+/// are small (one row per strike or per run); `#` comment lines (the model's truth tables have
+/// a preamble) are skipped.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct CsvTable {
     pub path: PathBuf,
@@ -161,7 +162,9 @@ pub struct CsvTable {
 impl CsvTable {
     pub fn read(path: &Path) -> Result<Self> {
         let file = File::open(path).map_err(|e| TelemetryError::io(path, "cannot open", e))?;
-        let mut r = csv::ReaderBuilder::new().from_reader(std::io::BufReader::new(file));
+        let mut r = csv::ReaderBuilder::new()
+            .comment(Some(b'#'))
+            .from_reader(std::io::BufReader::new(file));
         let csv_err = |e: csv::Error| {
             let line = e.position().map_or(0, |p| p.line());
             let text = e.to_string();

@@ -1,32 +1,32 @@
-//! Reading the committed synthetic logs of `testdata/` (shared by the accuracy tests and the
-//! bench, which includes this file by path).
+//! Reading the committed synthetic logs of `testdata/` through the library's own conditioning
+//! (shared by the tests and the bench, which includes this file by path).
 
 use std::path::{Path, PathBuf};
 
+use wip_analyze::condition::Log;
+use wip_telemetry::table::CsvTable;
+use wip_telemetry::Channels;
+
 /// `testdata/`, or the directory in `WIP_ACCURACY_DIR` (the larger logs `scripts/accuracy`
 /// generates, same names).
-fn testdata() -> PathBuf {
+#[allow(dead_code)] // not every test binary reads a truth table
+pub fn testdata() -> PathBuf {
     match std::env::var_os("WIP_ACCURACY_DIR") {
         Some(d) => PathBuf::from(d),
         None => Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata"),
     }
 }
 
-/// A log's sample period and its `p_vent_psig`, `p_hammer_psig`, `f_load_n` columns.
+/// A log's sample period and its vent, hammer and load-cell channels.
 pub fn read_log(name: &str) -> (f64, Vec<f64>, Vec<f64>, Vec<f64>) {
-    let text = std::fs::read_to_string(testdata().join(format!("{name}.csv"))).unwrap();
-    let rows: Vec<Vec<f64>> = text
-        .lines()
-        .filter(|l| !l.starts_with('#'))
-        .skip(1)
-        .map(|l| {
-            l.split(',')
-                .map(|c| c.parse().unwrap_or(f64::NAN))
-                .collect()
-        })
-        .collect();
-    let col = |k: usize| rows.iter().map(|r| r[k]).collect();
-    (rows[1][0] - rows[0][0], col(1), col(2), col(3))
+    let l = Log::read(&testdata().join(format!("{name}.csv")), &Channels::default()).unwrap();
+    let n = l.pv_psig.len();
+    (
+        l.dt_s,
+        l.pv_psig,
+        l.ph_psig,
+        l.f_lc_n.unwrap_or_else(|| vec![f64::NAN; n]),
+    )
 }
 
 /// One row of a truth table.
@@ -41,19 +41,22 @@ pub struct Truth {
 
 #[allow(dead_code)] // the bench reads logs only
 pub fn read_truth(name: &str) -> Vec<Truth> {
-    let text = std::fs::read_to_string(testdata().join(format!("{name}_truth.csv"))).unwrap();
-    text.lines()
-        .filter(|l| !l.starts_with('#'))
-        .skip(1)
-        .map(|l| {
-            let c: Vec<&str> = l.split(',').collect();
-            Truth {
-                t0: c[1].parse().unwrap(),
-                t_h: c[2].parse().unwrap_or(f64::NAN),
-                e: c[3].parse().unwrap(),
-                t_close: c[6].parse().unwrap(),
-                abnormal: c[8] == "true",
-            }
+    let t = CsvTable::read(&testdata().join(format!("{name}_truth.csv"))).unwrap();
+    let num = |c: &str| t.f64s(c).unwrap();
+    let (t0, t_h, e, t_close) = (
+        num("t0_s"),
+        num("t_h_s"),
+        num("e_strike_j"),
+        num("t_close_s"),
+    );
+    let abnormal = t.strs("abnormal").unwrap();
+    (0..t.rows.len())
+        .map(|i| Truth {
+            t0: t0[i].unwrap(),
+            t_h: t_h[i].unwrap_or(f64::NAN),
+            e: e[i].unwrap(),
+            t_close: t_close[i].unwrap(),
+            abnormal: abnormal[i] == "true",
         })
         .collect()
 }

@@ -1,0 +1,572 @@
+//! Signal conditioning: the steps between a telemetry file's blocks and the detector, in this
+//! order, each counted in the [`ConditionReport`]:
+//!
+//! 1. **Channels and units.** The vent, hammer and (if present) load-cell channels, found by
+//!    their standard names or a [`Channels`] mapping, converted to psig and N (the units the
+//!    analysis takes, the paper's). The sample rate must lie in [`RATE_RANGE_HZ`].
+//! 2. **Implausible values.** A pressure or force beyond ±[`IMPLAUSIBLE`] (psig or N) is no
+//!    reading but a glitch and becomes a dropout: one 1e308 sample would otherwise swamp the
+//!    running sums of the smoothing.
+//! 3. **Gaps.** A gap up to [`MAX_FILL_S`] (and at most [`MAX_FILL_SAMPLES`]) is filled with
+//!    dropouts, so that sample indices stay on the time grid; a strike touching it is "missed" or
+//!    abnormal. A longer gap ends a *segment*: the samples after it are analysed as a new
+//!    stretch with its own clock origin. [`RATE_CHANGE_GAPS`] gaps in a row, each after at most
+//!    two samples, are a change of the sample rate, and an error.
+//! 4. **Isolated dropouts.** A run of at most [`BRIDGE_MAX`] dropouts in one channel with valid
+//!    samples on both sides is bridged by linear interpolation.
+//! 5. **Saturation.** Flat tops at the hammer pressure's maximum (runs of at least 3 equal
+//!    samples, in 3 places or more) are reported: the gauge looks saturated.
+//!
+//! A read error ends the stream: the samples before it are delivered first, then the error.
+
+use std::path::{Path, PathBuf};
+
+use wip_telemetry::units::PA_PER_PSI;
+use wip_telemetry::{Block, BlockSource, Channels, ReadReport, Role};
+
+use crate::FileError;
+
+/// Longest gap filled with dropouts, s; a longer one starts a new segment.
+pub const MAX_FILL_S: f64 = 10.0;
+
+/// And never more dropout samples than this for one gap (a hostile period cannot make the fill
+/// allocate without bound).
+pub const MAX_FILL_SAMPLES: usize = 1 << 20;
+
+/// Sample rates the analysis accepts, Hz (the drill is logged at 1 to 50 kHz; a margin either
+/// side).
+pub const RATE_RANGE_HZ: (f64, f64) = (10.0, 1.0e6);
+
+/// Longest run of dropouts in one channel that is bridged by linear interpolation.
+pub const BRIDGE_MAX: usize = 2;
+
+/// A pressure (psig) or force (N) beyond this is read as a dropout.
+pub const IMPLAUSIBLE: f64 = 1e7;
+
+/// This many gaps in a row, each after at most two samples, are a change of the sample rate.
+pub const RATE_CHANGE_GAPS: usize = 8;
+
+/// What the conditioning hands to the detector.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Conditioned {
+    /// A new segment starts at this time (s on the log's clock); the samples that follow are
+    /// its samples 0, 1, ...
+    Segment { t_start_s: f64 },
+    /// The next samples of the current segment: vent and hammer pressure in psig, load-cell
+    /// force in N (present iff the file has a load cell), all of one length.
+    Samples {
+        pv_psig: Vec<f64>,
+        ph_psig: Vec<f64>,
+        f_lc_n: Option<Vec<f64>>,
+    },
+}
+
+/// What the conditioning did to a file's samples.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ConditionReport {
+    /// Samples beyond [`IMPLAUSIBLE`], read as dropouts.
+    pub implausible: u64,
+    /// Dropouts bridged by linear interpolation.
+    pub bridged: u64,
+    /// Samples of dropouts inserted for gaps.
+    pub gap_fill: u64,
+    /// The hammer pressure's maximum, psig, and how many flat runs of at least 3 samples sit on it.
+    pub ph_max_psig: f64,
+    pub ph_flat_tops: usize,
+}
+
+impl ConditionReport {
+    /// True when the hammer gauge looks saturated.
+    pub fn saturated(&self) -> bool {
+        self.ph_flat_tops >= 3
+    }
+
+    /// What the engineer should know, one line each (`path` names the file).
+    pub fn warnings(&self, path: &Path) -> Vec<String> {
+        let p = path.display();
+        let mut w = Vec::new();
+        if self.bridged > 0 {
+            w.push(format!(
+                "{p}: {} isolated dropouts (runs of at most {BRIDGE_MAX} samples) bridged by linear interpolation",
+                self.bridged
+            ));
+        }
+        if self.implausible > 0 {
+            w.push(format!(
+                "{p}: {} values beyond ±{IMPLAUSIBLE:e} (psig or N) read as dropouts",
+                self.implausible
+            ));
+        }
+        if self.saturated() {
+            w.push(format!(
+                "{p}: the hammer pressure is flat at its maximum, {} psig, in {} places: the gauge looks saturated, and the strikes there are unreliable",
+                self.ph_max_psig, self.ph_flat_tops
+            ));
+        }
+        w
+    }
+}
+
+/// Flat tops at the hammer pressure's maximum.
+#[derive(Debug, Clone)]
+struct Saturation {
+    max: f64,
+    runs: usize,
+    run: usize,
+}
+
+impl Saturation {
+    fn push(&mut self, ph: &[f64]) {
+        for &v in ph {
+            if v.is_nan() || v < self.max {
+                self.run = 0;
+                continue;
+            }
+            if v > self.max {
+                (self.max, self.runs, self.run) = (v, 0, 1);
+                continue;
+            }
+            self.run += 1;
+            if self.run == 3 {
+                self.runs += 1;
+            }
+        }
+    }
+}
+
+/// Bridge the short NaN runs of `x` that have a valid sample on each side (`before`: the last
+/// sample already handed out, if valid). Returns how many samples were filled.
+fn bridge(x: &mut [f64], before: &Option<f64>) -> u64 {
+    let n = x.len();
+    let mut filled = 0;
+    let mut i = 0;
+    while i < n {
+        if !x[i].is_nan() {
+            i += 1;
+            continue;
+        }
+        let start = i;
+        while i < n && x[i].is_nan() {
+            i += 1;
+        }
+        let len = i - start;
+        let left = if start == 0 {
+            *before
+        } else {
+            Some(x[start - 1])
+        };
+        if let (Some(a), true) = (left, i < n && len <= BRIDGE_MAX) {
+            let b = x[i];
+            for k in 0..len {
+                x[start + k] = a + (b - a) * (k + 1) as f64 / (len + 1) as f64;
+            }
+            filled += len as u64;
+        }
+    }
+    filled
+}
+
+/// Conditioned samples of a telemetry source, streamed ([`Conditioner::next`]).
+pub struct Conditioner {
+    path: PathBuf,
+    src: Box<dyn BlockSource>,
+    /// Consecutive gaps, each after a short block (a rate change).
+    short_gaps: usize,
+    report: ConditionReport,
+    saturation: Saturation,
+    /// Bridging: samples held back per channel (vent, hammer, load), the last valid one
+    /// handed out.
+    held: [Vec<f64>; 3],
+    last_valid: [Option<f64>; 3],
+    deferred_err: Option<FileError>,
+    deferred_seg: Option<Conditioned>,
+    /// Block channel of vent, hammer, load cell, and each one's `(scale, offset)` to psig / N.
+    idx: [Option<usize>; 3],
+    conv: [(f64, f64); 3],
+    period_ns: i64,
+    next_ns: Option<i64>,
+    pending: Option<Block>,
+}
+
+impl Conditioner {
+    /// Open a file (CSV or MCAP).
+    pub fn open(path: &Path, channels: &Channels) -> Result<Self, FileError> {
+        Self::open_range(path, channels, (None, None))
+    }
+
+    /// Open a file, keeping the samples with `from <= t <= to` (s).
+    pub fn open_range(
+        path: &Path,
+        channels: &Channels,
+        range_s: (Option<f64>, Option<f64>),
+    ) -> Result<Self, FileError> {
+        Self::new(wip_telemetry::open(path, range_s)?, channels)
+    }
+
+    /// Condition any block source (a file being written, a pipe).
+    pub fn new(src: Box<dyn BlockSource>, channels: &Channels) -> Result<Self, FileError> {
+        let path = src.path().to_path_buf();
+        let h = src.header();
+        let mut idx = [None; 3];
+        let mut conv = [(1.0, 0.0); 3];
+        for (k, role) in Role::ALL.into_iter().enumerate() {
+            let m = channels
+                .resolve(h, role)
+                .map_err(|error| FileError::Channel {
+                    path: path.clone(),
+                    error,
+                })?;
+            if let Some(m) = m {
+                idx[k] = Some(m.index);
+                // To psig (pressures) or N (force): (x + offset) * scale [/ Pa per psi].
+                let to_user = if role == Role::Load {
+                    m.scale
+                } else {
+                    m.scale / PA_PER_PSI
+                };
+                conv[k] = (to_user, m.offset);
+            }
+        }
+        let period_ns = h.period_ns as i64;
+        let rate_hz = 1e9 / period_ns.max(1) as f64;
+        if !(RATE_RANGE_HZ.0..=RATE_RANGE_HZ.1).contains(&rate_hz) {
+            return Err(FileError::RateOutOfRange { path, rate_hz });
+        }
+        Ok(Self {
+            path,
+            src,
+            short_gaps: 0,
+            report: ConditionReport::default(),
+            saturation: Saturation {
+                max: f64::NEG_INFINITY,
+                runs: 0,
+                run: 0,
+            },
+            held: [Vec::new(), Vec::new(), Vec::new()],
+            last_valid: [None; 3],
+            deferred_err: None,
+            deferred_seg: None,
+            idx,
+            conv,
+            period_ns,
+            next_ns: None,
+            pending: None,
+        })
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    pub fn rate_hz(&self) -> f64 {
+        1e9 / self.period_ns as f64
+    }
+
+    /// The sample period, s.
+    pub fn dt_s(&self) -> f64 {
+        1.0 / self.rate_hz()
+    }
+
+    pub fn has_load_cell(&self) -> bool {
+        self.idx[2].is_some()
+    }
+
+    /// What the conditioning did so far.
+    pub fn report(&self) -> ConditionReport {
+        ConditionReport {
+            ph_max_psig: self.saturation.max,
+            ph_flat_tops: self.saturation.runs,
+            ..self.report.clone()
+        }
+    }
+
+    /// What the reader saw so far (samples, gaps, dropouts, lost MCAP blocks).
+    pub fn read_report(&self) -> &ReadReport {
+        self.src.report()
+    }
+
+    /// Bytes of the file consumed (for progress).
+    pub fn bytes_read(&self) -> u64 {
+        self.src.bytes_read()
+    }
+
+    /// To psig / N; a value beyond [`IMPLAUSIBLE`] becomes a dropout (counted).
+    fn convert(&mut self, k: usize, x: &[f64]) -> Vec<f64> {
+        let (s, o) = self.conv[k];
+        x.iter()
+            .map(|v| {
+                let u = (v + o) * s;
+                if u.abs() > IMPLAUSIBLE {
+                    self.report.implausible += 1;
+                    f64::NAN
+                } else {
+                    u
+                }
+            })
+            .collect()
+    }
+
+    /// The next conditioned item; `Ok(None)` at the end. The last [`BRIDGE_MAX`] samples of each
+    /// block are held back until the next one shows what follows them.
+    #[allow(clippy::should_implement_trait)] // fallible, and the error ends the stream
+    pub fn next(&mut self) -> Result<Option<Conditioned>, FileError> {
+        let out = self.next_bridged()?;
+        if let Some(Conditioned::Samples { ph_psig, .. }) = &out {
+            self.saturation.push(ph_psig);
+        }
+        Ok(out)
+    }
+
+    fn next_bridged(&mut self) -> Result<Option<Conditioned>, FileError> {
+        loop {
+            let raw = match self.next_raw() {
+                Ok(r) => r,
+                Err(e) => {
+                    // Deliver what is held first; the error comes on the next call.
+                    if let Some(c) = self.flush_held() {
+                        self.deferred_err = Some(e);
+                        return Ok(Some(c));
+                    }
+                    return Err(e);
+                }
+            };
+            match raw {
+                Some(Conditioned::Samples {
+                    pv_psig,
+                    ph_psig,
+                    f_lc_n,
+                }) => {
+                    let h = &mut self.held;
+                    h[0].extend(pv_psig);
+                    h[1].extend(ph_psig);
+                    if let Some(l) = f_lc_n {
+                        h[2].extend(l);
+                    }
+                    let n = h[0].len();
+                    if n <= BRIDGE_MAX {
+                        continue;
+                    }
+                    for (ch, last) in h.iter_mut().zip(self.last_valid.iter()) {
+                        if !ch.is_empty() {
+                            self.report.bridged += bridge(ch, last);
+                        }
+                    }
+                    let keep = n - BRIDGE_MAX;
+                    let mut take = |k: usize| -> Vec<f64> {
+                        let rest = self.held[k].split_off(keep.min(self.held[k].len()));
+                        let out = std::mem::replace(&mut self.held[k], rest);
+                        if let Some(&v) = out.last() {
+                            self.last_valid[k] = v.is_finite().then_some(v);
+                        }
+                        out
+                    };
+                    let (pv_psig, ph_psig) = (take(0), take(1));
+                    let f_lc_n = self.idx[2].is_some().then(|| take(2));
+                    return Ok(Some(Conditioned::Samples {
+                        pv_psig,
+                        ph_psig,
+                        f_lc_n,
+                    }));
+                }
+                Some(seg @ Conditioned::Segment { .. }) => {
+                    if let Some(c) = self.flush_held() {
+                        self.deferred_seg = Some(seg);
+                        return Ok(Some(c));
+                    }
+                    self.last_valid = [None; 3];
+                    return Ok(Some(seg));
+                }
+                None => return Ok(self.flush_held()),
+            }
+        }
+    }
+
+    /// The held samples, unbridged at their end (nothing follows them).
+    fn flush_held(&mut self) -> Option<Conditioned> {
+        if self.held[0].is_empty() {
+            return None;
+        }
+        let mut take = |k: usize| std::mem::take(&mut self.held[k]);
+        let (pv_psig, ph_psig, lc) = (take(0), take(1), take(2));
+        Some(Conditioned::Samples {
+            pv_psig,
+            ph_psig,
+            f_lc_n: self.idx[2].is_some().then_some(lc),
+        })
+    }
+
+    /// The next block in psig / N, or a segment start, with gaps filled.
+    fn next_raw(&mut self) -> Result<Option<Conditioned>, FileError> {
+        if let Some(e) = self.deferred_err.take() {
+            return Err(e);
+        }
+        if let Some(s) = self.deferred_seg.take() {
+            self.last_valid = [None; 3];
+            return Ok(Some(s));
+        }
+        let b = match self.pending.take() {
+            Some(b) => b,
+            None => match self.src.next_block()? {
+                Some(b) => b,
+                None => return Ok(None),
+            },
+        };
+        match self.next_ns {
+            None => {
+                let t0 = b.t0_ns;
+                self.next_ns = Some(t0);
+                self.pending = Some(b);
+                return Ok(Some(Conditioned::Segment {
+                    t_start_s: t0 as f64 * 1e-9,
+                }));
+            }
+            Some(next) if b.t0_ns > next => {
+                let missing = ((b.t0_ns - next) as f64 / self.period_ns as f64).round() as usize;
+                let t0 = b.t0_ns;
+                self.short_gaps = if b.len() <= 2 { self.short_gaps + 1 } else { 0 };
+                if self.short_gaps >= RATE_CHANGE_GAPS {
+                    return Err(FileError::RateChange {
+                        path: self.path.clone(),
+                        t_s: t0 as f64 * 1e-9,
+                        from_hz: self.rate_hz(),
+                        to_hz: self.rate_hz() / (missing + 1) as f64,
+                    });
+                }
+                self.pending = Some(b);
+                self.next_ns = Some(t0);
+                if missing as f64 > MAX_FILL_S * self.rate_hz() || missing > MAX_FILL_SAMPLES {
+                    return Ok(Some(Conditioned::Segment {
+                        t_start_s: t0 as f64 * 1e-9,
+                    }));
+                }
+                self.report.gap_fill += missing as u64;
+                let nan = vec![f64::NAN; missing];
+                return Ok(Some(Conditioned::Samples {
+                    pv_psig: nan.clone(),
+                    ph_psig: nan.clone(),
+                    f_lc_n: self.has_load_cell().then_some(nan),
+                }));
+            }
+            Some(_) => {}
+        }
+        let n = b.len();
+        self.next_ns = Some(b.t0_ns + n as i64 * self.period_ns);
+        let mut col = |k: usize| self.idx[k].map(|i| self.convert(k, &b.values[i]));
+        Ok(Some(Conditioned::Samples {
+            pv_psig: col(0).unwrap_or_default(),
+            ph_psig: col(1).unwrap_or_default(),
+            f_lc_n: col(2),
+        }))
+    }
+}
+
+/// A stretch of a log in memory: its first sample's time, the sample period, vent and hammer
+/// pressure (psig), load-cell force (N).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Log {
+    pub t_start_s: f64,
+    pub dt_s: f64,
+    pub pv_psig: Vec<f64>,
+    pub ph_psig: Vec<f64>,
+    pub f_lc_n: Option<Vec<f64>>,
+}
+
+impl Log {
+    /// The first segment of a conditioned stream, and the start of the next segment if any.
+    fn collect(mut c: Conditioner) -> Result<(Self, Option<f64>), FileError> {
+        let mut log = Log {
+            t_start_s: f64::NAN,
+            dt_s: c.dt_s(),
+            pv_psig: Vec::new(),
+            ph_psig: Vec::new(),
+            f_lc_n: c.has_load_cell().then(Vec::new),
+        };
+        let mut started = false;
+        while let Some(item) = c.next()? {
+            match item {
+                Conditioned::Segment { t_start_s } => {
+                    if started {
+                        return Ok((log, Some(t_start_s)));
+                    }
+                    log.t_start_s = t_start_s;
+                    started = true;
+                }
+                Conditioned::Samples {
+                    pv_psig,
+                    ph_psig,
+                    f_lc_n,
+                } => {
+                    log.pv_psig.extend(pv_psig);
+                    log.ph_psig.extend(ph_psig);
+                    if let (Some(a), Some(b)) = (log.f_lc_n.as_mut(), f_lc_n) {
+                        a.extend(b);
+                    }
+                }
+            }
+        }
+        Ok((log, None))
+    }
+
+    /// A whole (short) log in memory, conditioned. A gap longer than [`MAX_FILL_S`] is an
+    /// error here.
+    pub fn read(path: &Path, channels: &Channels) -> Result<Self, FileError> {
+        let (log, next) = Self::collect(Conditioner::open(path, channels)?)?;
+        match next {
+            Some(t_s) => Err(FileError::LongGap {
+                path: path.to_path_buf(),
+                t_s,
+            }),
+            None => Ok(log),
+        }
+    }
+
+    /// The conditioned samples with `from_s <= t <= to_s`, up to the first long gap (for
+    /// drawing a strike).
+    pub fn read_window(
+        path: &Path,
+        channels: &Channels,
+        from_s: f64,
+        to_s: f64,
+    ) -> Result<Self, FileError> {
+        let c = Conditioner::open_range(path, channels, (Some(from_s), Some(to_s)))?;
+        let (mut log, _) = Self::collect(c)?;
+        if log.t_start_s.is_nan() {
+            log.t_start_s = from_s;
+        }
+        Ok(log)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bridging_fills_short_inner_runs_only() {
+        let nan = f64::NAN;
+        let mut x = [1.0, nan, 3.0, nan, nan, 6.0, nan, nan, nan, 10.0, nan];
+        let n = bridge(&mut x, &None);
+        assert_eq!(n, 3);
+        assert_eq!(&x[..6], &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+        assert!(x[6..9].iter().all(|v| v.is_nan()), "three in a row stay dropouts");
+        assert!(x[10].is_nan(), "nothing after it yet");
+        let mut y = [nan, 4.0];
+        assert_eq!(bridge(&mut y, &Some(2.0)), 1);
+        assert_eq!(y, [3.0, 4.0]);
+        let mut z = [nan, 4.0];
+        assert_eq!(bridge(&mut z, &None), 0, "no valid sample before it");
+    }
+
+    #[test]
+    fn saturation_counts_flat_tops_at_the_maximum() {
+        let mut s = Saturation {
+            max: f64::NEG_INFINITY,
+            runs: 0,
+            run: 0,
+        };
+        s.push(&[1.0, 5.0, 5.0, 5.0, 2.0, 5.0, 5.0, 5.0, 5.0, 1.0, 5.0, 5.0]);
+        assert_eq!((s.max, s.runs), (5.0, 2), "the third run is only two long");
+        s.push(&[6.0]);
+        assert_eq!((s.max, s.runs), (6.0, 0), "a new maximum starts the count again");
+    }
+}

@@ -1,0 +1,550 @@
+//! The streaming driver: conditioned samples in, finished strikes out, with bounded memory.
+//!
+//! Words: a **segment** is a stretch of samples on one clock (a long gap starts a new one, see
+//! [`crate::condition`]); a **piece** is a unit of work: the samples whose `p_h` peaks it owns,
+//! with the detector's look-back before and look-ahead after them. Pieces are cut at fixed
+//! sample indices (a function of the sample rate and [`Exec`] only), so the output does not
+//! depend on how the samples arrive.
+//!
+//! [`Exec::Serial`] analyses each piece as soon as it is complete, on the caller's thread, with
+//! one detector that carries its trailing normalisation along (a live source needs nothing
+//! more). [`Exec::Pool`] sends the pieces to a thread pool, at most `threads + 1` in flight, and
+//! takes the results back in piece order; every piece's detector then needs the first pass's
+//! magnitudes ([`Driver::new`]'s `scales`). Both give exactly [`crate::record::analyze_log`]'s
+//! records (tested), and the same records for any number of threads.
+//!
+//! [`analyze_file`] runs a file through both passes.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::sync::mpsc;
+
+use wip_telemetry::Channels;
+
+use crate::condition::{Conditioned, Conditioner};
+use crate::config::{AnalysisConfig, Norm};
+use crate::detect::{Detector, Held, Scales};
+use crate::record::{analyse_part, Analysed, ScaleScan, StrikeRecord, Strikes};
+use crate::run::FilePartial;
+use crate::shoot::Hammer;
+use crate::{AnalyzeError, FileError};
+
+/// Where the pieces are analysed.
+#[derive(Clone, Copy)]
+pub enum Exec<'p> {
+    /// On the caller's thread, each piece as soon as its samples are in (small pieces: a strike
+    /// comes out about a second of log after its `t0`).
+    Serial,
+    /// On a thread pool, pieces of about 2^17 samples.
+    Pool(&'p rayon::ThreadPool),
+}
+
+/// Told about the driver's progress; every method has an empty default. `()` ignores all.
+pub trait Observer: Sync {
+    /// Bytes of a file read.
+    fn bytes(&self, _n: u64) {}
+    /// Samples analysed.
+    fn samples(&self, _n: u64) {}
+}
+
+impl Observer for () {}
+
+/// Samples a serial piece owns: twice the overlap that consecutive pieces share, so at most a
+/// third of the work is repeated, and at least 4096.
+fn serial_piece_len(det: &Detector) -> usize {
+    (2 * (det.look_back() + det.look_ahead())).max(4096)
+}
+
+/// Samples a pool piece owns: about 2^17, and at least 4 times the overlap.
+fn pool_piece_len(det: &Detector) -> usize {
+    (1usize << 17).max(4 * (det.look_back() + det.look_ahead()))
+}
+
+/// One piece, owning its samples.
+struct Piece {
+    seq: usize,
+    segment: usize,
+    t_start_s: f64,
+    data: Held,
+    at_end: bool,
+    own: std::ops::Range<usize>,
+}
+
+type PieceResult = (usize, Result<Vec<Analysed>, AnalyzeError>);
+
+/// The current segment: its samples not yet handed out, and its detector.
+struct Segment {
+    index: usize,
+    t_start_s: f64,
+    det: Detector,
+    held: Held,
+    next_own: usize,
+}
+
+/// Pieces out on a pool and their results, put back in order.
+struct InFlight<'p> {
+    pool: &'p rayon::ThreadPool,
+    tx: mpsc::Sender<PieceResult>,
+    rx: mpsc::Receiver<PieceResult>,
+    /// Finished pieces not yet taken, with their segment.
+    done: BTreeMap<usize, Result<Vec<Analysed>, AnalyzeError>>,
+    segment_of: BTreeMap<usize, usize>,
+    count: usize,
+    max: usize,
+}
+
+/// The streaming analysis of one file (or live source): push conditioned items, read the
+/// strikes as they are finished, [`Driver::finish`] at the end.
+pub struct Driver<'p> {
+    cfg: AnalysisConfig,
+    hammer: Hammer,
+    dt_s: f64,
+    with_load_cell: bool,
+    /// Per segment, the first pass's magnitudes (needed by [`Norm::Global`], and by [`Exec::Pool`]).
+    scales: Option<Vec<Scales>>,
+    global: Option<Scales>,
+    /// A detector for the non-overlap rule (it depends on the rate and the settings only).
+    rules: Detector,
+    piece_len: usize,
+    segment: Option<Segment>,
+    segments: usize,
+    next_seq: usize,
+    /// Next piece whose result is to be taken.
+    next_take: usize,
+    last_segment_taken: Option<usize>,
+    pool: Option<InFlight<'p>>,
+    strikes: Strikes,
+    first_err: Option<AnalyzeError>,
+    samples: u64,
+}
+
+impl<'p> Driver<'p> {
+    /// A driver for samples every `dt_s`. `scales`: the first pass's magnitudes per segment
+    /// ([`ScaleScan`]), required for [`Norm::Global`] and for [`Exec::Pool`].
+    pub fn new(
+        dt_s: f64,
+        cfg: &AnalysisConfig,
+        hammer: &Hammer,
+        with_load_cell: bool,
+        exec: Exec<'p>,
+        scales: Option<Vec<Scales>>,
+    ) -> Result<Self, AnalyzeError> {
+        if cfg.prominence_half_window_s.is_none() {
+            return Err(AnalyzeError::Misuse(
+                "streaming needs a bounded prominence search (prominence_half_window_s)",
+            ));
+        }
+        let needs_scales = cfg.norm == Norm::Global || matches!(exec, Exec::Pool(_));
+        if needs_scales && scales.is_none() {
+            return Err(AnalyzeError::Misuse(
+                "global normalisation and the thread pool need the first pass's scales",
+            ));
+        }
+        let rules = Detector::new(dt_s, cfg)?;
+        let global = scales.as_ref().map(|all| {
+            let mut g = Scales::default();
+            for s in all {
+                g.merge(s);
+            }
+            g
+        });
+        let (piece_len, pool) = match exec {
+            Exec::Serial => (serial_piece_len(&rules), None),
+            Exec::Pool(pool) => {
+                let (tx, rx) = mpsc::channel();
+                (
+                    pool_piece_len(&rules),
+                    Some(InFlight {
+                        pool,
+                        tx,
+                        rx,
+                        done: BTreeMap::new(),
+                        segment_of: BTreeMap::new(),
+                        count: 0,
+                        max: pool.current_num_threads() + 1,
+                    }),
+                )
+            }
+        };
+        Ok(Self {
+            cfg: *cfg,
+            hammer: *hammer,
+            dt_s,
+            with_load_cell,
+            scales,
+            global,
+            rules,
+            piece_len,
+            segment: None,
+            segments: 0,
+            next_seq: 0,
+            next_take: 0,
+            last_segment_taken: None,
+            pool,
+            strikes: Strikes::default(),
+            first_err: None,
+            samples: 0,
+        })
+    }
+
+    /// Take one conditioned item; returns how many strikes it finished (read them with
+    /// [`Self::records`]).
+    pub fn push(&mut self, item: Conditioned) -> Result<usize, AnalyzeError> {
+        let before = self.strikes.records.len();
+        match item {
+            Conditioned::Segment { t_start_s } => self.start_segment(t_start_s)?,
+            Conditioned::Samples {
+                pv_psig,
+                ph_psig,
+                f_lc_n,
+            } => self.push_samples(&pv_psig, &ph_psig, f_lc_n.as_deref())?,
+        }
+        self.error()?;
+        Ok(self.strikes.records.len() - before)
+    }
+
+    /// Start a new segment at `t_start_s` (the first samples need one too).
+    pub fn start_segment(&mut self, t_start_s: f64) -> Result<(), AnalyzeError> {
+        self.close_segment();
+        let mut det = Detector::new(self.dt_s, &self.cfg)?;
+        if let Some(g) = &self.global {
+            det.set_global(g);
+        }
+        // Only the trailing window reads the per-block magnitudes; without them each piece's
+        // detector clone stays small.
+        if matches!(self.cfg.norm, Norm::Trailing { .. }) {
+            if let Some(s) = self.scales.as_ref().and_then(|s| s.get(self.segments)) {
+                det.set_scales(s.clone());
+            }
+        }
+        self.segment = Some(Segment {
+            index: self.segments,
+            t_start_s,
+            det,
+            held: Held::new(self.with_load_cell),
+            next_own: 0,
+        });
+        self.segments += 1;
+        Ok(())
+    }
+
+    /// Append samples to the current segment (same length in every channel; `lc` iff the
+    /// driver was built with a load cell).
+    pub fn push_samples(
+        &mut self,
+        pv: &[f64],
+        ph: &[f64],
+        lc: Option<&[f64]>,
+    ) -> Result<(), AnalyzeError> {
+        let n = pv.len();
+        if ph.len() != n || lc.is_some_and(|l| l.len() != n) || lc.is_some() != self.with_load_cell
+        {
+            return Err(AnalyzeError::LengthMismatch {
+                expected: n,
+                got: ph.len(),
+            });
+        }
+        if self.segment.is_none() {
+            self.start_segment(0.0)?;
+        }
+        if let Some(seg) = self.segment.as_mut() {
+            seg.held.push(pv, ph, lc);
+        }
+        self.samples += n as u64;
+        while let Some(p) = self.cut(false) {
+            self.dispatch(p);
+        }
+        Ok(())
+    }
+
+    /// The next piece of the current segment if enough samples have arrived (or all that remain
+    /// at the end).
+    fn cut(&mut self, at_end: bool) -> Option<Piece> {
+        let seg = self.segment.as_mut()?;
+        let (la, lb) = (seg.det.look_ahead(), seg.det.look_back());
+        let end = seg.held.end();
+        let own_end = if at_end {
+            if end <= seg.next_own {
+                return None;
+            }
+            end
+        } else if end >= seg.next_own + self.piece_len + la {
+            seg.next_own + self.piece_len
+        } else {
+            return None;
+        };
+        let part = seg
+            .held
+            .part(if at_end { end } else { own_end + la }, at_end);
+        let piece = Piece {
+            seq: self.next_seq,
+            segment: seg.index,
+            t_start_s: seg.t_start_s,
+            data: Held {
+                pv: part.pv.to_vec(),
+                ph: part.ph.to_vec(),
+                lc: part.lc.map(<[f64]>::to_vec),
+                g0: part.g0,
+            },
+            at_end,
+            own: seg.next_own..own_end,
+        };
+        self.next_seq += 1;
+        seg.next_own = own_end;
+        seg.held.forget_before(seg.next_own.saturating_sub(lb));
+        Some(piece)
+    }
+
+    /// Analyse a piece now (serial) or send it to the pool.
+    fn dispatch(&mut self, p: Piece) {
+        let Some(seg) = self.segment.as_mut() else {
+            return;
+        };
+        match self.pool.as_mut() {
+            None => {
+                let part = p.data.part(p.data.end(), p.at_end);
+                let res = analyse_part(&mut seg.det, &self.hammer, &part, p.own, p.t_start_s);
+                seg.det.forget_before(seg.held.g0);
+                self.take(p.seq, p.segment, res);
+            }
+            Some(fl) => {
+                while fl.count >= fl.max {
+                    match fl.rx.recv() {
+                        Ok((k, r)) => {
+                            fl.count -= 1;
+                            fl.done.insert(k, r);
+                        }
+                        Err(_) => break,
+                    }
+                }
+                fl.count += 1;
+                fl.segment_of.insert(p.seq, p.segment);
+                let tx = fl.tx.clone();
+                let mut det = seg.det.clone();
+                let hammer = self.hammer;
+                fl.pool.spawn(move || {
+                    let part = p.data.part(p.data.end(), p.at_end);
+                    let res = analyse_part(&mut det, &hammer, &part, p.own, p.t_start_s);
+                    let _ = tx.send((p.seq, res));
+                });
+                self.drain(false);
+            }
+        }
+    }
+
+    /// Take the pool's finished pieces that are next in order; with `all`, wait for every piece.
+    fn drain(&mut self, all: bool) {
+        loop {
+            let Some(fl) = self.pool.as_mut() else {
+                return;
+            };
+            while let Ok((k, r)) = fl.rx.try_recv() {
+                fl.count -= 1;
+                fl.done.insert(k, r);
+            }
+            if all && fl.count > 0 && !fl.done.contains_key(&self.next_take) {
+                match fl.rx.recv() {
+                    Ok((k, r)) => {
+                        fl.count -= 1;
+                        fl.done.insert(k, r);
+                    }
+                    Err(_) => return,
+                }
+                continue;
+            }
+            let Some(res) = fl.done.remove(&self.next_take) else {
+                return;
+            };
+            let segment = fl.segment_of.remove(&self.next_take).unwrap_or(0);
+            let seq = self.next_take;
+            self.take(seq, segment, res);
+        }
+    }
+
+    /// The analysed strikes of piece `seq`, in order: the non-overlap rule and the numbering.
+    fn take(&mut self, seq: usize, segment: usize, res: Result<Vec<Analysed>, AnalyzeError>) {
+        debug_assert_eq!(seq, self.next_take);
+        self.next_take = seq + 1;
+        if self.last_segment_taken.is_some_and(|s| s != segment) {
+            self.strikes.next_segment();
+        }
+        self.last_segment_taken = Some(segment);
+        match res {
+            Ok(a) => {
+                self.strikes.accept(&self.rules, a);
+            }
+            Err(e) => {
+                self.first_err.get_or_insert(e);
+            }
+        }
+    }
+
+    fn close_segment(&mut self) {
+        while let Some(p) = self.cut(true) {
+            self.dispatch(p);
+        }
+        self.segment = None;
+    }
+
+    fn error(&mut self) -> Result<(), AnalyzeError> {
+        match self.first_err.take() {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
+
+    /// The strikes finished so far, in order (abnormal ones without `E|L_int`, which needs the
+    /// whole run's mean `L_int`).
+    pub fn records(&self) -> &[StrikeRecord] {
+        &self.strikes.records
+    }
+
+    /// Samples pushed so far.
+    pub fn samples(&self) -> u64 {
+        self.samples
+    }
+
+    /// Samples held now (the bounded state of the serial driver).
+    pub fn buffered(&self) -> usize {
+        self.segment.as_ref().map_or(0, |s| s.held.pv.len())
+    }
+
+    /// The end of the input: the last strikes.
+    pub fn finish(mut self) -> Result<Strikes, AnalyzeError> {
+        self.close_segment();
+        self.drain(true);
+        self.error()?;
+        Ok(std::mem::take(&mut self.strikes))
+    }
+}
+
+impl Drop for Driver<'_> {
+    /// Pieces still on the pool hold nothing of the driver's, but wait for them so that a
+    /// dropped driver leaves no work behind.
+    fn drop(&mut self) {
+        if let Some(fl) = self.pool.as_mut() {
+            while fl.count > 0 {
+                if fl.rx.recv().is_err() {
+                    break;
+                }
+                fl.count -= 1;
+            }
+        }
+    }
+}
+
+/// Pass 1: the per-segment magnitudes of the vent derivatives.
+fn scan(
+    path: &Path,
+    channels: &Channels,
+    cfg: &AnalysisConfig,
+    observer: &dyn Observer,
+) -> Result<Vec<Scales>, FileError> {
+    let mut c = Conditioner::open(path, channels)?;
+    let dt = c.dt_s();
+    let analysis = |error| FileError::Analysis {
+        path: path.to_path_buf(),
+        error,
+    };
+    let mut out = Vec::new();
+    let mut scan: Option<ScaleScan> = None;
+    let mut last_bytes = 0;
+    // A read error ends the pass; the second pass stops at the same place.
+    while let Ok(Some(item)) = c.next() {
+        match item {
+            Conditioned::Segment { .. } => {
+                if let Some(s) = scan.take() {
+                    out.push(s.finish().map_err(analysis)?);
+                }
+                scan = Some(ScaleScan::new(dt, cfg).map_err(analysis)?);
+            }
+            Conditioned::Samples { pv_psig, .. } => {
+                if let Some(s) = scan.as_mut() {
+                    s.push(&pv_psig).map_err(analysis)?;
+                }
+            }
+        }
+        let b = c.bytes_read();
+        observer.bytes(b.saturating_sub(last_bytes));
+        last_bytes = b;
+    }
+    if let Some(s) = scan.take() {
+        out.push(s.finish().map_err(analysis)?);
+    }
+    Ok(out)
+}
+
+/// Analyse one telemetry file: conditioning, then the detector. With [`Norm::Global`] or a
+/// pool, the file is read twice (the first pass finds the normalisation); otherwise once. A read
+/// error after some samples is kept in the result ([`FilePartial::error`]): everything before it
+/// is analysed.
+pub fn analyze_file(
+    path: &Path,
+    channels: &Channels,
+    cfg: &AnalysisConfig,
+    hammer: &Hammer,
+    exec: Exec<'_>,
+    observer: &dyn Observer,
+) -> Result<FilePartial, FileError> {
+    let two_pass = cfg.norm == Norm::Global || matches!(exec, Exec::Pool(_));
+    let scales = if two_pass {
+        Some(scan(path, channels, cfg, observer)?)
+    } else {
+        None
+    };
+    let mut c = Conditioner::open(path, channels)?;
+    let analysis = |error| FileError::Analysis {
+        path: path.to_path_buf(),
+        error,
+    };
+    let rate_hz = c.rate_hz();
+    let dt = c.dt_s();
+    let mut d = Driver::new(dt, cfg, hammer, c.has_load_cell(), exec, scales).map_err(analysis)?;
+    let (mut first_t, mut last_t) = (None::<f64>, 0.0f64);
+    let mut seg_t0 = 0.0;
+    let mut seg_len = 0usize;
+    let mut last_bytes = 0;
+    let mut read_error = None;
+    loop {
+        let item = match c.next() {
+            Ok(Some(item)) => item,
+            Ok(None) => break,
+            Err(e) => {
+                read_error = Some(e);
+                break;
+            }
+        };
+        let b = c.bytes_read();
+        observer.bytes(b.saturating_sub(last_bytes));
+        last_bytes = b;
+        match &item {
+            Conditioned::Segment { t_start_s } => {
+                seg_t0 = *t_start_s;
+                seg_len = 0;
+                first_t.get_or_insert(*t_start_s);
+            }
+            Conditioned::Samples { pv_psig, .. } => {
+                let n = pv_psig.len();
+                if n > 0 {
+                    last_t = seg_t0 + (seg_len + n - 1) as f64 * dt;
+                }
+                seg_len += n;
+                observer.samples(n as u64);
+            }
+        }
+        d.push(item).map_err(analysis)?;
+    }
+    let samples = d.samples();
+    let strikes = d.finish().map_err(analysis)?;
+    Ok(FilePartial {
+        path: path.to_path_buf(),
+        strikes,
+        rate_hz,
+        samples,
+        span_s: first_t.map_or(0.0, |f| (last_t - f).max(0.0)),
+        has_load_cell: c.has_load_cell(),
+        read: c.read_report().clone(),
+        conditioning: c.report(),
+        error: read_error,
+    })
+}
