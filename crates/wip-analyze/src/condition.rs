@@ -548,7 +548,10 @@ mod tests {
         let n = bridge(&mut x, &None);
         assert_eq!(n, 3);
         assert_eq!(&x[..6], &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
-        assert!(x[6..9].iter().all(|v| v.is_nan()), "three in a row stay dropouts");
+        assert!(
+            x[6..9].iter().all(|v| v.is_nan()),
+            "three in a row stay dropouts"
+        );
         assert!(x[10].is_nan(), "nothing after it yet");
         let mut y = [nan, 4.0];
         assert_eq!(bridge(&mut y, &Some(2.0)), 1);
@@ -567,6 +570,10 @@ mod tests {
         s.push(&[1.0, 5.0, 5.0, 5.0, 2.0, 5.0, 5.0, 5.0, 5.0, 1.0, 5.0, 5.0]);
         assert_eq!((s.max, s.runs), (5.0, 2), "the third run is only two long");
         s.push(&[6.0]);
-        assert_eq!((s.max, s.runs), (6.0, 0), "a new maximum starts the count again");
+        assert_eq!(
+            (s.max, s.runs),
+            (6.0, 0),
+            "a new maximum starts the count again"
+        );
     }
 }

@@ -329,8 +329,7 @@ impl RunSummary {
         };
         let (mse_lint, mse_lmax) = (mse(t.sum_all_lint_j), mse(t.sum_all_lmax_j));
         let duration_s = span.duration_s;
-        let rate =
-            (duration_s > 0.0 && t.n_total > 0).then(|| t.n_total as f64 / duration_s);
+        let rate = (duration_s > 0.0 && t.n_total > 0).then(|| t.n_total as f64 / duration_s);
         let mean_e = (t.n_total > 0).then(|| t.sum_all_lint_j / t.n_total as f64);
         let pen = match (info.depth_m, t.n_total) {
             (Some(h), n) if n > 0 && mse_lint.is_some() => Some(h / n as f64),

@@ -6,7 +6,9 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod cmd;
-mod io;
+#[cfg(test)]
+mod fuzz;
+mod out;
 mod plot;
 
 /// Pneumatic percussive drill telemetry and model (JPL WiP drill).

@@ -268,13 +268,20 @@ fn a_bad_file_is_skipped_and_the_rest_is_complete() {
             && err.contains("file skipped"),
         "{err}"
     );
-    for f in ["strikes.csv", "summary.json", "summary.md"] {
+    for f in ["strikes.csv", "summary.csv", "summary.md"] {
         assert_eq!(
             std::fs::read(good_dir.join(f)).unwrap(),
             std::fs::read(mixed_dir.join(f)).unwrap(),
             "{f}: the good file's results are complete and unchanged"
         );
     }
+    // summary.json's provenance lists the inputs, the bad file too; its runs are unchanged.
+    let runs = |d: &Path| {
+        let v: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(d.join("summary.json")).unwrap()).unwrap();
+        v["runs"].clone()
+    };
+    assert_eq!(runs(&good_dir), runs(&mixed_dir));
     // A manifest glob that matches nothing: that run reports it, the other runs are complete.
     let m = d.path().join("m.toml");
     let rock = root().join("testdata/rock1k.csv");

@@ -22,9 +22,9 @@ impl AtomicFile {
             .parent()
             .filter(|p| !p.as_os_str().is_empty())
             .unwrap_or(Path::new("."));
-        let name = target.file_name().ok_or_else(|| {
-            TelemetryError::new(target, Position::File, ErrorKind::NotAFilePath)
-        })?;
+        let name = target
+            .file_name()
+            .ok_or_else(|| TelemetryError::new(target, Position::File, ErrorKind::NotAFilePath))?;
         let tmp = dir.join(format!(
             ".{}.tmp-{}",
             name.to_string_lossy(),

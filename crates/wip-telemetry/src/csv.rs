@@ -161,7 +161,11 @@ impl CsvSource {
             line.clear();
             let n = br.read_line(&mut line).map_err(|e| read_error(path, e))?;
             if n == 0 {
-                return Err(TelemetryError::new(path, Position::File, ErrorKind::NoHeader));
+                return Err(TelemetryError::new(
+                    path,
+                    Position::File,
+                    ErrorKind::NoHeader,
+                ));
             }
             line_no += 1;
             let l = line.trim_end_matches(['\n', '\r']);
@@ -292,17 +296,14 @@ impl CsvSource {
             return Ok(Some(r));
         }
         loop {
-            let more = self
-                .rdr
-                .read_byte_record(&mut self.record)
-                .map_err(|e| {
-                    let line = e.position().map_or(0, |p| p.line()) + self.header_line;
-                    let text = e.to_string();
-                    match e.into_kind() {
-                        csv::ErrorKind::Io(io) => read_error(&self.path, io),
-                        _ => self.err(line, ErrorKind::Csv(text)),
-                    }
-                })?;
+            let more = self.rdr.read_byte_record(&mut self.record).map_err(|e| {
+                let line = e.position().map_or(0, |p| p.line()) + self.header_line;
+                let text = e.to_string();
+                match e.into_kind() {
+                    csv::ErrorKind::Io(io) => read_error(&self.path, io),
+                    _ => self.err(line, ErrorKind::Csv(text)),
+                }
+            })?;
             if !more {
                 return Ok(None);
             }
@@ -329,16 +330,14 @@ impl CsvSource {
                 ));
             }
             let t_raw = self.record.get(self.time_col).unwrap_or_default();
-            let t = parse_cell(t_raw)
-                .filter(|t| t.is_finite())
-                .ok_or_else(|| {
-                    self.err(
-                        line,
-                        ErrorKind::BadTime {
-                            text: String::from_utf8_lossy(t_raw).into_owned(),
-                        },
-                    )
-                })?;
+            let t = parse_cell(t_raw).filter(|t| t.is_finite()).ok_or_else(|| {
+                self.err(
+                    line,
+                    ErrorKind::BadTime {
+                        text: String::from_utf8_lossy(t_raw).into_owned(),
+                    },
+                )
+            })?;
             let t_ns = (t * 1e9).round();
             if t_ns.abs() >= 9.0e18 {
                 return Err(self.err(line, ErrorKind::TimeOutOfRange { t_s: t }));

@@ -1,6 +1,7 @@
 //! Result tables as CSV: typed cells written atomically with bit-exact floats, and read back
-//! by column name. The first line of a table is its header, so that the usual readers
-//! (`polars.read_csv`, `pandas.read_csv`, Python's `csv`) open it with their defaults.
+//! by column name. A result table's first line is its header, so that the usual readers
+//! (`polars.read_csv`, `pandas.read_csv`, Python's `csv`) open it with their defaults; the
+//! model's tables (traces, truth) may open with `#` comment lines that say how they were made.
 
 use std::fs::File;
 use std::io::BufWriter;
@@ -74,8 +75,18 @@ pub struct CsvTableWriter<W: std::io::Write = BufWriter<File>> {
 
 impl CsvTableWriter {
     pub fn create(path: &Path, columns: &[&str]) -> Result<Self> {
+        Self::with_comments(path, columns, &[])
+    }
+
+    /// A table whose header is preceded by `# ` comment lines.
+    pub fn with_comments(path: &Path, columns: &[&str], comments: &[String]) -> Result<Self> {
+        use std::io::Write;
         let mut file = AtomicFile::create(path)?;
-        let mut t = CsvTableWriter::new(file.take(), columns, path)?;
+        let mut w = file.take();
+        for c in comments {
+            writeln!(w, "# {c}").map_err(|e| TelemetryError::io(path, "write failed", e))?;
+        }
+        let mut t = CsvTableWriter::new(w, columns, path)?;
         t.file = Some(file);
         Ok(t)
     }
@@ -133,7 +144,11 @@ impl<W: std::io::Write> CsvTableWriter<W> {
     pub fn into_inner(self) -> Result<W> {
         let target = self.target;
         self.w.into_inner().map_err(|e| {
-            TelemetryError::io(&target, "write failed", std::io::Error::from(e.error().kind()))
+            TelemetryError::io(
+                &target,
+                "write failed",
+                std::io::Error::from(e.error().kind()),
+            )
         })
     }
 }
@@ -141,11 +156,7 @@ impl<W: std::io::Write> CsvTableWriter<W> {
 fn write_error(path: &Path, e: csv::Error) -> TelemetryError {
     match e.into_kind() {
         csv::ErrorKind::Io(io) => TelemetryError::io(path, "write failed", io),
-        other => TelemetryError::new(
-            path,
-            Position::File,
-            ErrorKind::Write(format!("{other:?}")),
-        ),
+        other => TelemetryError::new(path, Position::File, ErrorKind::Write(format!("{other:?}"))),
     }
 }
 
@@ -278,10 +289,16 @@ mod tests {
         let back = CsvTable::read(&path).unwrap();
         let v = back.f64s("v").unwrap();
         assert_eq!(v.len(), vals.len());
-        assert!(v.iter().zip(vals).all(|(a, b)| a.unwrap().to_bits() == b.to_bits()));
+        assert!(v
+            .iter()
+            .zip(vals)
+            .all(|(a, b)| a.unwrap().to_bits() == b.to_bits()));
         assert_eq!(back.f64s("o").unwrap(), vec![None; vals.len()]);
         assert_eq!(back.strs("s").unwrap()[0], "a,b");
         let e = back.column("nope").unwrap_err().to_string();
-        assert!(e.ends_with("t.csv:1: no column `nope` (the table has v, o, s)"), "{e}");
+        assert!(
+            e.ends_with("t.csv:1: no column `nope` (the table has v, o, s)"),
+            "{e}"
+        );
     }
 }

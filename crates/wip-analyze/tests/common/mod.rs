@@ -19,7 +19,11 @@ pub fn testdata() -> PathBuf {
 
 /// A log's sample period and its vent, hammer and load-cell channels.
 pub fn read_log(name: &str) -> (f64, Vec<f64>, Vec<f64>, Vec<f64>) {
-    let l = Log::read(&testdata().join(format!("{name}.csv")), &Channels::default()).unwrap();
+    let l = Log::read(
+        &testdata().join(format!("{name}.csv")),
+        &Channels::default(),
+    )
+    .unwrap();
     let n = l.pv_psig.len();
     (
         l.dt_s,

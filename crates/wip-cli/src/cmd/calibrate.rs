@@ -1,5 +1,5 @@
 //! `wip calibrate LOAD_CELL_LOGS...`: fit the hammer's viscous friction `c2` from load-cell runs
-//! (SPEC §4.10; paper `sec:LCExperimentsandModelComp`) and print the comparison statistics laid
+//! (paper `sec:LCExperimentsandModelComp`) and print the comparison statistics laid
 //! out like `tab:ErrorStatistics`.
 //!
 //! * Calibration strikes: the normal strikes (classified with the paper's `c2 = 1.75`, or
@@ -20,10 +20,11 @@ use wip_analyze::calibrate::{calibrate_c2, calibration_strikes};
 use wip_analyze::config::AnalysisConfig;
 use wip_analyze::record::{analyze_log, Class};
 
+use wip_analyze::condition::Log;
+use wip_analyze::run::Stats;
+
 use super::analyze::analysis_hammer;
-use super::analyze::file::read_whole;
 use super::analyze::manifest::ChannelArgs;
-use super::analyze::summary::stats;
 
 /// Fit the hammer's viscous friction c2 from load-cell logs and print the error statistics.
 #[derive(Debug, clap::Args)]
@@ -51,7 +52,13 @@ pub fn run(a: Args) -> Result<ExitCode> {
     let mut logs = Vec::new();
     let mut strikes = Vec::new();
     for f in &a.files {
-        let (dt, pv, ph, lc) = read_whole(f, &ch)?;
+        let Log {
+            dt_s: dt,
+            pv_psig: pv,
+            ph_psig: ph,
+            f_lc_n: lc,
+            ..
+        } = Log::read(f, &ch)?;
         let Some(lc) = lc else {
             bail!(
                 "{}: no load-cell channel (`f_load_n`, or --load NAME)",
@@ -91,7 +98,8 @@ pub fn run(a: Args) -> Result<ExitCode> {
             }
         }
     }
-    let (st, se) = (stats(&d_t), stats(&d_e));
+    let arr = |s: Stats| [s.mean, s.min, s.max, s.std];
+    let (st, se) = (arr(Stats::of(&d_t)), arr(Stats::of(&d_e)));
     let sv = [
         Some(fit.mean_dv_mps),
         Some(fit.std_dv_mps),
@@ -121,7 +129,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
         d_t.len()
     );
     let f = |x: Option<f64>| x.map_or("–".to_string(), |v| format!("{v:.5}"));
-    // stats() is (mean, min, max, std); the paper's rows are mean, std, min, max.
+    // `arr` is (mean, min, max, std); the paper's rows are mean, std, min, max.
     for (name, k_stats, k_dv) in [("mean", 0, 0), ("std", 3, 1), ("min", 1, 2), ("max", 2, 3)] {
         println!(
             "{name:<30} {:>10} {:>12} {:>10}",

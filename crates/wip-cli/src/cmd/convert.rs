@@ -11,12 +11,11 @@ use std::process::ExitCode;
 
 use anyhow::Result;
 
-use crate::io::telemetry::{Header, Role};
-use crate::io::units::si_factor;
-use crate::io::{open_telemetry, TelemetrySink};
+use wip_telemetry::units::si_factor;
+use wip_telemetry::{open as open_telemetry, Header, Role, Sink};
 
-/// One line per SPEC channel: which column carries it and whether its unit converts to SI.
-/// The load cell is optional (SPEC §3.1).
+/// One line per drill channel: which column carries it and whether its unit converts to SI.
+/// The load cell is optional.
 pub fn analysability(h: &Header) -> Vec<String> {
     Role::ALL
         .iter()
@@ -60,7 +59,7 @@ pub struct Args {
 pub fn run(a: Args) -> Result<ExitCode> {
     let mut src = open_telemetry(&a.input, (a.from, a.to))?;
     let header = src.header().clone();
-    let mut sink = TelemetrySink::create(&a.output, &header)?;
+    let mut sink = Sink::create(&a.output, &header)?;
     let mut failure = None;
     loop {
         match src.next_block() {

@@ -1,5 +1,5 @@
 //! `wip inspect FILE...`: read telemetry end to end and report what is in it. Channels and units,
-//! sample rate, span, gaps, dropouts, lost MCAP blocks, whether the SPEC channels are present
+//! sample rate, span, gaps, dropouts, lost MCAP blocks, whether the drill's channels are present
 //! for analysis, and the read throughput and peak memory (the reader benchmark uses this).
 //!
 //! A bad file is reported (`path: error`) and the others are still read; the exit code is 1 if
@@ -11,7 +11,7 @@ use std::time::Instant;
 
 use anyhow::Result;
 
-use crate::io::open_telemetry;
+use wip_telemetry::open as open_telemetry;
 
 /// Read telemetry files and report their contents, gaps and dropouts.
 ///

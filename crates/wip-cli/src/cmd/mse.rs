@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use anyhow::Result;
 use wip_analyze::totals::{mse_mj_m3, penetration_per_impact_m, rop_m_per_h};
 
-use crate::io::units::parse_length_m;
+use wip_telemetry::units::parse_length_m;
 
 /// Mechanical specific energy of a drilled hole: E / (pi/4 OD^2 H_d), in MJ/m^3.
 ///

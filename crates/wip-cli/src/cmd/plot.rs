@@ -1,6 +1,7 @@
-//! `wip plot DIR`: the figures of an existing `wip analyze` output directory (issue 6), into
-//! `DIR/plots/` as PNG and SVG. The strike windows are read again from the logs named in
-//! `strikes.csv`; give the channel mapping if the logs do not use the SPEC names.
+//! `wip plot DIR`: the figures of an existing `wip analyze` output directory, into
+//! `DIR/plots/` as PNG and SVG. The strikes come from `strikes.parquet` (by column name) and
+//! `summary.json`; the strike windows are read again from the logs named in them: give the
+//! channel mapping if the logs do not use the standard names.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -33,7 +34,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
     let files = crate::plot::analysis::plot_dir(&a.dir, &|id| {
         specs
             .iter()
-            .find(|r| r.id == id)
+            .find(|r| r.info.id == id)
             .map_or_else(|| flags.clone(), |r| r.channels.clone())
     })?;
     for f in &files {

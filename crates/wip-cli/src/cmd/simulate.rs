@@ -26,9 +26,8 @@ use wip_model::{
     Preset, Sample, StrikeOptions, StrikeTruth, PA_PER_PSI,
 };
 
-use crate::io::table::{Cell, Format as TableFormat, Kind, TableWriter};
-use crate::io::telemetry::{block_len, Block, Channel, Header};
-use crate::io::TelemetrySink;
+use crate::out::table::{Cell, Format as TableFormat, Kind, TableWriter};
+use wip_telemetry::{block_len, Block, Channel, Header, Sink as TelemetrySink};
 
 /// Synthetic-telemetry looks (`--strikes`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -362,10 +361,10 @@ impl TraceSink {
         let out = match path {
             None => TraceOut::None,
             Some(p) if TableFormat::of(p).ok() == Some(TableFormat::Parquet) => {
-                TraceOut::Table(TableWriter::create(p, &TRACE_SCHEMA, comments)?)
+                TraceOut::Table(TableWriter::create(p, &TRACE_SCHEMA, comments, &[])?)
             }
             Some(p) => {
-                if crate::io::TelemetryFormat::for_output(p).is_err() {
+                if wip_telemetry::Format::for_output(p).is_err() {
                     bail!(
                         "{}: unknown output format (use .csv, .mcap or .parquet)",
                         p.display()
@@ -446,7 +445,7 @@ impl TraceSink {
                 }
                 *next_n += 1;
                 if block.len() == *len {
-                    let r = sink.write_block(block);
+                    let r = sink.write_block(block).map_err(anyhow::Error::from);
                     block.values.iter_mut().for_each(Vec::clear);
                     r
                 } else {
@@ -767,6 +766,7 @@ fn run_sweep(a: &Args, base: Params) -> Result<ExitCode> {
             out,
             &schema,
             &header_comments(a, &base, &format!("sweep {}", a.sweep.join(" "))),
+            &[],
         )?;
         for (pt, r) in &rows {
             let mut cells: Vec<Cell> = pt.iter().map(|v| Cell::F(*v)).collect();
@@ -957,7 +957,7 @@ fn run_cycles(a: &Args, params: Params, n: usize) -> Result<ExitCode> {
     let run = simulate_cycles(&drill, &cfg, &mut inputs, &mut |s| sink.push(s))?;
     let wall = started.elapsed().as_secs_f64();
     let rows = sink.finish()?;
-    let mut truth = TableWriter::create(truth_path, &TRUTH_SCHEMA, &comments)?;
+    let mut truth = TableWriter::create(truth_path, &TRUTH_SCHEMA, &comments, &[])?;
     for s in &run.strikes {
         truth.write_row(&truth_row(s))?;
     }

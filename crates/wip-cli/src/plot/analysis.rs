@@ -1,5 +1,6 @@
-//! Figures of an analysis output directory (issue 6): read back `strikes.csv` and
-//! `summary.json`, and the strike windows from the logs named in them.
+//! Figures of an analysis: drawn from the runs in memory (`wip analyze --plots`) or read back
+//! from an output directory (`strikes.parquet` by column name, `summary.json`), with the strike
+//! windows read again from the logs named in them.
 //!
 //! Per run, in `DIR/plots/`:
 //! * `RUN_overview`: the first strikes, normalised `p_v`, `p_h` (and `F_LC`), with each strike's
@@ -27,100 +28,73 @@ use plotters::prelude::*;
 
 use super::{histogram, legend, mesh, pe, save, span, Figure, FONT};
 use super::{ALL, BOUND_LINT, BOUND_LMAX, GREY, HAMMER, LOAD, NORMAL, VENT};
-use crate::cmd::analyze::file::read_range;
-use crate::cmd::analyze::manifest::Channels;
+use wip_analyze::condition::Log;
+use wip_analyze::record::Class;
+use wip_analyze::run::RunSummary;
+use wip_analyze::strikes::StrikeRow;
+use wip_telemetry::Channels;
 
-/// A strike as read back from `strikes.csv`.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Strike {
-    pub run_id: String,
-    pub file: String,
-    pub strike: i64,
-    pub t0_s: f64,
-    pub t_se_s: f64,
-    pub pv_t0_psig: f64,
-    pub t_pkh_s: f64,
-    pub t_hp_s: Option<f64>,
-    pub t_close_s: f64,
-    pub t_hlc_s: Option<f64>,
-    pub normal: bool,
-    pub l_int_m: Option<f64>,
-    pub e_p_j: Option<f64>,
-    pub e_lint_j: Option<f64>,
-    pub e_lmax_j: Option<f64>,
-    pub e_lc_j: Option<f64>,
-}
+use crate::out::table::read_strikes_parquet;
 
-/// A run as read back: its strikes and the summary fields the figures use.
+/// A run's strikes and the summary fields the figures use.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Run {
     pub id: String,
-    pub strikes: Vec<Strike>,
+    pub strikes: Vec<StrikeRow>,
     pub ucs_mpa: Option<f64>,
     pub mse_lint: Option<f64>,
     pub mse_lmax: Option<f64>,
 }
 
-fn parse_strikes(path: &Path) -> Result<Vec<Strike>> {
-    let mut rdr = csv::ReaderBuilder::new()
-        .comment(Some(b'#'))
-        .from_path(path)
-        .with_context(|| format!("{}: cannot read", path.display()))?;
-    let mut out = Vec::new();
-    for (k, rec) in rdr.records().enumerate() {
-        let r = rec.with_context(|| format!("{}: row {}", path.display(), k + 1))?;
-        let f = |i: usize| -> Option<f64> { r.get(i).and_then(|c| c.parse().ok()) };
-        let need = |i: usize| {
-            f(i).with_context(|| {
-                format!(
-                    "{}: row {}: column {i} is not a number",
-                    path.display(),
-                    k + 1
-                )
-            })
-        };
-        out.push(Strike {
-            run_id: r.get(0).unwrap_or("").to_string(),
-            file: r.get(1).unwrap_or("").to_string(),
-            strike: need(2)? as i64,
-            t0_s: need(3)?,
-            t_se_s: need(4)?,
-            pv_t0_psig: need(5)?,
-            t_pkh_s: need(6)?,
-            t_hp_s: f(8),
-            t_close_s: need(9)?,
-            t_hlc_s: f(10),
-            normal: r.get(11) == Some("normal"),
-            l_int_m: f(14),
-            e_p_j: f(15),
-            e_lint_j: f(16),
-            e_lmax_j: f(17),
-            e_lc_j: f(18),
-        });
+impl Run {
+    fn new(summary: &RunSummary, strikes: Vec<StrikeRow>) -> Self {
+        Self {
+            id: summary.run_id.clone(),
+            strikes,
+            ucs_mpa: summary.ucs_mpa,
+            mse_lint: summary.mse_lint_mj_m3,
+            mse_lmax: summary.mse_lmax_mj_m3,
+        }
     }
-    Ok(out)
+
+    /// A run analysed in this process.
+    pub fn of(run: &wip_analyze::run::Run) -> Self {
+        let rows = run
+            .records
+            .iter()
+            .map(|(f, r)| StrikeRow {
+                run_id: run.info.id.clone(),
+                file: run.files[*f].clone(),
+                record: r.clone(),
+            })
+            .collect();
+        Self::new(&run.summary, rows)
+    }
 }
 
-/// Read an analysis output directory.
+/// Read an analysis output directory: `strikes.parquet` by column name, `summary.json` into
+/// typed summaries.
 pub fn read_outputs(dir: &Path) -> Result<Vec<Run>> {
-    let strikes = parse_strikes(&dir.join("strikes.csv"))?;
+    let strikes = read_strikes_parquet(&dir.join("strikes.parquet"))?;
     let sp = dir.join("summary.json");
-    let summary: serde_json::Value = serde_json::from_str(
+    #[derive(serde::Deserialize)]
+    struct SummaryFile {
+        runs: Vec<RunSummary>,
+    }
+    let summary: SummaryFile = serde_json::from_str(
         &std::fs::read_to_string(&sp).with_context(|| format!("{}: cannot read", sp.display()))?,
     )
-    .with_context(|| format!("{}: not JSON", sp.display()))?;
-    let runs = summary["runs"].as_array().cloned().unwrap_or_default();
-    Ok(runs
+    .with_context(|| format!("{}: not a wip summary", sp.display()))?;
+    Ok(summary
+        .runs
         .iter()
         .map(|r| {
-            let id = r["run_id"].as_str().unwrap_or("").to_string();
-            Run {
-                strikes: strikes.iter().filter(|s| s.run_id == id).cloned().collect(),
-                ucs_mpa: r["ucs_mpa"].as_f64(),
-                mse_lint: r["mse_lint_mj_m3"].as_f64(),
-                mse_lmax: r["mse_lmax_mj_m3"].as_f64(),
-                id,
-            }
+            let rows = strikes
+                .iter()
+                .filter(|s| s.run_id == r.run_id)
+                .cloned()
+                .collect();
+            Run::new(r, rows)
         })
         .collect())
 }
@@ -134,9 +108,16 @@ struct Trace {
 }
 
 fn trace(file: &str, ch: &Channels, from: f64, to: f64) -> Result<Trace> {
-    let (t0, (dt, pv, ph, lc)) = read_range(Path::new(file), ch, from, to)?;
-    let t = (0..pv.len()).map(|i| t0 + i as f64 * dt).collect();
-    Ok(Trace { t, pv, ph, lc })
+    let log = Log::read_window(Path::new(file), ch, from, to)?;
+    let t = (0..log.pv_psig.len())
+        .map(|i| log.t_start_s + i as f64 * log.dt_s)
+        .collect();
+    Ok(Trace {
+        t,
+        pv: log.pv_psig,
+        ph: log.ph_psig,
+        lc: log.f_lc_n,
+    })
 }
 
 const MAX_POINTS: usize = 4000;
@@ -165,7 +146,7 @@ fn norm(v: &[f64]) -> f64 {
 
 struct Overview<'a> {
     run: &'a str,
-    strikes: Vec<&'a Strike>,
+    strikes: Vec<&'a StrikeRow>,
     tr: Trace,
 }
 
@@ -208,19 +189,19 @@ impl Figure for Overview<'_> {
         for s in &self.strikes {
             chart
                 .draw_series(std::iter::once(Rectangle::new(
-                    [(s.t0_s, ylo), (s.t_se_s, yhi)],
+                    [(s.record.t0_s, ylo), (s.record.t_se_s, yhi)],
                     GREY.mix(0.12).filled(),
                 )))
                 .map_err(pe)?;
-            for (x, c) in [(s.t0_s, LOAD), (s.t_se_s, HAMMER)] {
+            for (x, c) in [(s.record.t0_s, LOAD), (s.record.t_se_s, HAMMER)] {
                 chart
                     .draw_series(LineSeries::new([(x, ylo), (x, yhi)], c.stroke_width(2)))
                     .map_err(pe)?;
             }
             chart
                 .draw_series(std::iter::once(Text::new(
-                    format!("{}", s.strike),
-                    (s.t0_s + 0.01 * (t1 - t0), 1.1),
+                    format!("{}", s.record.strike),
+                    (s.record.t0_s + 0.01 * (t1 - t0), 1.1),
                     (FONT, 20),
                 )))
                 .map_err(pe)?;
@@ -242,7 +223,7 @@ impl Figure for Overview<'_> {
 
 struct Single<'a> {
     run: &'a str,
-    s: &'a Strike,
+    s: &'a StrikeRow,
     tr: Trace,
 }
 
@@ -250,13 +231,16 @@ impl Figure for Single<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
         let s = self.s;
         let tr = &self.tr;
-        let ms = |t: f64| (t - s.t0_s) * 1e3;
-        let (x0, x1) = (ms(tr.t[0]), ms(*tr.t.last().unwrap_or(&s.t_se_s)));
+        let ms = |t: f64| (t - s.record.t0_s) * 1e3;
+        let (x0, x1) = (ms(tr.t[0]), ms(*tr.t.last().unwrap_or(&s.record.t_se_s)));
         let (lo, hi) = span(tr.pv.iter().chain(&tr.ph).copied(), 0.08);
-        let class = if s.normal { "normal" } else { "abnormal" };
+        let class = s.record.class.as_str();
         let mut chart = ChartBuilder::on(root)
             .caption(
-                format!("{}: strike {} ({class}), events A-D", self.run, s.strike),
+                format!(
+                    "{}: strike {} ({class}), events A-D",
+                    self.run, s.record.strike
+                ),
                 (FONT, 26),
             )
             .margin(16)
@@ -268,7 +252,7 @@ impl Figure for Single<'_> {
         for (name, v, c) in [("p_v", &tr.pv, VENT), ("p_h", &tr.ph, HAMMER)] {
             chart
                 .draw_series(LineSeries::new(
-                    series(&tr.t, v, 1.0, s.t0_s)
+                    series(&tr.t, v, 1.0, s.record.t0_s)
                         .into_iter()
                         .map(|(t, y)| (t * 1e3, y)),
                     c.stroke_width(2),
@@ -279,9 +263,9 @@ impl Figure for Single<'_> {
         }
         let events = [
             ("A valve opens", Some(0.0)),
-            ("B p_h peak", Some(s.t_pkh_s)),
-            ("C strike", s.t_hp_s),
-            ("D valve closes", Some(s.t_close_s)),
+            ("B p_h peak", Some(s.record.t_pkh_s)),
+            ("C strike", s.record.t_hp_s),
+            ("D valve closes", Some(s.record.t_close_s)),
         ];
         for (k, (name, t)) in events.iter().enumerate() {
             let Some(t) = t else { continue };
@@ -313,9 +297,9 @@ struct Energy<'a> {
 impl Figure for Energy<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
         let s = &self.run.strikes;
-        let ep: Vec<f64> = s.iter().filter_map(|x| x.e_p_j).collect();
-        let lint: Vec<f64> = s.iter().filter_map(|x| x.e_lint_j).collect();
-        let lmax: Vec<f64> = s.iter().filter_map(|x| x.e_lmax_j).collect();
+        let ep: Vec<f64> = s.iter().filter_map(|x| x.record.e_p_j).collect();
+        let lint: Vec<f64> = s.iter().filter_map(|x| x.record.e_lint_j).collect();
+        let lmax: Vec<f64> = s.iter().filter_map(|x| x.record.e_lmax_j).collect();
         let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
         histogram(
             root,
@@ -341,16 +325,19 @@ struct Parameters<'a> {
 impl Figure for Parameters<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
         let s = &self.run.strikes;
-        let normal: Vec<&Strike> = s.iter().filter(|x| x.normal).collect();
+        let normal: Vec<&StrikeRow> = s
+            .iter()
+            .filter(|x| x.record.class == Class::Normal)
+            .collect();
         let l_int: Vec<f64> = normal
             .iter()
-            .filter_map(|x| x.l_int_m.map(|v| v * 1e3))
+            .filter_map(|x| x.record.l_int_m.map(|v| v * 1e3))
             .collect();
-        let t_close: Vec<f64> = s.iter().map(|x| x.t_close_s * 1e3).collect();
-        let pv: Vec<f64> = s.iter().map(|x| x.pv_t0_psig).collect();
+        let t_close: Vec<f64> = s.iter().map(|x| x.record.t_close_s * 1e3).collect();
+        let pv: Vec<f64> = s.iter().map(|x| x.record.pv_t0_psig).collect();
         let t_hp: Vec<f64> = normal
             .iter()
-            .filter_map(|x| x.t_hp_s.map(|v| v * 1e3))
+            .filter_map(|x| x.record.t_hp_s.map(|v| v * 1e3))
             .collect();
         let panels = root.split_evenly((2, 2));
         let id = &self.run.id;
@@ -480,24 +467,40 @@ impl Figure for MseUcs<'_> {
 /// Write every figure of the output directory `dir` into `dir/plots/`; `channels` gives each
 /// run's channel mapping (by run id). Returns the files written.
 pub fn plot_dir(dir: &Path, channels: &dyn Fn(&str) -> Channels) -> Result<Vec<PathBuf>> {
-    let runs = read_outputs(dir)?;
+    plot(dir, &read_outputs(dir)?, channels)
+}
+
+/// Draw the figures of runs analysed in this process into `dir/plots/`.
+pub fn plot_runs(
+    dir: &Path,
+    runs: &[wip_analyze::run::Run],
+    channels: &dyn Fn(&str) -> Channels,
+) -> Result<Vec<PathBuf>> {
+    let runs: Vec<Run> = runs.iter().map(Run::of).collect();
+    plot(dir, &runs, channels)
+}
+
+fn plot(dir: &Path, runs: &[Run], channels: &dyn Fn(&str) -> Channels) -> Result<Vec<PathBuf>> {
     let out = dir.join("plots");
     std::fs::create_dir_all(&out).with_context(|| format!("{}: cannot create", out.display()))?;
     let mut files = Vec::new();
-    for run in &runs {
+    for run in runs {
         let id = &run.id;
         let ch = &channels(id);
         let stem = |name: &str| out.join(format!("{id}_{name}"));
         if let Some(first) = run.strikes.first() {
-            let shown: Vec<&Strike> = run
+            let shown: Vec<&StrikeRow> = run
                 .strikes
                 .iter()
                 .filter(|s| s.file == first.file)
                 .take(7)
                 .collect();
             let (a, b) = (
-                shown[0].t0_s - 0.1,
-                shown.last().map_or(first.t_se_s, |s| s.t_se_s) + 0.1,
+                shown[0].record.t0_s - 0.1,
+                shown
+                    .last()
+                    .map_or(first.record.t_se_s, |s| s.record.t_se_s)
+                    + 0.1,
             );
             let tr = trace(&first.file, ch, a, b)?;
             if !tr.t.is_empty() {
@@ -512,8 +515,12 @@ pub fn plot_dir(dir: &Path, channels: &dyn Fn(&str) -> Channels) -> Result<Vec<P
             }
         }
         for (normal, name) in [(true, "strike_normal"), (false, "strike_abnormal")] {
-            if let Some(s) = run.strikes.iter().find(|s| s.normal == normal) {
-                let tr = trace(&s.file, ch, s.t0_s - 0.01, s.t_se_s)?;
+            if let Some(s) = run
+                .strikes
+                .iter()
+                .find(|s| (s.record.class == Class::Normal) == normal)
+            {
+                let tr = trace(&s.file, ch, s.record.t0_s - 0.01, s.record.t_se_s)?;
                 if !tr.t.is_empty() {
                     files.extend(save(&Single { run: id, s, tr }, &stem(name))?);
                 }
@@ -523,10 +530,14 @@ pub fn plot_dir(dir: &Path, channels: &dyn Fn(&str) -> Channels) -> Result<Vec<P
             files.extend(save(&Energy { run }, &stem("energy"))?);
             files.extend(save(&Parameters { run }, &stem("parameters"))?);
         }
-        let lc: Vec<&Strike> = run
+        let lc: Vec<&StrikeRow> = run
             .strikes
             .iter()
-            .filter(|s| s.normal && s.t_hlc_s.is_some() && s.e_lc_j.is_some())
+            .filter(|s| {
+                (s.record.class == Class::Normal)
+                    && s.record.t_hlc_s.is_some()
+                    && s.record.e_lc_j.is_some()
+            })
             .collect();
         if !lc.is_empty() {
             let t = Compare {
@@ -536,7 +547,7 @@ pub fn plot_dir(dir: &Path, channels: &dyn Fn(&str) -> Channels) -> Result<Vec<P
                 d_desc: "t_hLC - t_hp (ms)",
                 pairs: lc
                     .iter()
-                    .filter_map(|s| Some((s.t_hp_s? * 1e3, s.t_hlc_s? * 1e3)))
+                    .filter_map(|s| Some((s.record.t_hp_s? * 1e3, s.record.t_hlc_s? * 1e3)))
                     .collect(),
             };
             files.extend(save(&t, &stem("lc_strike_time"))?);
@@ -547,7 +558,7 @@ pub fn plot_dir(dir: &Path, channels: &dyn Fn(&str) -> Channels) -> Result<Vec<P
                 d_desc: "E_LC - E_p (J)",
                 pairs: lc
                     .iter()
-                    .filter_map(|s| Some((s.e_p_j?, s.e_lc_j?)))
+                    .filter_map(|s| Some((s.record.e_p_j?, s.record.e_lc_j?)))
                     .collect(),
             };
             files.extend(save(&e, &stem("lc_energy"))?);

@@ -1,4 +1,4 @@
-//! The run manifest (SPEC §3.4): a TOML campaign file, one `[[run]]` per drilled hole or test.
+//! The run manifest: a TOML campaign file, one `[[run]]` per drilled hole or test.
 //!
 //! ```toml
 //! [[run]]
@@ -9,7 +9,7 @@
 //! bit_od = "1.41in"              # a length with its unit, or a number in meters
 //! depth = "58.3mm"               # drilled depth H_d
 //! target_po_psig = 100.0
-//! [run.channels]                 # optional: channel names and units when they differ from SPEC
+//! [run.channels]                 # optional: channel names and units when they differ from the standard ones
 //! vent = { name = "PV", unit = "kPa" }
 //! hammer = { name = "PH", unit = "psig" }
 //! load = { name = "LC", unit = "lbf" }
@@ -22,17 +22,11 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context, Result};
 use serde::Deserialize;
 
-use crate::io::units::parse_length_m;
+use wip_analyze::run::RunInfo;
+use wip_telemetry::units::parse_length_m;
+use wip_telemetry::{ChannelMap, Channels};
 
-/// A channel's name (CSV column or MCAP topic) and unit, overriding the file's.
-#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ChannelMap {
-    pub name: Option<String>,
-    pub unit: Option<String>,
-}
-
-/// Channel names from the command line, for logs that do not use the SPEC names.
+/// Channel names from the command line, for logs that do not use the standard names.
 #[derive(Debug, Clone, Default, clap::Args)]
 pub struct ChannelArgs {
     /// Vent-pressure channel (column or topic) when it is not `p_vent_psig`.
@@ -61,14 +55,6 @@ impl ChannelArgs {
             load: map(&self.load),
         }
     }
-}
-
-#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Channels {
-    pub vent: Option<ChannelMap>,
-    pub hammer: Option<ChannelMap>,
-    pub load: Option<ChannelMap>,
 }
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -101,15 +87,10 @@ struct ManifestToml {
 /// One run to analyse: from the manifest or from the command line.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunSpec {
-    pub id: String,
+    pub info: RunInfo,
     pub files: Vec<PathBuf>,
     /// Globs that matched nothing (reported as errors for this run).
     pub unmatched: Vec<String>,
-    pub simulant: Option<String>,
-    pub ucs_mpa: Option<f64>,
-    pub bit_od_m: Option<f64>,
-    pub depth_m: Option<f64>,
-    pub target_po_psig: Option<f64>,
     pub channels: Channels,
 }
 
@@ -154,14 +135,16 @@ pub fn read(path: &Path) -> Result<Vec<RunSpec>> {
                 files.extend(hits);
             }
             Ok(RunSpec {
-                bit_od_m: length(r.bit_od, "bit_od", &r.id, path)?,
-                depth_m: length(r.depth, "depth", &r.id, path)?,
-                id: r.id,
+                info: RunInfo {
+                    bit_od_m: length(r.bit_od, "bit_od", &r.id, path)?,
+                    depth_m: length(r.depth, "depth", &r.id, path)?,
+                    id: r.id,
+                    simulant: r.simulant,
+                    ucs_mpa: r.ucs_mpa,
+                    target_po_psig: r.target_po_psig,
+                },
                 files,
                 unmatched,
-                simulant: r.simulant,
-                ucs_mpa: r.ucs_mpa,
-                target_po_psig: r.target_po_psig,
                 channels: r.channels,
             })
         })
@@ -177,11 +160,11 @@ mod tests {
         let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata/campaign.toml");
         let runs = read(&p).unwrap();
         assert_eq!(runs.len(), 2);
-        assert_eq!(runs[1].id, "rock1k");
-        assert!((runs[1].bit_od_m.unwrap() - 1.41 * 0.0254).abs() < 1e-12);
-        assert!((runs[1].depth_m.unwrap() - 0.0583).abs() < 1e-12);
+        assert_eq!(runs[1].info.id, "rock1k");
+        assert!((runs[1].info.bit_od_m.unwrap() - 1.41 * 0.0254).abs() < 1e-12);
+        assert!((runs[1].info.depth_m.unwrap() - 0.0583).abs() < 1e-12);
         assert_eq!(runs[1].files.len(), 1);
-        assert!(runs[0].unmatched.is_empty() && runs[0].bit_od_m.is_none());
+        assert!(runs[0].unmatched.is_empty() && runs[0].info.bit_od_m.is_none());
         assert_eq!(
             runs[0].channels.load.as_ref().unwrap().name.as_deref(),
             Some("f_load_n")

@@ -1,20 +1,19 @@
 //! `wip analyze`: the main job. Telemetry files (or a campaign manifest) in; per-strike tables
-//! and per-run summaries out (SPEC §4, §5; issue 5).
+//! and per-run summaries out. A thin shell over `wip_analyze`:
 //!
-//! * Each file is read twice, streaming (`file`): the first pass finds the vent derivatives'
-//!   magnitudes for the normalisation, the second cuts the samples into pieces analysed in
-//!   parallel. Memory is bounded by the pieces in flight, not by the log's length (plus 8 bytes per
-//!   window sample of each abnormal strike, kept for the run's `E|L_int` bound).
+//! * Each file goes through `wip_analyze::analyze_file` on the thread pool: read twice,
+//!   streaming (the first pass finds the vent derivatives' magnitudes for the normalisation, the
+//!   second cuts the samples into pieces analysed in parallel). Memory is bounded by the pieces in
+//!   flight, not by the log's length (plus 8 bytes per window sample of each abnormal strike,
+//!   kept for the run's `E|L_int` bound).
 //! * Files are analysed concurrently (up to `--threads` at once), pieces on a pool of
 //!   `--threads` workers; results are merged in file and piece order, so every output is
 //!   byte-identical for any `--threads` (tested).
 //! * A file that cannot be read or analysed is reported and left out; the other files and runs
 //!   are complete; the exit code is then 1. Usage errors exit with 2.
 
-pub mod file;
 pub mod manifest;
 pub mod progress;
-pub mod summary;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -23,17 +22,17 @@ use std::sync::Mutex;
 
 use anyhow::{bail, Context, Result};
 use wip_analyze::config::{AnalysisConfig, Norm};
-use wip_analyze::record::{Run, StrikeRecord};
+use wip_analyze::driver::Exec;
+use wip_analyze::run::{FilePartial, Run, RunInfo, RunPartial, RunSummary};
 use wip_analyze::shoot::Hammer;
-use wip_model::{LcCase, Preset};
+use wip_analyze::FileError;
+use wip_telemetry::units::parse_length_m;
+use wip_telemetry::Channels;
 
-use crate::io::atomic::AtomicFile;
-use crate::io::table::{Cell, Kind, TableWriter};
-use crate::io::units::parse_length_m;
-use file::{analyse_file, FileOut};
-use manifest::{ChannelArgs, Channels, RunSpec};
+use crate::out::summary::markdown;
+use crate::out::write_outputs;
+use manifest::{ChannelArgs, RunSpec};
 use progress::Progress;
-use summary::{markdown, summarise, Summary, Val};
 
 /// Find every strike in drill telemetry, reconstruct its energy, classify it, and total the
 /// runs (MSE under both abnormal-strike bounds).
@@ -42,7 +41,7 @@ use summary::{markdown, summarise, Summary, Val};
 pub struct Args {
     /// Telemetry files of one run (CSV or MCAP), analysed in the order given.
     files: Vec<PathBuf>,
-    /// Campaign manifest (TOML, SPEC §3.4): runs with their files, bit, depth and channels.
+    /// Campaign manifest (TOML): runs with their files, bit, depth and channels.
     #[arg(long, value_name = "TOML", conflicts_with_all = ["run_id", "bit_od", "depth", "po"])]
     manifest: Option<PathBuf>,
     /// Output directory (created if missing).
@@ -119,9 +118,7 @@ pub fn analysis_hammer(c2_kg_s: f64) -> Result<Hammer> {
     if !(c2_kg_s.is_finite() && c2_kg_s >= 0.0) {
         bail!("--c2 must be finite and >= 0, got {c2_kg_s}");
     }
-    let mut p = Preset::Calibrated(LcCase::A1).params();
-    p.c2_kg_s = c2_kg_s;
-    Ok(Hammer::from_params(&p)?)
+    Ok(Hammer::paper(c2_kg_s)?)
 }
 
 fn usage(msg: &str) -> Result<ExitCode> {
@@ -141,50 +138,41 @@ fn runs_of(a: &Args) -> Result<Vec<RunSpec>> {
             .map_or("run".into(), |s| s.to_string_lossy().into_owned())
     });
     Ok(vec![RunSpec {
-        id,
+        info: RunInfo {
+            bit_od_m: a.bit_od,
+            depth_m: a.depth,
+            target_po_psig: a.po,
+            ..RunInfo::named(&id)
+        },
         files: a.files.clone(),
         unmatched: vec![],
-        simulant: None,
-        ucs_mpa: None,
-        bit_od_m: a.bit_od,
-        depth_m: a.depth,
-        target_po_psig: a.po,
         channels: a.channels.channels(),
     }])
 }
 
-/// A run's outcome.
-pub struct RunResult {
-    pub spec: RunSpec,
-    pub files: Vec<String>,
-    /// Records with the index of their file in `files`.
-    pub records: Vec<(usize, StrikeRecord)>,
-    pub summary: Summary,
-}
-
-/// Analyse every file of every run; `None` for a file that failed (its error is reported).
+/// Analyse every file of every run: up to `threads` files at once, their pieces on one pool of
+/// `threads` workers. Results come back in file order, whatever finished first.
 fn analyse_all(
     runs: &[RunSpec],
     cfg: &AnalysisConfig,
     hammer: &Hammer,
     threads: usize,
     progress: &Progress,
-) -> Result<Vec<Vec<Result<FileOut>>>> {
+) -> Result<Vec<Vec<Result<FilePartial, FileError>>>> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
         .context("cannot start the thread pool")?;
-    let jobs: Vec<(usize, usize, &Path, &Channels)> = runs
+    let jobs: Vec<(usize, &Path, &Channels)> = runs
         .iter()
         .enumerate()
         .flat_map(|(r, spec)| {
             spec.files
                 .iter()
-                .enumerate()
-                .map(move |(f, p)| (r, f, p.as_path(), &spec.channels))
+                .map(move |p| (r, p.as_path(), &spec.channels))
         })
         .collect();
-    let slots: Vec<Mutex<Option<Result<FileOut>>>> =
+    let slots: Vec<Mutex<Option<Result<FilePartial, FileError>>>> =
         jobs.iter().map(|_| Mutex::new(None)).collect();
     let next = AtomicUsize::new(0);
     let readers = threads.min(jobs.len()).max(1);
@@ -192,13 +180,13 @@ fn analyse_all(
         for _ in 0..readers {
             s.spawn(|| loop {
                 let k = next.fetch_add(1, Ordering::Relaxed);
-                let Some(&(_, _, path, ch)) = jobs.get(k) else {
+                let Some(&(_, path, ch)) = jobs.get(k) else {
                     break;
                 };
-                let res = analyse_file(path, ch, cfg, hammer, &pool, progress);
+                let res =
+                    wip_analyze::analyze_file(path, ch, cfg, hammer, Exec::Pool(&pool), progress);
                 if let Ok(out) = &res {
-                    let n: usize = out.segments.iter().map(|s| s.analysed.len()).sum();
-                    progress.strikes(n as u64);
+                    progress.strikes(out.strikes.records.len() as u64);
                 }
                 if let Ok(mut slot) = slots[k].lock() {
                     *slot = Some(res);
@@ -206,253 +194,95 @@ fn analyse_all(
             });
         }
     });
-    let mut out: Vec<Vec<Result<FileOut>>> = runs.iter().map(|_| Vec::new()).collect();
-    for (slot, &(r, _, path, _)) in slots.into_iter().zip(&jobs) {
-        let res = slot
-            .into_inner()
-            .ok()
-            .flatten()
-            .unwrap_or_else(|| Err(anyhow::anyhow!("{}: not analysed", path.display())));
-        out[r].push(res);
+    let mut out: Vec<Vec<Result<FilePartial, FileError>>> =
+        runs.iter().map(|_| Vec::new()).collect();
+    for (slot, &(r, _, _)) in slots.into_iter().zip(&jobs) {
+        if let Some(res) = slot.into_inner().ok().flatten() {
+            out[r].push(res);
+        }
     }
     Ok(out)
 }
 
-/// Merge a run's files in order: non-overlap rule, strike numbers, `E|L_int`, totals.
+/// Report what each file of a run met on the way, and merge the files that could be analysed.
 fn finish_run(
     spec: &RunSpec,
-    outs: Vec<Result<FileOut>>,
+    outs: Vec<Result<FilePartial, FileError>>,
     hammer: &Hammer,
     progress: &Progress,
     failed: &mut bool,
-) -> Result<RunResult> {
-    let mut run = Run::default();
-    let mut files = Vec::new();
-    let mut file_of = Vec::new();
-    let mut duration_s = 0.0;
-    let mut samples = 0u64;
-    let mut rates = Vec::new();
+) -> Result<Run> {
+    let mut run = RunPartial::default();
     for pattern in &spec.unmatched {
         progress.println(&format!(
             "wip: error: run `{}`: no file matches `{pattern}`",
-            spec.id
+            spec.info.id
         ));
         *failed = true;
     }
-    for (path, res) in spec.files.iter().zip(outs) {
+    for res in outs {
         match res {
-            Ok(out) => {
-                for w in &out.warnings {
+            Ok(mut out) => {
+                let path = out.path.display();
+                for w in out.conditioning.warnings(&out.path) {
                     progress.println(&format!("wip: warning: {w}"));
                 }
-                if let Some(e) = &out.error {
+                if let Some(e) = out.error.take() {
                     progress.println(&format!(
-                        "wip: error: {e:#} (the {} samples before it are analysed)",
+                        "wip: error: {:#} (the {} samples before it are analysed)",
+                        anyhow::Error::new(e),
                         out.samples
                     ));
                     *failed = true;
                 }
-                let fi = files.len();
-                files.push(path.display().to_string());
-                run.next_file();
-                for (k, seg) in out.segments.into_iter().enumerate() {
-                    if k > 0 {
-                        run.next_segment();
-                    }
-                    let kept = run.extend(&seg.det, seg.analysed);
-                    file_of.extend(std::iter::repeat_n(fi, kept));
-                }
-                duration_s += out.span_s;
-                samples += out.samples;
-                rates.push(out.rate_hz);
-                if !out.has_load && spec.channels.load.is_some() {
+                if !out.has_load_cell && spec.channels.load.is_some() {
                     progress.println(&format!(
-                        "wip: {}: no load-cell channel; E_LC left empty",
-                        path.display()
+                        "wip: {path}: no load-cell channel; E_LC left empty"
                     ));
                 }
-                let r = &out.report;
+                let r = &out.read;
                 if r.dropouts > 0 || !r.gaps.is_empty() || r.lost_blocks > 0 {
                     progress.println(&format!(
-                        "wip: {}: {} dropouts, {} gaps, {} lost blocks",
-                        path.display(),
+                        "wip: {path}: {} dropouts, {} gaps, {} lost blocks",
                         r.dropouts,
                         r.gaps.len(),
                         r.lost_blocks
                     ));
                 }
+                run = run.merge(out.into());
             }
             Err(e) => {
-                progress.println(&format!("wip: error: {e:#} (file skipped)"));
+                progress.println(&format!(
+                    "wip: error: {:#} (file skipped)",
+                    anyhow::Error::new(e)
+                ));
                 *failed = true;
             }
         }
     }
-    let (records, totals) = run.finish(hammer)?;
-    let mut summary = summarise(spec, &files, &records, &totals, duration_s);
-    summary.insert_after(
-        "duration_s",
-        [
-            ("samples", Val::Int(samples as i64)),
-            (
-                "rate_hz",
-                Val::Num(
-                    rates
-                        .iter()
-                        .copied()
-                        .reduce(f64::max)
-                        .filter(|_| rates.windows(2).all(|w| w[0] == w[1])),
-                ),
-            ),
-        ],
-    );
-    Ok(RunResult {
-        spec: spec.clone(),
-        files,
-        records: file_of.into_iter().zip(records).collect(),
-        summary,
+    Ok(run.finish(&spec.info, hammer)?)
+}
+
+/// What produced the outputs: the version, the runs and their files, the settings that change
+/// results. Nothing that differs between machines or thread counts, so that the outputs stay
+/// byte-identical.
+fn provenance(runs: &[RunSpec], cfg: &AnalysisConfig, c2_kg_s: f64) -> serde_json::Value {
+    let norm = match cfg.norm {
+        Norm::Global => "global".to_string(),
+        Norm::Trailing { window_s } => format!("window:{window_s}s"),
+    };
+    serde_json::json!({
+        "wip_version": env!("CARGO_PKG_VERSION"),
+        "command": "analyze",
+        "runs": runs.iter().map(|r| serde_json::json!({
+            "run_id": r.info.id,
+            "files": r.files.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
+        })).collect::<Vec<_>>(),
+        "settings": {
+            "norm": norm,
+            "c2_kg_s": c2_kg_s,
+        },
     })
-}
-
-/// The strike table's columns (issue 5, exactly).
-pub const STRIKE_COLUMNS: [(&str, Kind); 20] = [
-    ("run_id", Kind::Str),
-    ("file", Kind::Str),
-    ("strike", Kind::I64),
-    ("t0_s", Kind::F64),
-    ("t_se_s", Kind::F64),
-    ("pv_t0_psig", Kind::F64),
-    ("t_pkh_s", Kind::F64),
-    ("ph_peak_psig", Kind::F64),
-    ("t_hp_s", Kind::OptF64),
-    ("t_close_s", Kind::F64),
-    ("t_hlc_s", Kind::OptF64),
-    ("class", Kind::Str),
-    ("reason", Kind::OptStr),
-    ("y0_m", Kind::OptF64),
-    ("l_int_m", Kind::OptF64),
-    ("e_p_j", Kind::OptF64),
-    ("e_lint_j", Kind::OptF64),
-    ("e_lmax_j", Kind::OptF64),
-    ("e_lc_j", Kind::OptF64),
-    ("shoot_iters", Kind::OptI64),
-];
-
-fn strike_row(run: &RunResult, file: usize, r: &StrikeRecord) -> Vec<Cell> {
-    use wip_analyze::record::Class;
-    vec![
-        Cell::S(run.spec.id.clone()),
-        Cell::S(run.files[file].clone()),
-        Cell::I(r.strike as i64),
-        Cell::F(r.t0_s),
-        Cell::F(r.t_se_s),
-        Cell::F(r.pv_t0_psig),
-        Cell::F(r.t_pkh_s),
-        Cell::F(r.ph_peak_psig),
-        Cell::OptF(r.t_hp_s),
-        Cell::F(r.t_close_s),
-        Cell::OptF(r.t_hlc_s),
-        Cell::S(
-            if r.class == Class::Normal {
-                "normal"
-            } else {
-                "abnormal"
-            }
-            .into(),
-        ),
-        Cell::OptS(r.reason.map(str::to_string)),
-        Cell::OptF(r.y0_m),
-        Cell::OptF(r.l_int_m),
-        Cell::OptF(r.e_p_j),
-        Cell::OptF(r.e_lint_j),
-        Cell::OptF(r.e_lmax_j),
-        Cell::OptF(r.e_lc_j),
-        Cell::OptI(r.shoot_iters.map(|n| n as i64)),
-    ]
-}
-
-/// Write the five output files: each complete in a temporary file first, then all renamed
-/// into place one after the other. A kill or Ctrl-C before the renames leaves the previous
-/// outputs; no file is ever half-written. (A kill between two of the five renames, a window of
-/// microseconds, would leave some files from each run.) Stale temporary files of a killed run
-/// are removed first.
-pub fn write_outputs(dir: &Path, runs: &[RunResult]) -> Result<()> {
-    std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
-    for name in OUTPUTS {
-        AtomicFile::remove_stale(&dir.join(name));
-    }
-    let comments = [format!("wip {} analyze", env!("CARGO_PKG_VERSION"))];
-    let mut staged = Vec::new();
-    for name in ["strikes.csv", "strikes.parquet"] {
-        let mut t = TableWriter::create(&dir.join(name), &STRIKE_COLUMNS, &comments)?;
-        for run in runs {
-            for (f, r) in &run.records {
-                t.write_row(&strike_row(run, *f, r))?;
-            }
-        }
-        staged.push(t.finish_staged()?);
-    }
-    let summaries: Vec<&Summary> = runs.iter().map(|r| &r.summary).collect();
-    let json =
-        serde_json::json!({ "runs": summaries.iter().map(|s| s.to_json()).collect::<Vec<_>>() });
-    staged.push(write_text(
-        &dir.join("summary.json"),
-        &(serde_json::to_string_pretty(&json)? + "\n"),
-    )?);
-    let mut csv_text = String::new();
-    if let Some(first) = summaries.first() {
-        let keys: Vec<&str> = first.fields.iter().map(|(k, _)| k.as_str()).collect();
-        csv_text.push_str(&keys.join(","));
-        csv_text.push('\n');
-        for s in &summaries {
-            let cells: Vec<String> = s
-                .fields
-                .iter()
-                .map(|(_, v)| match v {
-                    Val::Int(i) => i.to_string(),
-                    Val::Num(Some(x)) => format!("{x:?}"),
-                    Val::Num(None) => String::new(),
-                    Val::Text(Some(t)) => csv_field(t),
-                    Val::Text(None) => String::new(),
-                })
-                .collect();
-            csv_text.push_str(&cells.join(","));
-            csv_text.push('\n');
-        }
-    }
-    staged.push(write_text(&dir.join("summary.csv"), &csv_text)?);
-    let owned: Vec<Summary> = summaries.into_iter().cloned().collect();
-    staged.push(write_text(&dir.join("summary.md"), &markdown(&owned))?);
-    for s in staged {
-        s.commit()?;
-    }
-    Ok(())
-}
-
-/// The files `wip analyze` writes.
-pub const OUTPUTS: [&str; 5] = [
-    "strikes.csv",
-    "strikes.parquet",
-    "summary.json",
-    "summary.csv",
-    "summary.md",
-];
-
-fn csv_field(t: &str) -> String {
-    if t.contains([',', '"', '\n']) {
-        format!("\"{}\"", t.replace('"', "\"\""))
-    } else {
-        t.to_string()
-    }
-}
-
-fn write_text(path: &Path, text: &str) -> Result<crate::io::atomic::Staged> {
-    use std::io::Write;
-    let mut f = AtomicFile::create(path)?;
-    let mut w = f.take();
-    w.write_all(text.as_bytes())
-        .with_context(|| format!("{}: write failed", path.display()))?;
-    f.stage_file(w)
 }
 
 pub fn run(a: Args) -> Result<ExitCode> {
@@ -485,19 +315,19 @@ pub fn run(a: Args) -> Result<ExitCode> {
         match finish_run(spec, o, &hammer, &progress, &mut failed) {
             Ok(r) => results.push(r),
             Err(e) => {
-                progress.println(&format!("wip: error: run `{}`: {e:#}", spec.id));
+                progress.println(&format!("wip: error: run `{}`: {e:#}", spec.info.id));
                 failed = true;
             }
         }
     }
     progress.finish();
-    write_outputs(&a.out, &results)?;
+    write_outputs(&a.out, &results, &provenance(&runs, &cfg, a.c2))?;
     if a.plots {
         let specs = runs.clone();
-        let files = crate::plot::analysis::plot_dir(&a.out, &|id| {
+        let files = crate::plot::analysis::plot_runs(&a.out, &results, &|id| {
             specs
                 .iter()
-                .find(|r| r.id == id)
+                .find(|r| r.info.id == id)
                 .map(|r| r.channels.clone())
                 .unwrap_or_default()
         })?;
@@ -510,15 +340,15 @@ pub fn run(a: Args) -> Result<ExitCode> {
         }
     }
     for r in &results {
-        if r.spec.bit_od_m.is_none() || r.spec.depth_m.is_none() {
+        if !r.info.has_mse_inputs() {
             eprintln!(
                 "wip: run `{}`: MSE needs the bit OD and the drilled depth (--bit-od, --depth, or bit_od/depth in the manifest)",
-                r.spec.id
+                r.info.id
             );
         }
     }
     if !a.quiet {
-        let owned: Vec<Summary> = results.iter().map(|r| r.summary.clone()).collect();
+        let owned: Vec<RunSummary> = results.iter().map(|r| r.summary.clone()).collect();
         print!("{}", markdown(&owned));
         eprintln!(
             "wip analyze: {} runs, {} strikes -> {}",

@@ -76,3 +76,13 @@ impl Progress {
         }
     }
 }
+
+impl wip_analyze::driver::Observer for Progress {
+    fn bytes(&self, n: u64) {
+        Progress::bytes(self, n);
+    }
+
+    fn samples(&self, n: u64) {
+        Progress::samples(self, n);
+    }
+}

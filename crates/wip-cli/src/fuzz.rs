@@ -1,4 +1,4 @@
-//! Mutation fuzzing of the telemetry readers and the manifest parser (issue 7), as tests.
+//! Mutation fuzzing of the telemetry readers, the analysis and the manifest parser, as tests.
 //!
 //! Each target starts from the committed corpus (`fuzz/corpus/<target>/`) and mutates it: bit
 //! flips, random bytes, deleted, duplicated and inserted ranges, truncation, splices of two
@@ -11,8 +11,8 @@
 //! fails); no hang (a watchdog aborts, naming the input file, if one input takes over 30 s);
 //! bounded memory (the readers' caps; a runaway allocation aborts the test).
 //!
-//! `WIP_FUZZ_SECONDS` sets the time per target (default 3 s, what CI runs); the closing note of
-//! issue 7 reports 10-minute runs. `WIP_FUZZ_SEED` picks the generator seed.
+//! `WIP_FUZZ_SECONDS` sets the time per target (default 3 s, what CI runs; the README reports
+//! 10-minute runs). `WIP_FUZZ_SEED` picks the generator seed.
 
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
@@ -182,17 +182,17 @@ pub fn fuzz(target: &str, ext: &str, text: bool, run: impl Fn(&Path) -> String) 
 
 /// The outcome of reading a telemetry file to the end, as a short signature.
 fn read_all(path: &Path) -> String {
-    let src = super::open_telemetry(path, (None, None));
+    let src = wip_telemetry::open(path, (None, None));
     let mut src = match src {
         Ok(s) => s,
-        Err(e) => return signature(&e),
+        Err(e) => return signature(&anyhow::Error::new(e)),
     };
     let mut n = 0u64;
     loop {
         match src.next_block() {
             Ok(Some(b)) => n += b.len() as u64,
             Ok(None) => return format!("ok {}", (n as f64 + 1.0).log2() as u32),
-            Err(e) => return signature(&e),
+            Err(e) => return signature(&anyhow::Error::new(e)),
         }
     }
 }
@@ -216,7 +216,9 @@ mod tests {
     /// the pieces, the detector on whatever samples come out).
     #[test]
     fn fuzz_csv_reader_and_analysis() {
-        use crate::cmd::analyze::{analysis_hammer, file::analyse_file, manifest::Channels};
+        use crate::cmd::analyze::analysis_hammer;
+        use wip_analyze::{analyze_file, driver::Exec};
+        use wip_telemetry::Channels;
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(1)
             .build()
@@ -227,12 +229,13 @@ mod tests {
         fuzz("csv", "csv", true, |p| {
             let sig = read_all(p);
             if sig.starts_with("ok") {
-                match analyse_file(p, &Channels::default(), &cfg, &hammer, &pool, &progress) {
+                let ch = Channels::default();
+                match analyze_file(p, &ch, &cfg, &hammer, Exec::Pool(&pool), &progress) {
                     Ok(out) => {
-                        let n: usize = out.segments.iter().map(|s| s.analysed.len()).sum();
+                        let n = out.strikes.records.len();
                         return format!("{sig} strikes {n}");
                     }
-                    Err(e) => return format!("{sig} analysis {}", signature(&e)),
+                    Err(e) => return format!("{sig} analysis {}", signature(&e.into())),
                 }
             }
             sig

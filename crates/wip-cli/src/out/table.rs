@@ -1,41 +1,20 @@
 //! Streamed tables written as CSV or Parquet (chosen by the file extension), atomically.
-//! Rows go out in batches so memory stays bounded however long the run.
+//! Rows go out in batches so memory stays bounded however long the run. The CSV form is
+//! `wip_telemetry::table`'s (header first, bit-exact floats); Parquet carries the provenance as
+//! key-value metadata.
 
 use std::path::Path;
 
 use anyhow::{bail, Context, Result};
+use polars::io::parquet::write::KeyValueMetadata;
 use polars::prelude::{
     Column, DataFrame, DataType, Field, ParquetCompression, ParquetWriter, PlSmallStr, Schema,
 };
-
-use super::atomic::AtomicFile;
-
-/// Column types of our tables.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Kind {
-    F64,
-    /// Nullable float (an empty CSV cell).
-    OptF64,
-    I64,
-    /// Nullable integer (an empty CSV cell).
-    OptI64,
-    Bool,
-    Str,
-    /// Nullable text (an empty CSV cell).
-    OptStr,
-}
-
-/// One cell.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Cell {
-    F(f64),
-    OptF(Option<f64>),
-    I(i64),
-    OptI(Option<i64>),
-    B(bool),
-    S(String),
-    OptS(Option<String>),
-}
+use wip_analyze::record::{AbnormalReason, Class, StrikeRecord};
+use wip_analyze::strikes::StrikeRow;
+use wip_telemetry::atomic::{AtomicFile, Staged};
+use wip_telemetry::table::CsvTableWriter;
+pub use wip_telemetry::table::{Cell, Kind};
 
 /// Output format from a path's extension.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -65,7 +44,7 @@ impl Format {
 const BATCH_ROWS: usize = 65_536;
 
 enum Backend {
-    Csv(Box<csv::Writer<std::io::BufWriter<std::fs::File>>>),
+    Csv(Box<CsvTableWriter>),
     Parquet {
         writer: Box<polars::io::parquet::write::BatchedWriter<std::fs::File>>,
         sync: std::fs::File,
@@ -91,41 +70,26 @@ pub struct TableWriter {
     rows: u64,
 }
 
-/// Shortest text that parses back to the same f64 (std's `Debug`: `0.00002`, `2.1e-15`,
-/// `300.0`), so CSV round trips are bit-exact.
-fn fmt_f64(x: f64) -> String {
-    if x.is_finite() {
-        format!("{x:?}")
-    } else if x.is_nan() {
-        "NaN".into()
-    } else if x > 0.0 {
-        "inf".into()
-    } else {
-        "-inf".into()
-    }
-}
-
 impl TableWriter {
-    /// Create `path` with the given columns; `comments` become `# ` lines before a CSV header
-    /// and key-value metadata in Parquet.
-    pub fn create(path: &Path, schema: &[(&str, Kind)], comments: &[String]) -> Result<Self> {
+    /// Create `path` with the given columns. `comments` become `# ` lines before a CSV header
+    /// (for the model's tables; a result table has none) and `metadata` (key, value) pairs the
+    /// Parquet file's key-value metadata.
+    pub fn create(
+        path: &Path,
+        schema: &[(&str, Kind)],
+        comments: &[String],
+        metadata: &[(String, String)],
+    ) -> Result<Self> {
         let fmt = Format::of(path)?;
-        let mut file = AtomicFile::create(path)?;
         let schema: Vec<(String, Kind)> = schema.iter().map(|(n, k)| (n.to_string(), *k)).collect();
-        let backend = match fmt {
+        let (file, backend) = match fmt {
             Format::Csv => {
-                use std::io::Write;
-                let mut w = file.take();
-                for c in comments {
-                    writeln!(w, "# {c}")
-                        .with_context(|| format!("{}: write failed", path.display()))?;
-                }
-                let mut csv = csv::WriterBuilder::new().from_writer(w);
-                csv.write_record(schema.iter().map(|(n, _)| n.as_str()))
-                    .with_context(|| format!("{}: write failed", path.display()))?;
-                Backend::Csv(Box::new(csv))
+                let names: Vec<&str> = schema.iter().map(|(n, _)| n.as_str()).collect();
+                let w = CsvTableWriter::with_comments(path, &names, comments)?;
+                (None, Backend::Csv(Box::new(w)))
             }
             Format::Parquet => {
+                let mut file = AtomicFile::create(path)?;
                 let fields = schema
                     .iter()
                     .map(|(n, k)| Field::new(n.as_str().into(), dtype(*k)));
@@ -138,20 +102,25 @@ impl TableWriter {
                 let sync = w
                     .try_clone()
                     .with_context(|| format!("{}: cannot reopen", path.display()))?;
+                let kv = KeyValueMetadata::from_static(metadata.to_vec());
                 let writer = ParquetWriter::new(w)
                     .with_compression(ParquetCompression::Zstd(None))
+                    .with_key_value_metadata(Some(kv))
                     .batched(&pl_schema)
                     .with_context(|| format!("{}: cannot start parquet", path.display()))?;
                 let cols = schema.iter().map(|(_, k)| new_buf(*k)).collect();
-                Backend::Parquet {
-                    writer: Box::new(writer),
-                    sync,
-                    cols,
-                }
+                (
+                    Some(file),
+                    Backend::Parquet {
+                        writer: Box::new(writer),
+                        sync,
+                        cols,
+                    },
+                )
             }
         };
         Ok(Self {
-            file: Some(file),
+            file,
             schema,
             backend,
             rows: 0,
@@ -168,20 +137,7 @@ impl TableWriter {
         }
         self.rows += 1;
         match &mut self.backend {
-            Backend::Csv(w) => {
-                let cells = row.iter().map(|c| match c {
-                    Cell::F(x) => fmt_f64(*x),
-                    Cell::OptF(Some(x)) => fmt_f64(*x),
-                    Cell::OptF(None) => String::new(),
-                    Cell::I(i) => i.to_string(),
-                    Cell::OptI(Some(i)) => i.to_string(),
-                    Cell::OptI(None) => String::new(),
-                    Cell::B(b) => b.to_string(),
-                    Cell::S(t) => t.clone(),
-                    Cell::OptS(t) => t.clone().unwrap_or_default(),
-                });
-                w.write_record(cells).context("csv write failed")?;
-            }
+            Backend::Csv(w) => w.write_row(row)?,
             Backend::Parquet { cols, .. } => {
                 for (buf, c) in cols.iter_mut().zip(row) {
                     match (buf, c) {
@@ -239,28 +195,23 @@ impl TableWriter {
 
     /// Finish the file and move it into place.
     pub fn finish(self) -> Result<()> {
-        self.finish_staged()?.commit()
+        Ok(self.finish_staged()?.commit()?)
     }
 
     /// Finish the file, complete and synced, but leave the rename to the caller.
-    pub fn finish_staged(mut self) -> Result<super::atomic::Staged> {
+    pub fn finish_staged(mut self) -> Result<Staged> {
         self.flush_parquet()?;
-        let file = self.file.take().expect("file present until finish");
-        let target = file.target().display().to_string();
-        match self.backend {
-            Backend::Csv(w) => {
-                let inner = (*w)
-                    .into_inner()
-                    .map_err(|e| anyhow::anyhow!("{target}: write failed: {}", e.error()))?;
-                file.stage_file(inner)
-            }
-            Backend::Parquet { writer, sync, .. } => {
+        match (self.backend, self.file.take()) {
+            (Backend::Csv(w), _) => Ok(w.finish_staged()?),
+            (Backend::Parquet { writer, sync, .. }, Some(file)) => {
+                let target = file.target().display().to_string();
                 writer
                     .finish()
                     .with_context(|| format!("{target}: parquet footer"))?;
                 drop(writer);
-                file.stage_synced(&sync)
+                Ok(file.stage_synced(&sync)?)
             }
+            (Backend::Parquet { .. }, None) => bail!("internal: parquet table without its file"),
         }
     }
 }
@@ -298,6 +249,107 @@ fn buf_len(b: &ColBuf) -> usize {
     }
 }
 
+/// Read a `strikes.parquet` back, by column name.
+pub fn read_strikes_parquet(path: &Path) -> Result<Vec<StrikeRow>> {
+    use polars::prelude::{ParquetReader, SerReader};
+    let file =
+        std::fs::File::open(path).with_context(|| format!("{}: cannot open", path.display()))?;
+    let df = ParquetReader::new(file)
+        .finish()
+        .with_context(|| format!("{}: not a readable Parquet file", path.display()))?;
+    let col = |name: &str| {
+        df.column(name)
+            .with_context(|| format!("{}: no column `{name}`", path.display()))
+    };
+    let typed =
+        |name: &str, what: &str| format!("{}: column `{name}` is not {what}", path.display());
+    let f64s = |name: &str| -> Result<Vec<Option<f64>>> {
+        let ca = col(name)?.f64().with_context(|| typed(name, "Float64"))?;
+        Ok((0..ca.len()).map(|i| ca.get(i)).collect())
+    };
+    let i64s = |name: &str| -> Result<Vec<Option<i64>>> {
+        let ca = col(name)?.i64().with_context(|| typed(name, "Int64"))?;
+        Ok((0..ca.len()).map(|i| ca.get(i)).collect())
+    };
+    let strs = |name: &str| -> Result<Vec<Option<String>>> {
+        let ca = col(name)?.str().with_context(|| typed(name, "String"))?;
+        Ok((0..ca.len())
+            .map(|i| ca.get(i).map(str::to_string))
+            .collect())
+    };
+    let (run, file, class, reason) = (
+        strs("run_id")?,
+        strs("file")?,
+        strs("class")?,
+        strs("reason")?,
+    );
+    let (strike, iters) = (i64s("strike")?, i64s("shoot_iters")?);
+    let [t0, t_se, pv, t_pkh, ph_peak, t_hp, t_close, t_hlc, y0, l_int, e_p, e_lint, e_lmax, e_lc] =
+        [
+            "t0_s",
+            "t_se_s",
+            "pv_t0_psig",
+            "t_pkh_s",
+            "ph_peak_psig",
+            "t_hp_s",
+            "t_close_s",
+            "t_hlc_s",
+            "y0_m",
+            "l_int_m",
+            "e_p_j",
+            "e_lint_j",
+            "e_lmax_j",
+            "e_lc_j",
+        ]
+        .map(f64s);
+    let (t0, t_se, pv, t_pkh, ph_peak, t_hp, t_close, t_hlc) =
+        (t0?, t_se?, pv?, t_pkh?, ph_peak?, t_hp?, t_close?, t_hlc?);
+    let (y0, l_int, e_p, e_lint, e_lmax, e_lc) = (y0?, l_int?, e_p?, e_lint?, e_lmax?, e_lc?);
+    let mut rows = Vec::with_capacity(df.height());
+    for i in 0..df.height() {
+        let need = |v: &[Option<f64>], name: &str| {
+            v[i].with_context(|| format!("{}: row {i}: `{name}` is missing", path.display()))
+        };
+        let class = match class[i].as_deref() {
+            Some("normal") => Class::Normal,
+            Some("abnormal") => Class::Abnormal,
+            other => bail!("{}: row {i}: class {other:?}", path.display()),
+        };
+        let reason =
+            match reason[i].as_deref() {
+                None | Some("") => None,
+                Some(t) => Some(AbnormalReason::parse(t).with_context(|| {
+                    format!("{}: row {i}: unknown reason `{t}`", path.display())
+                })?),
+            };
+        rows.push(StrikeRow {
+            run_id: run[i].clone().unwrap_or_default(),
+            file: file[i].clone().unwrap_or_default(),
+            record: StrikeRecord {
+                strike: strike[i].unwrap_or(0).max(0) as usize,
+                t0_s: need(&t0, "t0_s")?,
+                t_se_s: need(&t_se, "t_se_s")?,
+                pv_t0_psig: need(&pv, "pv_t0_psig")?,
+                t_pkh_s: need(&t_pkh, "t_pkh_s")?,
+                ph_peak_psig: need(&ph_peak, "ph_peak_psig")?,
+                t_hp_s: t_hp[i],
+                t_close_s: need(&t_close, "t_close_s")?,
+                t_hlc_s: t_hlc[i],
+                class,
+                reason,
+                y0_m: y0[i],
+                l_int_m: l_int[i],
+                e_p_j: e_p[i],
+                e_lint_j: e_lint[i],
+                e_lmax_j: e_lmax[i],
+                e_lc_j: e_lc[i],
+                shoot_iters: iters[i].map(|n| n.max(0) as usize),
+            },
+        });
+    }
+    Ok(rows)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -330,7 +382,8 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("t.parquet");
         let rows = sample_rows();
-        let mut t = TableWriter::create(&path, &SCHEMA, &["meta".into()]).unwrap();
+        let meta = [("k".to_string(), "v".to_string())];
+        let mut t = TableWriter::create(&path, &SCHEMA, &[], &meta).unwrap();
         for r in &rows {
             t.write_row(r).unwrap();
         }
@@ -349,41 +402,5 @@ mod tests {
             assert_eq!(y.get(k), yv);
             assert_eq!(i.get(k), Some(k as i64));
         }
-    }
-
-    /// CSV floats parse back bit for bit; missing values are empty cells; comments precede the header.
-    #[test]
-    fn csv_round_trip_is_bit_exact() {
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("t.csv");
-        let vals = [
-            0.1,
-            1.0 / 3.0,
-            2.1105768643641093e-15,
-            -6894.757293168361,
-            1e300,
-            300.0,
-            0.00002,
-        ];
-        let mut t = TableWriter::create(
-            &path,
-            &[("v", Kind::F64), ("o", Kind::OptF64)],
-            &["a comment".into()],
-        )
-        .unwrap();
-        for v in vals {
-            t.write_row(&[Cell::F(v), Cell::OptF(None)]).unwrap();
-        }
-        t.finish().unwrap();
-        let text = std::fs::read_to_string(&path).unwrap();
-        let mut lines = text.lines();
-        assert_eq!(lines.next(), Some("# a comment"));
-        assert_eq!(lines.next(), Some("v,o"));
-        for (line, v) in lines.zip(vals) {
-            let (a, b) = line.split_once(',').unwrap();
-            assert_eq!(a.parse::<f64>().unwrap().to_bits(), v.to_bits(), "{line}");
-            assert_eq!(b, "");
-        }
-        assert!(Format::of(Path::new("x.txt")).is_err());
     }
 }

@@ -1,0 +1,73 @@
+//! What `wip analyze` writes: the strike table (CSV and Parquet) and the run summaries (JSON, CSV,
+//! Markdown), all staged complete and then renamed into place together.
+
+pub mod summary;
+pub mod table;
+
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use wip_analyze::run::{Run, RunSummary};
+use wip_analyze::strikes::{strike_row, STRIKE_COLUMNS};
+use wip_telemetry::atomic::{AtomicFile, Staged};
+
+use table::TableWriter;
+
+/// The files `wip analyze` writes.
+pub const OUTPUTS: [&str; 5] = [
+    "strikes.csv",
+    "strikes.parquet",
+    "summary.json",
+    "summary.csv",
+    "summary.md",
+];
+
+fn write_text(path: &Path, text: &str) -> Result<Staged> {
+    use std::io::Write;
+    let mut f = AtomicFile::create(path)?;
+    let mut w = f.take();
+    w.write_all(text.as_bytes())
+        .with_context(|| format!("{}: write failed", path.display()))?;
+    Ok(f.stage_file(w)?)
+}
+
+/// Write the five output files: each complete in a temporary file first, then all renamed
+/// into place one after the other. A kill or Ctrl-C before the renames leaves the previous
+/// outputs; no file is ever half-written. (A kill between two of the five renames, a window of
+/// microseconds, would leave some files from each run.) Stale temporary files of a killed run
+/// are removed first. `provenance` (version, inputs, settings) goes into `summary.json` and the
+/// Parquet file's key-value metadata (key `wip`).
+pub fn write_outputs(dir: &Path, runs: &[Run], provenance: &serde_json::Value) -> Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
+    for name in OUTPUTS {
+        AtomicFile::remove_stale(&dir.join(name));
+    }
+    let meta = [("wip".to_string(), provenance.to_string())];
+    let mut staged = Vec::new();
+    for name in ["strikes.csv", "strikes.parquet"] {
+        let mut t = TableWriter::create(&dir.join(name), &STRIKE_COLUMNS, &[], &meta)?;
+        for run in runs {
+            for (f, r) in &run.records {
+                t.write_row(&strike_row(&run.info.id, &run.files[*f], r))?;
+            }
+        }
+        staged.push(t.finish_staged()?);
+    }
+    let summaries: Vec<RunSummary> = runs.iter().map(|r| r.summary.clone()).collect();
+    staged.push(write_text(
+        &dir.join("summary.json"),
+        &summary::json(provenance, &summaries)?,
+    )?);
+    staged.push(write_text(
+        &dir.join("summary.csv"),
+        &summary::csv(&summaries),
+    )?);
+    staged.push(write_text(
+        &dir.join("summary.md"),
+        &summary::markdown(&summaries),
+    )?);
+    for s in staged {
+        s.commit()?;
+    }
+    Ok(())
+}
