@@ -3,14 +3,14 @@
 
 use std::path::{Path, PathBuf};
 
-use assert_cmd::Command;
+use std::process::Command;
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
 fn wip() -> Command {
-    let mut c = Command::cargo_bin("wip").unwrap();
+    let mut c = Command::new(env!("CARGO_BIN_EXE_wip"));
     c.current_dir(root());
     c
 }

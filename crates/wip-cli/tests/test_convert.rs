@@ -4,10 +4,10 @@ use std::path::{Path, PathBuf};
 
 mod common;
 
-use assert_cmd::Command;
+use std::process::Command;
 
 fn wip() -> Command {
-    Command::cargo_bin("wip").unwrap()
+    Command::new(env!("CARGO_BIN_EXE_wip"))
 }
 
 struct Run {

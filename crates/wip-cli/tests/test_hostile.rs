@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 mod common;
 
-use assert_cmd::Command;
+use std::process::Command;
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
@@ -31,8 +31,7 @@ struct Outcome {
 
 fn analyze_in(dir: &Path, args: &[&str]) -> Outcome {
     let out = dir.join("out");
-    let o = Command::cargo_bin("wip")
-        .unwrap()
+    let o = Command::new(env!("CARGO_BIN_EXE_wip"))
         .current_dir(dir)
         .arg("analyze")
         .args(args)
@@ -352,8 +351,7 @@ fn big_mcap(dir: &Path) -> PathBuf {
     let csv = dir.join("big.csv");
     let mcap = dir.join("big.mcap");
     let wip = |args: &[&str]| {
-        let o = Command::cargo_bin("wip")
-            .unwrap()
+        let o = Command::new(env!("CARGO_BIN_EXE_wip"))
             .args(args)
             .output()
             .unwrap();
@@ -555,8 +553,7 @@ fn interruption_leaves_previous_or_complete_outputs() {
     let big = big_mcap(d.path());
     let out = d.path().join("out");
     let run = |args: &[&str], out: &Path| {
-        Command::cargo_bin("wip")
-            .unwrap()
+        Command::new(env!("CARGO_BIN_EXE_wip"))
             .arg("analyze")
             .args(args)
             .args(["--out", out.to_str().unwrap(), "--quiet", "--threads", "1"])
@@ -583,7 +580,7 @@ fn interruption_leaves_previous_or_complete_outputs() {
     assert!(run(&[big.to_str().unwrap()], &new_dir).status.success());
     let full_ms = started.elapsed().as_millis() as u64;
     let new = read(&new_dir);
-    let bin = assert_cmd::cargo::cargo_bin("wip");
+    let bin = std::path::PathBuf::from(env!("CARGO_BIN_EXE_wip"));
     let mut outcomes = (0, 0);
     // Kills spread over the run's duration, the last ones near its end (the writing).
     let fractions = [0.1, 0.3, 0.5, 0.7, 0.8, 0.85, 0.9, 0.95, 1.0, 1.05];

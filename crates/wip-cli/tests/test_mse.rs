@@ -1,6 +1,6 @@
 //! `wip mse`: the paper's MSE arithmetic from the command line, units at the edge.
 
-use assert_cmd::Command;
+use std::process::Command;
 
 #[test]
 fn paper_rows_from_the_command_line() {
@@ -9,8 +9,7 @@ fn paper_rows_from_the_command_line() {
         ("5560", "58.3mm", "1.41in", 94.7),
         ("13700", "0.038m", "35.814mm", 357.9),
     ] {
-        let out = Command::cargo_bin("wip")
-            .unwrap()
+        let out = Command::new(env!("CARGO_BIN_EXE_wip"))
             .args([
                 "mse",
                 "--energy-j",
@@ -28,8 +27,7 @@ fn paper_rows_from_the_command_line() {
         let mse = v["mse_mj_m3"].as_f64().unwrap();
         assert!((mse - want).abs() <= 0.1, "{e} J: {mse}");
     }
-    let out = Command::cargo_bin("wip")
-        .unwrap()
+    let out = Command::new(env!("CARGO_BIN_EXE_wip"))
         .args(["mse", "--energy-j", "1", "--depth=-2mm", "--bit-od", "1in"])
         .output()
         .unwrap();

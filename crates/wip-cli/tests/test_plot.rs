@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use assert_cmd::Command;
+use std::process::Command;
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
@@ -62,8 +62,7 @@ fn check_pair(dir: &Path, stem: &str) {
 fn analysis_figures_from_testdata() {
     let d = tempfile::tempdir().unwrap();
     let out = d.path().join("out");
-    let o = Command::cargo_bin("wip")
-        .unwrap()
+    let o = Command::new(env!("CARGO_BIN_EXE_wip"))
         .current_dir(root())
         .args([
             "analyze",
@@ -103,8 +102,7 @@ fn analysis_figures_from_testdata() {
     assert_eq!(found.len(), 2 * expected.len(), "{found:?}");
     // `wip plot DIR` on the same outputs draws the same pictures.
     let before = std::fs::read(plots.join("rock1k_overview.png")).unwrap();
-    let o = Command::cargo_bin("wip")
-        .unwrap()
+    let o = Command::new(env!("CARGO_BIN_EXE_wip"))
         .current_dir(root())
         .arg("plot")
         .arg(&out)
@@ -128,8 +126,7 @@ fn model_figures() {
         vec!["simulate", "--preset", "calibrated-1a"],
         vec!["simulate", "--sweep", "p_o_psig=30:100:10"],
     ] {
-        let o = Command::cargo_bin("wip")
-            .unwrap()
+        let o = Command::new(env!("CARGO_BIN_EXE_wip"))
             .args(&args)
             .arg("--plot")
             .arg(d.path())
@@ -140,8 +137,7 @@ fn model_figures() {
     check_pair(d.path(), "strike_traces");
     check_pair(d.path(), "sweep_fits");
     // A two-axis sweep has no log-log figure.
-    let o = Command::cargo_bin("wip")
-        .unwrap()
+    let o = Command::new(env!("CARGO_BIN_EXE_wip"))
         .args([
             "simulate",
             "--sweep",

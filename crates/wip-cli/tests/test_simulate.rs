@@ -1,10 +1,10 @@
 //! `wip simulate` end to end: JSON contracts, files written, errors and exit codes.
 
-use assert_cmd::Command;
+use std::process::Command;
 use serde_json::Value;
 
 fn wip() -> Command {
-    Command::cargo_bin("wip").unwrap()
+    Command::new(env!("CARGO_BIN_EXE_wip"))
 }
 
 fn json_of(args: &[&str]) -> Value {
@@ -269,7 +269,7 @@ fn closed_pipe_is_not_a_panic() {
     // 200 reports of about 700 bytes: far more than a pipe buffer holds, so the writes after
     // the reader has gone fail with EPIPE.
     let file = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata/rock1k.mcap");
-    let mut child = Std::new(assert_cmd::cargo::cargo_bin("wip"))
+    let mut child = Std::new(std::path::PathBuf::from(env!("CARGO_BIN_EXE_wip")))
         .arg("inspect")
         .args(std::iter::repeat_n(&file, 200))
         .stdout(Stdio::piped())

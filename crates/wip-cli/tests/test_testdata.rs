@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use assert_cmd::Command;
+use std::process::Command;
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata")
@@ -13,7 +13,7 @@ fn root() -> PathBuf {
 fn testdata_regenerates_byte_for_byte() {
     let dir = tempfile::tempdir().unwrap();
     std::fs::copy(root().join("generate.sh"), dir.path().join("generate.sh")).unwrap();
-    let wip = assert_cmd::cargo::cargo_bin("wip");
+    let wip = std::path::PathBuf::from(env!("CARGO_BIN_EXE_wip"));
     let out = std::process::Command::new("bash")
         .arg(dir.path().join("generate.sh"))
         .env("WIP", &wip)
@@ -48,8 +48,7 @@ fn csv_and_mcap_twins_hold_the_same_samples() {
     let dir = tempfile::tempdir().unwrap();
     for run in ["lc50k", "rock1k"] {
         let a = dir.path().join(format!("{run}_from_mcap.csv"));
-        let out = Command::cargo_bin("wip")
-            .unwrap()
+        let out = Command::new(env!("CARGO_BIN_EXE_wip"))
             .args(["convert", "--quiet"])
             .arg(root().join(format!("{run}.mcap")))
             .arg(&a)
