@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# End-to-end benchmark of `wip analyze` (issue 5): generates a 1-hour 1 kHz CSV (about 3.6 M
+# End-to-end benchmark of `wip analyze`: generates a 1-hour 1 kHz CSV (about 3.6 M
 # rows, 6200 strikes) and a 10-minute 50 kHz MCAP (30 M samples per channel, load cell) with
 # `wip simulate` (not committed; kept in OUT_DIR for reruns), then times `wip analyze` on each,
 # on 1 and 2 threads, with its peak RSS (GNU time).

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Reader benchmark (issue 3): generate long logs with `wip simulate` (not committed), then read
+# Reader benchmark: generate long logs with `wip simulate` (not committed), then read
 # them end to end with `wip inspect`, which reports throughput and its own peak RSS. Two
 # lengths of each kind show that memory does not grow with the file.
 #   benches/read.sh [OUT_DIR]      (WIP=path/to/wip to choose the binary; default release)

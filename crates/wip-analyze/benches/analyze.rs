@@ -1,4 +1,4 @@
-//! Strikes analysed per second (issue 4): the whole chain (detection, events, shooting,
+//! Strikes analysed per second: the whole chain (detection, events, shooting,
 //! classification, abnormal bounds) on the committed 50 kHz load-cell and 1 kHz rock logs.
 
 use std::time::Instant;

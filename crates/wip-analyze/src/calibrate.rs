@@ -1,4 +1,4 @@
-//! `c2` calibration from load-cell runs (SPEC §4.10; paper `sec:LCExperimentsandModelComp`,
+//! `c2` calibration from load-cell runs (paper `sec:LCExperimentsandModelComp`,
 //! which found 1.75 kg/s): the `c2 >= 0` that zeroes the mean of `ydot_LC(t_hLC) - ydot_p(t_hp)`
 //! over the strikes. `ydot_p` falls as friction grows, so the mean difference rises strictly in
 //! `c2` and the root is found by Brent's method on `[0, 20] kg/s`.
@@ -8,7 +8,7 @@ use crate::record::{analyze_log, Class};
 use crate::shoot::{shoot_with_exhaust, Hammer};
 use crate::AnalyzeError;
 
-/// The calibration strikes of one load-cell log: its **normal** strikes (SPEC §4.8) that the load
+/// The calibration strikes of one load-cell log: its **normal** strikes that the load
 /// cell also saw, with `ydot_LC = sqrt(2 E_LC / M_h)`. Abnormal strikes are left out: their `t_hp`
 /// is not a strike time (a slow or partial opening), and one of them drives the fit to nonsense
 /// (measured: `c2 = 0` with a mean difference of 6e53 m/s on a 40-strike log with 15 % degraded

@@ -2,7 +2,7 @@
 //! (`tab:PressureStrikeDetection`, `eq:t_hfind`, `alg:y0_iterative`).
 
 /// How the vent-derivative peaks are normalised before their prominence thresholds apply
-/// (SPEC §4.4).
+///.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Norm {
     /// By the largest magnitude over the whole log (the paper; two passes when streaming).
@@ -17,7 +17,7 @@ pub enum Norm {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AnalysisConfig {
     /// `wthr`: minimum `p_h` peak width, 20 samples at the 50 kHz the thresholds were tuned on
-    /// (SPEC §4.4), i.e. 0.4 ms, converted to samples at other rates.
+    ///, i.e. 0.4 ms, converted to samples at other rates.
     pub min_ph_width_s: f64,
     /// `mt1thr`: minimum `p_h` peak prominence, psi (4).
     pub min_ph_prominence_psi: f64,

@@ -1,12 +1,12 @@
-//! Five-point first derivative, `alg:firstDerivative` (SPEC §4.1).
+//! Five-point first derivative, `alg:firstDerivative`.
 //!
 //! Interior: `(f[i-2] - 8 f[i-1] + 8 f[i+1] - f[i+2]) / (12 h)` (the printed `dfout` is `df`).
 //! Ends: the paper's five-point one-sided stencils.
 //!
 //! **Deviation, named.** As printed, the stencils for the second and the second-to-last sample
 //! have their signs wrong: on `f = x` they give -1.5 and +1.5 instead of 1. The correct
-//! five-point stencils are `(-3 f1 - 10 f2 + 18 f3 - 6 f4 + f5) / 12h` and its mirror. SPEC §4.1
-//! asks for the stencils "as printed"; the default here is [`Boundary::Corrected`], exact for
+//! five-point stencils are `(-3 f1 - 10 f2 + 18 f3 - 6 f4 + f5) / 12h` and its mirror. The
+//! default here is [`Boundary::Corrected`], exact for
 //! polynomials up to degree 4 like every other row, and [`Boundary::AsPrinted`] reproduces the
 //! paper's MATLAB output sample for sample. Only samples 2 and n-1 of a log differ.
 

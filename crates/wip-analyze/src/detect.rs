@@ -1,5 +1,5 @@
 //! Strike detection, `alg:HammerStrikeDetection` with the `tab:PressureStrikeDetection`
-//! thresholds (SPEC §4.4), on whole arrays and on stretches ([`Part`]s) of a log, exactly alike.
+//! thresholds, on whole arrays and on stretches ([`Part`]s) of a log, exactly alike.
 //!
 //! 1. `dp_v/dt` and `d2p_v/dt2` by [`crate::deriv::df5`] of the vent pressure smoothed by the
 //!    paper's zero-phase 1.6 ms moving mean ([`crate::filter`]). The smoothing is our choice: the

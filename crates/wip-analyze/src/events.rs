@@ -1,4 +1,4 @@
-//! Strike events inside a strike window `[t0, t_se]` (SPEC §4.5; paper `eq:t_phfind`,
+//! Strike events inside a strike window `[t0, t_se]` (paper `eq:t_phfind`,
 //! `eq:t_hfind`, `eq:t_closefind`).
 //!
 //! * `t_pkh = argmax p_h` over `(t0, t_se)`.

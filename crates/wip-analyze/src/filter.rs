@@ -1,4 +1,4 @@
-//! Zero-phase moving mean (SPEC §4.3; paper `eq:t_hfind`: "a moving-mean low-pass filter,
+//! Zero-phase moving mean (paper `eq:t_hfind`: "a moving-mean low-pass filter,
 //! applied both forward and backward to account for any phase lag, with a moving window of
 //! 0.0016 s").
 //!

@@ -1,4 +1,4 @@
-//! Load-cell strike time and energy (SPEC §4.6; paper `alg:hammerStrikeTimeLC`, `eq:ydotLC`,
+//! Load-cell strike time and energy (paper `alg:hammerStrikeTimeLC`, `eq:ydotLC`,
 //! `eq:FLCdef`).
 //!
 //! * `t_hLC`: the first sample after `t0` and before the largest `F_LC` peak where the second

@@ -1,4 +1,4 @@
-//! Peak finding with MATLAB `findpeaks` semantics (SPEC §4.2; used by
+//! Peak finding with MATLAB `findpeaks` semantics (used by
 //! `alg:HammerStrikeDetection` and `alg:hammerStrikeTimeLC`).
 //!
 //! * A peak is a sample higher than both neighbours; a plateau (`x[i-1] < x[i] = … = x[j] >

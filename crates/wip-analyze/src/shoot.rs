@@ -1,4 +1,4 @@
-//! Hammer kinematics from the measured hammer pressure (SPEC §4.7, §4.9; paper
+//! Hammer kinematics from the measured hammer pressure (paper
 //! `alg:y0_iterative`, `eq:AbnormalStrikeLmaxCond`, `eq:AbnormalStrikeLintaveCond`).
 //!
 //! The hammer ODE `eq:HammerFBDImplemented` without walls, driven by the measured `p_h`

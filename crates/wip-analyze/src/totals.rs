@@ -1,4 +1,4 @@
-//! Run totals, mechanical specific energy and predicted penetration (SPEC §4.11; paper `eq:MSE`,
+//! Run totals, mechanical specific energy and predicted penetration (paper `eq:MSE`,
 //! `sec:RockExperiments`, `sec: Representative Mars drilling case`).
 //!
 //! `MSE = E_total / (pi/4 OD^2 H_d)`, the energy delivered per volume of rock removed, in MJ/m^3.
@@ -67,7 +67,7 @@ mod tests {
 
     /// `tab:rockExperiment_results_mean` arithmetic: the sums, depths and measured bit ODs
     /// (`tab:drillbits`: BBH35 1.41 in for 2a/3a, BBH41 1.68 in for 2b/3b) give the published MSE
-    /// values. SPEC asks for 94.7 / 74.1 / 222.6 / 114.8 (L_int bound) and 125.3 / 84.1 / 357.9
+    /// values. The paper gives 94.7 / 74.1 / 222.6 / 114.8 (L_int bound) and 125.3 / 84.1 / 357.9
     /// / 146.2 (L_max bound) to ±0.1.
     #[test]
     fn paper_mse_table() {

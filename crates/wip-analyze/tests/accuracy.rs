@@ -1,5 +1,5 @@
 //! The analysis chain (detection, events, shooting) on the committed synthetic logs, measured
-//! against the model's truth (issue 4's accuracy report). Normal strikes only.
+//! against the model's truth . Normal strikes only.
 
 use wip_analyze::config::AnalysisConfig;
 use wip_analyze::detect::detect_strikes;
@@ -61,7 +61,7 @@ fn detection_recall_and_precision() {
             median * 1e3,
             max * 1e3
         );
-        // Target (issue 4): recall and precision >= 0.99 for strikes above 1 J.
+        // Target: recall and precision >= 0.99 for strikes above 1 J.
         assert!(
             hits as f64 >= 0.99 * wanted.len() as f64,
             "{name}: missed strikes; found at {t_found:?}"
@@ -242,7 +242,7 @@ fn cal_strikes(
     .unwrap()
 }
 
-/// Issue 4: `c2` calibration recovers the `c2` that generated the load-cell telemetry (1.75 kg/s)
+/// `c2` calibration recovers the `c2` that generated the load-cell telemetry (1.75 kg/s)
 /// within 10 % when the exhaust pressure is measured: 1.664 kg/s on 20 strikes (the scatter of
 /// `ydot_LC - ydot_p`, 0.14 m/s, gives about ±0.09 kg/s standard error). With `p_e = p_atm` (no
 /// exhaust sensor, the paper's practice) the model's exhaust back-pressure (up to 1.6 psig during

@@ -1,4 +1,4 @@
-//! `wip analyze` end to end (issue 5): determinism across threads and formats, goldens, the
+//! `wip analyze` end to end: determinism across threads and formats, goldens, the
 //! piece split against the whole-array analysis, errors and exit codes.
 
 use std::path::{Path, PathBuf};
@@ -154,7 +154,7 @@ fn parquet_matches_csv() {
     }
 }
 
-/// Read a wip CSV log: sample period and the SPEC columns.
+/// Read a wip CSV log: sample period and the standard columns.
 fn read_log(path: &Path) -> (f64, Vec<f64>, Vec<f64>) {
     let text = std::fs::read_to_string(path).unwrap();
     let rows: Vec<Vec<f64>> = text
@@ -381,7 +381,7 @@ fn calibrate_fits_c2_on_the_load_cell_log() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     // With p_e = p_atm the fit reads the model's exhaust back-pressure as friction: 2.28 kg/s
-    // against the generating 1.75 (README, issue 4 note); the table's rows exist.
+    // against the generating 1.75 (README); the table's rows exist.
     let c2 = v["c2_kg_s"].as_f64().unwrap();
     assert!(c2 > 1.75 && c2 < 2.8, "{c2}");
     assert_eq!(v["n_fit"], 6);

@@ -1,4 +1,4 @@
-//! Hostile and broken input (issue 7): one test per row of the README's bad-input table, each
+//! Hostile and broken input: one test per row of the README's bad-input table, each
 //! asserting the exact behaviour (error text, exit code, recovered strike count).
 
 use std::path::{Path, PathBuf};

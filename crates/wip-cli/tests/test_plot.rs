@@ -1,4 +1,4 @@
-//! Figures (issue 6): every figure from `testdata/` and from the model is rendered, and each file
+//! Figures: every figure from `testdata/` and from the model is rendered, and each file
 //! is checked to be a valid image of the right size with non-trivial content.
 
 use std::path::{Path, PathBuf};

@@ -1,6 +1,6 @@
 //! Flow and thermodynamics of the vent, hammer and exhaust chambers (paper
-//! `sec:SubFlowThermoDynamics`). Each function is one equation; signs follow SPEC §2.2
-//! convention 3 (mass flows taken from the higher-pressure side; valve 1 positive into the
+//! `sec:SubFlowThermoDynamics`). Each function is one equation; signs follow `docs/model.md`
+//! convention C3 (mass flows taken from the higher-pressure side; valve 1 positive into the
 //! hammer chamber, valve 2 positive out of the exhaust chamber, leakage positive from the hammer
 //! chamber into the exhaust chamber).
 
@@ -105,7 +105,7 @@ pub fn hammer_density_rate(
 }
 
 /// Exhaust chamber stagnation density rate `eq:ExhaustDensityRate`, divided by `V_e`
-/// (the printed `V_h` is a typo, SPEC §2.2 convention 5).
+/// (the printed `V_h` is a typo, `docs/model.md` convention C5).
 pub fn exhaust_density_rate(
     mdot_v2: f64,
     mdot_leak: f64,
@@ -150,8 +150,8 @@ pub fn hammer_temperature_rate_paper(
     (((mdot_v1 - mdot_leak) / v_h) * p_h / rho_h - rho_h * ydot * yddot) / (rho_h * gas.cv())
 }
 
-/// Hammer-chamber temperature rate, open-system first law with boundary work (SPEC §2.2
-/// convention 6): `m C_v dT/dt = sum_in mdot (c_p T_in - C_v T) - sum_out mdot R T - p dV/dt`.
+/// Hammer-chamber temperature rate, open-system first law with boundary work
+/// (`docs/model.md` convention C6): `m C_v dT/dt = sum_in mdot (c_p T_in - C_v T) - sum_out mdot R T - p dV/dt`.
 /// Inflow through the valve arrives at the vent temperature `T_v`; a reversed leak arrives at
 /// the exhaust temperature `T_e`.
 #[allow(clippy::too_many_arguments)]

@@ -1,4 +1,4 @@
-//! Multi-strike cycles (SPEC §2.3): the same equations through many cycles. Valve closed, the
+//! Multi-strike cycles: the same equations through many cycles. Valve closed, the
 //! vent recharges at `mdot_in`; the valve opens when `p_v` reaches `p_atm + p_open` (an event);
 //! it closes `t_close` later; the hammer strikes (an event at `y = L_max`), rests on the bit,
 //! the chamber leaks down and the spring pushes the hammer back, and the next cycle opens wherever

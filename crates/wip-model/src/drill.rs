@@ -154,7 +154,7 @@ impl Drill {
         })
     }
 
-    /// State at the first opening (SPEC §2.2 conventions 1-2): vent at `p_atm + p_open` and
+    /// State at the first opening (`docs/model.md` conventions C1–C2): vent at `p_atm + p_open` and
     /// `T_0atm`, hammer and exhaust chambers at atmosphere, hammer at rest at `y0`.
     pub fn initial_state(&self, p_open_gauge_pa: f64, y0_m: f64) -> State {
         let p = &self.params;

@@ -1,4 +1,4 @@
-//! Working-gas properties (SPEC §2.2 convention 8, `tab:parametersTable`).
+//! Working-gas properties (`docs/model.md` convention C8, `tab:parametersTable`).
 
 use serde::{Deserialize, Serialize};
 

@@ -71,7 +71,7 @@ pub fn net_force(
     (p_h - p_e) * a_h_m2 + f_sh - c2 * ydot - k * y + f_bc
 }
 
-/// Chamber volumes and rates (SPEC §2.2 convention 4): `V_h = V_0h + A_h y`,
+/// Chamber volumes and rates (`docs/model.md` convention C4): `V_h = V_0h + A_h y`,
 /// `V_e = V_0e + A_h (L_max - y)` with `y` clamped to `[0, L_max]` at a wall, and
 /// `Vdot_h = A_h ydot` in free flight, 0 while the hammer is pressed into a wall.
 /// Returns `(V_h, Vdot_h, V_e, Vdot_e)`.

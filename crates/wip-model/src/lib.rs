@@ -1,7 +1,7 @@
 //! `wip-model`: the reduced-order physics model of JPL's wireline pneumatic (WiP) percussive
 //! drill (paper `sec:model`).
 //!
-//! * [`rk45`]: Dormand–Prince 5(4) integrator with dense output and event location (SPEC §2.1).
+//! * [`rk45`]: Dormand–Prince 5(4) integrator with dense output and event location.
 //! * [`params`]: every entry of `tab:parametersTable`, presets `ideal`, `calibrated`, `mars`.
 //! * [`chambers`], [`hammer`], [`valve`]: one function per equation of `sec:SubFlowThermoDynamics`.
 //! * [`drill`]: the coupled right-hand side of `alg:PressureHammerEOM`.

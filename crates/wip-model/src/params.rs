@@ -1,5 +1,5 @@
 //! Every parameter of `tab:parametersTable` in one serde struct, SI units, paper defaults;
-//! presets `ideal`, `calibrated` (1a/1b/1c) and `mars` (SPEC §2.2).
+//! presets `ideal`, `calibrated` (1a/1b/1c) and `mars`.
 //!
 //! Deviations and choices, named:
 //! * Areas are derived from the tabulated diameters (`A_h = pi D_h^2/4 = 6.357e-4 m^2` against the
@@ -7,7 +7,7 @@
 //!   so that a sweep of a diameter moves its area. The differences are below 0.05 %.
 //! * `rho_atm` is derived, `p_atm / (R T_0atm)` (1.17697 kg/m^3 for air, tabulated 1.1769).
 //! * The gap `h` is the tabulated 7.5e-5 m, not `(D_ch - D_h)/2 = 9.5e-5 m` from `eq:hgapsize`
-//!   (SPEC §2.2 convention 7); it is its own parameter so either can be used.
+//!   (`docs/model.md` convention C7); it is its own parameter so either can be used.
 //! * `p_o` is gauge: the valve opens at `p_v = p_atm + p_o` (convention 1).
 //! * `t_open_frac` is `t_open / t_close` of `eq:Av1topen` (0.75).
 
@@ -19,7 +19,7 @@ use crate::gas::Gas;
 /// Pascal per psi (exact: 0.45359237 kgf * 9.80665 / 0.0254^2).
 pub const PA_PER_PSI: f64 = 6_894.757_293_168_361;
 
-/// Valve-area law `A_v1(t)` (SPEC §2.2 convention 10).
+/// Valve-area law `A_v1(t)` (`docs/model.md` convention C10).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ValveLaw {
@@ -32,7 +32,7 @@ pub enum ValveLaw {
     Table(Vec<[f64; 2]>),
 }
 
-/// Hammer-chamber energy closure (SPEC §2.2 convention 6).
+/// Hammer-chamber energy closure (`docs/model.md` convention C6).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum EnergyClosure {
@@ -183,7 +183,7 @@ impl LcCase {
     }
 }
 
-/// Named parameter sets of SPEC §2.2.
+/// Named parameter sets (`docs/model.md`, Presets).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Preset {
     /// `sec:idealModelResults`: air, `c2 = 0`, `eta_v = 1`, step valve, `t_close = 0.02 s`, `y0 = 0`.

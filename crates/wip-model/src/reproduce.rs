@@ -1,4 +1,4 @@
-//! The paper's model results as executable targets (SPEC §2.4), parameters exactly as tabulated.
+//! The paper's model results as executable targets (`docs/model.md`), parameters exactly as tabulated.
 //!
 //! Readings, named:
 //! * Ideal and sweep cases: `p_o` is the gauge opening pressure (`sec:idealModelResults`).
@@ -98,7 +98,7 @@ pub const MARS_PV0_PSIA: [f64; 3] = [174.0, 149.0, 130.0];
 /// Atmospheric pressure of `tab:parametersTable` in psi.
 pub const P_ATM_PSI: f64 = 14.7;
 
-/// Compute every SPEC §2.4 row. `energy` overrides the closure (`None`: the paper's).
+/// Compute every row of the reproduction table. `energy` overrides the closure (`None`: the paper's).
 pub fn reproduce(energy: Option<crate::params::EnergyClosure>) -> Result<Vec<Target>, ModelError> {
     let mut rows = Vec::new();
     let ideal = Preset::Ideal.params();
@@ -206,7 +206,7 @@ mod tests {
         assert!(power_law_fit(&[(1.0, 1.0), (1.0, 2.0)]).is_none());
     }
 
-    /// SPEC §2.4: every row within its tolerance, parameters as tabulated.
+    /// Every row within its tolerance, parameters as tabulated.
     #[test]
     fn paper_targets_hold() {
         let rows = reproduce(None).unwrap();

@@ -1,4 +1,4 @@
-//! Dormand–Prince 5(4) explicit Runge–Kutta integrator ("RK45", SPEC §2.1).
+//! Dormand–Prince 5(4) explicit Runge–Kutta integrator ("RK45").
 //!
 //! * Tableau: Dormand & Prince (1980), the coefficients of Hairer, Nørsett & Wanner,
 //!   *Solving ODEs I*, table II.5.2; 5th-order solution propagated (local extrapolation), FSAL.

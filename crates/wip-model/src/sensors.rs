@@ -1,4 +1,4 @@
-//! Sensor models for synthetic telemetry (issue 3): what the testbed's instruments would have
+//! Sensor models for synthetic telemetry: what the testbed's instruments would have
 //! recorded of the model's true signals (paper `sec:SetupPercussiveTB`,
 //! `sec:LCExperimentsandModelComp`).
 //!

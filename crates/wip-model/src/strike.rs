@@ -1,7 +1,7 @@
 //! One strike from a valve opening (paper `sec:idealModelResults`, `sec:ModelComp`): the valve
 //! opens at `t0 = 0` with the vent at `p_atm + p_o`; the strike is the first crossing of
 //! `y = L_max`, located as an event, with `E = M_h ydot^2 / 2` there
-//! (`eq:HammerKineticEnergy`, SPEC §2.2 convention 9). The exhaust chamber is integrated
+//! (`eq:HammerKineticEnergy`, `docs/model.md` convention C9). The exhaust chamber is integrated
 //! dynamically throughout: this is the paper's model exactly.
 
 use thiserror::Error;

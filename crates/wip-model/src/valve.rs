@@ -1,4 +1,4 @@
-//! Flapper-valve flow area `A_v1(t)` (SPEC §2.2 convention 10, `eq:Av1TimingEq`, `eq:Av1topen`).
+//! Flapper-valve flow area `A_v1(t)` (`docs/model.md` convention C10, `eq:Av1TimingEq`, `eq:Av1topen`).
 
 use crate::params::ValveLaw;
 

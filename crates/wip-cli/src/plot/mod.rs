@@ -1,4 +1,4 @@
-//! Figures with plotters (issue 6; SPEC §5), laid out like the paper's. Every figure is drawn
+//! Figures with plotters, laid out like the paper's. Every figure is drawn
 //! once per backend, as PNG and as SVG, 1200 × 800, with the same colours for the same signal
 //! everywhere ([`VENT`], [`HAMMER`], [`LOAD`], ...). Text uses DejaVu Sans, embedded (see
 //! `assets/fonts/DejaVu-LICENSE.txt`), so figures look the same on every machine and no system

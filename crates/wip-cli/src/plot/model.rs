@@ -1,4 +1,4 @@
-//! Figures of the model (issue 6): one simulated strike (`fig:ModelStrikeExamples`: pressures
+//! Figures of the model: one simulated strike (`fig:ModelStrikeExamples`: pressures
 //! and `F_LC`; hammer speed and energy) and a one-parameter sweep on log-log axes with its
 //! power-law fits (`fig:ModelMultiple30-100`).
 
