@@ -5,6 +5,8 @@ use std::path::{Path, PathBuf};
 
 use std::process::Command;
 
+use wip_telemetry::table::CsvTable;
+
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
@@ -54,15 +56,13 @@ fn threads_1_and_2_give_byte_identical_outputs() {
 }
 
 /// The strike table without its `file` column.
-fn strikes_without_file(dir: &Path) -> Vec<String> {
-    std::fs::read_to_string(dir.join("strikes.csv"))
-        .unwrap()
-        .lines()
-        .filter(|l| !l.starts_with('#'))
-        .map(|l| {
-            let mut c: Vec<&str> = l.split(',').collect();
+fn strikes_without_file(dir: &Path) -> Vec<Vec<String>> {
+    let t = CsvTable::read(&dir.join("strikes.csv")).unwrap();
+    std::iter::once(t.columns)
+        .chain(t.rows)
+        .map(|mut c| {
             c.remove(1);
-            c.join(",")
+            c
         })
         .collect()
 }
@@ -137,13 +137,12 @@ fn parquet_matches_csv() {
         .iter()
         .map(|s| s.to_string())
         .collect();
-    let csv = std::fs::read_to_string(d.path().join("strikes.csv")).unwrap();
-    let mut lines = csv.lines().filter(|l| !l.starts_with('#'));
-    let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
+    let CsvTable {
+        columns: header,
+        rows,
+        ..
+    } = CsvTable::read(&d.path().join("strikes.csv")).unwrap();
     assert_eq!(names, header);
-    let rows: Vec<Vec<String>> = lines
-        .map(|l| l.split(',').map(String::from).collect())
-        .collect();
     assert_eq!(df.height(), rows.len());
     let e = df.column("e_lint_j").unwrap().f64().unwrap();
     let class = df.column("class").unwrap().str().unwrap();
@@ -154,21 +153,10 @@ fn parquet_matches_csv() {
     }
 }
 
-/// Read a wip CSV log: sample period and the standard columns.
+/// Read a wip CSV log through the library's conditioning: sample period, vent and hammer.
 fn read_log(path: &Path) -> (f64, Vec<f64>, Vec<f64>) {
-    let text = std::fs::read_to_string(path).unwrap();
-    let rows: Vec<Vec<f64>> = text
-        .lines()
-        .filter(|l| !l.starts_with('#'))
-        .skip(1)
-        .map(|l| {
-            l.split(',')
-                .map(|c| c.parse().unwrap_or(f64::NAN))
-                .collect()
-        })
-        .collect();
-    let col = |k: usize| rows.iter().map(|r| r[k]).collect();
-    (rows[1][0] - rows[0][0], col(1), col(2))
+    let l = wip_analyze::condition::Log::read(path, &Default::default()).unwrap();
+    (l.dt_s, l.pv_psig, l.ph_psig)
 }
 
 /// A log long enough for several pieces (1 kHz, 500 cycles, about 290 s = 3 pieces): the
@@ -210,13 +198,7 @@ fn pieces_equal_the_whole_array_analysis() {
     };
     let (recs, totals) =
         analyze_log(&pv, &ph, None, dt, 0.0, &hammer, &AnalysisConfig::default()).unwrap();
-    let table = std::fs::read_to_string(out.join("strikes.csv")).unwrap();
-    let rows: Vec<Vec<&str>> = table
-        .lines()
-        .filter(|l| !l.starts_with('#'))
-        .skip(1)
-        .map(|l| l.split(',').collect())
-        .collect();
+    let rows = CsvTable::read(&out.join("strikes.csv")).unwrap().rows;
     assert_eq!(rows.len(), recs.len());
     assert!(recs.len() > 450, "{} strikes", recs.len());
     let opt = |s: &str| s.parse::<f64>().ok();
@@ -228,9 +210,9 @@ fn pieces_equal_the_whole_array_analysis() {
             "strike {}",
             r.strike
         );
-        assert_eq!(opt(row[15]), r.e_p_j, "strike {}", r.strike);
-        assert_eq!(opt(row[16]), r.e_lint_j, "strike {}", r.strike);
-        assert_eq!(opt(row[17]), r.e_lmax_j, "strike {}", r.strike);
+        assert_eq!(opt(&row[15]), r.e_p_j, "strike {}", r.strike);
+        assert_eq!(opt(&row[16]), r.e_lint_j, "strike {}", r.strike);
+        assert_eq!(opt(&row[17]), r.e_lmax_j, "strike {}", r.strike);
     }
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();

@@ -30,7 +30,11 @@ fn example_prints_the_strike_table_of_wip_analyze() {
             .current_dir(root())
             .output()
             .unwrap();
-        assert!(ex.status.success(), "{}", String::from_utf8_lossy(&ex.stderr));
+        assert!(
+            ex.status.success(),
+            "{}",
+            String::from_utf8_lossy(&ex.stderr)
+        );
         let d = tempfile::tempdir().unwrap();
         let o = Command::new(env!("CARGO_BIN_EXE_wip"))
             .args(["analyze", log, "--quiet", "--out"])

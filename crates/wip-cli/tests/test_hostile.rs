@@ -38,13 +38,9 @@ fn analyze_in(dir: &Path, args: &[&str]) -> Outcome {
         .args(["--out", out.to_str().unwrap(), "--quiet"])
         .output()
         .unwrap();
-    let strikes = std::fs::read_to_string(out.join("strikes.csv"))
-        .unwrap_or_default()
-        .lines()
-        .filter(|l| !l.starts_with('#'))
-        .skip(1)
-        .map(|l| l.split(',').map(String::from).collect())
-        .collect();
+    let strikes = wip_telemetry::table::CsvTable::read(&out.join("strikes.csv"))
+        .map(|t| t.rows)
+        .unwrap_or_default();
     let summary = std::fs::read_to_string(out.join("summary.json"))
         .ok()
         .and_then(|s| serde_json::from_str(&s).ok())
