@@ -65,87 +65,185 @@ pub struct StrikeRow {
     pub record: StrikeRecord,
 }
 
+/// The numeric columns of the strike table other than `strike` and `shoot_iters`, in the order
+/// of [`StrikeColumns::nums`].
+pub const NUM_COLUMNS: [&str; 14] = [
+    "t0_s",
+    "t_se_s",
+    "pv_t0_psig",
+    "t_pkh_s",
+    "ph_peak_psig",
+    "t_hp_s",
+    "t_close_s",
+    "t_hlc_s",
+    "y0_m",
+    "l_int_m",
+    "e_p_j",
+    "e_lint_j",
+    "e_lmax_j",
+    "e_lc_j",
+];
+
+/// A strike table read back by column name, from any format (CSV here, Parquet in the CLI):
+/// the one place where columns become [`StrikeRow`]s.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct StrikeColumns {
+    /// `run_id`, `file`, `class`, `reason`.
+    pub text: [Vec<Option<String>>; 4],
+    /// `strike`, `shoot_iters`.
+    pub ints: [Vec<Option<i64>>; 2],
+    /// [`NUM_COLUMNS`].
+    pub nums: [Vec<Option<f64>>; 14],
+}
+
+impl StrikeColumns {
+    /// The rows; an error names the row (0-based) and what is wrong with it.
+    pub fn rows(&self) -> Result<Vec<StrikeRow>, (usize, String)> {
+        let n = self.text[0].len();
+        let lens_agree = self.text.iter().all(|c| c.len() == n)
+            && self.ints.iter().all(|c| c.len() == n)
+            && self.nums.iter().all(|c| c.len() == n);
+        if !lens_agree {
+            return Err((0, "the columns have different lengths".into()));
+        }
+        (0..n)
+            .map(|i| {
+                let need = |k: usize| {
+                    self.nums[k][i].ok_or_else(|| (i, format!("`{}` is empty", NUM_COLUMNS[k])))
+                };
+                let opt = |k: usize| self.nums[k][i];
+                let text = |k: usize| self.text[k][i].as_deref().unwrap_or("");
+                let class = match text(2) {
+                    "normal" => Class::Normal,
+                    "abnormal" => Class::Abnormal,
+                    other => return Err((i, format!("class `{other}` is not normal or abnormal"))),
+                };
+                let reason = match text(3) {
+                    "" => None,
+                    t => Some(
+                        AbnormalReason::parse(t)
+                            .ok_or_else(|| (i, format!("unknown reason `{t}`")))?,
+                    ),
+                };
+                let count = |v: Option<i64>| v.map(|n| n.max(0) as usize);
+                Ok(StrikeRow {
+                    run_id: text(0).to_string(),
+                    file: text(1).to_string(),
+                    record: StrikeRecord {
+                        strike: count(self.ints[0][i])
+                            .ok_or_else(|| (i, "`strike` is empty".to_string()))?,
+                        t0_s: need(0)?,
+                        t_se_s: need(1)?,
+                        pv_t0_psig: need(2)?,
+                        t_pkh_s: need(3)?,
+                        ph_peak_psig: need(4)?,
+                        t_hp_s: opt(5),
+                        t_close_s: need(6)?,
+                        t_hlc_s: opt(7),
+                        class,
+                        reason,
+                        y0_m: opt(8),
+                        l_int_m: opt(9),
+                        e_p_j: opt(10),
+                        e_lint_j: opt(11),
+                        e_lmax_j: opt(12),
+                        e_lc_j: opt(13),
+                        shoot_iters: count(self.ints[1][i]),
+                    },
+                })
+            })
+            .collect()
+    }
+}
+
 /// Read a `strikes.csv` back, by column name. A class or reason that is not ours, or a
 /// missing number, is an error naming the line.
 pub fn read_strikes_csv(path: &std::path::Path) -> Result<Vec<StrikeRow>, TelemetryError> {
     let t = CsvTable::read(path)?;
-    let num = |name: &str| t.f64s(name);
-    let (t0, t_se, pv, t_pkh, ph_peak) = (
-        num("t0_s")?,
-        num("t_se_s")?,
-        num("pv_t0_psig")?,
-        num("t_pkh_s")?,
-        num("ph_peak_psig")?,
-    );
-    let (t_hp, t_close, t_hlc, y0, l_int) = (
-        num("t_hp_s")?,
-        num("t_close_s")?,
-        num("t_hlc_s")?,
-        num("y0_m")?,
-        num("l_int_m")?,
-    );
-    let (e_p, e_lint, e_lmax, e_lc, iters, strike) = (
-        num("e_p_j")?,
-        num("e_lint_j")?,
-        num("e_lmax_j")?,
-        num("e_lc_j")?,
-        num("shoot_iters")?,
-        num("strike")?,
-    );
-    let (run, file, class, reason) = (
-        t.strs("run_id")?,
-        t.strs("file")?,
-        t.strs("class")?,
-        t.strs("reason")?,
-    );
-    let bad = |i: usize, what: String| {
+    let text = |name: &str| -> Result<Vec<Option<String>>, TelemetryError> {
+        Ok(t.strs(name)?
+            .into_iter()
+            .map(|s| Some(s.to_string()))
+            .collect())
+    };
+    let int = |name: &str| -> Result<Vec<Option<i64>>, TelemetryError> {
+        Ok(t.f64s(name)?
+            .into_iter()
+            .map(|v| v.map(|x| x as i64))
+            .collect())
+    };
+    let mut cols = StrikeColumns {
+        text: [
+            text("run_id")?,
+            text("file")?,
+            text("class")?,
+            text("reason")?,
+        ],
+        ints: [int("strike")?, int("shoot_iters")?],
+        ..Default::default()
+    };
+    for (k, name) in NUM_COLUMNS.iter().enumerate() {
+        cols.nums[k] = t.f64s(name)?;
+    }
+    cols.rows().map_err(|(i, what)| {
         TelemetryError::new(
             path,
             wip_telemetry::Position::Line(i as u64 + 2),
             wip_telemetry::ErrorKind::Csv(what),
         )
-    };
-    let mut rows = Vec::with_capacity(t.rows.len());
-    for i in 0..t.rows.len() {
-        let need = |v: &[Option<f64>], name: &str| {
-            v[i].ok_or_else(|| bad(i, format!("column `{name}` is empty")))
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use wip_telemetry::table::CsvTableWriter;
+
+    /// A table written with [`strike_row`] reads back to the same records.
+    #[test]
+    fn rows_round_trip_through_csv() {
+        let rec = |strike: usize, class: Class| StrikeRecord {
+            strike,
+            t0_s: 0.1 * strike as f64,
+            t_se_s: 0.1 * strike as f64 + 0.18,
+            pv_t0_psig: 97.5,
+            t_pkh_s: 0.008,
+            ph_peak_psig: 58.25,
+            t_hp_s: (class == Class::Normal).then_some(0.0131),
+            t_close_s: 0.02,
+            t_hlc_s: None,
+            class,
+            reason: (class == Class::Abnormal).then_some(AbnormalReason::EventsOutOfOrder),
+            y0_m: (class == Class::Normal).then_some(0.0127),
+            l_int_m: (class == Class::Normal).then_some(0.066),
+            e_p_j: (class == Class::Normal).then_some(13.1),
+            e_lint_j: Some(12.0),
+            e_lmax_j: Some(14.5),
+            e_lc_j: None,
+            shoot_iters: (class == Class::Normal).then_some(7),
         };
-        let class = match class[i] {
-            "normal" => Class::Normal,
-            "abnormal" => Class::Abnormal,
-            other => return Err(bad(i, format!("class `{other}` is not normal or abnormal"))),
-        };
-        let reason = match reason[i] {
-            "" => None,
-            text => Some(
-                AbnormalReason::parse(text)
-                    .ok_or_else(|| bad(i, format!("unknown reason `{text}`")))?,
-            ),
-        };
-        rows.push(StrikeRow {
-            run_id: run[i].to_string(),
-            file: file[i].to_string(),
-            record: StrikeRecord {
-                strike: need(&strike, "strike")? as usize,
-                t0_s: need(&t0, "t0_s")?,
-                t_se_s: need(&t_se, "t_se_s")?,
-                pv_t0_psig: need(&pv, "pv_t0_psig")?,
-                t_pkh_s: need(&t_pkh, "t_pkh_s")?,
-                ph_peak_psig: need(&ph_peak, "ph_peak_psig")?,
-                t_hp_s: t_hp[i],
-                t_close_s: need(&t_close, "t_close_s")?,
-                t_hlc_s: t_hlc[i],
-                class,
-                reason,
-                y0_m: y0[i],
-                l_int_m: l_int[i],
-                e_p_j: e_p[i],
-                e_lint_j: e_lint[i],
-                e_lmax_j: e_lmax[i],
-                e_lc_j: e_lc[i],
-                shoot_iters: iters[i].map(|n| n as usize),
-            },
-        });
+        let recs = [rec(0, Class::Normal), rec(1, Class::Abnormal)];
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("strikes.csv");
+        let mut t = CsvTableWriter::create(&p, &STRIKE_COLUMNS.map(|c| c.0)).unwrap();
+        for r in &recs {
+            t.write_row(&strike_row("run, one", "a.csv", r)).unwrap();
+        }
+        t.finish_staged().unwrap().commit().unwrap();
+        let back = read_strikes_csv(&p).unwrap();
+        assert_eq!(back.len(), 2);
+        for (b, r) in back.iter().zip(&recs) {
+            assert_eq!((b.run_id.as_str(), b.file.as_str()), ("run, one", "a.csv"));
+            assert_eq!(&b.record, r);
+        }
+        let text = std::fs::read_to_string(&p)
+            .unwrap()
+            .replace("abnormal", "weird");
+        std::fs::write(&p, text).unwrap();
+        let e = read_strikes_csv(&p).unwrap_err().to_string();
+        assert!(
+            e.ends_with("strikes.csv:3: class `weird` is not normal or abnormal"),
+            "{e}"
+        );
     }
-    Ok(rows)
 }

@@ -10,8 +10,7 @@ use polars::io::parquet::write::KeyValueMetadata;
 use polars::prelude::{
     Column, DataFrame, DataType, Field, ParquetCompression, ParquetWriter, PlSmallStr, Schema,
 };
-use wip_analyze::record::{AbnormalReason, Class, StrikeRecord};
-use wip_analyze::strikes::StrikeRow;
+use wip_analyze::strikes::{StrikeColumns, StrikeRow, NUM_COLUMNS};
 use wip_telemetry::atomic::{AtomicFile, Staged};
 use wip_telemetry::table::CsvTableWriter;
 pub use wip_telemetry::table::{Cell, Kind};
@@ -277,77 +276,21 @@ pub fn read_strikes_parquet(path: &Path) -> Result<Vec<StrikeRow>> {
             .map(|i| ca.get(i).map(str::to_string))
             .collect())
     };
-    let (run, file, class, reason) = (
-        strs("run_id")?,
-        strs("file")?,
-        strs("class")?,
-        strs("reason")?,
-    );
-    let (strike, iters) = (i64s("strike")?, i64s("shoot_iters")?);
-    let [t0, t_se, pv, t_pkh, ph_peak, t_hp, t_close, t_hlc, y0, l_int, e_p, e_lint, e_lmax, e_lc] =
-        [
-            "t0_s",
-            "t_se_s",
-            "pv_t0_psig",
-            "t_pkh_s",
-            "ph_peak_psig",
-            "t_hp_s",
-            "t_close_s",
-            "t_hlc_s",
-            "y0_m",
-            "l_int_m",
-            "e_p_j",
-            "e_lint_j",
-            "e_lmax_j",
-            "e_lc_j",
-        ]
-        .map(f64s);
-    let (t0, t_se, pv, t_pkh, ph_peak, t_hp, t_close, t_hlc) =
-        (t0?, t_se?, pv?, t_pkh?, ph_peak?, t_hp?, t_close?, t_hlc?);
-    let (y0, l_int, e_p, e_lint, e_lmax, e_lc) = (y0?, l_int?, e_p?, e_lint?, e_lmax?, e_lc?);
-    let mut rows = Vec::with_capacity(df.height());
-    for i in 0..df.height() {
-        let need = |v: &[Option<f64>], name: &str| {
-            v[i].with_context(|| format!("{}: row {i}: `{name}` is missing", path.display()))
-        };
-        let class = match class[i].as_deref() {
-            Some("normal") => Class::Normal,
-            Some("abnormal") => Class::Abnormal,
-            other => bail!("{}: row {i}: class {other:?}", path.display()),
-        };
-        let reason =
-            match reason[i].as_deref() {
-                None | Some("") => None,
-                Some(t) => Some(AbnormalReason::parse(t).with_context(|| {
-                    format!("{}: row {i}: unknown reason `{t}`", path.display())
-                })?),
-            };
-        rows.push(StrikeRow {
-            run_id: run[i].clone().unwrap_or_default(),
-            file: file[i].clone().unwrap_or_default(),
-            record: StrikeRecord {
-                strike: strike[i].unwrap_or(0).max(0) as usize,
-                t0_s: need(&t0, "t0_s")?,
-                t_se_s: need(&t_se, "t_se_s")?,
-                pv_t0_psig: need(&pv, "pv_t0_psig")?,
-                t_pkh_s: need(&t_pkh, "t_pkh_s")?,
-                ph_peak_psig: need(&ph_peak, "ph_peak_psig")?,
-                t_hp_s: t_hp[i],
-                t_close_s: need(&t_close, "t_close_s")?,
-                t_hlc_s: t_hlc[i],
-                class,
-                reason,
-                y0_m: y0[i],
-                l_int_m: l_int[i],
-                e_p_j: e_p[i],
-                e_lint_j: e_lint[i],
-                e_lmax_j: e_lmax[i],
-                e_lc_j: e_lc[i],
-                shoot_iters: iters[i].map(|n| n.max(0) as usize),
-            },
-        });
+    let mut cols = StrikeColumns {
+        text: [
+            strs("run_id")?,
+            strs("file")?,
+            strs("class")?,
+            strs("reason")?,
+        ],
+        ints: [i64s("strike")?, i64s("shoot_iters")?],
+        ..Default::default()
+    };
+    for (k, name) in NUM_COLUMNS.iter().enumerate() {
+        cols.nums[k] = f64s(name)?;
     }
-    Ok(rows)
+    cols.rows()
+        .map_err(|(i, what)| anyhow::anyhow!("{}: row {i}: {what}", path.display()))
 }
 
 #[cfg(test)]
