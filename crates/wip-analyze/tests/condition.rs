@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use wip_analyze::condition::{Conditioned, Conditioner, IMPLAUSIBLE};
+use wip_analyze::condition::{Conditioned, Conditioner};
 use wip_analyze::FileError;
 use wip_telemetry::{ChannelMap, Channels};
 
@@ -88,7 +88,6 @@ fn each_step_in_order_with_its_count() {
     let r = c2.report();
     assert_eq!((r.implausible, r.bridged, r.gap_fill), (1, 3, 4));
     assert!(!r.saturated());
-    assert!(IMPLAUSIBLE > 1e6);
     let w = r.warnings(&p);
     assert_eq!(w.len(), 2, "{w:?}");
     assert!(w[0].ends_with("log.csv: 3 isolated dropouts (runs of at most 2 samples) bridged by linear interpolation"), "{w:?}");

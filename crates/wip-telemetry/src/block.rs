@@ -149,6 +149,10 @@ impl Block {
     pub fn len(&self) -> usize {
         self.values.first().map_or(0, Vec::len)
     }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
 }
 
 /// A stretch of time with no samples between two blocks.

@@ -24,7 +24,8 @@ pub enum Position {
 pub struct TelemetryError {
     pub path: PathBuf,
     pub at: Position,
-    pub kind: ErrorKind,
+    /// Boxed, so that results stay small on the hot path.
+    pub kind: Box<ErrorKind>,
 }
 
 impl TelemetryError {
@@ -32,7 +33,7 @@ impl TelemetryError {
         Self {
             path: path.to_path_buf(),
             at,
-            kind,
+            kind: Box::new(kind),
         }
     }
 
@@ -55,7 +56,7 @@ impl fmt::Display for TelemetryError {
 
 impl std::error::Error for TelemetryError {
     fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
-        match &self.kind {
+        match &*self.kind {
             ErrorKind::Io { source, .. } => Some(source),
             _ => None,
         }

@@ -18,6 +18,7 @@ pub fn testdata() -> PathBuf {
 }
 
 /// A log's sample period and its vent, hammer and load-cell channels.
+#[allow(dead_code)] // not every test binary reads a log
 pub fn read_log(name: &str) -> (f64, Vec<f64>, Vec<f64>, Vec<f64>) {
     let l = Log::read(
         &testdata().join(format!("{name}.csv")),
