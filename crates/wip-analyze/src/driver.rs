@@ -32,9 +32,14 @@ use crate::{AnalyzeError, FileError};
 /// Where the pieces are analysed.
 #[derive(Clone, Copy)]
 pub enum Exec<'p> {
-    /// On the caller's thread, each piece as soon as its samples are in (small pieces: a strike
-    /// comes out about a second of log after its `t0`).
+    /// On the caller's thread, each piece as soon as its samples are in.
     Serial,
+    /// Serial, with the smallest pieces ([`LIVE_PIECE_S`] of log): a strike comes out once the
+    /// samples up to its `p_h` peak plus the detector's look-ahead (about 0.6 s) and at most one
+    /// piece more have arrived, under 1 s of log after its `t0`. Each piece re-reads the
+    /// look-back and look-ahead, so this costs more computation than [`Exec::Serial`]; for a
+    /// live source that is a few percent of one core.
+    Live,
     /// On a thread pool, pieces of about 2^17 samples.
     Pool(&'p rayon::ThreadPool),
 }
@@ -48,6 +53,9 @@ pub trait Observer: Sync {
 }
 
 impl Observer for () {}
+
+/// Log a live piece owns, s.
+pub const LIVE_PIECE_S: f64 = 0.1;
 
 /// Samples a serial piece owns: twice the overlap that consecutive pieces share, so at most a
 /// third of the work is repeated, and at least 4096.
@@ -150,6 +158,7 @@ impl<'p> Driver<'p> {
         });
         let (piece_len, pool) = match exec {
             Exec::Serial => (serial_piece_len(&rules), None),
+            Exec::Live => (((LIVE_PIECE_S / dt_s).round() as usize).max(16), None),
             Exec::Pool(pool) => {
                 let (tx, rx) = mpsc::channel();
                 (

@@ -225,3 +225,59 @@ proptest! {
         prop_assert_eq!(s.1, whole.1);
     }
 }
+
+/// The live form ([`Exec::Live`], trailing normalisation, no first pass): the same records as
+/// the whole array, and every strike out as soon as the detector can know it: once the samples
+/// up to its `p_h` peak (at most `2 tthr` after `t0`) plus the look-ahead and one live piece have
+/// been pushed. The lag is counted in samples pushed, so it does not depend on the machine.
+#[test]
+fn live_driver_equals_whole_array_and_emits_as_soon_as_it_can() {
+    let cfg = AnalysisConfig {
+        norm: Norm::Trailing { window_s: 30.0 },
+        ..Default::default()
+    };
+    for (name, with_lc) in [("rock1k", false), ("lc50k", true)] {
+        let l = log(name, with_lc);
+        let whole = analyze_log(&l.pv, &l.ph, l.lc.as_deref(), l.dt, 0.0, &hammer(), &cfg).unwrap();
+        let mut d = Driver::new(l.dt, &cfg, &hammer(), with_lc, Exec::Live, None).unwrap();
+        d.start_segment(0.0).unwrap();
+        let block = (0.01 / l.dt) as usize; // a DAQ bridge's 10 ms packets
+        let mut lags = Vec::new();
+        let mut i = 0;
+        while i < l.pv.len() {
+            let j = (i + block).min(l.pv.len());
+            let lc = l.lc.as_ref().map(|x| &x[i..j]);
+            let before = d.records().len();
+            d.push_samples(&l.pv[i..j], &l.ph[i..j], lc).unwrap();
+            for r in &d.records()[before..] {
+                lags.push(j as f64 * l.dt - r.t0_s);
+            }
+            i = j;
+        }
+        let (recs, totals) = finish(d.finish().unwrap());
+        assert_eq!(recs, whole.0, "{name}");
+        assert_eq!(totals, whole.1, "{name}");
+        // Strikes finished only by the end of the log have no live lag.
+        assert!(
+            lags.len() + 2 >= recs.len(),
+            "{name}: {} of {}",
+            lags.len(),
+            recs.len()
+        );
+        let det = Detector::new(l.dt, &cfg).unwrap();
+        let piece = (wip_analyze::driver::LIVE_PIECE_S / l.dt).round();
+        let bound = 2.0 * cfg.max_pair_gap_s
+            + cfg.pair_slack_s
+            + (det.look_ahead() as f64 + piece + block as f64) * l.dt;
+        lags.sort_by(f64::total_cmp);
+        let (median, max) = (lags[lags.len() / 2], lags[lags.len() - 1]);
+        eprintln!(
+            "{name}: live lag after t0, median {median:.3} s, max {max:.3} s (bound {bound:.3} s; look-ahead {:.3} s)",
+            det.look_ahead() as f64 * l.dt
+        );
+        assert!(
+            max <= bound,
+            "{name}: a strike came {max} s of log after its t0"
+        );
+    }
+}
