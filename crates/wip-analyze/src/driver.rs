@@ -413,6 +413,11 @@ impl<'p> Driver<'p> {
         self.samples
     }
 
+    /// The strikes so far with the abnormal strikes' windows (for a provisional `E|L_int`).
+    pub fn strikes(&self) -> &Strikes {
+        &self.strikes
+    }
+
     /// Samples held now (the bounded state of the serial driver).
     pub fn buffered(&self) -> usize {
         self.segment.as_ref().map_or(0, |s| s.held.pv.len())
@@ -501,14 +506,34 @@ pub fn analyze_file(
     } else {
         None
     };
-    let mut c = Conditioner::open(path, channels)?;
+    let c = Conditioner::open(path, channels)?;
+    let d =
+        Driver::new(c.dt_s(), cfg, hammer, c.has_load_cell(), exec, scales).map_err(|error| {
+            FileError::Analysis {
+                path: path.to_path_buf(),
+                error,
+            }
+        })?;
+    drive(c, d, observer, |_, _, _| {})
+}
+
+/// Feed a conditioned source through a driver to its end; `on_strikes` sees each batch of newly
+/// finished strikes as it comes (the last ones at the end of the input), with all the strikes so
+/// far and the conditioner (for its reports). A read error after some samples ends the input and
+/// is kept in the result.
+pub fn drive(
+    mut c: Conditioner,
+    mut d: Driver<'_>,
+    observer: &dyn Observer,
+    mut on_strikes: impl FnMut(&[StrikeRecord], &Strikes, &Conditioner),
+) -> Result<FilePartial, FileError> {
+    let path = c.path().to_path_buf();
     let analysis = |error| FileError::Analysis {
-        path: path.to_path_buf(),
+        path: path.clone(),
         error,
     };
     let rate_hz = c.rate_hz();
     let dt = c.dt_s();
-    let mut d = Driver::new(dt, cfg, hammer, c.has_load_cell(), exec, scales).map_err(analysis)?;
     let (mut first_t, mut last_t) = (None::<f64>, 0.0f64);
     let mut seg_t0 = 0.0;
     let mut seg_len = 0usize;
@@ -541,12 +566,19 @@ pub fn analyze_file(
                 observer.samples(n as u64);
             }
         }
-        d.push(item).map_err(analysis)?;
+        let before = d.records().len();
+        if d.push(item).map_err(analysis)? > 0 {
+            on_strikes(&d.records()[before..], d.strikes(), &c);
+        }
     }
     let samples = d.samples();
+    let before = d.records().len();
     let strikes = d.finish().map_err(analysis)?;
+    if strikes.records.len() > before {
+        on_strikes(&strikes.records[before..], &strikes, &c);
+    }
     Ok(FilePartial {
-        path: path.to_path_buf(),
+        path,
         strikes,
         rate_hz,
         samples,

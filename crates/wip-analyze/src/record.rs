@@ -312,8 +312,20 @@ pub fn mean_l_int_m<'a>(records: impl IntoIterator<Item = &'a StrikeRecord>) -> 
     (!normals.is_empty()).then(|| normals.iter().sum::<f64>() / normals.len() as f64)
 }
 
-/// The abnormal `E|L_int` bound (`eq:AbnormalStrikeLintaveCond`) of a file's strikes, given the
-/// run's mean `L_int` (without a normal strike in the run it stays undefined).
+/// The `E|L_int` bound (`eq:AbnormalStrikeLintaveCond`) of one abnormal strike: the energy after
+/// a travel of `mean_l_int_m` from `y0 = L_max - mean_l_int_m`; 0 J if the hammer never gets
+/// that far.
+pub fn lint_bound_j(
+    hammer: &Hammer,
+    w: &AbnormalWindow,
+    mean_l_int_m: f64,
+) -> Result<f64, AnalyzeError> {
+    let m = mean_l_int_m;
+    Ok(energy_at_travel(hammer, &w.ph_pa, w.dt_s, hammer.l_max_m - m, m)?.unwrap_or(0.0))
+}
+
+/// The abnormal `E|L_int` bound of a file's strikes, given the run's mean `L_int` (without a
+/// normal strike in the run it stays undefined).
 pub fn fill_lint_bounds(
     records: &mut [StrikeRecord],
     windows: &[AbnormalWindow],
@@ -324,9 +336,9 @@ pub fn fill_lint_bounds(
         return Ok(());
     };
     for w in windows {
-        let e = energy_at_travel(hammer, &w.ph_pa, w.dt_s, hammer.l_max_m - m, m)?;
+        let e = lint_bound_j(hammer, w, m)?;
         if let Some(r) = records.get_mut(w.record) {
-            r.e_lint_j = Some(e.unwrap_or(0.0));
+            r.e_lint_j = Some(e);
         }
     }
     Ok(())
