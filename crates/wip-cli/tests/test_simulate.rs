@@ -1,7 +1,7 @@
 //! `wip simulate` end to end: JSON contracts, files written, errors and exit codes.
 
-use std::process::Command;
 use serde_json::Value;
+use std::process::Command;
 
 fn wip() -> Command {
     Command::new(env!("CARGO_BIN_EXE_wip"))
@@ -259,6 +259,67 @@ fn errors_are_clear_and_exit_codes_distinct() {
     }
     let out = wip().args(["simulate", "--no-such-flag"]).output().unwrap();
     assert_eq!(out.status.code(), Some(2), "usage errors exit 2");
+}
+
+/// clap refuses flags that mix modes, or that the chosen mode would ignore: a usage error
+/// (exit 2) that names both flags, before anything runs.
+#[test]
+fn conflicting_flags_are_usage_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let cases: [(&[&str], [&str; 2]); 8] = [
+        (
+            &["--reproduce", "--sweep", "p_o_psig=30:100:5"],
+            ["--reproduce", "--sweep"],
+        ),
+        (
+            &[
+                "--strikes",
+                "3",
+                "--truth",
+                "t.csv",
+                "--sweep",
+                "po=30:100:5",
+            ],
+            ["--strikes", "--sweep"],
+        ),
+        (
+            &["--reproduce", "--strikes", "3"],
+            ["--reproduce", "--strikes"],
+        ),
+        (&["--reproduce", "--po", "80"], ["--reproduce", "--po"]),
+        (
+            &["--sweep", "p_o_psig=30:100:5", "--rate", "1000"],
+            ["--sweep", "--rate"],
+        ),
+        (&["--threads", "2"], ["--threads", "--sweep"]),
+        (
+            &["--strikes", "3", "--truth", "t.csv", "--plot", "figs"],
+            ["--strikes", "--plot"],
+        ),
+        (
+            &["--seed", "5", "--sweep", "p_o_psig=30:100:5"],
+            ["--seed", "--sweep"],
+        ),
+    ];
+    for (args, flags) in cases {
+        let out = wip()
+            .current_dir(dir.path())
+            .arg("simulate")
+            .args(args)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        for flag in flags {
+            assert!(err.contains(flag), "{args:?}: {err}");
+        }
+        assert!(out.stdout.is_empty(), "{args:?}");
+    }
+    assert_eq!(
+        std::fs::read_dir(dir.path()).unwrap().count(),
+        0,
+        "nothing ran"
+    );
 }
 
 /// `wip ... | head`: a closed pipe ends `wip` quietly, never with a panic.

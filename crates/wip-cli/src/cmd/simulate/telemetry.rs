@@ -1,0 +1,282 @@
+//! `--strikes N`: N drill cycles of synthetic telemetry (`--out`, a .csv, .mcap or .parquet file)
+//! with the true strike time, energy and inputs of every cycle (`--truth`).
+//!
+//! Per-cycle scatter (`--po-scatter-psi`, `--t-close-scatter-ms`) is Gaussian, drawn from a
+//! SplitMix64 generator seeded by `--seed` (Box–Muller), so a seed reproduces a run exactly on any
+//! machine. Scatter is truncated at ±3 sigma and at physical bounds (opening pressure >= 1 psig,
+//! `t_close` >= 1 ms). `--scenario` sets a look of the paper's experiments (drill, scatter,
+//! abnormal share, rate, sensors); explicit flags still win.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{bail, Result};
+use clap::ValueEnum;
+use serde_json::json;
+use wip_model::rng::Rng;
+use wip_model::sensors::{Instruments, SensorConfig};
+use wip_model::{
+    simulate_cycles, CycleConfig, CycleInputs, Drill, LcCase, Preset, StrikeTruth, PA_PER_PSI,
+};
+
+use super::trace::{n_trace_channels, TraceArgs, TraceSink, DEFAULT_RATE_HZ};
+use super::{header_comments, DrillArgs, OutputArgs};
+use crate::out::table::{Cell, Kind, TableWriter};
+
+/// Seed of the scatter when `--seed` is not given; every file `wip simulate` writes records it.
+pub(super) const DEFAULT_SEED: u64 = 1;
+
+/// Sample rate of `--scenario rock`, the rock tests' 1 kHz logs.
+const ROCK_RATE_HZ: f64 = 1000.0;
+
+/// Drill inflow of the telemetry scenarios (README: strike rate and hammer return).
+const SCENARIO_MDOT_IN_KG_S: f64 = 3e-4;
+
+/// The telemetry mode's flags. clap refuses `--strikes` with `--plot`, and `--truth` or `--seed`
+/// without `--strikes` (the explicit conflicts with the other modes are needed as for
+/// `--threads`, see `sweep::SweepArgs`); [`TelemetryArgs::check_needs_strikes`] refuses the
+/// other telemetry flags without `--strikes`.
+#[derive(Debug, clap::Args)]
+#[command(next_help_heading = "Synthetic telemetry (--strikes)")]
+pub(super) struct TelemetryArgs {
+    /// Run N cycles and write telemetry (--out) and per-strike truth (--truth).
+    #[arg(long, value_name = "N", conflicts_with = "plot")]
+    pub(super) strikes: Option<usize>,
+    /// Per-strike truth table for --strikes (.csv or .parquet).
+    #[arg(
+        long,
+        value_name = "FILE",
+        requires = "strikes",
+        conflicts_with_all = ["sweep", "reproduce"]
+    )]
+    truth: Option<PathBuf>,
+    /// Seed of the per-cycle scatter and of the lab sensors' noise.
+    #[arg(
+        long,
+        default_value_t = DEFAULT_SEED,
+        requires = "strikes",
+        conflicts_with_all = ["sweep", "reproduce"]
+    )]
+    seed: u64,
+    /// Telemetry look for --strikes: sets the drill, scatter, abnormal share, rate and sensors
+    /// (explicit flags still win). The drill is calibrated-1a with mdot_in = 3e-4 kg/s, which gives
+    /// 1.6 strikes/s and a hammer return to y0 = 17 mm like the testbed (see README).
+    #[arg(long, value_enum)]
+    scenario: Option<Scenario>,
+    /// Sensor models for --strikes telemetry [default: ideal; lab with --scenario].
+    #[arg(long, value_enum)]
+    sensors: Option<Sensors>,
+    /// Share of cycles with a degraded (slow, partial) valve opening, 0..1 [default: 0; rock 0.3].
+    #[arg(long, value_name = "F")]
+    abnormal: Option<f64>,
+    /// Standard deviation of the per-cycle opening pressure, psi [default: 0, or the scenario's].
+    #[arg(long, value_name = "PSI")]
+    po_scatter_psi: Option<f64>,
+    /// Standard deviation of the per-cycle valve close time, ms [default: 0, or the scenario's].
+    #[arg(long, value_name = "MS")]
+    t_close_scatter_ms: Option<f64>,
+}
+
+impl TelemetryArgs {
+    /// Refuse `--scenario`, `--sensors`, `--abnormal` and the scatter flags without `--strikes`.
+    /// This rule is checked here rather than by clap, so that it fails with exit status 1 and
+    /// one message for the whole family.
+    pub(super) fn check_needs_strikes(&self) -> Result<()> {
+        let telemetry_only = self.scenario.is_some()
+            || self.sensors.is_some()
+            || self.abnormal.is_some()
+            || self.po_scatter_psi.is_some()
+            || self.t_close_scatter_ms.is_some();
+        if self.strikes.is_none() && telemetry_only {
+            bail!("--scenario, --sensors, --abnormal and the scatter options go with --strikes");
+        }
+        Ok(())
+    }
+}
+
+/// Synthetic-telemetry looks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Scenario {
+    /// Load-cell characterisation (tab:experimental_results_mean, 1a): calibrated drill,
+    /// p_o scatter 3.9 psi, t_close scatter 3.4 ms, no abnormal strikes, 50 kHz, lab sensors.
+    Lc,
+    /// Rock tests (tab:rockExperiment_results_mean): p_o scatter 8 psi, t_close scatter 4.4 ms,
+    /// 30 % abnormal strikes, 1 kHz, lab sensors.
+    Rock,
+}
+
+/// Which signals the telemetry carries.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Sensors {
+    /// The model's exact signals.
+    Ideal,
+    /// Through the instrument models (noise, quantisation, a 1 kHz vent gauge).
+    Lab,
+}
+
+const TRUTH_SCHEMA: [(&str, Kind); 9] = [
+    ("strike", Kind::I64),
+    ("t0_s", Kind::F64),
+    ("t_h_s", Kind::OptF64),
+    ("e_strike_j", Kind::F64),
+    ("y0_m", Kind::F64),
+    ("l_int_m", Kind::F64),
+    ("t_close_s", Kind::F64),
+    ("pv_t0_psig", Kind::F64),
+    ("abnormal", Kind::Bool),
+];
+
+fn truth_row(s: &StrikeTruth) -> [Cell; 9] {
+    [
+        Cell::I(s.strike as i64),
+        Cell::F(s.t0_s),
+        Cell::OptF(s.t_h_s),
+        Cell::F(s.e_strike_j),
+        Cell::F(s.y0_m),
+        Cell::F(s.l_int_m),
+        Cell::F(s.t_close_s),
+        Cell::F(s.pv_t0_pa / PA_PER_PSI),
+        Cell::B(s.abnormal),
+    ]
+}
+
+pub(super) fn run(
+    args: &TelemetryArgs,
+    n: usize,
+    drill: &DrillArgs,
+    trace: &TraceArgs,
+    out: &OutputArgs,
+) -> Result<ExitCode> {
+    let rate = trace.rate_hz(if args.scenario == Some(Scenario::Rock) {
+        ROCK_RATE_HZ
+    } else {
+        DEFAULT_RATE_HZ
+    })?;
+    let preset = drill.preset_or(if args.scenario.is_some() {
+        Preset::Calibrated(LcCase::A1)
+    } else {
+        Preset::Ideal
+    });
+    let mut params = preset.params();
+    if args.scenario.is_some() {
+        params.mdot_in_kg_s = SCENARIO_MDOT_IN_KG_S;
+    }
+    let params = drill.apply(params)?;
+    let Some(truth_path) = &args.truth else {
+        bail!("--strikes needs --truth FILE for the per-strike truth table")
+    };
+    if n == 0 {
+        bail!("--strikes 0: nothing to simulate");
+    }
+    let (po_default, tc_default, abn_default) = match args.scenario {
+        Some(Scenario::Lc) => (3.9, 3.4, 0.0),
+        Some(Scenario::Rock) => (8.0, 4.4, 0.3),
+        None => (0.0, 0.0, 0.0),
+    };
+    let po_scatter = args.po_scatter_psi.unwrap_or(po_default);
+    let tc_scatter = args.t_close_scatter_ms.unwrap_or(tc_default);
+    let abnormal = args.abnormal.unwrap_or(abn_default);
+    if !(po_scatter.is_finite() && po_scatter >= 0.0 && tc_scatter.is_finite() && tc_scatter >= 0.0)
+    {
+        bail!("scatter must be finite and >= 0");
+    }
+    if !(0.0..=1.0).contains(&abnormal) {
+        bail!("--abnormal {abnormal}: a share between 0 and 1");
+    }
+    let sensors = args.sensors.unwrap_or(if args.scenario.is_some() {
+        Sensors::Lab
+    } else {
+        Sensors::Ideal
+    });
+    let p_atm = params.p_atm_pa;
+    let model = Drill::new(params.clone())?;
+    let nominal = CycleInputs::nominal(&model);
+    let mut rng = Rng::new(args.seed);
+    let (po_sd, tc_sd) = (po_scatter * PA_PER_PSI, tc_scatter * 1e-3);
+    // Abnormal cycles (paper sec:RockExperiments: partial, slow openings from a shifted control
+    // magnet): open area 15-45 % of the bore, opening stretched to 95 % of the open time, and
+    // the valve held open 1-1.5x longer.
+    let mut inputs = move |_k: usize| {
+        let dp = po_sd * rng.normal3();
+        let dt = tc_sd * rng.normal3();
+        let mut c = CycleInputs {
+            p_open_pa: (nominal.p_open_pa + dp).max(PA_PER_PSI),
+            t_close_s: (nominal.t_close_s + dt).max(1e-3),
+            ..nominal
+        };
+        if rng.uniform() <= abnormal {
+            c.area_scale = 0.15 + 0.30 * rng.uniform();
+            c.t_open_frac = 0.95;
+            c.t_close_s *= 1.0 + 0.5 * rng.uniform();
+            c.abnormal = true;
+        }
+        c
+    };
+    let cfg = CycleConfig {
+        n_cycles: n,
+        rtol: drill.rtol,
+        sample_rate_hz: out.out.as_ref().map(|_| rate),
+        ..Default::default()
+    };
+    let mut comments = header_comments(preset, &params, rate, args.seed, &format!("{n} cycles"));
+    comments.push(format!(
+        "scenario {:?}, sensors {sensors:?}; per-cycle scatter: p_o sd {po_scatter} psi, t_close sd {tc_scatter} ms (truncated at 3 sd); abnormal share {abnormal}",
+        args.scenario
+    ));
+    let instruments = match sensors {
+        Sensors::Ideal => None,
+        Sensors::Lab => {
+            let c = SensorConfig::default();
+            comments.push(format!(
+                "lab sensors: p_h {} psi rms, {} psi steps; p_v gauge {} Hz bandwidth, {} Hz updates, {} psi rms, {} psi steps; load cell {} N rms, {} N steps",
+                c.hammer_noise_psi, c.hammer_step_psi, c.vent_bandwidth_hz, c.vent_update_hz, c.vent_noise_psi, c.vent_step_psi, c.load_noise_n, c.load_step_n
+            ));
+            Some(Instruments::new(c, rate, args.seed))
+        }
+    };
+    let mut sink = TraceSink::new(
+        out.out.as_ref(),
+        &comments,
+        p_atm,
+        trace.wob_n,
+        rate,
+        instruments,
+        n_trace_channels(trace.channels),
+    )?;
+    let started = std::time::Instant::now();
+    let run = simulate_cycles(&model, &cfg, &mut inputs, &mut |s| sink.push(s))?;
+    let wall = started.elapsed().as_secs_f64();
+    let rows = sink.finish()?;
+    let mut truth = TableWriter::create(truth_path, &TRUTH_SCHEMA, &comments, &[])?;
+    for s in &run.strikes {
+        truth.write_row(&truth_row(s))?;
+    }
+    truth.finish()?;
+    let struck: Vec<&StrikeTruth> = run.strikes.iter().filter(|s| s.t_h_s.is_some()).collect();
+    let mean_e = struck.iter().map(|s| s.e_strike_j).sum::<f64>() / struck.len().max(1) as f64;
+    if out.json {
+        let v = json!({
+            "preset": preset.name(), "cycles": n, "strikes": struck.len(), "t_end_s": run.t_end_s,
+            "mean_e_strike_j": mean_e, "rhs_evals": run.stats.rhs_evals, "samples": rows, "wall_s": wall,
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!("wip simulate: preset {}, {n} cycles in {:.3} simulated s ({:.1} simulated s per wall s)", preset.name(), run.t_end_s, run.t_end_s / wall.max(1e-9));
+        println!(
+            "  strikes {} (mean E {:.3} J, mean strike rate {:.2} Hz), abnormal {}",
+            struck.len(),
+            mean_e,
+            n as f64 / run.t_end_s,
+            run.strikes.iter().filter(|s| s.abnormal).count()
+        );
+        println!("  truth -> {}", truth_path.display());
+        if let Some(path) = &out.out {
+            println!(
+                "  telemetry: {rows} samples at {} Hz -> {}",
+                rate,
+                path.display()
+            );
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
