@@ -22,8 +22,13 @@ pub fn window_len(sample_rate_hz: f64) -> usize {
     ((WINDOW_S * sample_rate_hz).round() as usize).max(1)
 }
 
-/// Period, in samples of the log, of the exact re-summation of the running sums.
-pub const RESYNC: usize = 1024;
+/// Period, in samples of the log, of the exact re-summation of the running sums of an `n`-tap
+/// mean: `4 n`, at least 8. Short, so that a stretch of the log needs few samples beyond its
+/// end to be exact ([`part_margin`]: 13 ms at 1 kHz, 8 ms at 50 kHz), which is what a live
+/// detector waits for; each re-summation costs `n` additions, a quarter of an addition per sample.
+pub fn resync_period(n: usize) -> usize {
+    (4 * n).max(8)
+}
 
 /// Causal N-tap mean over `x`, in place, starting from the steady state of input `x[0]` (as if
 /// the input had been `x[0]` forever). A running sum, re-summed exactly wherever `resync(i)` says
@@ -59,7 +64,7 @@ pub fn part_margin(n: usize) -> usize {
     if n <= 1 {
         0
     } else {
-        n + RESYNC + 1
+        n + resync_period(n) + 1
     }
 }
 
@@ -95,7 +100,8 @@ pub fn zero_phase_mean_part(
     // Index in the log of y[i]: g0 - pl + i (negative inside the start padding).
     let total = y.len();
     let log_index = |i: usize| g0 as i64 - pl as i64 + i as i64;
-    let on_grid = |g: i64| g.rem_euclid(RESYNC as i64) == 0;
+    let period = resync_period(n) as i64;
+    let on_grid = |g: i64| g.rem_euclid(period) == 0;
     causal_mean(&mut y, n, |i| on_grid(log_index(i)));
     y.reverse();
     causal_mean(&mut y, n, |i| on_grid(log_index(total - 1 - i)));

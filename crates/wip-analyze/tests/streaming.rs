@@ -98,13 +98,13 @@ fn stream(log: &Log, cfg: &AnalysisConfig, sizes: &[usize]) -> (Vec<StrikeRecord
         }
         assert_eq!(&r, e);
     }
-    // Bounded state: look-back, look-ahead and a chunk of twice both, plus the largest block
-    // (independent of the log's length).
+    // Bounded state: look-back, look-ahead and a piece of twice both (at least 4096 samples),
+    // plus the largest block (independent of the log's length).
     let largest = (*sizes.iter().max().unwrap()).min(log.pv.len());
     let det = Detector::new(log.dt, cfg).unwrap();
     let overlap = det.look_back() + det.look_ahead();
     assert!(
-        max_buffered <= 3 * overlap + largest,
+        max_buffered <= overlap + (2 * overlap).max(4096) + largest,
         "{max_buffered} vs {overlap}"
     );
     (recs, totals)
