@@ -35,6 +35,9 @@ enum Command {
     Calibrate(cmd::calibrate::Args),
     /// Draw the figures of a `wip analyze` output directory (PNG and SVG).
     Plot(cmd::plot::Args),
+    /// Compare two `wip analyze` output directories run by run, within stated tolerances
+    /// (CI regression check: table, Markdown, JUnit XML; exit 3 when beyond tolerance).
+    Compare(cmd::compare::Args),
     /// Mechanical specific energy calculator (eq:MSE), penetration per impact and ROP.
     Mse(cmd::mse::Args),
 }
@@ -63,6 +66,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Analyze(args) => cmd::analyze::run(args),
         Command::Calibrate(args) => cmd::calibrate::run(args),
         Command::Plot(args) => cmd::plot::run(args),
+        Command::Compare(args) => cmd::compare::run(args),
     }
 }
 

@@ -1,5 +1,6 @@
 pub mod analyze;
 pub mod calibrate;
+pub mod compare;
 pub mod convert;
 pub mod inspect;
 pub mod mse;

@@ -77,6 +77,12 @@ pub struct Args {
     /// No progress bar and no summary table on stdout.
     #[arg(long, short)]
     quiet: bool,
+    /// Then compare the outputs with this earlier output directory (e.g. testdata/golden), as
+    /// `wip compare DIR OUT` does; exit 3 when something moved beyond its tolerance.
+    #[arg(long, value_name = "DIR")]
+    baseline: Option<PathBuf>,
+    #[command(flatten, next_help_heading = "Comparison (with --baseline)")]
+    compare: crate::cmd::compare::CompareOpts,
 }
 
 const AFTER_HELP: &str = "\
@@ -86,7 +92,7 @@ manifest (several runs; see testdata/campaign.toml).
 Outputs in DIR, each written atomically: strikes.csv and strikes.parquet (one row per strike),
 summary.json, summary.csv and summary.md (one record per run). The Markdown table is also
 printed. Exit code 0, or 1 if a file could not be analysed (the others are complete), 2 for a
-usage error.
+usage error; with --baseline, 3 when the outputs moved beyond tolerance (`wip compare`).
 
 Examples:
   wip analyze --manifest testdata/campaign.toml --out results
@@ -292,6 +298,19 @@ pub fn run(a: Args) -> Result<ExitCode> {
     if !a.files.is_empty() && a.manifest.is_some() {
         return usage("give either telemetry files or --manifest, not both");
     }
+    if a.baseline.is_none() && a.compare.any() {
+        return usage(
+            "--tol, --junit and --markdown belong to the comparison: give --baseline DIR",
+        );
+    }
+    if let (Some(Ok(b)), Ok(o)) = (
+        a.baseline.as_ref().map(|b| b.canonicalize()),
+        a.out.canonicalize(),
+    ) {
+        if b == o {
+            return usage("--baseline is the --out directory: the analysis would overwrite it");
+        }
+    }
     let runs = runs_of(&a)?;
     let hammer = analysis_hammer(a.c2)?;
     let cfg = AnalysisConfig {
@@ -357,9 +376,13 @@ pub fn run(a: Args) -> Result<ExitCode> {
             a.out.display()
         );
     }
+    let beyond = match &a.baseline {
+        Some(b) => crate::cmd::compare::compare_dirs(b, &a.out, &a.compare, a.quiet)?,
+        None => false,
+    };
     Ok(if failed {
         ExitCode::from(1)
     } else {
-        ExitCode::SUCCESS
+        crate::cmd::compare::exit_code(beyond)
     })
 }
