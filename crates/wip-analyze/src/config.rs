@@ -13,6 +13,55 @@ pub enum Norm {
     Trailing { window_s: f64 },
 }
 
+/// What a vent drop that qualifies as a strike inside the previous strike's window does
+/// (`alg:HammerStrikeDetection`'s `t_se = t0 + Delta t_L`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Overlap {
+    /// It starts a new strike, and the previous strike's window ends at its `t0` (the earlier
+    /// strike's events, shooting and bounds use only the samples up to there). A candidate is the
+    /// same vent drop seen twice, and dropped, only when its `t0` is not after the previous
+    /// candidate's `p_h` peak: a new opening needs the valve to have closed, and the hammer
+    /// chamber stops filling (`t_pkh`) no earlier than that. Our rule (a deviation): after a
+    /// partial opening the vent chamber is not emptied and re-charges to `p_o` within
+    /// 0.1-0.18 s, so strikes can follow each other closer than the paper's window.
+    Split,
+    /// Strike windows do not overlap: a candidate whose `t0` falls inside the previous
+    /// strike's window is dropped (the behaviour of our earlier releases; the paper's windows of
+    /// 0.18 s after each `t0` never overlap).
+    Drop,
+}
+
+/// How `t_hp`, the impact on the hammer-pressure trace, is found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ThpMethod {
+    /// The paper's `eq:t_hfind`: the largest peak of the filtered `d2p_h/dt2` after `t_pkh`.
+    Derivative,
+    /// The two-segment fit of `p_h` ([`crate::events::kink_fit`]), a sub-sample estimate that
+    /// needs no second derivative (whose double five-point stencil spans 9 samples, 9 ms at
+    /// 1 kHz, longer than the impact's distance from the `p_h` peak).
+    Fit,
+    /// [`ThpMethod::Fit`] below [`THP_FIT_BELOW_HZ`], [`ThpMethod::Derivative`] at or above it
+    /// (chosen from the measurements in `docs/fidelity.md`).
+    Auto,
+}
+
+/// Sample rate below which [`ThpMethod::Auto`] uses the fit, Hz.
+pub const THP_FIT_BELOW_HZ: f64 = 10_000.0;
+
+/// How a strike is classified normal or abnormal.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Classification {
+    /// The paper's rule: events in order `t0 < t_pkh < t_hp < t_close <= t_se` and a
+    /// shooting that converges with `0 <= y0` and `L_int <= L_max`.
+    Paper,
+    /// On the physics (our rule, a deviation): a strike whose events fail the paper's order is
+    /// re-timed by the two-segment fit around the `p_h` peak (the impact of a short travel from a
+    /// high `y0` comes at or before the peak, where `eq:t_hfind` does not look), and is normal
+    /// when that impact is a slope increase of `p_h` (the model's strike signature) before
+    /// `t_close`, and the shooting converges with `0 <= y0` and `L_int <= L_max`.
+    Physics,
+}
+
 /// Analysis settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AnalysisConfig {
@@ -46,6 +95,12 @@ pub struct AnalysisConfig {
     pub prominence_half_window_s: Option<f64>,
     /// Normalisation of the vent derivatives.
     pub norm: Norm,
+    /// Strikes in quick succession (default [`Overlap::Drop`], the paper's windows).
+    pub overlap: Overlap,
+    /// The `t_hp` estimator (default [`ThpMethod::Derivative`], the paper's).
+    pub t_hp_method: ThpMethod,
+    /// Normal or abnormal (default [`Classification::Paper`]).
+    pub classification: Classification,
 }
 
 impl Default for AnalysisConfig {
@@ -61,6 +116,30 @@ impl Default for AnalysisConfig {
             leading_edge_frac: 0.05,
             prominence_half_window_s: Some(0.5),
             norm: Norm::Global,
+            overlap: Overlap::Drop,
+            t_hp_method: ThpMethod::Derivative,
+            classification: Classification::Paper,
+        }
+    }
+}
+
+impl AnalysisConfig {
+    /// The paper's thresholds with the rules for logs at the rock-test rate (1 kHz) with
+    /// degraded-valve strikes: strikes in quick succession split ([`Overlap::Split`]), `t_hp` by
+    /// the fit below 10 kHz ([`ThpMethod::Auto`]), classification on the physics
+    /// ([`Classification::Physics`]). Not the default: measured on the generated hard cases
+    /// (`docs/fidelity.md`), it finds the follow-up strikes (recall 0.998 on 2400 cycles at
+    /// 25 % and 60 % degraded openings) and calls more nominal strikes normal, but its run energy
+    /// under the `E|L_int` bound is further from the truth (+11 to +15 % on the 100-cycle logs at
+    /// 1 to 50 kHz, against +4 to +8 % with the paper's rules; +14.5 % and +40.3 % on the hard
+    /// cases), because each small degraded strike it separates is bounded with the normal
+    /// strikes' mean travel.
+    pub fn quick_succession() -> Self {
+        Self {
+            overlap: Overlap::Split,
+            t_hp_method: ThpMethod::Auto,
+            classification: Classification::Physics,
+            ..Self::default()
         }
     }
 }

@@ -21,9 +21,14 @@
 //!    than `tthr`; else the `-dp_v/dt` peak itself), then moved back to the leading edge of the
 //!    drop (see [`AnalysisConfig::leading_edge_frac`]), again no further than `tthr` before the
 //!    `-dp_v/dt` peak; `t_se = t0 + 0.18 s`.
-//! 5. Strike windows do not overlap: a candidate whose `t0` falls inside the previous strike's
-//!    window is the same vent drop seen twice and is dropped (our rule; the valve cannot reopen
-//!    before it has closed and the vent has recharged).
+//! 5. Strikes in quick succession ([`Overlap`]): with [`Overlap::Split`] (the default) a
+//!    candidate whose `t0` is after the previous candidate's `p_h` peak starts a new strike; one
+//!    whose `t0` is not is the same vent drop seen twice and is dropped. A strike's window ends
+//!    at the leading edge of a follow-up vent drop inside it ([`Candidate::i_se`]), found from
+//!    `-dp_v/dt` alone so that it needs no more look-ahead: where the follow-up's `t0` begins, to
+//!    the sample in the usual case (both are the same leading-edge rule). With [`Overlap::Drop`]
+//!    strike windows do not overlap: a candidate whose `t0` falls inside the previous strike's
+//!    window is dropped.
 //!
 //! **Locality, and why the stream equals the whole array.** Every quantity above is a function of
 //! the samples within a bounded distance of the strike: the smoothing re-sums at fixed sample
@@ -33,12 +38,14 @@
 //! [`Part`] of the log that reaches [`Detector::look_back`] samples before and
 //! [`Detector::look_ahead`] after the `p_h` peaks it owns finds exactly the candidates the whole
 //! log does. The last rule (5) is sequential; [`Detector::accept`] applies it to the candidates of
-//! consecutive parts in order.
+//! consecutive parts in order. A window's end is part of its candidate, found within the strike
+//! window plus `tthr` (inside the look-ahead), so the record made from it in the part is final: no
+//! later candidate changes it.
 
 use std::collections::VecDeque;
 use std::ops::Range;
 
-use crate::config::{AnalysisConfig, Norm};
+use crate::config::{AnalysisConfig, Norm, Overlap};
 use crate::deriv::{df5, Boundary};
 use crate::filter::{part_margin, window_len, zero_phase_mean_part};
 use crate::peaks::{find_peaks, Peak, PeakOptions};
@@ -46,6 +53,12 @@ use crate::AnalyzeError;
 
 /// Block length of the per-block derivative magnitudes behind [`Norm`], s.
 pub const NORM_BLOCK_S: f64 = 0.1;
+
+/// A follow-up vent drop ([`Overlap::Split`]) starts where `-dp_v/dt` reaches this fraction of
+/// the `mt2thr` threshold (times the normalising magnitude). On the value rather than the
+/// prominence, so that the search needs no prominence window: a half, as the value of a peak
+/// just above the prominence threshold sits on the negative base of the recharge.
+pub const FOLLOW_UP_FRAC: f64 = 0.5;
 
 /// A strike found in the pressures.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -58,12 +71,25 @@ pub struct Detected {
     pub i_ph: usize,
 }
 
-/// A strike before the non-overlap rule; sample indices of the log.
+/// A strike before rule (5); sample indices of the log.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Candidate {
     pub i0: usize,
     pub i_dpv: usize,
     pub i_ph: usize,
+    /// Last sample of the strike window (not capped at the log's end): `t0 + Delta t_L`, or
+    /// under [`Overlap::Split`] the leading edge of a follow-up vent drop inside it
+    /// ([`Detector::follow_up`]).
+    pub i_se: usize,
+}
+
+/// What [`Detector::accept`] carries from one candidate to the next.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct AcceptState {
+    /// `t0` of the last accepted strike.
+    last_i0: Option<usize>,
+    /// The previous candidate, kept or not.
+    last: Option<Candidate>,
 }
 
 /// A stretch of a log: its samples `g0 .. g0 + len` (psig; load-cell force in N if any).
@@ -335,7 +361,8 @@ impl Detector {
     }
 
     /// Samples a part needs after the last `p_h` peak it owns: the prominence window or the
-    /// strike window, the cut-end margin and a normalisation block.
+    /// strike window, the cut-end margin and a normalisation block (which also covers the
+    /// search for a follow-up vent drop, [`Candidate::i_se`]).
     pub fn look_ahead(&self) -> usize {
         self.half_window.unwrap_or(0).max(self.window)
             + self.slack
@@ -482,23 +509,80 @@ impl Detector {
             while i0 > lim && n1[i0 - 1] > edge {
                 i0 -= 1;
             }
+            let full = i0 + self.window;
+            let i_se = match self.cfg.overlap {
+                Overlap::Split => {
+                    let thr = |i: usize| FOLLOW_UP_FRAC * t1 * scale_at(i).0;
+                    self.follow_up(&n1, k, dpv, full, thr).unwrap_or(full)
+                }
+                Overlap::Drop => full,
+            };
             out.push(Candidate {
                 i0: g0 + i0,
                 i_dpv: g0 + dpv,
                 i_ph: g0 + k,
+                i_se: g0 + i_se,
             });
         }
         Ok(out)
     }
 
-    /// The non-overlap rule (5) over candidates in order; `last_i0` carries the `t0` of the last
-    /// accepted strike from one call to the next.
-    pub fn accept(&self, c: &Candidate, last_i0: &mut Option<usize>) -> bool {
-        if last_i0.is_some_and(|l| c.i0 <= l + self.window) {
-            return false;
+    /// The leading edge of a follow-up vent drop inside a strike's window, indices of `n1`
+    /// (`-dp_v/dt`): after the strike's `p_h` peak `k`, once its own drop has slowed below the
+    /// leading-edge fraction of its peak rate at `dpv`, the first sample where `-dp_v/dt` reaches
+    /// `thr`, moved back along the leading edge like `t0` (rule 4, from the steepest point of the
+    /// new drop found within `tthr`); `None` if no drop starts before `full`. Reads `n1` up to
+    /// `full + tthr`, inside the part's look-ahead.
+    fn follow_up(
+        &self,
+        n1: &[f64],
+        k: usize,
+        dpv: usize,
+        full: usize,
+        thr: impl Fn(usize) -> f64,
+    ) -> Option<usize> {
+        let end = full.min(n1.len());
+        let slowed = self.cfg.leading_edge_frac * n1[dpv];
+        let mut j = k + 1;
+        while j < end && n1[j] > slowed {
+            j += 1;
         }
-        *last_i0 = Some(c.i0);
-        true
+        while j < end && !(n1[j] >= thr(j) && thr(j) > 0.0) {
+            j += 1;
+        }
+        if j >= end {
+            return None;
+        }
+        let mut p = j;
+        while p + 1 < n1.len() && p < j + self.max_gap && n1[p + 1] >= n1[p] {
+            p += 1;
+        }
+        let edge = self.cfg.leading_edge_frac * n1[p];
+        let mut e = j;
+        while e > k + 1 && n1[e - 1] > edge {
+            e -= 1;
+        }
+        Some(e)
+    }
+
+    /// Whether `c` may follow the candidate `prev` just before it under [`Overlap::Split`]: its
+    /// `t0` is after `prev`'s `p_h` peak.
+    fn follows(prev: Option<&Candidate>, c: &Candidate) -> bool {
+        prev.is_none_or(|p| c.i0 > p.i_ph)
+    }
+
+    /// Rule (5) over candidates in order; `state` carries the previous candidate and the last
+    /// accepted strike from one call to the next.
+    pub fn accept(&self, c: &Candidate, state: &mut AcceptState) -> bool {
+        let keep = match self.cfg.overlap {
+            Overlap::Split => Self::follows(state.last.as_ref(), c),
+            Overlap::Drop => state.last_i0.is_none_or(|l| c.i0 > l + self.window),
+        };
+        state.last = Some(*c);
+        if keep {
+            state.last_i0 = Some(c.i0);
+        }
+        keep
     }
 
     /// Drop the normalisation blocks no longer needed before sample `g` (streaming).
@@ -527,14 +611,14 @@ pub fn detect_strikes(
         det.scan(&part, &mut s)?;
         det.set_global(&s);
     }
-    let mut last = None;
+    let mut state = AcceptState::default();
     Ok(det
         .candidates(&part, 0..n)?
         .into_iter()
-        .filter(|c| det.accept(c, &mut last))
+        .filter(|c| det.accept(c, &mut state))
         .map(|c| Detected {
             i0: c.i0,
-            i_se: (c.i0 + det.window).min(n - 1),
+            i_se: c.i_se.min(n - 1),
             i_dpv: c.i_dpv,
             i_ph: c.i_ph,
         })

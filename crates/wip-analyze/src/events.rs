@@ -88,6 +88,80 @@ pub fn strike_events(
     })
 }
 
+/// `t_hp` by a two-segment fit, for coarse sampling (our estimator, a deviation from `eq:t_hfind`):
+/// the impact ends the hammer chamber's expansion, so the slope of `p_h` increases there (the
+/// filling then raises, or the leak lowers, the pressure of a fixed volume). For breakpoints `tb`
+/// from `lo` to `hi` (samples, in tenths of a sample) the continuous two-line model
+/// `p = a + b1 min(t - tb, 0) + b2 max(t - tb, 0)` is fitted by least squares to the samples within
+/// `half` of `tb`; the estimate is the breakpoint of the largest slope increase `b2 - b1` (a
+/// sub-sample intersection of the two lines), with that increase in psi per sample. `None` if
+/// no breakpoint has an increase or the range is empty.
+pub fn kink_fit(ph: &[f64], lo: f64, hi: f64, half: f64) -> Option<(f64, f64)> {
+    let n = ph.len();
+    if n < 5 || hi.is_nan() || lo.is_nan() || hi < lo {
+        return None;
+    }
+    let mut best: Option<(f64, f64)> = None;
+    let steps = ((hi - lo) * 10.0).round() as usize;
+    for s in 0..=steps {
+        let tb = lo + s as f64 * 0.1;
+        let i_lo = (tb - half).ceil().max(0.0) as usize;
+        let i_hi = ((tb + half).floor() as usize).min(n - 1);
+        if i_hi < i_lo + 3 {
+            continue;
+        }
+        // Normal equations of the basis (1, min(x, 0), max(x, 0)), x = i - tb.
+        let (mut m, mut r) = ([[0.0f64; 3]; 3], [0.0f64; 3]);
+        let (mut n_left, mut n_right) = (0, 0);
+        for (i, &y) in ph.iter().enumerate().take(i_hi + 1).skip(i_lo) {
+            if !y.is_finite() {
+                return None;
+            }
+            let x = i as f64 - tb;
+            n_left += (x < 0.0) as usize;
+            n_right += (x > 0.0) as usize;
+            let f = [1.0, x.min(0.0), x.max(0.0)];
+            for a in 0..3 {
+                r[a] += f[a] * y;
+                for b in 0..3 {
+                    m[a][b] += f[a] * f[b];
+                }
+            }
+        }
+        if n_left < 2 || n_right < 2 {
+            continue;
+        }
+        let Some(c) = solve3(m, r) else { continue };
+        let kink = c[2] - c[1];
+        if kink > 0.0 && best.is_none_or(|(_, k)| kink > k) {
+            best = Some((tb, kink));
+        }
+    }
+    best
+}
+
+/// Solve a 3x3 system by Cramer's rule; `None` if singular.
+fn solve3(m: [[f64; 3]; 3], r: [f64; 3]) -> Option<[f64; 3]> {
+    let det = |a: [[f64; 3]; 3]| {
+        a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1])
+            - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
+            + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0])
+    };
+    let d = det(m);
+    if d.abs() < 1e-12 {
+        return None;
+    }
+    let mut out = [0.0; 3];
+    for (k, o) in out.iter_mut().enumerate() {
+        let mut a = m;
+        for i in 0..3 {
+            a[i][k] = r[i];
+        }
+        *o = det(a) / d;
+    }
+    Some(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -11,9 +11,9 @@
 //!   from `t0` to `t_se`; a hammer that never gets that far contributes 0 J. Without any normal
 //!   strike in the log, `E|L_int` is undefined (`None`).
 
-use crate::config::{AnalysisConfig, Norm};
-use crate::detect::{Candidate, Detector, Part, Scales};
-use crate::events::strike_events;
+use crate::config::{AnalysisConfig, Classification, Norm, ThpMethod, THP_FIT_BELOW_HZ};
+use crate::detect::{AcceptState, Candidate, Detector, Part, Scales};
+use crate::events::{kink_fit, strike_events};
 use crate::loadcell::{load_cell_strike, tare_n, F_THR};
 use crate::shoot::{energy_at_travel, shoot, Hammer};
 use crate::AnalyzeError;
@@ -143,6 +143,7 @@ pub struct Analysed {
     pub ph_window_pa: Option<Vec<f64>>,
 }
 
+/// Analyse candidate `c` over its window `c.i0 ..= c.i_se` (capped at the part's end).
 fn analyse_one(
     det: &Detector,
     hammer: &Hammer,
@@ -153,7 +154,7 @@ fn analyse_one(
     let dt_s = det.dt_s;
     let g0 = part.g0;
     let a = c.i0 - g0;
-    let b = (c.i0 + det.window()).min(part.end() - 1) - g0;
+    let b = c.i_se.min(part.end() - 1) - g0;
     let (pv, ph) = (part.pv, part.ph);
     let missed = Analysed {
         cand: *c,
@@ -164,8 +165,43 @@ fn analyse_one(
     if ph[a..=b].iter().any(|v| !(v * PA_PER_PSI).is_finite()) {
         return Ok(missed);
     }
-    let Ok(ev) = strike_events(&pv[a..=b], &ph[a..=b], dt_s, det.n_filter()) else {
+    let Ok(mut ev) = strike_events(&pv[a..=b], &ph[a..=b], dt_s, det.n_filter()) else {
         return Ok(missed);
+    };
+    let cfg = &det.cfg;
+    let ms = |s: f64| s * 1e-3 / dt_s;
+    // The fit's half-width: 2 ms, and at least 3 samples.
+    let half = ms(2.0).max(3.0);
+    let fit =
+        |lo: f64, hi: f64| kink_fit(&ph[a..=b], lo.max(1.0), hi.min((b - a) as f64 - 1.0), half);
+    let use_fit = match cfg.t_hp_method {
+        ThpMethod::Derivative => false,
+        ThpMethod::Fit => true,
+        ThpMethod::Auto => 1.0 / dt_s < THP_FIT_BELOW_HZ,
+    };
+    // The impact comes once the hammer chamber is filled: not before p_h first reaches
+    // 70 % of its peak (the filling's own start is a slope increase too).
+    let filled = ph[a..=ev.i_pkh + a]
+        .iter()
+        .position(|&p| p - ph[a] >= 0.7 * (ev.ph_peak_psig - ph[a]))
+        .unwrap_or(ev.i_pkh) as f64;
+    if use_fit {
+        let close = ev.i_close as f64;
+        ev.t_hp = fit(filled, close + ms(15.0)).map(|f| f.0);
+    }
+    // The paper's order, or (physics) a re-timed impact at or before the p_h peak.
+    let in_order = |t: f64| ev.i_pkh > 0 && (ev.i_pkh as f64) < t && t < ev.i_close as f64;
+    if cfg.classification == Classification::Physics && !ev.t_hp.is_some_and(in_order) {
+        let pk = ev.i_pkh as f64;
+        if let Some((t, _)) = fit(filled, pk + ms(3.0).max(2.0)) {
+            if t > 0.0 && t < ev.i_close as f64 {
+                ev.t_hp = Some(t);
+            }
+        }
+    }
+    let ok_order = |t: f64| match cfg.classification {
+        Classification::Paper => in_order(t),
+        Classification::Physics => in_order(t) || (t > 0.0 && t < ev.i_close as f64),
     };
     let ph_pa: Vec<f64> = ph[a..=b].iter().map(|p| p * PA_PER_PSI).collect();
     let mut rec = StrikeRecord {
@@ -197,9 +233,7 @@ fn analyse_one(
     }
     rec.reason = match ev.t_hp {
         None => Some(AbnormalReason::NoImpactPeak),
-        Some(t_hp) if !(ev.i_pkh > 0 && (ev.i_pkh as f64) < t_hp && t_hp < ev.i_close as f64) => {
-            Some(AbnormalReason::EventsOutOfOrder)
-        }
+        Some(t_hp) if !ok_order(t_hp) => Some(AbnormalReason::EventsOutOfOrder),
         Some(t_hp) => match shoot(hammer, &ph_pa, dt_s, t_hp * dt_s) {
             Err(_) => Some(AbnormalReason::UnusablePressure),
             Ok(s) if !s.converged => Some(AbnormalReason::NotConverged),
@@ -258,7 +292,7 @@ pub struct AbnormalWindow {
     pub ph_pa: Vec<f64>,
 }
 
-/// The strikes of one file, in order: the non-overlap rule applied and the strikes numbered
+/// The strikes of one file, in order: rule (5) of [`crate::detect`] applied and the strikes numbered
 /// from 0; the abnormal strikes' `E|L_int` is still missing (it needs the whole run's mean
 /// `L_int`: [`fill_lint_bounds`]).
 ///
@@ -270,7 +304,7 @@ pub struct Strikes {
     pub windows: Vec<AbnormalWindow>,
     /// Detections that could not be processed (see [`Totals::n_missed`]).
     pub n_missed: usize,
-    last_i0: Option<usize>,
+    state: AcceptState,
 }
 
 impl Strikes {
@@ -279,7 +313,7 @@ impl Strikes {
     pub fn accept(&mut self, det: &Detector, analysed: Vec<Analysed>) -> usize {
         let before = self.records.len();
         for a in analysed {
-            if !det.accept(&a.cand, &mut self.last_i0) {
+            if !det.accept(&a.cand, &mut self.state) {
                 continue;
             }
             let Some(mut rec) = a.record else {
@@ -302,7 +336,7 @@ impl Strikes {
     /// The next parts start a new segment (after a long gap): new sample indices, so the
     /// non-overlap rule starts afresh.
     pub fn next_segment(&mut self) {
-        self.last_i0 = None;
+        self.state = AcceptState::default();
     }
 }
 

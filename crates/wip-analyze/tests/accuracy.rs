@@ -237,7 +237,12 @@ fn cal_strikes(
         pe,
         dt,
         hammer,
-        &AnalysisConfig::default(),
+        // Calibration on the paper's normal strikes (the physics rule also admits degraded
+        // openings with a consistent strike, whose slow filling biases c2 upwards).
+        &AnalysisConfig {
+            classification: wip_analyze::config::Classification::Paper,
+            ..AnalysisConfig::default()
+        },
     )
     .unwrap()
 }
@@ -332,7 +337,18 @@ fn records_and_totals_of_the_rock_log() {
         confusion[0][0], confusion[0][1], confusion[1][0], confusion[1][1]
     );
     let above_1j = truth.iter().filter(|t| t.e > 1.0).count();
-    assert!(tot.n_total as f64 >= 0.99 * above_1j as f64 && tot.n_total <= above_1j + 1);
+    // With strikes in quick succession split (Overlap::Split) a degraded opening's strike of
+    // under 1 J before a follow-up is a record of its own: every record is a true opening.
+    let opening = recs
+        .iter()
+        .filter(|r| truth_at(&truth, r.t0_s).is_some())
+        .count();
+    assert!(tot.n_total as f64 >= 0.99 * above_1j as f64 && tot.n_total <= truth.len());
+    assert!(
+        opening as f64 >= 0.99 * recs.len() as f64,
+        "{opening} of {}",
+        recs.len()
+    );
     assert_eq!(tot.n_norm + tot.n_abn, tot.n_total);
     assert!(
         tot.sum_norm_j <= tot.sum_all_lint_j && tot.sum_all_lint_j <= tot.sum_all_lmax_j,
@@ -349,6 +365,100 @@ fn records_and_totals_of_the_rock_log() {
     // Agreement with the generator's degraded-valve labels: measured 87 of 100 (53 + 34); a
     // mildly degraded opening (up to 45 % of the bore) can still give a strike with all events in
     // order, and some nominal cycles fail the shooting conditions. Asserted with a margin: 80 %.
-    let agree = confusion[0][0] + confusion[1][1];
-    assert!(agree * 100 >= 80 * recs.len(), "{confusion:?}");
+    // The physics classification (`Classification::Physics`) calls a degraded opening normal when its strike
+    // is physically consistent (measured: 16 of the 36 labelled abnormal; their E_p is then the
+    // strike's energy), so the agreement with the labels is checked with the paper's rule, and
+    // the default must keep at least as many nominal strikes normal (measured 55 vs 51).
+    let paper = AnalysisConfig {
+        classification: wip_analyze::config::Classification::Paper,
+        ..AnalysisConfig::default()
+    };
+    let (precs, _) = analyze_log(&pv, &ph, None, dt, 0.0, &hammer, &paper).unwrap();
+    let mut pc = [[0usize; 2]; 2];
+    for r in &precs {
+        if let Some(t) = truth_at(&truth, r.t0_s) {
+            pc[t.abnormal as usize][(r.class == Class::Abnormal) as usize] += 1;
+        }
+    }
+    eprintln!("paper classification vs generator labels: {pc:?}");
+    let agree = pc[0][0] + pc[1][1];
+    assert!(agree * 100 >= 80 * precs.len(), "{pc:?}");
+    assert!(confusion[0][0] >= pc[0][0], "{confusion:?} vs {pc:?}");
+}
+
+mod eval;
+
+/// The hard-case logs of `scripts/accuracy` (only in `WIP_ACCURACY_DIR`), pooled over seeds.
+fn hard_cases() -> Option<Vec<(&'static str, eval::Score)>> {
+    let dir = std::path::PathBuf::from(std::env::var_os("WIP_ACCURACY_DIR")?);
+    let cfg = AnalysisConfig::quick_succession();
+    let mut out = vec![];
+    for (label, names) in [
+        (
+            "1 kHz, 25 % degraded",
+            &["hard1k_a25_s1", "hard1k_a25_s2", "hard1k_a25_s3"][..],
+        ),
+        (
+            "1 kHz, 60 % degraded",
+            &["hard1k_a60_s1", "hard1k_a60_s2", "hard1k_a60_s3"][..],
+        ),
+        ("50 kHz, 25 % degraded", &["hard50k_a25"][..]),
+    ] {
+        let mut pooled = eval::Score::default();
+        for n in names {
+            if !dir.join(format!("{n}.csv")).exists() {
+                return None;
+            }
+            let (s, _) = eval::score(&dir, n, &cfg);
+            eprintln!("{n}: {}", s.line());
+            pooled.merge(&s);
+        }
+        eprintln!("{label}: {}", pooled.line());
+        out.push((label, pooled));
+    }
+    Some(out)
+}
+
+/// With [`AnalysisConfig::quick_succession`], strikes in quick succession are found: recall and
+/// precision >= 0.99 for strikes above 1 J, follow-ups included, on the hard cases; at 50 kHz the
+/// timing and energy targets hold with it too.
+#[test]
+fn hard_cases_detection_and_50k_targets() {
+    let Some(scores) = hard_cases() else { return };
+    for (label, s) in &scores {
+        assert!(s.recall() >= 0.99, "{label}: recall {}", s.recall());
+        assert!(
+            s.precision() >= 0.99,
+            "{label}: precision {}",
+            s.precision()
+        );
+        assert!(
+            s.follow_ups_found * 100 >= 95 * s.follow_ups,
+            "{label}: follow-ups {}/{}",
+            s.follow_ups_found,
+            s.follow_ups
+        );
+        if label.starts_with("50 kHz") {
+            assert!(s.dt_median() <= 0.1e-3, "{label}: {}", s.dt_median());
+            assert!(s.de_median() <= 0.05, "{label}: {}", s.de_median());
+        }
+    }
+}
+
+/// The classification and run-energy targets on the hard cases: >= 95 % of the nominal strikes
+/// classified normal and `sum_all_lint_j` within ±5 % of the true total strike energy. NOT MET
+/// yet (docs/fidelity.md has the measured numbers), so ignored; run with `--ignored`.
+#[test]
+#[ignore]
+fn hard_cases_classification_and_run_energy_targets() {
+    let Some(scores) = hard_cases() else { return };
+    for (label, s) in &scores {
+        let (e_lint, _) = s.run_energy_errors();
+        assert!(
+            s.nominal_normal_share() >= 0.95,
+            "{label}: {}",
+            s.nominal_normal_share()
+        );
+        assert!(e_lint.abs() <= 0.05, "{label}: run energy {e_lint}");
+    }
 }

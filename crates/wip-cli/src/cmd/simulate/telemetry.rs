@@ -69,6 +69,11 @@ pub(super) struct TelemetryArgs {
     /// Share of cycles with a degraded (slow, partial) valve opening, 0..1 [default: 0; rock 0.3].
     #[arg(long, value_name = "F")]
     abnormal: Option<f64>,
+    /// Open area of a degraded valve opening as a share of the bore, drawn uniformly from
+    /// LO:HI [default: 0.15:0.45]. Smaller openings drain less of the vent chamber, which then
+    /// re-charges to p_o sooner: 0.03:0.45 gives follow-up strikes 0.1-0.3 s after a degraded one.
+    #[arg(long, value_name = "LO:HI", value_parser = parse_share_range)]
+    degraded_area: Option<(f64, f64)>,
     /// Standard deviation of the per-cycle opening pressure, psi [default: 0, or the scenario's].
     #[arg(long, value_name = "PSI")]
     po_scatter_psi: Option<f64>,
@@ -85,13 +90,29 @@ impl TelemetryArgs {
         let telemetry_only = self.scenario.is_some()
             || self.sensors.is_some()
             || self.abnormal.is_some()
+            || self.degraded_area.is_some()
             || self.po_scatter_psi.is_some()
             || self.t_close_scatter_ms.is_some();
         if self.strikes.is_none() && telemetry_only {
-            bail!("--scenario, --sensors, --abnormal and the scatter options go with --strikes");
+            bail!(
+                "--scenario, --sensors, --abnormal, --degraded-area and the scatter options go with --strikes"
+            );
         }
         Ok(())
     }
+}
+
+/// `LO:HI` with `0 < LO <= HI <= 1`.
+fn parse_share_range(s: &str) -> Result<(f64, f64), String> {
+    let (lo, hi) = s
+        .split_once(':')
+        .ok_or_else(|| format!("{s}: expected LO:HI"))?;
+    let num = |v: &str| v.trim().parse::<f64>().map_err(|e| format!("{v}: {e}"));
+    let (lo, hi) = (num(lo)?, num(hi)?);
+    if !(lo > 0.0 && lo <= hi && hi <= 1.0) {
+        return Err(format!("{s}: needs 0 < LO <= HI <= 1"));
+    }
+    Ok((lo, hi))
 }
 
 /// Synthetic-telemetry looks.
@@ -176,6 +197,7 @@ pub(super) fn run(
     let po_scatter = args.po_scatter_psi.unwrap_or(po_default);
     let tc_scatter = args.t_close_scatter_ms.unwrap_or(tc_default);
     let abnormal = args.abnormal.unwrap_or(abn_default);
+    let (area_lo, area_hi) = args.degraded_area.unwrap_or((0.15, 0.45));
     if !(po_scatter.is_finite() && po_scatter >= 0.0 && tc_scatter.is_finite() && tc_scatter >= 0.0)
     {
         bail!("scatter must be finite and >= 0");
@@ -194,8 +216,8 @@ pub(super) fn run(
     let mut rng = Rng::new(args.seed);
     let (po_sd, tc_sd) = (po_scatter * PA_PER_PSI, tc_scatter * 1e-3);
     // Abnormal cycles (paper sec:RockExperiments: partial, slow openings from a shifted control
-    // magnet): open area 15-45 % of the bore, opening stretched to 95 % of the open time, and
-    // the valve held open 1-1.5x longer.
+    // magnet): open area 15-45 % of the bore (or `--degraded-area`), opening stretched to 95 %
+    // of the open time, and the valve held open 1-1.5x longer.
     let mut inputs = move |_k: usize| {
         let dp = po_sd * rng.normal3();
         let dt = tc_sd * rng.normal3();
@@ -205,7 +227,7 @@ pub(super) fn run(
             ..nominal
         };
         if rng.uniform() <= abnormal {
-            c.area_scale = 0.15 + 0.30 * rng.uniform();
+            c.area_scale = area_lo + (area_hi - area_lo) * rng.uniform();
             c.t_open_frac = 0.95;
             c.t_close_s *= 1.0 + 0.5 * rng.uniform();
             c.abnormal = true;
@@ -223,6 +245,11 @@ pub(super) fn run(
         "scenario {:?}, sensors {sensors:?}; per-cycle scatter: p_o sd {po_scatter} psi, t_close sd {tc_scatter} ms (truncated at 3 sd); abnormal share {abnormal}",
         args.scenario
     ));
+    if args.degraded_area.is_some() {
+        comments.push(format!(
+            "degraded openings: open area {area_lo}-{area_hi} of the bore"
+        ));
+    }
     let instruments = match sensors {
         Sensors::Ideal => None,
         Sensors::Lab => {
