@@ -102,7 +102,7 @@ Examples:
   wip analyze --manifest testdata/campaign.toml --out results --plots";
 
 /// `global` or `window:<seconds>` (`window:30s`, `window:30`).
-fn parse_norm(s: &str) -> Result<Norm, String> {
+pub fn parse_norm(s: &str) -> Result<Norm, String> {
     if s == "global" {
         return Ok(Norm::Global);
     }
@@ -272,11 +272,16 @@ fn finish_run(
 /// What produced the outputs: the version, the runs and their files, the settings that change
 /// results. Nothing that differs between machines or thread counts, so that the outputs stay
 /// byte-identical.
-fn provenance(runs: &[RunSpec], cfg: &AnalysisConfig, c2_kg_s: f64) -> serde_json::Value {
-    let norm = match cfg.norm {
+/// A normalisation as written on the command line.
+pub fn norm_text(norm: &Norm) -> String {
+    match norm {
         Norm::Global => "global".to_string(),
         Norm::Trailing { window_s } => format!("window:{window_s}s"),
-    };
+    }
+}
+
+fn provenance(runs: &[RunSpec], cfg: &AnalysisConfig, c2_kg_s: f64) -> serde_json::Value {
+    let norm = norm_text(&cfg.norm);
     serde_json::json!({
         "wip_version": env!("CARGO_PKG_VERSION"),
         "command": "analyze",
