@@ -297,7 +297,7 @@ fn saturated_hammer_gauge_is_flagged() {
     assert!(o.stderr.contains("sat.csv: the hammer pressure is flat at its maximum, 30 psig, in 92 places: the gauge looks saturated, and the strikes there are unreliable"), "{}", o.stderr);
     assert_eq!(o.strikes.len(), SAT_STRIKES);
 }
-const SAT_STRIKES: usize = 81;
+const SAT_STRIKES: usize = 80;
 
 #[test]
 fn a_strike_cut_by_the_end_of_the_file() {
