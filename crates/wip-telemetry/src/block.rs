@@ -100,30 +100,57 @@ impl Header {
     }
 
     /// Index of the channel carrying `role`: by its standard column name or topic, or by the name given
-    /// in `mapping` (a column name or a topic). A clear error names what was looked for and what
-    /// the file has.
+    /// in `mapping` (a column name or a topic). When nothing matches exactly, a channel's bare
+    /// name (after the last `/`: `PV` for the TDMS channel `Pressures/PV`) is matched, then any of
+    /// these case-insensitively (`P_Vent_Psig`), each only when one channel matches. A clear error
+    /// names what was looked for and what the file has.
     pub fn role_index(&self, role: Role, mapping: Option<&str>) -> Result<usize, ChannelError> {
-        let found = match mapping {
-            Some(m) => self
-                .channels
-                .iter()
-                .position(|c| c.name == m || c.topic == m),
-            None => self
-                .channels
-                .iter()
-                .position(|c| c.name == role.column() || c.topic == role.topic()),
+        let (name, topic) = match mapping {
+            Some(m) => (m, m),
+            None => (role.column(), role.topic()),
         };
-        found.ok_or_else(|| {
-            let wanted = mapping.map_or_else(
-                || format!("column `{}` or topic `{}`", role.column(), role.topic()),
-                |m| format!("`{m}`"),
-            );
-            let have: Vec<&str> = self.channels.iter().map(|c| c.name.as_str()).collect();
-            ChannelError::Missing {
-                role: role.label(),
-                wanted,
-                have: have.join(", "),
+        let bare = |c: &Channel| c.name.rsplit('/').next().unwrap_or("").to_string();
+        if let Some(i) = self
+            .channels
+            .iter()
+            .position(|c| c.name == name || c.topic == topic)
+        {
+            return Ok(i);
+        }
+        let tiers: [&dyn Fn(&Channel) -> bool; 2] = [&|c| bare(c) == name, &|c| {
+            c.name.eq_ignore_ascii_case(name)
+                || bare(c).eq_ignore_ascii_case(name)
+                || c.topic.eq_ignore_ascii_case(topic)
+        }];
+        for matches in tiers {
+            let found: Vec<usize> = (0..self.channels.len())
+                .filter(|&i| matches(&self.channels[i]))
+                .collect();
+            match found.len() {
+                0 => continue,
+                1 => return Ok(found[0]),
+                _ => {
+                    return Err(ChannelError::Ambiguous {
+                        role: role.label(),
+                        wanted: name.to_string(),
+                        matches: found
+                            .iter()
+                            .map(|&i| self.channels[i].name.as_str())
+                            .collect::<Vec<_>>()
+                            .join(", "),
+                    })
+                }
             }
+        }
+        let wanted = mapping.map_or_else(
+            || format!("column `{}` or topic `{}`", role.column(), role.topic()),
+            |m| format!("`{m}`"),
+        );
+        let have: Vec<&str> = self.channels.iter().map(|c| c.name.as_str()).collect();
+        Err(ChannelError::Missing {
+            role: role.label(),
+            wanted,
+            have: have.join(", "),
         })
     }
 }
@@ -186,6 +213,12 @@ pub trait BlockSource {
     /// Bytes of the file consumed so far (for progress; approximate).
     fn bytes_read(&self) -> u64 {
         0
+    }
+    /// Format-specific lines for `wip inspect`: a CSV's dialect, a TDMS file's groups, channels,
+    /// rates and segment count, an LVM file's segments. Complete once the file is read to its
+    /// end (segment counts grow while reading).
+    fn describe(&self) -> Vec<String> {
+        Vec::new()
     }
 }
 
@@ -260,6 +293,29 @@ impl Aligner {
             self.runs[c].push_back((idx + skip as i64, kept.to_vec()));
         }
         Ok(())
+    }
+
+    /// Samples every channel has accounted for from the emit point (what `pop` without
+    /// `flush` can emit).
+    pub fn ready(&self) -> usize {
+        if self.runs.iter().any(VecDeque::is_empty) {
+            return 0;
+        }
+        let min_start = self
+            .runs
+            .iter()
+            .filter_map(|q| q.front().map(|r| r.0))
+            .min();
+        let emit = min_start.map_or(self.emit, |s| s.max(self.emit));
+        self.runs
+            .iter()
+            .map(|q| {
+                q.back()
+                    .map_or(0, |(start, v)| start + v.len() as i64 - emit)
+            })
+            .min()
+            .unwrap_or(0)
+            .max(0) as usize
     }
 
     /// Emit the longest stretch every channel has accounted for, at most `max_len` samples.

@@ -1,5 +1,6 @@
 //! Errors of the telemetry readers and writers: what went wrong ([`ErrorKind`]), in which file,
-//! and where in it ([`Position`]: a line of a CSV file, a byte offset of an MCAP file).
+//! and where in it ([`Position`]: a line of a CSV or LVM file, a byte offset of an MCAP or
+//! TDMS file).
 
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -77,13 +78,16 @@ pub enum ErrorKind {
     },
     #[error("unknown telemetry format (use .csv or .mcap)")]
     UnknownFormat,
+    /// A format `wip` reads but does not write.
+    #[error("{format} is read, not written (write .csv or .mcap)")]
+    ReadOnlyFormat { format: &'static str },
     #[error("not a file path")]
     NotAFilePath,
 
     // CSV
     #[error("no header row (the file is empty or has only comments)")]
     NoHeader,
-    #[error("no `{time_column}` column in the header ({columns})")]
+    #[error("no `{time_column}` column in the header ({columns}): name the time column `t_s` (seconds) or `t_ms` (milliseconds); `time_s`, `Time (s)`, `time_ms` and `Time (ms)` are also read")]
     NoTimeColumn {
         time_column: &'static str,
         columns: String,
@@ -100,6 +104,10 @@ pub enum ErrorKind {
     TimeOutOfRange { t_s: f64 },
     #[error("column `{column}`: `{text}` is not a number")]
     BadCell { column: String, text: String },
+    #[error("column `{column}`: `{text}` has a decimal comma but the separator is `,`: use a decimal point, or separate the columns with `;` or tab")]
+    DecimalComma { column: String, text: String },
+    #[error("CR-only line ends: convert to LF or CRLF")]
+    CrOnly,
     /// A CSV syntax error (unbalanced quotes, invalid UTF-8 in a field, ...).
     #[error("{0}")]
     Csv(String),
@@ -162,6 +170,81 @@ pub enum ErrorKind {
     #[error("channel `{topic}`: {error}")]
     Align { topic: String, error: AlignError },
 
+    // TDMS
+    #[error(
+        "segment {segment}: lead-in tag `{found}` is not `TDSm` (not a TDMS file, or damaged here)"
+    )]
+    TdmsBadTag { segment: u64, found: String },
+    #[error("a TDMS index file (`TDSh`): open the .tdms file it indexes")]
+    TdmsIndexFile,
+    #[error("segment {segment}: TDMS version {version} (4712 or 4713 are read)")]
+    TdmsVersion { segment: u64, version: u32 },
+    #[error("segment {segment} ends at byte {end} but the file has {len} bytes (truncated)")]
+    TdmsTruncated { segment: u64, end: u64, len: u64 },
+    #[error("segment {segment}: metadata length {len} bytes is over the {limit}-byte limit (a damaged length)")]
+    TdmsMetadataTooLong { segment: u64, len: u64, limit: u64 },
+    #[error("segment {segment}: {what}")]
+    TdmsBadSegment { segment: u64, what: String },
+    #[error("channel `{channel}` has data type {data_type}: wip reads the numeric types i8, i16, i32, i64, u8, u16, u32, u64, f32 and f64 (log the channel as one of them)")]
+    TdmsUnsupportedType { channel: String, data_type: String },
+    #[error("channel `{channel}` holds DAQmx raw data: log scaled data (DAQmx logging mode `Log` with scaled values, or rewrite the file with NI software)")]
+    TdmsDaqmx { channel: String },
+    #[error("channel `{channel}`: {detail}: log scaled data")]
+    TdmsScaling { channel: String, detail: String },
+    #[error("channel `{channel}` changes data type from {from} to {to} in segment {segment}")]
+    TdmsTypeChange {
+        channel: String,
+        segment: u64,
+        from: String,
+        to: String,
+    },
+    #[error("channel `{channel}` has no `wf_increment` (waveform timing) and the file has no time channel: log waveform data, or add a time channel `t_s`")]
+    TdmsNoTiming { channel: String },
+    #[error("channel `{channel}`: {what}")]
+    TdmsTiming { channel: String, what: String },
+    #[error("channel `{channel}` has sample period {period_ns} ns, channel `{first}` {file_period_ns} ns (one sample clock per file)")]
+    TdmsPeriodMismatch {
+        channel: String,
+        period_ns: u64,
+        first: String,
+        file_period_ns: u64,
+    },
+    #[error("no channel has data")]
+    TdmsNoData,
+    #[error("channel `{channel}` first has data in segment {segment}: every channel must have data in the first segment with data")]
+    TdmsLateChannel { channel: String, segment: u64 },
+    #[error("channel `{channel}` is {behind} samples behind channel `{ahead}` (over the {limit}-sample limit): its segments hold fewer values than the others'")]
+    TdmsLag {
+        channel: String,
+        ahead: String,
+        behind: u64,
+        limit: u64,
+    },
+
+    // LVM
+    #[error("the first line is not `LabVIEW Measurement` (not an LVM file)")]
+    LvmNotLvm,
+    #[error("{0}")]
+    LvmHeader(String),
+    #[error("no column headings line (`X_Value` …) after the segment header: write the file with column headings")]
+    LvmNoHeadings,
+    #[error("segment {segment} has channels ({found}), segment 1 had ({expected}): one set of channels per file")]
+    LvmChannelsChange {
+        segment: u64,
+        found: String,
+        expected: String,
+    },
+    #[error("segment {segment} has Delta_X {delta_x_s} s, the file's sample period is {period_s} s (one sample clock per file)")]
+    LvmPeriodMismatch {
+        segment: u64,
+        delta_x_s: f64,
+        period_s: f64,
+    },
+    #[error("the X column of channel `{channel}` ({x_s} s) differs from the first X column ({t_s} s): one sample clock per file")]
+    LvmXMismatch { channel: String, x_s: f64, t_s: f64 },
+    #[error("the file ends inside a header (no `***End_of_Header***`)")]
+    LvmNoEndOfHeader,
+
     // Writing
     #[error("write failed: {0}")]
     Write(String),
@@ -194,6 +277,12 @@ pub enum ChannelError {
         role: &'static str,
         wanted: String,
         have: String,
+    },
+    #[error("{role} channel: `{wanted}` matches several channels ({matches}): give the full name")]
+    Ambiguous {
+        role: &'static str,
+        wanted: String,
+        matches: String,
     },
     #[error("unknown unit `{unit}` (pressure: psig, psia, psi, kPa, bar, Pa; force: N, lbf)")]
     UnknownUnit { unit: String },

@@ -1,8 +1,9 @@
 //! `wip-telemetry`: reading and writing WiP drill telemetry, CSV and MCAP (`wip.telemetry`
-//! profile), streamed in aligned multi-channel [`Block`]s with bounded memory.
+//! profile), and reading the testbed's LabVIEW files (TDMS, LVM), streamed in aligned
+//! multi-channel [`Block`]s with bounded memory.
 //!
 //! * [`open`] recognises the format by content and returns a [`BlockSource`]; [`Sink`] writes
-//!   either format atomically (nothing appears under the name until `finish`).
+//!   CSV or MCAP atomically (nothing appears under the name until `finish`).
 //! * Values travel in their file's unit, so that conversions between formats are bit-exact;
 //!   [`SiConverter`] turns blocks into SI (gauge Pa, N), and [`Channels`] maps the drill's
 //!   channels (vent pressure, hammer pressure, load cell) onto a file's columns or topics.
@@ -10,7 +11,8 @@
 //!   and an [`ErrorKind`] with the numbers that explain it. A reader that fails mid-file has
 //!   delivered the complete blocks before the failure first.
 //!
-//! The formats are described in `docs/mcap-profile.md` and `docs/csv-format.md`.
+//! The formats are described in `docs/formats.md`, `docs/mcap-profile.md` and
+//! `docs/csv-format.md`.
 //!
 //! ```
 //! use wip_telemetry::{open, Role, SiConverter};
@@ -31,8 +33,10 @@ pub mod atomic;
 mod block;
 pub mod csv;
 mod error;
+pub mod lvm;
 pub mod mcap;
 pub mod table;
+pub mod tdms;
 pub mod units;
 
 use std::path::Path;
@@ -43,32 +47,60 @@ pub use block::{block_len, Aligner, Block, BlockSource, Channel, Gap, Header, Re
 pub use error::{AlignError, ChannelError, ErrorKind, Position, Result, TelemetryError};
 use units::{si_factor, Quantity};
 
-/// Telemetry file formats, recognised by content (the MCAP magic), else by extension.
+/// Telemetry file formats, recognised by content (the MCAP magic, the TDMS lead-in tag, the LVM
+/// first line), else by extension.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Format {
     Csv,
     Mcap,
+    /// NI TDMS (read only).
+    Tdms,
+    /// LabVIEW Measurement text (read only).
+    Lvm,
 }
 
 impl Format {
-    /// The format of an existing file: MCAP if it starts with the MCAP magic, else CSV.
+    /// The format of an existing file: MCAP by its magic, TDMS by `TDSm` (or `TDSh`, an index
+    /// file, refused when read), LVM by its first line `LabVIEW Measurement`; else by the
+    /// extension `.tdms` or `.lvm` (so that the reader says what is wrong), else CSV.
     pub fn sniff(path: &Path) -> Result<Self> {
         use std::io::Read;
         let mut f =
             std::fs::File::open(path).map_err(|e| TelemetryError::io(path, "cannot open", e))?;
-        let mut magic = [0u8; 8];
-        let n = f
-            .read(&mut magic)
-            .map_err(|e| TelemetryError::io(path, "cannot read", e))?;
-        Ok(if n == 8 && magic == *::mcap::MAGIC {
+        let mut head = [0u8; 32];
+        let mut n = 0;
+        while n < head.len() {
+            match f.read(&mut head[n..]) {
+                Ok(0) => break,
+                Ok(k) => n += k,
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+                Err(e) => return Err(TelemetryError::io(path, "cannot read", e)),
+            }
+        }
+        let head = &head[..n];
+        let text = head.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(head);
+        let ext = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase);
+        Ok(if head.len() >= 8 && head[..8] == *::mcap::MAGIC {
             Format::Mcap
+        } else if head.starts_with(b"TDSm") || head.starts_with(b"TDSh") {
+            Format::Tdms
+        } else if text.starts_with(b"LabVIEW Measurement") {
+            Format::Lvm
         } else {
-            Format::Csv
+            match ext.as_deref() {
+                Some("tdms") => Format::Tdms,
+                Some("lvm") => Format::Lvm,
+                _ => Format::Csv,
+            }
         })
     }
 
-    /// The format a new file gets from its extension.
+    /// The format a new file gets from its extension (CSV or MCAP: TDMS and LVM are read only).
     pub fn for_output(path: &Path) -> Result<Self> {
+        let err = |kind| TelemetryError::new(path, Position::File, kind);
         match path
             .extension()
             .and_then(|e| e.to_str())
@@ -77,25 +109,25 @@ impl Format {
         {
             Some("mcap") => Ok(Format::Mcap),
             Some("csv") => Ok(Format::Csv),
-            _ => Err(TelemetryError::new(
-                path,
-                Position::File,
-                ErrorKind::UnknownFormat,
-            )),
+            Some("tdms") => Err(err(ErrorKind::ReadOnlyFormat { format: "TDMS" })),
+            Some("lvm") => Err(err(ErrorKind::ReadOnlyFormat { format: "LVM" })),
+            _ => Err(err(ErrorKind::UnknownFormat)),
         }
     }
 }
 
-/// Open a telemetry file of either format, keeping the samples with `from <= t <= to` (seconds
+/// Open a telemetry file of any format, keeping the samples with `from <= t <= to` (seconds
 /// on the file's clock; `None` for an open end).
 pub fn open(path: &Path, range_s: (Option<f64>, Option<f64>)) -> Result<Box<dyn BlockSource>> {
     Ok(match Format::sniff(path)? {
         Format::Mcap => Box::new(mcap::McapSource::open(path, range_s)?),
         Format::Csv => Box::new(csv::CsvSource::open_range(path, range_s)?),
+        Format::Tdms => Box::new(tdms::TdmsSource::open(path, range_s)?),
+        Format::Lvm => Box::new(lvm::LvmSource::open(path, range_s)?),
     })
 }
 
-/// A telemetry writer of either format, chosen by the file's extension.
+/// A telemetry writer, CSV or MCAP, chosen by the file's extension.
 pub enum Sink {
     Csv(csv::CsvSink),
     Mcap(Box<mcap::McapSink>),
@@ -106,6 +138,7 @@ impl Sink {
         Ok(match Format::for_output(path)? {
             Format::Csv => Sink::Csv(csv::CsvSink::create(path, header)?),
             Format::Mcap => Sink::Mcap(Box::new(mcap::McapSink::create(path, header)?)),
+            Format::Tdms | Format::Lvm => unreachable!("for_output refuses read-only formats"),
         })
     }
 

@@ -1,6 +1,8 @@
 //! `wip inspect FILE...`: read telemetry end to end and report what is in it. Channels and units,
-//! sample rate, span, gaps, dropouts, lost MCAP blocks, whether the drill's channels are present
-//! for analysis, and the read throughput and peak memory (the reader benchmark uses this).
+//! sample rate, span, gaps, dropouts, lost MCAP blocks, the format's own facts (a CSV's dialect,
+//! a TDMS file's groups, channel types, scales and segments, an LVM file's segments), whether the
+//! drill's channels are present for analysis, and the read throughput and peak memory (the
+//! reader benchmark uses this).
 //!
 //! A bad file is reported (`path: error`) and the others are still read; the exit code is 1 if
 //! any file failed.
@@ -16,11 +18,11 @@ use wip_telemetry::open as open_telemetry;
 /// Read telemetry files and report their contents, gaps and dropouts.
 ///
 /// Example:
-///   wip inspect testdata/rock1k.mcap testdata/lc50k.csv
+///   wip inspect testdata/rock1k.mcap testdata/lc50k.csv rig.tdms rig.lvm
 #[derive(Debug, clap::Args)]
 #[command(verbatim_doc_comment)]
 pub struct Args {
-    /// CSV or MCAP files (recognised by content).
+    /// CSV, MCAP, TDMS or LVM files (recognised by content).
     #[arg(required = true)]
     files: Vec<PathBuf>,
     /// Print one JSON object per file.
@@ -72,12 +74,13 @@ pub fn run(a: Args) -> Result<ExitCode> {
             _ => 0.0,
         };
         let checks = super::convert::analysability(h);
+        let facts = src.describe();
         if a.json {
             let v = serde_json::json!({
                 "file": path.display().to_string(), "bytes": bytes, "rate_hz": h.rate_hz(),
                 "channels": h.channels.iter().map(|c| serde_json::json!({"name": c.name, "topic": c.topic, "unit": c.unit, "sensor": c.sensor})).collect::<Vec<_>>(),
                 "samples": r.samples, "blocks": r.blocks, "span_s": span, "dropouts": r.dropouts, "gaps": r.gaps.len(),
-                "lost_blocks": r.lost_blocks, "analysis": checks, "read_s": secs, "samples_per_s": r.samples as f64 / secs,
+                "lost_blocks": r.lost_blocks, "format": facts, "analysis": checks, "read_s": secs, "samples_per_s": r.samples as f64 / secs,
                 "mb_per_s": bytes as f64 / 1e6 / secs, "peak_rss_bytes": peak_rss_bytes(), "error": error.as_ref().map(|e| format!("{e:#}")),
             });
             println!("{v}");
@@ -106,6 +109,9 @@ pub fn run(a: Args) -> Result<ExitCode> {
                 r.gaps.len(),
                 r.lost_blocks
             );
+            for line in &facts {
+                println!("  {line}");
+            }
             for g in r.gaps.iter().take(10) {
                 println!(
                     "  gap after t = {:.6} s: {:.6} s missing",
