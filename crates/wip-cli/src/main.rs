@@ -40,6 +40,9 @@ enum Command {
     Compare(cmd::compare::Args),
     /// Mechanical specific energy calculator (eq:MSE), penetration per impact and ROP.
     Mse(cmd::mse::Args),
+    /// Follow a live source (CSV on stdin, or a CSV or MCAP file being written) and print each
+    /// strike as it happens, with warnings and a status line.
+    Watch(cmd::watch::Args),
 }
 
 fn main() -> ExitCode {
@@ -67,6 +70,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Calibrate(args) => cmd::calibrate::run(args),
         Command::Plot(args) => cmd::plot::run(args),
         Command::Compare(args) => cmd::compare::run(args),
+        Command::Watch(args) => cmd::watch::run(args),
     }
 }
 

@@ -33,6 +33,7 @@ pub mod atomic;
 mod block;
 pub mod csv;
 mod error;
+pub mod follow;
 pub mod lvm;
 pub mod mcap;
 pub mod table;

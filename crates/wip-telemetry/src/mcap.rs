@@ -209,7 +209,7 @@ struct Msg {
 /// Streaming reader of `wip.telemetry` MCAP files.
 pub struct McapSource {
     path: PathBuf,
-    file: BufReader<File>,
+    file: BufReader<Box<dyn Read + Send>>,
     reader: LinearReader,
     /// Bytes handed to the reader so far (file offset of the read position).
     offset: u64,
@@ -243,13 +243,42 @@ impl McapSource {
                 skip_magic = true;
             }
         }
+        let mut data = open()?;
+        if start > 0 {
+            data.seek(SeekFrom::Start(start))
+                .map_err(|e| TelemetryError::io(path, "seek failed", e))?;
+        }
+        let mut src = Self::new(path, Box::new(data), skip_magic, (from_ns, to_ns));
+        if start > 0 {
+            // Schemas and channels come from the summary when reading starts mid-file.
+            src.read_summary_definitions(&mut f)?;
+            src.offset = start;
+        }
+        src.discover()?;
+        Ok(src)
+    }
+
+    /// Read a stream that is not a seekable file (a pipe, a file being written): from its
+    /// start, without a time range (there is no summary to seek by).
+    pub fn from_reader(reader: Box<dyn Read + Send>, path: &Path) -> Result<Self> {
+        let mut src = Self::new(path, reader, false, (None, None));
+        src.discover()?;
+        Ok(src)
+    }
+
+    fn new(
+        path: &Path,
+        reader: Box<dyn Read + Send>,
+        skip_magic: bool,
+        (from_ns, to_ns): (Option<i64>, Option<i64>),
+    ) -> Self {
         let opts = LinearReaderOptions::default()
             .with_prevalidate_chunk_crcs(true)
             .with_record_length_limit(RECORD_LIMIT)
             .with_skip_start_magic(skip_magic);
-        let mut src = Self {
+        Self {
             path: path.to_path_buf(),
-            file: BufReader::with_capacity(1 << 20, open()?),
+            file: BufReader::with_capacity(1 << 20, reader),
             reader: LinearReader::new_with_options(opts),
             offset: 0,
             schemas: HashMap::new(),
@@ -269,17 +298,7 @@ impl McapSource {
             eof: false,
             error: None,
             done: false,
-        };
-        if start > 0 {
-            // Schemas and channels come from the summary when reading starts mid-file.
-            src.read_summary_definitions(&mut f)?;
-            src.file
-                .seek(SeekFrom::Start(start))
-                .map_err(|e| TelemetryError::io(path, "seek failed", e))?;
-            src.offset = start;
         }
-        src.discover()?;
-        Ok(src)
     }
 
     /// An error at the current read position.

@@ -140,6 +140,13 @@ impl<W: std::io::Write> CsvTableWriter<W> {
             .map_err(|e| write_error(&self.target, e))
     }
 
+    /// Flush the rows written so far through to the writer (a live table on a pipe).
+    pub fn flush(&mut self) -> Result<()> {
+        self.w
+            .flush()
+            .map_err(|e| TelemetryError::io(&self.target, "write failed", e))
+    }
+
     /// Flush and hand back the writer (for a table on a writer of the caller's).
     pub fn into_inner(self) -> Result<W> {
         let target = self.target;

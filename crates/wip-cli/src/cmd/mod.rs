@@ -6,3 +6,4 @@ pub mod inspect;
 pub mod mse;
 pub mod plot;
 pub mod simulate;
+pub mod watch;

@@ -1,0 +1,433 @@
+//! `wip watch SOURCE`: strikes as they happen, at the rig.
+//!
+//! The same pipeline as `wip analyze` (conditioning, the streaming driver in its live form,
+//! trailing-window normalisation) on a live source: CSV on standard input (`-`), or a CSV or
+//! MCAP file that another process is still writing, followed like `tail -f`.
+//!
+//! * stdout: one row per strike, flushed as soon as its window is complete: the `strikes.csv`
+//!   header and columns, or with `--json` one JSON object per line. An abnormal strike's
+//!   `E|L_int` uses the mean `L_int` of the normal strikes seen so far (the final outputs use the
+//!   whole run's, as `wip analyze` does).
+//! * stderr: warnings as they happen (gaps, dropouts, a saturated gauge, the abnormal share over
+//!   the last 60 s of log above `--warn-abnormal` and back); on a terminal, a status line updated
+//!   in place.
+//! * The end: end of input for `-`; for a file, Ctrl-C or `--idle` seconds without growth. Then,
+//!   with `--out`, the five outputs of `wip analyze --norm window:…`, written atomically (a second
+//!   Ctrl-C kills the process; the outputs are then the previous ones or none).
+
+use std::collections::VecDeque;
+use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result};
+use wip_analyze::condition::{ConditionReport, Conditioner};
+use wip_analyze::config::{AnalysisConfig, Norm};
+use wip_analyze::driver::{drive, Driver, Exec};
+use wip_analyze::record::{lint_bound_j, mean_l_int_m, Class, StrikeRecord, Strikes};
+use wip_analyze::run::{RunInfo, RunPartial};
+use wip_analyze::shoot::Hammer;
+use wip_analyze::strikes::{strike_row, STRIKE_COLUMNS};
+use wip_telemetry::table::{Cell, CsvTableWriter};
+use wip_telemetry::ReadReport;
+
+use super::analyze::manifest::ChannelArgs;
+use super::analyze::{analysis_hammer, parse_norm};
+
+/// Follow a live source and print each strike as it happens.
+#[derive(Debug, clap::Args)]
+#[command(after_help = AFTER_HELP)]
+pub struct Args {
+    /// `-` for CSV on standard input, or a CSV or MCAP file being written.
+    source: String,
+    #[command(flatten)]
+    channels: ChannelArgs,
+    /// One JSON object per strike and line, instead of CSV rows.
+    #[arg(long)]
+    json: bool,
+    /// At the end, write the outputs of `wip analyze` (strike tables and summaries) here.
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Normalisation of the vent derivatives: a trailing window (a live source has no whole log).
+    #[arg(long, default_value = "window:30s", value_parser = parse_norm, value_name = "window:DUR")]
+    norm: Norm,
+    /// Warn when the abnormal share of the strikes over the last 60 s of log exceeds this.
+    #[arg(long, default_value_t = 0.3, value_name = "FRACTION")]
+    warn_abnormal: f64,
+    /// For a file: stop after this many seconds without growth.
+    #[arg(long, default_value_t = 10.0, value_name = "SECONDS")]
+    idle: f64,
+    /// Run id in the outputs (default: the file's stem, `stdin` for `-`).
+    #[arg(long, value_name = "ID")]
+    run_id: Option<String>,
+    /// Viscous friction of the hammer, kg/s.
+    #[arg(long, default_value_t = 1.75, value_name = "KG_S")]
+    c2: f64,
+}
+
+const AFTER_HELP: &str = "\
+Examples:
+  daq-bridge | wip watch - --out results
+  wip watch rig/run.mcap --idle 30 --json
+  wip watch rig/run.csv --vent PV --hammer PH --warn-abnormal 0.2
+
+Exit code 0, or 1 if the source could not be read to its end (what was seen is still written
+with --out), 2 for a usage error.";
+
+/// Set by the first Ctrl-C: the source then ends, and the outputs are written.
+static STOP: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_sigint(_: libc::c_int) {
+    STOP.store(true, Ordering::SeqCst);
+    // A second Ctrl-C kills the process as usual.
+    // SAFETY: `signal` is async-signal-safe; SIG_DFL is a valid disposition.
+    unsafe {
+        libc::signal(libc::SIGINT, libc::SIG_DFL);
+    }
+}
+
+/// Ctrl-C stops the input instead of the process. Installed without `SA_RESTART`, so that a read
+/// blocked on a pipe returns and the follower sees the flag.
+fn catch_ctrl_c() {
+    #[cfg(unix)]
+    // SAFETY: the handler only stores an atomic and resets the disposition, both
+    // async-signal-safe; the sigaction struct is zeroed and then filled in.
+    unsafe {
+        let mut sa: libc::sigaction = std::mem::zeroed();
+        sa.sa_sigaction = on_sigint as *const () as libc::sighandler_t;
+        libc::sigemptyset(&mut sa.sa_mask);
+        sa.sa_flags = 0;
+        libc::sigaction(libc::SIGINT, &sa, std::ptr::null_mut());
+    }
+}
+
+fn usage(msg: &str) -> Result<ExitCode> {
+    eprintln!("wip watch: {msg}");
+    eprintln!("Try `wip watch --help`.");
+    Ok(ExitCode::from(2))
+}
+
+/// Strike rows on stdout, flushed one by one.
+enum Rows {
+    Csv(Box<CsvTableWriter<std::io::Stdout>>),
+    Json(std::io::Stdout),
+}
+
+impl Rows {
+    fn new(json: bool) -> Result<Self> {
+        Ok(if json {
+            Rows::Json(std::io::stdout())
+        } else {
+            let cols = STRIKE_COLUMNS.map(|c| c.0);
+            Rows::Csv(Box::new(CsvTableWriter::new(
+                std::io::stdout(),
+                &cols,
+                Path::new("<stdout>"),
+            )?))
+        })
+    }
+
+    fn write(&mut self, cells: &[Cell]) -> Result<()> {
+        match self {
+            Rows::Csv(t) => {
+                t.write_row(cells)?;
+                t.flush()?;
+            }
+            Rows::Json(out) => {
+                let mut m = serde_json::Map::new();
+                for ((name, _), c) in STRIKE_COLUMNS.iter().zip(cells) {
+                    let v = match c {
+                        Cell::F(x) | Cell::OptF(Some(x)) if x.is_finite() => serde_json::json!(x),
+                        Cell::I(i) | Cell::OptI(Some(i)) => serde_json::json!(i),
+                        Cell::S(s) | Cell::OptS(Some(s)) => serde_json::json!(s),
+                        Cell::B(b) => serde_json::json!(b),
+                        _ => serde_json::Value::Null,
+                    };
+                    m.insert(name.to_string(), v);
+                }
+                let mut lock = out.lock();
+                writeln!(lock, "{}", serde_json::Value::Object(m))?;
+                lock.flush()?;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// What the operator sees on stderr: warnings as they happen and the status line.
+struct Console {
+    status: bool,
+    started: Instant,
+    last_draw: Option<Instant>,
+    warn_abnormal: f64,
+    alarm: bool,
+    /// `(t0, abnormal)` of the strikes of the last 60 s of log.
+    recent: VecDeque<(f64, bool)>,
+    n: usize,
+    sum_e_p: f64,
+    n_e_p: usize,
+    last_e_p: Option<f64>,
+    sum_pv: f64,
+    seen: (usize, u64, bool, u64),
+}
+
+/// The window of the abnormal share, s of log.
+const SHARE_WINDOW_S: f64 = 60.0;
+
+impl Console {
+    fn new(warn_abnormal: f64) -> Self {
+        Self {
+            status: std::io::stderr().is_terminal(),
+            started: Instant::now(),
+            last_draw: None,
+            warn_abnormal,
+            alarm: false,
+            recent: VecDeque::new(),
+            n: 0,
+            sum_e_p: 0.0,
+            n_e_p: 0,
+            last_e_p: None,
+            sum_pv: 0.0,
+            seen: (0, 0, false, 0),
+        }
+    }
+
+    fn line(&mut self, text: &str) {
+        if self.status {
+            eprint!("\r\x1b[K");
+        }
+        eprintln!("{text}");
+        self.last_draw = None;
+    }
+
+    /// New reader and conditioning events since the last call.
+    fn events(&mut self, path: &Path, read: &ReadReport, cond: &ConditionReport) {
+        let (gaps, dropouts, saturated, lost) = self.seen;
+        for g in read.gaps.iter().skip(gaps) {
+            let text = format!(
+                "wip: warning: {}: gap after t = {:.3} s, {:.3} s missing",
+                path.display(),
+                g.after_s,
+                g.missing_s
+            );
+            self.line(&text);
+        }
+        if read.dropouts > dropouts + 10 {
+            let text = format!(
+                "wip: warning: {}: {} dropouts so far",
+                path.display(),
+                read.dropouts
+            );
+            self.line(&text);
+            self.seen.1 = read.dropouts;
+        }
+        if read.lost_blocks > lost {
+            let text = format!(
+                "wip: warning: {}: {} lost blocks so far",
+                path.display(),
+                read.lost_blocks
+            );
+            self.line(&text);
+            self.seen.3 = read.lost_blocks;
+        }
+        if cond.saturated() && !saturated {
+            let text = format!(
+                "wip: warning: {}: the hammer pressure is flat at its maximum, {} psig: the gauge looks saturated",
+                path.display(),
+                cond.ph_max_psig
+            );
+            self.line(&text);
+            self.seen.2 = true;
+        }
+        self.seen.0 = read.gaps.len();
+    }
+
+    fn strike(&mut self, r: &StrikeRecord) {
+        let abnormal = r.class == Class::Abnormal;
+        self.n += 1;
+        self.sum_pv += r.pv_t0_psig;
+        if let Some(e) = r.e_p_j {
+            self.sum_e_p += e;
+            self.n_e_p += 1;
+        }
+        self.last_e_p = r.e_p_j.or(r.e_lint_j);
+        self.recent.push_back((r.t0_s, abnormal));
+        while self
+            .recent
+            .front()
+            .is_some_and(|(t, _)| *t < r.t0_s - SHARE_WINDOW_S)
+        {
+            self.recent.pop_front();
+        }
+        let share = self.share();
+        if !self.alarm && share > self.warn_abnormal && self.recent.len() >= 5 {
+            self.alarm = true;
+            let text = format!(
+                "wip: warning: at t = {:.1} s, {:.0} % of the strikes of the last 60 s are abnormal (above {:.0} %): check the valve's control magnet",
+                r.t0_s,
+                100.0 * share,
+                100.0 * self.warn_abnormal
+            );
+            self.line(&text);
+        } else if self.alarm && share <= self.warn_abnormal {
+            self.alarm = false;
+            let text = format!(
+                "wip: at t = {:.1} s, the abnormal share is back to {:.0} % (at most {:.0} %)",
+                r.t0_s,
+                100.0 * share,
+                100.0 * self.warn_abnormal
+            );
+            self.line(&text);
+        }
+    }
+
+    fn share(&self) -> f64 {
+        let n = self.recent.len();
+        if n == 0 {
+            return 0.0;
+        }
+        self.recent.iter().filter(|(_, a)| *a).count() as f64 / n as f64
+    }
+
+    /// Redraw the status line (at most 4 times a second).
+    fn draw(&mut self, log_s: f64) {
+        if !self.status
+            || self
+                .last_draw
+                .is_some_and(|t| t.elapsed() < Duration::from_millis(250))
+        {
+            return;
+        }
+        self.last_draw = Some(Instant::now());
+        let rate = if log_s > 0.0 {
+            self.n as f64 / log_s
+        } else {
+            0.0
+        };
+        let f = |x: Option<f64>| x.map_or("–".to_string(), |v| format!("{v:.2}"));
+        let mean_e = (self.n_e_p > 0).then(|| self.sum_e_p / self.n_e_p as f64);
+        let mean_pv = (self.n > 0).then(|| self.sum_pv / self.n as f64);
+        eprint!(
+            "\r\x1b[K{:>9.1} s log ({:.0} s wall) | {} strikes, {:.2}/s | E_p last {} J, mean {} J | abnormal (60 s) {:.0} % | p_v(t0) mean {} psig",
+            log_s,
+            self.started.elapsed().as_secs_f64(),
+            self.n,
+            rate,
+            f(self.last_e_p),
+            f(mean_e),
+            100.0 * self.share(),
+            f(mean_pv)
+        );
+        let _ = std::io::stderr().flush();
+    }
+
+    fn done(&mut self) {
+        if self.status {
+            eprint!("\r\x1b[K");
+        }
+    }
+}
+
+/// A strike's row as printed live: an abnormal strike's `E|L_int` from the normal strikes so far.
+fn live_record(r: &StrikeRecord, strikes: &Strikes, hammer: &Hammer) -> StrikeRecord {
+    let mut r = r.clone();
+    if r.class == Class::Abnormal {
+        let mean = mean_l_int_m(&strikes.records);
+        let window = strikes.windows.iter().find(|w| w.record == r.strike);
+        if let (Some(m), Some(w)) = (mean, window) {
+            r.e_lint_j = lint_bound_j(hammer, w, m).ok();
+        }
+    }
+    r
+}
+
+pub fn run(a: Args) -> Result<ExitCode> {
+    if !matches!(a.norm, Norm::Trailing { .. }) {
+        return usage("a live source has no whole log to normalise by: use --norm window:DUR");
+    }
+    if !(a.warn_abnormal.is_finite() && (0.0..=1.0).contains(&a.warn_abnormal)) {
+        return usage("--warn-abnormal is a fraction from 0 to 1");
+    }
+    if !(a.idle.is_finite() && a.idle > 0.0) {
+        return usage("--idle must be a positive number of seconds");
+    }
+    let hammer = analysis_hammer(a.c2)?;
+    let cfg = AnalysisConfig {
+        norm: a.norm,
+        ..Default::default()
+    };
+    catch_ctrl_c();
+    let channels = a.channels.channels();
+    let follow = wip_telemetry::follow::Follow {
+        stop: &STOP,
+        idle: Duration::from_secs_f64(a.idle),
+    };
+    let src = wip_telemetry::follow::open(&a.source, follow)?;
+    let c = Conditioner::new(src, &channels)?;
+    let path = c.path().to_path_buf();
+    let id = a.run_id.clone().unwrap_or_else(|| {
+        if a.source == "-" {
+            "stdin".to_string()
+        } else {
+            path.file_stem()
+                .map_or("run".into(), |s| s.to_string_lossy().into_owned())
+        }
+    });
+    let d = Driver::new(c.dt_s(), &cfg, &hammer, c.has_load_cell(), Exec::Live, None)?;
+    let mut rows = Rows::new(a.json)?;
+    let mut console = Console::new(a.warn_abnormal);
+    let file_name = path.display().to_string();
+    let mut failure: Option<anyhow::Error> = None;
+    let file = drive(c, d, &(), |new, strikes, cond| {
+        console.events(&path, cond.read_report(), &cond.report());
+        for r in new {
+            let live = live_record(r, strikes, &hammer);
+            console.strike(&live);
+            if failure.is_none() {
+                if let Err(e) = rows.write(&strike_row(&id, &file_name, &live)) {
+                    failure = Some(e);
+                }
+            }
+        }
+        let log_s = strikes.records.last().map_or(0.0, |r| r.t0_s);
+        console.draw(log_s);
+    });
+    console.done();
+    if let Some(e) = failure {
+        return Err(e.context("writing the strike rows"));
+    }
+    let mut file = file?;
+    let mut code = ExitCode::SUCCESS;
+    for w in file.conditioning.warnings(&file.path) {
+        eprintln!("wip: warning: {w}");
+    }
+    if let Some(e) = file.error.take() {
+        eprintln!(
+            "wip: error: {:#} (the {} samples before it are analysed)",
+            anyhow::Error::new(e),
+            file.samples
+        );
+        code = ExitCode::from(1);
+    }
+    let samples = file.samples;
+    let info = RunInfo::named(&id);
+    let run = RunPartial::from(file).finish(&info, &hammer)?;
+    eprintln!(
+        "wip watch: {} samples, {} strikes ({} normal, {} abnormal)",
+        samples, run.summary.n_total, run.summary.n_norm, run.summary.n_abn
+    );
+    if let Some(out) = &a.out {
+        let provenance = serde_json::json!({
+            "wip_version": env!("CARGO_PKG_VERSION"),
+            "command": "watch",
+            "runs": [{"run_id": id, "files": [file_name]}],
+            "settings": {"norm": super::analyze::norm_text(&cfg.norm), "c2_kg_s": a.c2},
+        });
+        crate::out::write_outputs(out, std::slice::from_ref(&run), &provenance)
+            .with_context(|| format!("{}: writing the outputs", out.display()))?;
+        eprintln!("wip watch: outputs -> {}", out.display());
+    }
+    Ok(code)
+}

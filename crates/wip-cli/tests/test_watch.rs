@@ -1,0 +1,232 @@
+//! `wip watch`: a live source gives the strikes of `wip analyze --norm window:30s` on the
+//! finished log, row by row as they happen.
+
+use std::io::{BufRead, BufReader, Write};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use wip_telemetry::table::CsvTable;
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn wip() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_wip"));
+    c.current_dir(root());
+    c
+}
+
+/// `(t0_s, class, e_p_j)` of each strike of a strike table, read by column name.
+fn strikes(table: &CsvTable) -> Vec<(String, String, String)> {
+    let (t0, class, ep) = (
+        table.column("t0_s").unwrap(),
+        table.column("class").unwrap(),
+        table.column("e_p_j").unwrap(),
+    );
+    table
+        .rows
+        .iter()
+        .map(|r| (r[t0].clone(), r[class].clone(), r[ep].clone()))
+        .collect()
+}
+
+/// The strikes of `wip analyze --norm window:30s` on a finished log.
+fn analysed(log: &str) -> (Vec<(String, String, String)>, PathBuf, tempfile::TempDir) {
+    let d = tempfile::tempdir().unwrap();
+    let o = wip()
+        .args(["analyze", log, "--norm", "window:30s", "--quiet", "--out"])
+        .arg(d.path())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let t = CsvTable::read(&d.path().join("strikes.csv")).unwrap();
+    (strikes(&t), d.path().to_path_buf(), d)
+}
+
+/// The rows a `wip watch` printed, as a table.
+fn printed(stdout: &str, dir: &Path) -> CsvTable {
+    let p = dir.join("printed.csv");
+    std::fs::write(&p, stdout).unwrap();
+    CsvTable::read(&p).unwrap()
+}
+
+/// Each committed CSV log piped through `wip watch -` at 10x real time in 10 ms pieces: the same
+/// strikes as the finished log's analysis; the `--out` outputs equal `wip analyze`'s (but the
+/// run id, the file names and the provenance). The lag of each row behind the feeder, in log
+/// time, is printed (it depends on the machine, so it is reported, not asserted; the driver's
+/// own bound is asserted in samples by wip-analyze's streaming tests).
+#[test]
+fn piped_logs_give_the_strikes_of_the_finished_log() {
+    for (log, rate) in [
+        ("testdata/rock1k.csv", 1000.0),
+        ("testdata/lc50k.csv", 50_000.0),
+    ] {
+        let (want, want_dir, _keep) = analysed(log);
+        let d = tempfile::tempdir().unwrap();
+        let out = d.path().join("out");
+        let mut child = wip()
+            .args(["watch", "-", "--run-id", "live", "--out"])
+            .arg(&out)
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let text = std::fs::read_to_string(root().join(log)).unwrap();
+        let lines: Vec<String> = text.lines().map(|l| format!("{l}\n")).collect();
+        let written = Arc::new(AtomicUsize::new(0));
+        let mut stdin = child.stdin.take().unwrap();
+        let fed = written.clone();
+        let feeder = std::thread::spawn(move || {
+            // 10 ms of log per piece, written every 1 ms of wall time: 10x real time.
+            let per_piece = (rate * 0.01) as usize;
+            let start = Instant::now();
+            for (k, piece) in lines.chunks(per_piece).enumerate() {
+                let due = start + Duration::from_millis(k as u64);
+                if let Some(wait) = due.checked_duration_since(Instant::now()) {
+                    std::thread::sleep(wait);
+                }
+                stdin.write_all(piece.concat().as_bytes()).unwrap();
+                stdin.flush().unwrap();
+                fed.fetch_add(piece.len(), Ordering::SeqCst);
+            }
+        });
+        let mut rows = String::new();
+        let mut lags = Vec::new();
+        let comments = text.lines().take_while(|l| l.starts_with('#')).count() + 1;
+        for line in BufReader::new(child.stdout.take().unwrap()).lines() {
+            let line = line.unwrap();
+            let lines_fed = written.load(Ordering::SeqCst);
+            if !rows.is_empty() {
+                let t0: f64 = line.split(',').nth(3).unwrap().parse().unwrap();
+                let log_fed = lines_fed.saturating_sub(comments) as f64 / rate;
+                lags.push(log_fed - t0);
+            }
+            rows.push_str(&line);
+            rows.push('\n');
+        }
+        feeder.join().unwrap();
+        let o = child.wait_with_output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let got = strikes(&printed(&rows, d.path()));
+        assert_eq!(got, want, "{log}: the printed strikes");
+        lags.sort_by(f64::total_cmp);
+        if !lags.is_empty() {
+            eprintln!(
+                "{log}: {} rows, lag behind the feeder median {:.3} s, max {:.3} s of log",
+                lags.len(),
+                lags[lags.len() / 2],
+                lags[lags.len() - 1]
+            );
+        }
+        // The final outputs are those of `wip analyze` with the same normalisation.
+        let a = CsvTable::read(&want_dir.join("strikes.csv")).unwrap();
+        let b = CsvTable::read(&out.join("strikes.csv")).unwrap();
+        let drop_names =
+            |t: &CsvTable| -> Vec<Vec<String>> { t.rows.iter().map(|r| r[2..].to_vec()).collect() };
+        assert_eq!(drop_names(&a), drop_names(&b), "{log}: --out strike table");
+        let runs = |d: &Path| -> serde_json::Value {
+            let v: serde_json::Value =
+                serde_json::from_slice(&std::fs::read(d.join("summary.json")).unwrap()).unwrap();
+            let mut r = v["runs"][0].clone();
+            r["run_id"] = serde_json::Value::Null;
+            r["files"] = serde_json::Value::Null;
+            r
+        };
+        assert_eq!(runs(&want_dir), runs(&out), "{log}: --out summary");
+    }
+}
+
+/// A file another process appends to (a CSV row by row, an MCAP byte range by byte range with
+/// its summary section last) gives the strikes of the finished file.
+#[test]
+fn a_growing_file_is_followed() {
+    for log in ["testdata/rock1k.csv", "testdata/rock1k.mcap"] {
+        let (want, _, _keep) = analysed(log);
+        let d = tempfile::tempdir().unwrap();
+        let live = d.path().join(Path::new(log).file_name().unwrap());
+        let bytes = std::fs::read(root().join(log)).unwrap();
+        std::fs::write(&live, &bytes[..4096]).unwrap();
+        let child = wip()
+            .args(["watch", "--idle", "2"])
+            .arg(&live)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let writer = {
+            let live = live.clone();
+            std::thread::spawn(move || {
+                let mut f = std::fs::OpenOptions::new()
+                    .append(true)
+                    .open(&live)
+                    .unwrap();
+                for piece in bytes[4096..].chunks(16 * 1024) {
+                    f.write_all(piece).unwrap();
+                    f.flush().unwrap();
+                    std::thread::sleep(Duration::from_millis(5));
+                }
+            })
+        };
+        writer.join().unwrap();
+        let o = child.wait_with_output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let got = strikes(&printed(&String::from_utf8_lossy(&o.stdout), d.path()));
+        assert_eq!(got, want, "{log}");
+    }
+}
+
+/// Ctrl-C while following a file with `--out`: the outputs are complete for what was seen.
+#[test]
+fn ctrl_c_leaves_complete_outputs_of_what_was_seen() {
+    let d = tempfile::tempdir().unwrap();
+    let live = d.path().join("rig.csv");
+    let text = std::fs::read_to_string(root().join("testdata/rock1k.csv")).unwrap();
+    let half = text.len() / 2;
+    let cut = text[..half].rfind('\n').unwrap() + 1;
+    std::fs::write(&live, &text[..cut]).unwrap();
+    let out = d.path().join("out");
+    let mut child = wip()
+        .args(["watch", "--idle", "600", "--out"])
+        .arg(&out)
+        .arg(&live)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
+    let header = lines.next().unwrap().unwrap();
+    assert!(header.starts_with("run_id,file,strike,t0_s"), "{header}");
+    for _ in 0..10 {
+        lines.next().unwrap().unwrap();
+    }
+    // SAFETY: kill(2) with a valid pid and signal number.
+    unsafe {
+        libc::kill(child.id() as libc::pid_t, libc::SIGINT);
+    }
+    let rest: Vec<String> = lines.map(Result::unwrap).collect();
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let printed_rows = 10 + rest.len();
+    let table = CsvTable::read(&out.join("strikes.csv")).unwrap();
+    assert_eq!(table.rows.len(), printed_rows);
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(v["runs"][0]["n_total"].as_u64(), Some(printed_rows as u64));
+    assert_eq!(v["provenance"]["command"], "watch");
+}
+
+#[test]
+fn global_normalisation_is_a_usage_error() {
+    let o = wip()
+        .args(["watch", "-", "--norm", "global"])
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("use --norm window:DUR"));
+}

@@ -1,0 +1,115 @@
+//! Live sources: standard input, or a file that another process is still writing, followed like
+//! `tail -f`. New bytes are read as they land; at the current end of a followed file the reader
+//! waits (a half-written last line or MCAP record is waited for, not reported as an error) until
+//! the file grows, the stop flag is set (Ctrl-C), or it has not grown for `idle`. Standard input
+//! ends at its end of file. The format (CSV or MCAP) is recognised from the first bytes, which
+//! are then read again, so nothing is lost on a pipe.
+
+use std::fs::File;
+use std::io::{Cursor, Read};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use crate::block::BlockSource;
+use crate::csv::CsvSource;
+use crate::error::{Result, TelemetryError};
+use crate::mcap::McapSource;
+
+/// How a live source ends.
+#[derive(Debug, Clone, Copy)]
+pub struct Follow {
+    /// Set from outside (a Ctrl-C handler): the source ends at the next wait.
+    pub stop: &'static AtomicBool,
+    /// A followed file that has not grown for this long has ended.
+    pub idle: Duration,
+}
+
+/// How long a waiting reader sleeps between looks at the file.
+const POLL: Duration = Duration::from_millis(20);
+
+/// A reader that waits at the end of a growing file.
+struct Tail {
+    file: File,
+    follow: Follow,
+    last_growth: Instant,
+}
+
+impl Read for Tail {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        loop {
+            match self.file.read(buf) {
+                Ok(0) => {}
+                Ok(n) => {
+                    self.last_growth = Instant::now();
+                    return Ok(n);
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) => return Err(e),
+            }
+            if self.follow.stop.load(Ordering::SeqCst)
+                || self.last_growth.elapsed() >= self.follow.idle
+            {
+                return Ok(0);
+            }
+            std::thread::sleep(POLL);
+        }
+    }
+}
+
+/// Standard input, ending early when the stop flag is set (a read interrupted by the signal).
+struct Stdin {
+    follow: Follow,
+}
+
+impl Read for Stdin {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        loop {
+            if self.follow.stop.load(Ordering::SeqCst) {
+                return Ok(0);
+            }
+            match std::io::stdin().read(buf) {
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+                other => return other,
+            }
+        }
+    }
+}
+
+/// Open `source` (`-` for standard input) as a live source of either format.
+pub fn open(source: &str, follow: Follow) -> Result<Box<dyn BlockSource>> {
+    let (name, mut reader): (PathBuf, Box<dyn Read + Send>) = if source == "-" {
+        (PathBuf::from("<stdin>"), Box::new(Stdin { follow }))
+    } else {
+        let path = Path::new(source);
+        let file = File::open(path).map_err(|e| TelemetryError::io(path, "cannot open", e))?;
+        (
+            path.to_path_buf(),
+            Box::new(Tail {
+                file,
+                follow,
+                last_growth: Instant::now(),
+            }),
+        )
+    };
+    // The first bytes tell the format; they are handed back in front of the rest.
+    let mut magic = Vec::with_capacity(8);
+    while magic.len() < 8 {
+        let mut b = [0u8; 8];
+        let want = 8 - magic.len();
+        let n = reader
+            .read(&mut b[..want])
+            .map_err(|e| TelemetryError::io(&name, "read failed", e))?;
+        if n == 0 {
+            break;
+        }
+        magic.extend_from_slice(&b[..n]);
+    }
+    let is_mcap = magic.as_slice() == ::mcap::MAGIC;
+    let reader: Box<dyn Read + Send> = Box::new(Cursor::new(magic).chain(reader));
+    Ok(if is_mcap {
+        Box::new(McapSource::from_reader(reader, &name)?)
+    } else {
+        Box::new(CsvSource::from_reader(reader, &name, (None, None))?)
+    })
+}
