@@ -9,8 +9,8 @@
 //!   `E|L_int` uses the mean `L_int` of the normal strikes seen so far (the final outputs use the
 //!   whole run's, as `wip analyze` does).
 //! * stderr: warnings as they happen (gaps, dropouts, a saturated gauge, the abnormal share over
-//!   the last 60 s of log above `--warn-abnormal` and back); on a terminal, a status line updated
-//!   in place.
+//!   the last 60 s of log above `--warn-abnormal`, from 5 strikes on, and back below it by 5
+//!   points); on a terminal, a status line updated in place.
 //! * The end: end of input for `-`; for a file, Ctrl-C or `--idle` seconds without growth. Then,
 //!   with `--out`, the five outputs of `wip analyze --norm window:…`, written atomically (a second
 //!   Ctrl-C kills the process; the outputs are then the previous ones or none).
@@ -176,6 +176,10 @@ struct Console {
 /// The window of the abnormal share, s of log.
 const SHARE_WINDOW_S: f64 = 60.0;
 
+/// The abnormal share must fall this far below `--warn-abnormal` before the warning is called
+/// off, so that a share hovering at the threshold does not flap.
+const SHARE_HYSTERESIS: f64 = 0.05;
+
 impl Console {
     fn new(warn_abnormal: f64) -> Self {
         Self {
@@ -265,19 +269,19 @@ impl Console {
         if !self.alarm && share > self.warn_abnormal && self.recent.len() >= 5 {
             self.alarm = true;
             let text = format!(
-                "wip: warning: at t = {:.1} s, {:.0} % of the strikes of the last 60 s are abnormal (above {:.0} %): check the valve's control magnet",
+                "wip: warning: at t = {:.1} s, {:.1} % of the strikes of the last 60 s are abnormal (above {:.0} %): check the valve's control magnet",
                 r.t0_s,
                 100.0 * share,
                 100.0 * self.warn_abnormal
             );
             self.line(&text);
-        } else if self.alarm && share <= self.warn_abnormal {
+        } else if self.alarm && share <= self.warn_abnormal - SHARE_HYSTERESIS {
             self.alarm = false;
             let text = format!(
-                "wip: at t = {:.1} s, the abnormal share is back to {:.0} % (at most {:.0} %)",
+                "wip: at t = {:.1} s, the abnormal share is back to {:.1} % (below {:.0} %)",
                 r.t0_s,
                 100.0 * share,
-                100.0 * self.warn_abnormal
+                100.0 * (self.warn_abnormal - SHARE_HYSTERESIS)
             );
             self.line(&text);
         }
