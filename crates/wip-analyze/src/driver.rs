@@ -124,6 +124,7 @@ pub struct Driver<'p> {
     strikes: Strikes,
     first_err: Option<AnalyzeError>,
     samples: u64,
+    keep: bool,
 }
 
 impl<'p> Driver<'p> {
@@ -193,6 +194,7 @@ impl<'p> Driver<'p> {
             strikes: Strikes::default(),
             first_err: None,
             samples: 0,
+            keep: true,
         })
     }
 
@@ -418,6 +420,12 @@ impl<'p> Driver<'p> {
         &self.strikes
     }
 
+    /// Whether finished strikes are kept for [`Self::finish`] (the default), or dropped by
+    /// [`drive`] once its callback has seen them, for a live consumer that needs bounded memory.
+    pub fn keep_strikes(&mut self, keep: bool) {
+        self.keep = keep;
+    }
+
     /// Samples held now (the bounded state of the serial driver).
     pub fn buffered(&self) -> usize {
         self.segment.as_ref().map_or(0, |s| s.held.pv.len())
@@ -569,6 +577,9 @@ pub fn drive(
         let before = d.records().len();
         if d.push(item).map_err(analysis)? > 0 {
             on_strikes(&d.records()[before..], d.strikes(), &c);
+            if !d.keep {
+                d.strikes.forget();
+            }
         }
     }
     let samples = d.samples();

@@ -305,6 +305,11 @@ pub struct Strikes {
     /// Detections that could not be processed (see [`Totals::n_missed`]).
     pub n_missed: usize,
     state: AcceptState,
+    /// Strikes accepted and then forgotten ([`Self::forget`]); numbering goes on after them.
+    forgotten: usize,
+    /// Sum and count of the normal strikes' `L_int`, forgotten ones included.
+    l_int_sum_m: f64,
+    l_int_n: usize,
 }
 
 impl Strikes {
@@ -320,7 +325,11 @@ impl Strikes {
                 self.n_missed += 1;
                 continue;
             };
-            rec.strike = self.records.len();
+            rec.strike = self.forgotten + self.records.len();
+            if let Some(l) = rec.l_int_m {
+                self.l_int_sum_m += l;
+                self.l_int_n += 1;
+            }
             if let Some(w) = a.ph_window_pa {
                 self.windows.push(AbnormalWindow {
                     record: self.records.len(),
@@ -337,6 +346,21 @@ impl Strikes {
     /// non-overlap rule starts afresh.
     pub fn next_segment(&mut self) {
         self.state = AcceptState::default();
+    }
+
+    /// Drop the strikes held so far and their windows (a live consumer that has used them):
+    /// memory then stays bounded however long the input. Numbering, the counts and the running
+    /// mean `L_int` go on.
+    pub fn forget(&mut self) {
+        self.forgotten += self.records.len();
+        self.records.clear();
+        self.windows.clear();
+    }
+
+    /// The mean `L_int` of every normal strike accepted so far, forgotten ones included (the
+    /// travel of a provisional `E|L_int` bound).
+    pub fn running_mean_l_int_m(&self) -> Option<f64> {
+        (self.l_int_n > 0).then(|| self.l_int_sum_m / self.l_int_n as f64)
     }
 }
 

@@ -14,6 +14,10 @@
 //! * The end: end of input for `-`; for a file, Ctrl-C or `--idle` seconds without growth. Then,
 //!   with `--out`, the five outputs of `wip analyze --norm window:…`, written atomically (a second
 //!   Ctrl-C kills the process; the outputs are then the previous ones or none).
+//! * Memory: bounded without `--out` (a strike is forgotten once printed). With `--out` every
+//!   strike is kept for the final outputs, about 0.2 kB per strike plus 8 bytes per sample of an
+//!   abnormal strike's 0.18 s window (1.4 kB at 1 kHz): 30 to 130 MB a day at 1 kHz and
+//!   1.8 strikes/s, with no to half abnormal strikes.
 
 use std::collections::VecDeque;
 use std::io::{IsTerminal, Write};
@@ -26,7 +30,7 @@ use anyhow::{Context, Result};
 use wip_analyze::condition::{ConditionReport, Conditioner};
 use wip_analyze::config::{AnalysisConfig, Norm};
 use wip_analyze::driver::{drive, Driver, Exec};
-use wip_analyze::record::{lint_bound_j, mean_l_int_m, Class, StrikeRecord, Strikes};
+use wip_analyze::record::{lint_bound_j, Class, StrikeRecord, Strikes};
 use wip_analyze::run::{RunInfo, RunPartial};
 use wip_analyze::shoot::Hammer;
 use wip_analyze::strikes::{strike_row, STRIKE_COLUMNS};
@@ -166,6 +170,7 @@ struct Console {
     /// `(t0, abnormal)` of the strikes of the last 60 s of log.
     recent: VecDeque<(f64, bool)>,
     n: usize,
+    n_abn: usize,
     sum_e_p: f64,
     n_e_p: usize,
     last_e_p: Option<f64>,
@@ -190,6 +195,7 @@ impl Console {
             alarm: false,
             recent: VecDeque::new(),
             n: 0,
+            n_abn: 0,
             sum_e_p: 0.0,
             n_e_p: 0,
             last_e_p: None,
@@ -251,6 +257,7 @@ impl Console {
     fn strike(&mut self, r: &StrikeRecord) {
         let abnormal = r.class == Class::Abnormal;
         self.n += 1;
+        self.n_abn += abnormal as usize;
         self.sum_pv += r.pv_t0_psig;
         if let Some(e) = r.e_p_j {
             self.sum_e_p += e;
@@ -335,12 +342,12 @@ impl Console {
 }
 
 /// A strike's row as printed live: an abnormal strike's `E|L_int` from the normal strikes so far.
-fn live_record(r: &StrikeRecord, strikes: &Strikes, hammer: &Hammer) -> StrikeRecord {
+/// `index`: the strike's place in `strikes.records` (its window points there).
+fn live_record(r: &StrikeRecord, index: usize, strikes: &Strikes, hammer: &Hammer) -> StrikeRecord {
     let mut r = r.clone();
     if r.class == Class::Abnormal {
-        let mean = mean_l_int_m(&strikes.records);
-        let window = strikes.windows.iter().find(|w| w.record == r.strike);
-        if let (Some(m), Some(w)) = (mean, window) {
+        let window = strikes.windows.iter().find(|w| w.record == index);
+        if let (Some(m), Some(w)) = (strikes.running_mean_l_int_m(), window) {
             r.e_lint_j = lint_bound_j(hammer, w, m).ok();
         }
     }
@@ -379,15 +386,18 @@ pub fn run(a: Args) -> Result<ExitCode> {
                 .map_or("run".into(), |s| s.to_string_lossy().into_owned())
         }
     });
-    let d = Driver::new(c.dt_s(), &cfg, &hammer, c.has_load_cell(), Exec::Live, None)?;
+    let mut d = Driver::new(c.dt_s(), &cfg, &hammer, c.has_load_cell(), Exec::Live, None)?;
+    // Without --out nothing needs the strikes after their row: memory stays bounded.
+    d.keep_strikes(a.out.is_some());
     let mut rows = Rows::new(a.json)?;
     let mut console = Console::new(a.warn_abnormal);
     let file_name = path.display().to_string();
     let mut failure: Option<anyhow::Error> = None;
     let file = drive(c, d, &(), |new, strikes, cond| {
         console.events(&path, cond.read_report(), &cond.report());
-        for r in new {
-            let live = live_record(r, strikes, &hammer);
+        let first = strikes.records.len() - new.len();
+        for (k, r) in new.iter().enumerate() {
+            let live = live_record(r, first + k, strikes, &hammer);
             console.strike(&live);
             if failure.is_none() {
                 if let Err(e) = rows.write(&strike_row(&id, &file_name, &live)) {
@@ -415,14 +425,13 @@ pub fn run(a: Args) -> Result<ExitCode> {
         );
         code = ExitCode::from(1);
     }
-    let samples = file.samples;
-    let info = RunInfo::named(&id);
-    let run = RunPartial::from(file).finish(&info, &hammer)?;
     eprintln!(
-        "wip watch: {} samples, {} strikes ({} normal, {} abnormal)",
-        samples, run.summary.n_total, run.summary.n_norm, run.summary.n_abn
+        "wip watch: {} samples, {} strikes ({} abnormal)",
+        file.samples, console.n, console.n_abn
     );
     if let Some(out) = &a.out {
+        let info = RunInfo::named(&id);
+        let run = RunPartial::from(file).finish(&info, &hammer)?;
         let provenance = serde_json::json!({
             "wip_version": env!("CARGO_PKG_VERSION"),
             "command": "watch",
