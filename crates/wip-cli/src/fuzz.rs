@@ -247,6 +247,16 @@ mod tests {
         fuzz("mcap", "mcap", false, read_all);
     }
 
+    #[test]
+    fn fuzz_tdms_reader() {
+        fuzz("tdms", "tdms", false, read_all);
+    }
+
+    #[test]
+    fn fuzz_lvm_reader() {
+        fuzz("lvm", "lvm", true, read_all);
+    }
+
     /// The manifest parser.
     #[test]
     fn fuzz_manifest_and_analysis() {
