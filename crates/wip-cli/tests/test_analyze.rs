@@ -401,3 +401,37 @@ fn trailing_window_normalisation() {
     assert_eq!(tables[0], tables[1]);
     assert_eq!(tables[1], tables[2]);
 }
+
+/// The same file twice in a run (on the command line, or through two globs and a second path
+/// to it) is analysed once, with a warning: the run's totals are those of the file alone.
+#[test]
+fn a_file_listed_twice_counts_once() {
+    let d = tempfile::tempdir().unwrap();
+    let once = d.path().join("once");
+    assert!(analyze(&["testdata/rock1k.csv"], &once).status.success());
+    let twice = d.path().join("twice");
+    let o = analyze(
+        &[
+            "testdata/rock1k.csv",
+            "testdata/../testdata/rock1k.csv",
+            "testdata/rock1k.csv",
+        ],
+        &twice,
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("wip: warning: run `rock1k`: `testdata/../testdata/rock1k.csv` is the same file as `testdata/rock1k.csv`; it is analysed once"),
+        "{err}"
+    );
+    let n = |dir: &Path| {
+        let v: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
+        (
+            v["runs"][0]["n_total"].as_u64(),
+            v["runs"][0]["sum_all_lint_j"].as_f64(),
+        )
+    };
+    assert_eq!(n(&once), n(&twice));
+    assert_eq!(n(&once).0, Some(100));
+}

@@ -307,3 +307,68 @@ fn time_range_matches_between_formats() {
     assert_eq!(ra.len(), 351, "0.250 s to 0.600 s at 1 kHz");
     assert_eq!(f64::from_bits(ra[0][0]), 0.25);
 }
+
+/// Time ranges are validated, and both formats agree on what they select: an absurd or empty
+/// range is refused (usage, exit 2) or reported (no samples, exit 1, no output file); a valid one
+/// gives the same rows from the CSV and from its MCAP twin.
+#[test]
+fn time_ranges_are_validated_and_formats_agree() {
+    let d = tempfile::tempdir().unwrap();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let run = |input: &str, out: &Path, range: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_wip"))
+            .current_dir(&root)
+            .args(["convert", input])
+            .arg(out)
+            .args(range)
+            .arg("--quiet")
+            .output()
+            .unwrap()
+    };
+    for input in ["testdata/rock1k.csv", "testdata/rock1k.mcap"] {
+        for (range, code, msg) in [
+            (
+                &["--from", "1e30"][..],
+                2,
+                "--from must be a finite time in seconds within ±9e9",
+            ),
+            (&["--from", "inf"][..], 2, "--from must be a finite time"),
+            (&["--from", "9.3e9"][..], 2, "--from must be a finite time"),
+            (&["--to=-1e30"][..], 2, "--to must be a finite time"),
+            (&["--from", "nan"][..], 2, "--from must be a finite time"),
+            (&["--to", "nan"][..], 2, "--to must be a finite time"),
+            (
+                &["--from", "5", "--to", "2"][..],
+                2,
+                "--from 5 is after --to 2",
+            ),
+            (
+                &["--from", "1000", "--to", "2000"][..],
+                1,
+                "no samples between --from and --to",
+            ),
+        ] {
+            let out = d.path().join("x.csv");
+            let o = run(input, &out, range);
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert_eq!(o.status.code(), Some(code), "{input} {range:?}: {err}");
+            assert!(err.contains(msg), "{input} {range:?}: {err}");
+            assert!(!out.exists(), "{input} {range:?}: no output");
+        }
+    }
+    let rows = |input: &str| {
+        let out = d.path().join(format!("{}.csv", input.replace('/', "_")));
+        assert!(run(input, &out, &["--from", "10", "--to", "10.01"])
+            .status
+            .success());
+        std::fs::read_to_string(&out)
+            .unwrap()
+            .lines()
+            .filter(|l| !l.starts_with('#'))
+            .map(String::from)
+            .collect::<Vec<_>>()
+    };
+    let (a, b) = (rows("testdata/rock1k.csv"), rows("testdata/rock1k.mcap"));
+    assert_eq!(a.len(), 1 + 11, "header and t = 10.000 .. 10.010 s");
+    assert_eq!(a, b);
+}

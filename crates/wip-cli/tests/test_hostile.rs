@@ -636,3 +636,99 @@ fn interruption_leaves_previous_or_complete_outputs() {
         .collect();
     assert!(stray.is_empty(), "{stray:?}");
 }
+
+/// A `sample_period_ns` near 2^63 or `u64::MAX` (or below 1 µs) is refused with the channel and
+/// message named, not read as a 1 GHz log with wrapped times.
+#[test]
+fn absurd_mcap_sample_periods_are_refused() {
+    let d = tempfile::tempdir().unwrap();
+    for period in [1u64 << 63, u64::MAX, 10] {
+        let p = d.path().join(format!("p{period}.mcap"));
+        let data = format!(
+            r#"{{"timestamp":{{"sec":0,"nsec":0}},"sample_period_ns":{period},"values":[1.0,2.0,3.0]}}"#
+        );
+        common::one_message_mcap(
+            &p,
+            "wip.telemetry",
+            ("wip.SampleBlock", "jsonschema"),
+            "json",
+            data.as_bytes(),
+        );
+        let o = Command::new(env!("CARGO_BIN_EXE_wip"))
+            .arg("inspect")
+            .arg(&p)
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(1));
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            err.contains(&format!("channel `/wip/vent_pressure` message 0: sample period {period} ns is outside 1000 ns to 100000000 ns (1 MHz to 10 Hz)")),
+            "{err}"
+        );
+    }
+}
+
+/// A header of 520 000 columns (1 MiB of commas) is refused at once, not buffered.
+#[test]
+fn a_header_with_too_many_columns_is_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path().join("wide.csv");
+    let header = format!("t_s{}", ",x".repeat(520_000));
+    std::fs::write(&p, format!("{header}\n0.0{}\n", ",1".repeat(520_000))).unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_wip"))
+        .arg("inspect")
+        .arg(&p)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("wide.csv:1: the header has 520001 columns; at most 1024 are read (export only the channels you need)"),
+        "{err}"
+    );
+}
+
+/// Run ids become file names only after sanitising: `../../x` and `sub/dir` draw their figures
+/// inside `--out`/plots.
+#[test]
+fn run_ids_cannot_write_outside_out() {
+    let d = tempfile::tempdir().unwrap();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    for (k, id) in ["../../x", "sub/dir", "a|b\nc"].iter().enumerate() {
+        let base = d.path().join(format!("case{k}"));
+        let out = base.join("deep/out");
+        let o = Command::new(env!("CARGO_BIN_EXE_wip"))
+            .current_dir(&root)
+            .args([
+                "analyze",
+                "testdata/lc50k.csv",
+                "--quiet",
+                "--plots",
+                "--run-id",
+                id,
+                "--out",
+            ])
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(
+            o.status.success(),
+            "{id}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let entries: Vec<String> = std::fs::read_dir(base.join("deep"))
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(entries, vec!["out".to_string()], "{id}: nothing beside out");
+        let plots = std::fs::read_dir(out.join("plots")).unwrap().count();
+        assert!(plots >= 8, "{id}: {plots} figures");
+        // The Markdown summary keeps its table whatever the id.
+        let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
+        assert_eq!(
+            md.lines().next().unwrap().matches(" | ").count(),
+            1,
+            "{id}: {md}"
+        );
+    }
+}

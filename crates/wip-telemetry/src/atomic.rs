@@ -118,12 +118,24 @@ impl AtomicFile {
         let prefix = format!(".{}.tmp-", name.to_string_lossy());
         if let Ok(entries) = std::fs::read_dir(dir) {
             for e in entries.flatten() {
-                if e.file_name().to_string_lossy().starts_with(&prefix) {
+                let file = e.file_name().to_string_lossy().into_owned();
+                let Some(pid) = file.strip_prefix(&prefix) else {
+                    continue;
+                };
+                // Another process writing into the same directory owns a live temporary file.
+                if pid.parse::<u32>().is_ok_and(|p| !process_alive(p)) {
                     let _ = std::fs::remove_file(e.path());
                 }
             }
         }
     }
+}
+
+/// Whether process `pid` exists. Where `/proc` is not available, every process is taken to be
+/// alive, so that nothing another run may still write is removed.
+fn process_alive(pid: u32) -> bool {
+    let proc = Path::new("/proc");
+    !proc.join("self").exists() || proc.join(pid.to_string()).exists()
 }
 
 impl Drop for AtomicFile {
@@ -144,6 +156,24 @@ mod tests {
         let mut w = f.take();
         w.write_all(bytes).unwrap();
         f.commit_file(w).unwrap()
+    }
+
+    /// Only the temporary files of processes that are gone are stale: two runs writing into one
+    /// directory leave each other's files alone.
+    #[test]
+    fn stale_means_the_writer_is_gone() {
+        let dir = tempfile::tempdir().unwrap();
+        let target = dir.path().join("summary.json");
+        let live = dir.path().join(format!(".summary.json.tmp-{}", std::process::id()));
+        let dead = dir.path().join(".summary.json.tmp-4294967294");
+        let other = dir.path().join(".summary.json.tmp-notapid");
+        for p in [&live, &dead, &other] {
+            std::fs::write(p, b"x").unwrap();
+        }
+        AtomicFile::remove_stale(&target);
+        assert!(live.exists(), "a live writer's file stays");
+        assert!(!dead.exists(), "a dead writer's file goes");
+        assert!(other.exists(), "not ours: left alone");
     }
 
     #[test]

@@ -52,6 +52,10 @@ fn parse_cell(s: &[u8]) -> Option<f64> {
 /// reader buffer all of it.
 pub const MAX_LINE: usize = 1 << 20;
 
+/// Most columns a header may have. Every column is a channel with a block buffer of its own, so
+/// a hostile header of a million empty names would otherwise take gigabytes.
+pub const MAX_COLUMNS: usize = 1024;
+
 /// A reader that fails on a line longer than [`MAX_LINE`], naming the line.
 pub struct LineLimit<R> {
     inner: R,
@@ -463,6 +467,16 @@ impl CsvSource {
                     .collect()
             })
             .unwrap_or_default();
+        if names.len() > MAX_COLUMNS {
+            return Err(TelemetryError::new(
+                path,
+                Position::Line(line_no),
+                ErrorKind::TooManyColumns {
+                    found: names.len(),
+                    limit: MAX_COLUMNS,
+                },
+            ));
+        }
         let Some((time_col, time_factor)) = names
             .iter()
             .enumerate()

@@ -121,6 +121,8 @@ pub enum ErrorKind {
     OneSample,
     #[error("header only, no samples")]
     HeaderOnly,
+    #[error("the header has {found} columns; at most {limit} are read (export only the channels you need)")]
+    TooManyColumns { found: usize, limit: usize },
     #[error("no column `{name}` (the table has {columns})")]
     NoColumn { name: String, columns: String },
 
@@ -159,6 +161,12 @@ pub enum ErrorKind {
     BadTimestamp { topic: String, sequence: u32 },
     #[error("no messages")]
     NoMessages,
+    #[error("channel `{topic}` message {sequence}: sample period {period_ns} ns is outside 1000 ns to 100000000 ns (1 MHz to 10 Hz)")]
+    PeriodOutOfRange {
+        topic: String,
+        sequence: u32,
+        period_ns: u64,
+    },
     #[error("channel `{topic}` first appears after the start of the file")]
     LateChannel { topic: String },
     #[error("channel `{topic}` has sample period {period_ns} ns, the file {file_period_ns} ns (one sample clock per file)")]

@@ -28,6 +28,9 @@ use crate::atomic::AtomicFile;
 use crate::block::{block_len, Aligner, Block, BlockSource, Channel, Header, ReadReport, Role};
 
 pub const PROFILE: &str = "wip.telemetry";
+/// Sample periods a reader accepts, ns: 1 MHz to 10 Hz, the rates the analysis accepts. A
+/// period near `u64::MAX` would otherwise wrap the sample times.
+pub const PERIOD_RANGE_NS: (u64, u64) = (1_000, 100_000_000);
 pub const SCHEMA_NAME: &str = "wip.SampleBlock";
 /// Longest record accepted when reading (a 1 MiB chunk compresses far below this).
 pub const RECORD_LIMIT: usize = 64 << 20;
@@ -410,6 +413,13 @@ impl McapSource {
                 sequence: h.sequence,
             }));
         }
+        if !(PERIOD_RANGE_NS.0..=PERIOD_RANGE_NS.1).contains(&m.sample_period_ns) {
+            return Err(self.err(ErrorKind::PeriodOutOfRange {
+                topic: ch.topic.clone(),
+                sequence: h.sequence,
+                period_ns: m.sample_period_ns,
+            }));
+        }
         let t0 = m.timestamp.sec as i64 * 1_000_000_000 + m.timestamp.nsec as i64;
         Ok(Msg {
             channel: h.channel_id,
@@ -524,12 +534,15 @@ impl McapSource {
         let mut t0 = m.t0_ns;
         let mut vals: &[f64] = &m.values;
         if let Some(from) = self.from_ns {
-            let skip = ((from - t0 + p - 1).div_euclid(p)).clamp(0, vals.len() as i64) as usize;
+            // In i128: `from` comes from the user and may be far from any sample time.
+            let (f, t, pp) = (from as i128, t0 as i128, p as i128);
+            let skip = ((f - t + pp - 1).div_euclid(pp)).clamp(0, vals.len() as i128) as usize;
             vals = &vals[skip..];
             t0 += skip as i64 * p;
         }
         if let Some(to) = self.to_ns {
-            let keep = ((to - t0).div_euclid(p) + 1).clamp(0, vals.len() as i64) as usize;
+            let (to, t, pp) = (to as i128, t0 as i128, p as i128);
+            let keep = ((to - t).div_euclid(pp) + 1).clamp(0, vals.len() as i128) as usize;
             vals = &vals[..keep];
         }
         if !vals.is_empty() {

@@ -56,8 +56,40 @@ pub struct Args {
     quiet: bool,
 }
 
+/// Largest time a range may name, s: the sample clock is in nanoseconds in an `i64`.
+const MAX_TIME_S: f64 = 9.0e9;
+
+fn usage(msg: &str) -> Result<ExitCode> {
+    eprintln!("wip convert: {msg}");
+    eprintln!("Try `wip convert --help`.");
+    Ok(ExitCode::from(2))
+}
+
 pub fn run(a: Args) -> Result<ExitCode> {
-    let mut src = open_telemetry(&a.input, (a.from, a.to))?;
+    for (name, v) in [("--from", a.from), ("--to", a.to)] {
+        if v.is_some_and(|t| !(t.is_finite() && t.abs() <= MAX_TIME_S)) {
+            return usage(&format!(
+                "{name} must be a finite time in seconds within ±{MAX_TIME_S:e}"
+            ));
+        }
+    }
+    if let (Some(f), Some(t)) = (a.from, a.to) {
+        if f > t {
+            return usage(&format!("--from {f} is after --to {t}"));
+        }
+    }
+    let ranged = a.from.is_some() || a.to.is_some();
+    let mut src = match open_telemetry(&a.input, (a.from, a.to)) {
+        Ok(s) => s,
+        Err(e) if ranged && matches!(*e.kind, wip_telemetry::ErrorKind::HeaderOnly) => {
+            eprintln!(
+                "wip: error: {}: no samples between --from and --to",
+                a.input.display()
+            );
+            return Ok(ExitCode::from(1));
+        }
+        Err(e) => return Err(e.into()),
+    };
     let header = src.header().clone();
     let mut sink = Sink::create(&a.output, &header)?;
     let mut failure = None;
@@ -70,6 +102,15 @@ pub fn run(a: Args) -> Result<ExitCode> {
                 break;
             }
         }
+    }
+    if ranged && src.report().samples == 0 && failure.is_none() {
+        // Nothing is written: the output would hold no sample.
+        drop(sink);
+        eprintln!(
+            "wip: error: {}: no samples between --from and --to",
+            a.input.display()
+        );
+        return Ok(ExitCode::from(1));
     }
     sink.finish()?;
     let r = src.report();

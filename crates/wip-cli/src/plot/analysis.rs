@@ -46,11 +46,64 @@ pub struct Run {
     pub mse_lmax: Option<f64>,
 }
 
+/// Longest strike window drawn, s: a `t_se_s` far after `t0_s` (a damaged table) would make a
+/// figure read the whole log.
+const MAX_WINDOW_S: f64 = 10.0;
+
+/// The strikes a figure can draw: finite times and a window of at most [`MAX_WINDOW_S`]; a
+/// value that is not finite is treated as missing.
+fn drawable(mut rows: Vec<StrikeRow>) -> Vec<StrikeRow> {
+    rows.retain(|s| {
+        let r = &s.record;
+        [r.t0_s, r.t_se_s, r.pv_t0_psig, r.t_pkh_s, r.t_close_s]
+            .iter()
+            .all(|x| x.is_finite())
+            && r.t_se_s >= r.t0_s
+            && r.t_se_s - r.t0_s <= MAX_WINDOW_S
+    });
+    for s in &mut rows {
+        let r = &mut s.record;
+        for v in [
+            &mut r.t_hp_s,
+            &mut r.t_hlc_s,
+            &mut r.y0_m,
+            &mut r.l_int_m,
+            &mut r.e_p_j,
+            &mut r.e_lint_j,
+            &mut r.e_lmax_j,
+            &mut r.e_lc_j,
+        ] {
+            *v = v.filter(|x| x.is_finite());
+        }
+    }
+    rows
+}
+
+/// A run id as part of a file name: letters, digits, `-` and `_` only, so that no id (`../x`,
+/// `a/b`) can write outside the plots folder.
+pub fn file_stem_of(id: &str) -> String {
+    let s: String = id
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    if s.is_empty() {
+        "run".into()
+    } else {
+        s
+    }
+}
+
 impl Run {
     fn new(summary: &RunSummary, strikes: Vec<StrikeRow>) -> Self {
         Self {
             id: summary.run_id.clone(),
-            strikes,
+            strikes: drawable(strikes),
             ucs_mpa: summary.ucs_mpa,
             mse_lint: summary.mse_lint_mj_m3,
             mse_lmax: summary.mse_lmax_mj_m3,
@@ -487,7 +540,8 @@ fn plot(dir: &Path, runs: &[Run], channels: &dyn Fn(&str) -> Channels) -> Result
     for run in runs {
         let id = &run.id;
         let ch = &channels(id);
-        let stem = |name: &str| out.join(format!("{id}_{name}"));
+        let safe = file_stem_of(id);
+        let stem = |name: &str| out.join(format!("{safe}_{name}"));
         if let Some(first) = run.strikes.first() {
             let shown: Vec<&StrikeRow> = run
                 .strikes
@@ -572,4 +626,56 @@ fn plot(dir: &Path, runs: &[Run], channels: &dyn Fn(&str) -> Channels) -> Result
         files.extend(save(&MseUcs { runs: with_ucs }, &out.join("mse_vs_ucs"))?);
     }
     Ok(files)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use wip_analyze::record::{Class, StrikeRecord};
+
+    fn row(t0: f64, t_se: f64, e: f64) -> StrikeRow {
+        StrikeRow {
+            run_id: "r".into(),
+            file: "f".into(),
+            record: StrikeRecord {
+                strike: 0,
+                t0_s: t0,
+                t_se_s: t_se,
+                pv_t0_psig: 97.0,
+                t_pkh_s: 0.008,
+                ph_peak_psig: 50.0,
+                t_hp_s: Some(f64::NAN),
+                t_close_s: 0.02,
+                t_hlc_s: None,
+                class: Class::Normal,
+                reason: None,
+                y0_m: Some(0.01),
+                l_int_m: Some(0.06),
+                e_p_j: Some(e),
+                e_lint_j: Some(e),
+                e_lmax_j: Some(f64::INFINITY),
+                e_lc_j: None,
+                shoot_iters: Some(7),
+            },
+        }
+    }
+
+    /// A NaN or an absurd window in a table read back never reaches plotters (whose range
+    /// assertion would panic) nor makes a figure read a whole log.
+    #[test]
+    fn only_drawable_strikes_reach_the_figures() {
+        let rows = drawable(vec![
+            row(1.0, 1.18, 12.0),
+            row(f64::NAN, 1.18, 12.0),
+            row(2.0, 1e9, 12.0),
+            row(3.0, 3.18, f64::NAN),
+        ]);
+        assert_eq!(rows.len(), 2);
+        assert_eq!(rows[0].record.e_p_j, Some(12.0));
+        assert_eq!(rows[0].record.t_hp_s, None, "NaN is missing");
+        assert_eq!(rows[0].record.e_lmax_j, None, "inf is missing");
+        assert_eq!(rows[1].record.e_p_j, None);
+        assert_eq!(file_stem_of("../../x"), "______x");
+        assert_eq!(file_stem_of(""), "run");
+    }
 }

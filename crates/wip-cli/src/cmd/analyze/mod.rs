@@ -156,6 +156,32 @@ fn runs_of(a: &Args) -> Result<Vec<RunSpec>> {
     }])
 }
 
+/// A file listed twice in a run (by two globs, twice on the command line, or as two paths to it)
+/// would count its strikes twice and double the run's energy and MSE: keep its first place only,
+/// and say so. Files are compared by their canonical path (a file that cannot be resolved is
+/// kept as given; opening it reports the error).
+fn dedupe_files(spec: &mut RunSpec) -> Vec<String> {
+    let mut seen: Vec<(PathBuf, PathBuf)> = Vec::new();
+    let mut warnings = Vec::new();
+    spec.files.retain(|p| {
+        let Ok(canon) = std::fs::canonicalize(p) else {
+            return true;
+        };
+        if let Some((first, _)) = seen.iter().find(|(_, c)| *c == canon) {
+            warnings.push(format!(
+                "run `{}`: `{}` is the same file as `{}`; it is analysed once",
+                spec.info.id,
+                p.display(),
+                first.display()
+            ));
+            return false;
+        }
+        seen.push((p.clone(), canon));
+        true
+    });
+    warnings
+}
+
 /// Analyse every file of every run: up to `threads` files at once, their pieces on one pool of
 /// `threads` workers. Results come back in file order, whatever finished first.
 fn analyse_all(
@@ -316,7 +342,12 @@ pub fn run(a: Args) -> Result<ExitCode> {
             return usage("--baseline is the --out directory: the analysis would overwrite it");
         }
     }
-    let runs = runs_of(&a)?;
+    let mut runs = runs_of(&a)?;
+    for spec in &mut runs {
+        for w in dedupe_files(spec) {
+            eprintln!("wip: warning: {w}");
+        }
+    }
     let hammer = analysis_hammer(a.c2)?;
     let cfg = AnalysisConfig {
         norm: a.norm,
