@@ -164,7 +164,9 @@ mod tests {
     fn stale_means_the_writer_is_gone() {
         let dir = tempfile::tempdir().unwrap();
         let target = dir.path().join("summary.json");
-        let live = dir.path().join(format!(".summary.json.tmp-{}", std::process::id()));
+        let live = dir
+            .path()
+            .join(format!(".summary.json.tmp-{}", std::process::id()));
         let dead = dir.path().join(".summary.json.tmp-4294967294");
         let other = dir.path().join(".summary.json.tmp-notapid");
         for p in [&live, &dead, &other] {
