@@ -197,7 +197,10 @@ pub(super) fn run(
     let po_scatter = args.po_scatter_psi.unwrap_or(po_default);
     let tc_scatter = args.t_close_scatter_ms.unwrap_or(tc_default);
     let abnormal = args.abnormal.unwrap_or(abn_default);
+    // The default as (start, width) exactly: 0.45 - 0.15 is not 0.30 in binary, and the
+    // committed logs were drawn with 0.30.
     let (area_lo, area_hi) = args.degraded_area.unwrap_or((0.15, 0.45));
+    let area_span = args.degraded_area.map_or(0.30, |(lo, hi)| hi - lo);
     if !(po_scatter.is_finite() && po_scatter >= 0.0 && tc_scatter.is_finite() && tc_scatter >= 0.0)
     {
         bail!("scatter must be finite and >= 0");
@@ -227,7 +230,7 @@ pub(super) fn run(
             ..nominal
         };
         if rng.uniform() <= abnormal {
-            c.area_scale = area_lo + (area_hi - area_lo) * rng.uniform();
+            c.area_scale = area_lo + area_span * rng.uniform();
             c.t_open_frac = 0.95;
             c.t_close_s *= 1.0 + 0.5 * rng.uniform();
             c.abnormal = true;
