@@ -18,14 +18,13 @@ import shutil
 import subprocess
 import sys
 import tempfile
-import traceback
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import xmlschema
+from harness import WIP, run
 
 ROOT = Path(__file__).resolve().parents[2]
-WIP = sys.argv[1] if len(sys.argv) > 1 else "target/debug/wip"
 CLEAN = Path(sys.argv[2]) if len(sys.argv) > 2 else None
 SCHEMA = xmlschema.XMLSchema(ROOT / "crates/wip-cli/tests/data/junit.xsd")
 GOLDEN = ROOT / "testdata/golden"
@@ -116,19 +115,9 @@ def main():
         test_one_failure_per_field_beyond_tolerance,
         test_schema_rejects_what_it_should,
     ]
-    passed = failed = 0
-    for t in tests:
-        try:
-            t()
-            passed += 1
-            print(f"ok   {t.__name__}")
-        except Exception:
-            failed += 1
-            print(f"FAIL {t.__name__}")
-            traceback.print_exc()
+    code = run("junit", tests)
     shutil.rmtree(TMP, ignore_errors=True)
-    print(f"junit: {passed} passed, {failed} failed")
-    return 1 if failed else 0
+    return code
 
 
 if __name__ == "__main__":

@@ -13,25 +13,18 @@ Usage: lvm_interop.py [PATH_TO_WIP_BINARY] (default target/debug/wip).
 Prints `lvm: N passed, N failed` and exits 1 on a failure.
 """
 import math
-import subprocess
 import sys
 import tempfile
-import traceback
 from pathlib import Path
 
 import lvm_read
 import numpy as np
+from harness import run, wip
 
-WIP = sys.argv[1] if len(sys.argv) > 1 else "target/debug/wip"
 ROOT = Path(__file__).resolve().parents[2]
 TMP = Path(tempfile.mkdtemp(prefix="wip-lvm-interop-"))
 
 
-def wip(*args):
-    r = subprocess.run([WIP, *map(str, args)], capture_output=True, text=True)
-    if r.returncode != 0:
-        raise AssertionError(f"wip {' '.join(map(str, args))} failed ({r.returncode}): {r.stderr}")
-    return r
 
 
 def read_csv(path):
@@ -160,18 +153,7 @@ def test_lc50k_no_x_column_decimal_commas_three_segments():
 
 def main():
     tests = [test_rock1k_one_x_column_two_segments, test_lc50k_no_x_column_decimal_commas_three_segments]
-    passed = failed = 0
-    for t in tests:
-        try:
-            t()
-            passed += 1
-            print(f"ok   {t.__name__}")
-        except Exception:
-            failed += 1
-            print(f"FAIL {t.__name__}")
-            traceback.print_exc()
-    print(f"lvm: {passed} passed, {failed} failed")
-    return 1 if failed else 0
+    return run("lvm", tests)
 
 
 if __name__ == "__main__":

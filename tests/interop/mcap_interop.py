@@ -12,16 +12,14 @@ Usage: mcap_interop.py PATH_TO_WIP_BINARY. Prints `interop: N passed, N failed`.
 import io
 import json
 import math
-import subprocess
 import sys
 import tempfile
-import traceback
 from pathlib import Path
 
 from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
+from harness import run, wip
 
-WIP = sys.argv[1] if len(sys.argv) > 1 else "target/debug/wip"
 TMP = Path(tempfile.mkdtemp(prefix="wip-interop-"))
 SCHEMA = {
     "title": "wip.SampleBlock",
@@ -35,11 +33,6 @@ SCHEMA = {
 }
 
 
-def wip(*args):
-    r = subprocess.run([WIP, *map(str, args)], capture_output=True, text=True)
-    if r.returncode != 0:
-        raise AssertionError(f"wip {' '.join(map(str, args))} failed ({r.returncode}): {r.stderr}")
-    return r
 
 
 def read_csv(path):
@@ -162,18 +155,7 @@ def test_python_detects_flipped_byte():
 
 def main():
     tests = [test_python_written_reads_like_csv_and_wip_mcap, test_python_reads_wip_mcap_with_crcs, test_python_detects_flipped_byte]
-    passed = failed = 0
-    for t in tests:
-        try:
-            t()
-            passed += 1
-            print(f"ok   {t.__name__}")
-        except Exception:
-            failed += 1
-            print(f"FAIL {t.__name__}")
-            traceback.print_exc()
-    print(f"interop: {passed} passed, {failed} failed")
-    return 1 if failed else 0
+    return run("interop", tests)
 
 
 if __name__ == "__main__":

@@ -16,13 +16,12 @@ import math
 import subprocess
 import sys
 import tempfile
-import traceback
 from pathlib import Path
 
 import pandas
 import polars
+from harness import WIP, run
 
-WIP = sys.argv[1] if len(sys.argv) > 1 else "target/debug/wip"
 OUT = Path(tempfile.mkdtemp(prefix="wip-tables-"))
 COLUMNS = [
     "run_id", "file", "strike", "t0_s", "t_se_s", "pv_t0_psig", "t_pkh_s", "ph_peak_psig",
@@ -106,18 +105,7 @@ def main():
         test_python_csv, test_polars_read_csv_defaults, test_pandas_read_csv_defaults,
         test_parquet_rows_and_provenance, test_summaries,
     ]
-    passed = failed = 0
-    for t in tests:
-        try:
-            t()
-            passed += 1
-            print(f"ok   {t.__name__}")
-        except Exception:
-            failed += 1
-            print(f"FAIL {t.__name__}")
-            traceback.print_exc()
-    print(f"tables: {passed} passed, {failed} failed")
-    return 1 if failed else 0
+    return run("tables", tests)
 
 
 if __name__ == "__main__":

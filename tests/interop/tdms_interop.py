@@ -19,16 +19,14 @@ Prints `tdms: N passed, N failed` and exits 1 on a failure.
 """
 import math
 import struct
-import subprocess
 import sys
 import tempfile
-import traceback
 from pathlib import Path
 
 import numpy as np
 from nptdms import ChannelObject, GroupObject, RootObject, TdmsFile, TdmsWriter
+from harness import run, wip
 
-WIP = sys.argv[1] if len(sys.argv) > 1 else "target/debug/wip"
 ROOT = Path(__file__).resolve().parents[2]
 TMP = Path(tempfile.mkdtemp(prefix="wip-tdms-interop-"))
 LOGS = ["rock1k", "lc50k"]
@@ -37,11 +35,6 @@ START = np.datetime64("2026-12-15T10:00:00.000000", "us")
 A, B = 0.004, 60.0
 
 
-def wip(*args):
-    r = subprocess.run([WIP, *map(str, args)], capture_output=True, text=True)
-    if r.returncode != 0:
-        raise AssertionError(f"wip {' '.join(map(str, args))} failed ({r.returncode}): {r.stderr}")
-    return r
 
 
 def read_csv(path):
@@ -280,18 +273,7 @@ def test_interleaved_incremental(log):
 
 def main():
     tests = [(t, log) for log in LOGS for t in (test_float64, test_int16, test_interleaved_incremental)]
-    passed = failed = 0
-    for t, log in tests:
-        try:
-            t(log)
-            passed += 1
-            print(f"ok   {t.__name__}[{log}]")
-        except Exception:
-            failed += 1
-            print(f"FAIL {t.__name__}[{log}]")
-            traceback.print_exc()
-    print(f"tdms: {passed} passed, {failed} failed")
-    return 1 if failed else 0
+    return run("tdms", tests)
 
 
 if __name__ == "__main__":

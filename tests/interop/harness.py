@@ -1,0 +1,37 @@
+"""What the interop scripts share: the `wip` binary under test and the test runner.
+
+Each script is run as `python3 tests/interop/NAME.py PATH_TO_WIP_BINARY` and prints one
+`NAME: N passed, N failed` line; it exits 1 if any test failed.
+"""
+import subprocess
+import sys
+import traceback
+
+WIP = sys.argv[1] if len(sys.argv) > 1 else "target/debug/wip"
+
+
+def wip(*args):
+    """Run `wip ARGS`; a non-zero exit is an AssertionError carrying its stderr."""
+    r = subprocess.run([WIP, *map(str, args)], capture_output=True, text=True)
+    if r.returncode != 0:
+        raise AssertionError(f"wip {' '.join(map(str, args))} failed ({r.returncode}): {r.stderr}")
+    return r
+
+
+def run(name, tests):
+    """Run `tests` (callables, or (callable, argument) pairs), print each outcome and the
+    summary line; return the exit code."""
+    passed = failed = 0
+    for t in tests:
+        fn, arg = t if isinstance(t, tuple) else (t, None)
+        label = fn.__name__ if arg is None else f"{fn.__name__}[{arg}]"
+        try:
+            fn() if arg is None else fn(arg)
+            passed += 1
+            print(f"ok   {label}")
+        except Exception:
+            failed += 1
+            print(f"FAIL {label}")
+            traceback.print_exc()
+    print(f"{name}: {passed} passed, {failed} failed")
+    return 1 if failed else 0
