@@ -230,3 +230,20 @@ fn global_normalisation_is_a_usage_error() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("use --norm window:DUR"));
 }
+
+/// A LabVIEW file is recognised as for `wip analyze` and refused live, not read as CSV.
+#[test]
+fn tdms_and_lvm_are_not_followed() {
+    for (file, format) in [
+        ("fuzz/corpus/tdms/rock_segments.tdms", "TDMS"),
+        ("fuzz/corpus/lvm/rock.lvm", "LVM"),
+    ] {
+        let o = wip().args(["watch", "--idle", "1", file]).output().unwrap();
+        assert_eq!(o.status.code(), Some(1), "{file}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            err.contains(&format!("a {format} file cannot be followed live")),
+            "{file}: {err}"
+        );
+    }
+}

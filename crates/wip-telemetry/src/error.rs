@@ -161,6 +161,8 @@ pub enum ErrorKind {
     BadTimestamp { topic: String, sequence: u32 },
     #[error("no messages")]
     NoMessages,
+    #[error("a {format} file cannot be followed live: analyse it when it is complete, or log CSV or MCAP")]
+    NotFollowable { format: &'static str },
     #[error("channel `{topic}` message {sequence}: sample period {period_ns} ns is outside 1000 ns to 100000000 ns (1 MHz to 10 Hz)")]
     PeriodOutOfRange {
         topic: String,

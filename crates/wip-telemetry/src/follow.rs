@@ -3,7 +3,8 @@
 //! waits (a half-written last line or MCAP record is waited for, not reported as an error) until
 //! the file grows, the stop flag is set (Ctrl-C), or it has not grown for `idle`. Standard input
 //! ends at its end of file. The format (CSV or MCAP) is recognised from the first bytes, which
-//! are then read again, so nothing is lost on a pipe.
+//! are then read again, so nothing is lost on a pipe; a TDMS or LVM file is refused (its
+//! readers need the finished file).
 
 use std::fs::File;
 use std::io::{Cursor, Read};
@@ -13,8 +14,9 @@ use std::time::{Duration, Instant};
 
 use crate::block::BlockSource;
 use crate::csv::CsvSource;
-use crate::error::{Result, TelemetryError};
+use crate::error::{ErrorKind, Position, Result, TelemetryError};
 use crate::mcap::McapSource;
+use crate::Format;
 
 /// How a live source ends.
 #[derive(Debug, Clone, Copy)]
@@ -92,11 +94,12 @@ pub fn open(source: &str, follow: Follow) -> Result<Box<dyn BlockSource>> {
             }),
         )
     };
-    // The first bytes tell the format; they are handed back in front of the rest.
-    let mut magic = Vec::with_capacity(8);
-    while magic.len() < 8 {
-        let mut b = [0u8; 8];
-        let want = 8 - magic.len();
+    // The first bytes tell the format (`Format::of_head`, as for a finished file); they are
+    // handed back in front of the rest.
+    let mut magic = Vec::with_capacity(32);
+    while magic.len() < 32 {
+        let mut b = [0u8; 32];
+        let want = 32 - magic.len();
         let n = reader
             .read(&mut b[..want])
             .map_err(|e| TelemetryError::io(&name, "read failed", e))?;
@@ -105,11 +108,23 @@ pub fn open(source: &str, follow: Follow) -> Result<Box<dyn BlockSource>> {
         }
         magic.extend_from_slice(&b[..n]);
     }
-    let is_mcap = magic.as_slice() == ::mcap::MAGIC;
+    let format = Format::of_head(&magic, &name);
     let reader: Box<dyn Read + Send> = Box::new(Cursor::new(magic).chain(reader));
-    Ok(if is_mcap {
-        Box::new(McapSource::from_reader(reader, &name)?)
-    } else {
-        Box::new(CsvSource::from_reader(reader, &name, (None, None))?)
+    Ok(match format {
+        Format::Mcap => Box::new(McapSource::from_reader(reader, &name)?),
+        Format::Csv => Box::new(CsvSource::from_reader(reader, &name, (None, None))?),
+        Format::Tdms | Format::Lvm => {
+            return Err(TelemetryError::new(
+                &name,
+                Position::File,
+                ErrorKind::NotFollowable {
+                    format: if format == Format::Tdms {
+                        "TDMS"
+                    } else {
+                        "LVM"
+                    },
+                },
+            ))
+        }
     })
 }

@@ -78,13 +78,18 @@ impl Format {
                 Err(e) => return Err(TelemetryError::io(path, "cannot read", e)),
             }
         }
-        let head = &head[..n];
+        Ok(Self::of_head(&head[..n], path))
+    }
+
+    /// The format of a file that starts with `head` (its first 32 bytes or all of a shorter
+    /// file), by the rules of [`Format::sniff`].
+    pub fn of_head(head: &[u8], path: &Path) -> Self {
         let text = head.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(head);
         let ext = path
             .extension()
             .and_then(|e| e.to_str())
             .map(str::to_ascii_lowercase);
-        Ok(if head.len() >= 8 && head[..8] == *::mcap::MAGIC {
+        if head.len() >= 8 && head[..8] == *::mcap::MAGIC {
             Format::Mcap
         } else if head.starts_with(b"TDSm") || head.starts_with(b"TDSh") {
             Format::Tdms
@@ -96,7 +101,7 @@ impl Format {
                 Some("lvm") => Format::Lvm,
                 _ => Format::Csv,
             }
-        })
+        }
     }
 
     /// The format a new file gets from its extension (CSV or MCAP: TDMS and LVM are read only).
