@@ -60,7 +60,7 @@ pub fn write_outputs(dir: &Path, runs: &[Run], provenance: &serde_json::Value) -
     )?);
     staged.push(write_text(
         &dir.join("summary.csv"),
-        &summary::csv(&summaries),
+        &summary::csv(&summaries)?,
     )?);
     staged.push(write_text(
         &dir.join("summary.md"),

@@ -3,6 +3,7 @@
 //! as columns). The numbers are `wip_analyze::run::RunSummary`'s fields, in its order.
 
 use wip_analyze::run::{RunSummary, Value};
+use wip_telemetry::table::{Cell, CsvTableWriter};
 
 /// A number for people: 4 significant digits, scientific below 1e-3.
 pub fn human(x: f64) -> String {
@@ -54,36 +55,27 @@ pub fn markdown(runs: &[RunSummary]) -> String {
     out
 }
 
-fn csv_field(t: &str) -> String {
-    if t.contains([',', '"', '\n', '\r']) {
-        format!("\"{}\"", t.replace('"', "\"\""))
-    } else {
-        t.to_string()
-    }
-}
-
-/// `summary.csv`: a header of the field names, then one row per run.
-pub fn csv(runs: &[RunSummary]) -> String {
+/// `summary.csv`: a header of the field names, then one row per run, written by the same CSV
+/// table writer as the strike table (floats bit-exact, text quoted where needed).
+pub fn csv(runs: &[RunSummary]) -> anyhow::Result<String> {
     if runs.is_empty() {
-        return String::new();
+        return Ok(String::new());
     }
-    let mut text = RunSummary::FIELDS.join(",");
-    text.push('\n');
+    let path = std::path::Path::new("summary.csv");
+    let mut t = CsvTableWriter::new(Vec::new(), RunSummary::FIELDS, path)?;
     for r in runs {
-        let cells: Vec<String> = r
+        let cells: Vec<Cell> = r
             .fields()
             .into_iter()
             .map(|(_, v)| match v {
-                Value::Int(i) => i.to_string(),
-                Value::Num(Some(x)) => format!("{x:?}"),
-                Value::Text(Some(t)) => csv_field(&t),
-                Value::Num(None) | Value::Text(None) => String::new(),
+                Value::Int(i) => Cell::I(i as i64),
+                Value::Num(x) => Cell::OptF(x),
+                Value::Text(t) => Cell::OptS(t),
             })
             .collect();
-        text.push_str(&cells.join(","));
-        text.push('\n');
+        t.write_row(&cells)?;
     }
-    text
+    Ok(String::from_utf8(t.into_inner()?)?)
 }
 
 /// One run as a JSON object, keys in alphabetical order; a missing or non-finite number is
@@ -122,7 +114,5 @@ mod tests {
         assert_eq!(human(13700.0), "13700");
         assert_eq!(human(2.3e-4), "2.300e-4");
         assert_eq!(md_cell("a|b\nc"), "a\\|b c");
-        assert_eq!(csv_field("a,b"), "\"a,b\"");
-        assert_eq!(csv_field("say \"hi\""), "\"say \"\"hi\"\"\"");
     }
 }
