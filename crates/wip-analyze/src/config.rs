@@ -62,6 +62,26 @@ pub enum Classification {
     Physics,
 }
 
+/// How the hammer's motion, hence `t_hp`, `y0` and `E_p`, is reconstructed from `p_h`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Kinematics {
+    /// The paper's `alg:y0_iterative`: each strike from rest at the `y0` that brings the hammer
+    /// to `L_max` at the `t_hp` of [`ThpMethod`]; [`Classification`] decides normal or abnormal.
+    Shooting,
+    /// Our method, beside the paper's ([`crate::track`]): the hammer tracked with the stroke's
+    /// walls from rest `look_back_s` before `t0`, driven by the measured `p_h`. A strike is
+    /// normal when the tracked hammer reaches the bit inside its window; `t_hp` is that impact,
+    /// `E_p` its `M_h v^2 / 2`, `y0` the tracked position at `t0` and `L_int = L_max - y0`. A strike
+    /// whose hammer does not reach the bit is abnormal and bounded as in the paper. With it,
+    /// [`ThpMethod`] and [`Classification`] are not used.
+    Tracking { look_back_s: f64 },
+}
+
+impl Kinematics {
+    /// Tracking from 1 s before `t0` (longer changes nothing on the generated rock logs).
+    pub const TRACKING: Kinematics = Kinematics::Tracking { look_back_s: 1.0 };
+}
+
 /// Analysis settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AnalysisConfig {
@@ -101,6 +121,8 @@ pub struct AnalysisConfig {
     pub t_hp_method: ThpMethod,
     /// Normal or abnormal (default [`Classification::Paper`]).
     pub classification: Classification,
+    /// The hammer's motion (default [`Kinematics::Shooting`], the paper's).
+    pub kinematics: Kinematics,
 }
 
 impl Default for AnalysisConfig {
@@ -119,11 +141,24 @@ impl Default for AnalysisConfig {
             overlap: Overlap::Drop,
             t_hp_method: ThpMethod::Derivative,
             classification: Classification::Paper,
+            kinematics: Kinematics::Shooting,
         }
     }
 }
 
 impl AnalysisConfig {
+    /// The paper's detection thresholds with our reconstruction for logs at the rock-test rate
+    /// (1 kHz) with degraded-valve strikes: strikes in quick succession split
+    /// ([`Overlap::Split`]) and the hammer tracked ([`Kinematics::TRACKING`]). Measured against the
+    /// model's truth in `docs/fidelity.md`.
+    pub fn tracking() -> Self {
+        Self {
+            overlap: Overlap::Split,
+            kinematics: Kinematics::TRACKING,
+            ..Self::default()
+        }
+    }
+
     /// The paper's thresholds with the rules for logs at the rock-test rate (1 kHz) with
     /// degraded-valve strikes: strikes in quick succession split ([`Overlap::Split`]), `t_hp` by
     /// the fit below 10 kHz ([`ThpMethod::Auto`]), classification on the physics

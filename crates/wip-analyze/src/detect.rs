@@ -45,7 +45,7 @@
 use std::collections::VecDeque;
 use std::ops::Range;
 
-use crate::config::{AnalysisConfig, Norm, Overlap};
+use crate::config::{AnalysisConfig, Kinematics, Norm, Overlap};
 use crate::deriv::{df5, Boundary};
 use crate::filter::{part_margin, window_len, zero_phase_mean_part};
 use crate::peaks::{find_peaks, Peak, PeakOptions};
@@ -357,7 +357,20 @@ impl Detector {
     /// Samples a part needs before the first `p_h` peak it owns: the `tthr` searches twice, the
     /// prominence window, the cut-end margin, and the 10 ms load-cell tare.
     pub fn look_back(&self) -> usize {
-        2 * self.max_gap + self.half_window.unwrap_or(0) + self.margin() + self.tare_len() + 2
+        2 * self.max_gap
+            + self.half_window.unwrap_or(0)
+            + self.margin()
+            + self.tare_len().max(self.track_len())
+            + 2
+    }
+
+    /// Samples before `t0` from which the hammer is tracked ([`Kinematics::Tracking`]), 0 for
+    /// the shooting.
+    pub fn track_len(&self) -> usize {
+        match self.cfg.kinematics {
+            Kinematics::Shooting => 0,
+            Kinematics::Tracking { look_back_s } => (look_back_s / self.dt_s).ceil() as usize,
+        }
     }
 
     /// Samples a part needs after the last `p_h` peak it owns: the prominence window or the

@@ -70,6 +70,7 @@ pub mod run;
 pub mod shoot;
 pub mod strikes;
 pub mod totals;
+pub mod track;
 
 pub use driver::analyze_file;
 

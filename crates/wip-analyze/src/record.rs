@@ -11,11 +11,14 @@
 //!   from `t0` to `t_se`; a hammer that never gets that far contributes 0 J. Without any normal
 //!   strike in the log, `E|L_int` is undefined (`None`).
 
-use crate::config::{AnalysisConfig, Classification, Norm, ThpMethod, THP_FIT_BELOW_HZ};
+use crate::config::{
+    AnalysisConfig, Classification, Kinematics, Norm, ThpMethod, THP_FIT_BELOW_HZ,
+};
 use crate::detect::{AcceptState, Candidate, Detector, Part, Scales};
 use crate::events::{kink_fit, strike_events};
 use crate::loadcell::{load_cell_strike, tare_n, F_THR};
 use crate::shoot::{energy_at_travel, shoot, Hammer};
+use crate::track::track;
 use crate::AnalyzeError;
 
 /// Pascal per psi.
@@ -52,16 +55,19 @@ pub enum AbnormalReason {
     NotConverged,
     NegativeY0,
     TravelBeyondLmax,
+    /// [`Kinematics::Tracking`]: the tracked hammer does not reach the bit in the window.
+    NoTrackedImpact,
 }
 
 impl AbnormalReason {
-    pub const ALL: [AbnormalReason; 6] = [
+    pub const ALL: [AbnormalReason; 7] = [
         AbnormalReason::NoImpactPeak,
         AbnormalReason::EventsOutOfOrder,
         AbnormalReason::UnusablePressure,
         AbnormalReason::NotConverged,
         AbnormalReason::NegativeY0,
         AbnormalReason::TravelBeyondLmax,
+        AbnormalReason::NoTrackedImpact,
     ];
 
     /// As written in the strike table's `reason` column.
@@ -75,6 +81,7 @@ impl AbnormalReason {
             AbnormalReason::NotConverged => "shooting did not converge",
             AbnormalReason::NegativeY0 => "shooting gives y0 < 0",
             AbnormalReason::TravelBeyondLmax => "shooting gives L_int > L_max",
+            AbnormalReason::NoTrackedImpact => "the tracked hammer does not reach the bit",
         }
     }
 
@@ -231,10 +238,35 @@ fn analyse_one(
             rec.e_lc_j = Some(s.e_lc_j);
         }
     }
-    rec.reason = match ev.t_hp {
-        None => Some(AbnormalReason::NoImpactPeak),
-        Some(t_hp) if !ok_order(t_hp) => Some(AbnormalReason::EventsOutOfOrder),
-        Some(t_hp) => match shoot(hammer, &ph_pa, dt_s, t_hp * dt_s) {
+    rec.reason = match (cfg.kinematics, ev.t_hp) {
+        (Kinematics::Tracking { .. }, _) => {
+            // From the look-back, or from the last sample the tracking cannot use.
+            let lb = a.saturating_sub(det.track_len());
+            debug_assert!(
+                part.at_start || a >= det.track_len(),
+                "part too short for tracking"
+            );
+            let start = ph[lb..a]
+                .iter()
+                .rposition(|v| !(v * PA_PER_PSI).is_finite())
+                .map_or(lb, |i| lb + i + 1);
+            let history: Vec<f64> = ph[start..=b].iter().map(|p| p * PA_PER_PSI).collect();
+            let tr = track(hammer, &history, dt_s, a - start);
+            match tr.impact {
+                None => Some(AbnormalReason::NoTrackedImpact),
+                Some(imp) => {
+                    rec.class = Class::Normal;
+                    rec.t_hp_s = Some(imp.t_s);
+                    (rec.y0_m, rec.l_int_m, rec.e_p_j) =
+                        (Some(tr.y0_m), Some(hammer.l_max_m - tr.y0_m), Some(imp.e_j));
+                    (rec.e_lint_j, rec.e_lmax_j) = (Some(imp.e_j), Some(imp.e_j));
+                    None
+                }
+            }
+        }
+        (_, None) => Some(AbnormalReason::NoImpactPeak),
+        (_, Some(t_hp)) if !ok_order(t_hp) => Some(AbnormalReason::EventsOutOfOrder),
+        (_, Some(t_hp)) => match shoot(hammer, &ph_pa, dt_s, t_hp * dt_s) {
             Err(_) => Some(AbnormalReason::UnusablePressure),
             Ok(s) if !s.converged => Some(AbnormalReason::NotConverged),
             Ok(s) if s.y0_m < 0.0 => Some(AbnormalReason::NegativeY0),

@@ -10,7 +10,7 @@ use wip_analyze::config::{AnalysisConfig, Norm};
 use wip_analyze::detect::{detect_strikes, Detector, Part};
 use wip_analyze::driver::{Driver, Exec};
 use wip_analyze::record::{
-    analyze_log, fill_lint_bounds, mean_l_int_m, ScaleScan, StrikeRecord, Strikes, Totals,
+    analyze_log, fill_lint_bounds, mean_l_int_m, Class, ScaleScan, StrikeRecord, Strikes, Totals,
 };
 use wip_analyze::shoot::Hammer;
 use wip_model::{LcCase, Preset};
@@ -85,7 +85,11 @@ fn stream(log: &Log, cfg: &AnalysisConfig, sizes: &[usize]) -> (Vec<StrikeRecord
         i = j;
     }
     let (recs, totals) = finish(st.finish().unwrap());
-    if sizes.iter().all(|&s| s < log.pv.len() / 4) {
+    // Early emission needs a log of several pieces (the tracking's look-back makes them longer
+    // than the 50 kHz test log).
+    let det = Detector::new(log.dt, cfg).unwrap();
+    let pieces = log.pv.len() / (2 * (det.look_back() + det.look_ahead())).max(4096);
+    if sizes.iter().all(|&s| s < log.pv.len() / 4) && pieces >= 4 {
         assert!(
             2 * early.len() > recs.len(),
             "strikes are emitted as they finish"
@@ -101,7 +105,6 @@ fn stream(log: &Log, cfg: &AnalysisConfig, sizes: &[usize]) -> (Vec<StrikeRecord
     // Bounded state: look-back, look-ahead and a piece of twice both (at least 4096 samples),
     // plus the largest block (independent of the log's length).
     let largest = (*sizes.iter().max().unwrap()).min(log.pv.len());
-    let det = Detector::new(log.dt, cfg).unwrap();
     let overlap = det.look_back() + det.look_ahead();
     assert!(
         max_buffered <= overlap + (2 * overlap).max(4096) + largest,
@@ -183,6 +186,18 @@ fn stream_equals_whole_array_lc50k_with_load_cell() {
     check_all_sizes("lc50k", true, &AnalysisConfig::default());
 }
 
+/// Tracking reaches a second before each strike: pieces and pools that start inside that
+/// look-back must give the same records as the whole array.
+#[test]
+fn stream_equals_whole_array_with_tracking() {
+    let cfg = AnalysisConfig::tracking();
+    check_all_sizes("rock1k", false, &cfg);
+    check_all_sizes("lc50k", true, &cfg);
+    let l = log("rock1k", false);
+    let (recs, _) = analyze_log(&l.pv, &l.ph, None, l.dt, 0.0, &hammer(), &cfg).unwrap();
+    assert!(recs.iter().filter(|r| r.class == Class::Normal).count() * 10 >= recs.len() * 9);
+}
+
 #[test]
 fn stream_equals_whole_array_trailing_norm() {
     let cfg = AnalysisConfig {
@@ -232,11 +247,33 @@ proptest! {
 /// been pushed. The lag is counted in samples pushed, so it does not depend on the machine.
 #[test]
 fn live_driver_equals_whole_array_and_emits_as_soon_as_it_can() {
-    let cfg = AnalysisConfig {
-        norm: Norm::Trailing { window_s: 30.0 },
-        ..Default::default()
-    };
-    for (name, with_lc) in [("rock1k", false), ("lc50k", true)] {
+    let trailing = Norm::Trailing { window_s: 30.0 };
+    for (name, with_lc, cfg) in [
+        (
+            "rock1k",
+            false,
+            AnalysisConfig {
+                norm: trailing,
+                ..Default::default()
+            },
+        ),
+        (
+            "lc50k",
+            true,
+            AnalysisConfig {
+                norm: trailing,
+                ..Default::default()
+            },
+        ),
+        (
+            "rock1k",
+            false,
+            AnalysisConfig {
+                norm: trailing,
+                ..AnalysisConfig::tracking()
+            },
+        ),
+    ] {
         let l = log(name, with_lc);
         let whole = analyze_log(&l.pv, &l.ph, l.lc.as_deref(), l.dt, 0.0, &hammer(), &cfg).unwrap();
         let mut d = Driver::new(l.dt, &cfg, &hammer(), with_lc, Exec::Live, None).unwrap();

@@ -1,0 +1,348 @@
+//! Hammer tracking: the hammer's motion reconstructed from the measured hammer pressure over the
+//! strike and the time before it, with the stroke's two walls (our method, beside the paper's
+//! per-strike shooting of [`crate::shoot`]).
+//!
+//! The paper's `alg:y0_iterative` starts every strike from rest at an unknown `y0` and finds
+//! `y0` from the impact time `t_hp` read off the `p_h` trace. Both assumptions fail for a strike
+//! that follows a partial (degraded) opening within a fraction of a second: the hammer has not
+//! returned and may still be moving, and its short travel ends at or before the `p_h` peak, where
+//! `eq:t_hfind` cannot see it (at 1 kHz the kink is a sample or two from the peak). Tracking needs
+//! neither: it integrates `eq:HammerFBDImplemented` driven by the measured `p_h`, as the shooting
+//! does, but continuously, through the return between strikes, with the walls at both ends of the
+//! stroke:
+//!
+//! * free flight, `0 < y < L_max`: `M_h y'' = p_h,gauge A_h + F_sh - c_2 y' - k y` (the shooting's
+//!   equation, `p_e = p_atm`), by classical Runge–Kutta with steps of at most 1 ms, the input
+//!   linear between samples;
+//! * at the top (`y = 0`) or the bit (`y = L_max`) the hammer rests while the net force presses
+//!   it into the wall, and leaves it where that force changes sign (found exactly: it is linear
+//!   between samples). Reaching the bit is an impact of energy `M_h v^2 / 2` (the paper's `E_p`)
+//!   and ends the motion there: the model's walls (`F_BC`, `k_w` 1e6 N/m, `c_w` 1000 N s/m) are
+//!   over-damped for the hammer's mass (damping ratio 1.3), so an impact does not rebound.
+//!
+//! A track starts at rest against the top wall a fixed look-back before the strike (1 s by
+//! default, [`crate::config::Kinematics::Tracking`]). The hammer is damped (`c_2`, the walls), and
+//! every impact sets its state to rest at the bit, so the start is forgotten well within that: on
+//! the generated rock logs a look-back of 1 s and of 2 s give the same energies to the printed
+//! digit. Because a strike's result depends only on the samples from its look-back to its window's
+//! end, every execution path (whole log, pieces, live) computes it identically.
+
+use crate::shoot::Hammer;
+
+/// Where the hammer is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Wall {
+    Top,
+    Free,
+    Bit,
+}
+
+/// The first impact at the bit at or after the strike's `t0`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Impact {
+    /// After `t0`, s.
+    pub t_s: f64,
+    pub v_mps: f64,
+    /// `M_h v^2 / 2`.
+    pub e_j: f64,
+}
+
+/// The tracked hammer at a strike.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tracked {
+    /// Position and speed at `t0`.
+    pub y0_m: f64,
+    pub v0_mps: f64,
+    pub impact: Option<Impact>,
+}
+
+/// One interval of the input: `p(tau) = p0 + slope tau` for `tau` in `[0, dt]`, gauge Pa.
+#[derive(Clone, Copy)]
+struct Input {
+    p0_pa: f64,
+    slope_pa_s: f64,
+}
+
+impl Input {
+    fn at(&self, tau_s: f64) -> f64 {
+        self.p0_pa + self.slope_pa_s * tau_s
+    }
+}
+
+impl Hammer {
+    fn accel(&self, p_pa: f64, y_m: f64, v_mps: f64) -> f64 {
+        (p_pa * self.a_h_m2 + self.f_sh_n - self.c2_kg_s * v_mps - self.k_n_m * y_m) / self.m_h_kg
+    }
+
+    /// Net force on a hammer at rest at `y_m` (positive towards the bit).
+    fn rest_force(&self, p_pa: f64, y_m: f64) -> f64 {
+        p_pa * self.a_h_m2 + self.f_sh_n - self.k_n_m * y_m
+    }
+
+    /// One classical Runge–Kutta step of free flight from `(y, v)` at `tau` over `h`.
+    fn rk4(&self, u: Input, tau_s: f64, y: f64, v: f64, h: f64) -> (f64, f64) {
+        let a = |t: f64, y: f64, v: f64| self.accel(u.at(t), y, v);
+        let (k1y, k1v) = (v, a(tau_s, y, v));
+        let (k2y, k2v) = (
+            v + 0.5 * h * k1v,
+            a(tau_s + 0.5 * h, y + 0.5 * h * k1y, v + 0.5 * h * k1v),
+        );
+        let (k3y, k3v) = (
+            v + 0.5 * h * k2v,
+            a(tau_s + 0.5 * h, y + 0.5 * h * k2y, v + 0.5 * h * k2v),
+        );
+        let (k4y, k4v) = (v + h * k3v, a(tau_s + h, y + h * k3y, v + h * k3v));
+        (
+            y + h / 6.0 * (k1y + 2.0 * k2y + 2.0 * k3y + k4y),
+            v + h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v),
+        )
+    }
+}
+
+/// The tracking state through one log window.
+struct Tracker<'a> {
+    hammer: &'a Hammer,
+    wall: Wall,
+    y_m: f64,
+    v_mps: f64,
+    /// Steps per sample interval, so that a step is at most 1 ms.
+    steps: usize,
+}
+
+/// What happened in an interval.
+enum Event {
+    None,
+    /// Reached the bit `tau_s` into the interval at `v_mps`.
+    Impact {
+        tau_s: f64,
+        v_mps: f64,
+    },
+}
+
+impl<'a> Tracker<'a> {
+    fn at_rest(hammer: &'a Hammer, dt_s: f64, p0_pa: f64) -> Self {
+        let free = hammer.rest_force(p0_pa, 0.0) > 0.0;
+        Self {
+            hammer,
+            wall: if free { Wall::Free } else { Wall::Top },
+            y_m: 0.0,
+            v_mps: 0.0,
+            steps: (dt_s / 1e-3).ceil().max(1.0) as usize,
+        }
+    }
+
+    /// Advance over one interval of length `dt_s`.
+    fn advance(&mut self, u: Input, dt_s: f64) -> Event {
+        let h = self.hammer;
+        let mut tau = 0.0;
+        let mut event = Event::None;
+        // At most a few regime changes per interval (rest, flight, rest); each pass either ends
+        // the interval or changes the regime, and a hammer that has just left a wall cannot
+        // reach it again before flying.
+        for _ in 0..4 {
+            if tau >= dt_s {
+                break;
+            }
+            match self.wall {
+                Wall::Top | Wall::Bit => {
+                    let y = if self.wall == Wall::Top {
+                        0.0
+                    } else {
+                        h.l_max_m
+                    };
+                    let sign = if self.wall == Wall::Top { 1.0 } else { -1.0 };
+                    // Leaves where the net force, linear in time, turns away from the wall.
+                    let f_now = sign * h.rest_force(u.at(tau), y);
+                    let f_end = sign * h.rest_force(u.at(dt_s), y);
+                    if f_now > 0.0 {
+                        self.wall = Wall::Free;
+                    } else if f_end > 0.0 {
+                        tau += (dt_s - tau) * (-f_now / (f_end - f_now));
+                        self.wall = Wall::Free;
+                    } else {
+                        tau = dt_s;
+                    }
+                    self.y_m = y;
+                    self.v_mps = 0.0;
+                }
+                Wall::Free => {
+                    let n = self.steps;
+                    let step = dt_s / n as f64;
+                    // Steps on the interval's fixed grid, the first shortened to start at `tau`.
+                    let mut k = ((tau / step).floor() as usize).min(n - 1);
+                    while tau < dt_s && self.wall == Wall::Free {
+                        let end = ((k + 1) as f64 * step).min(dt_s);
+                        let hs = end - tau;
+                        if hs <= 0.0 {
+                            k += 1;
+                            continue;
+                        }
+                        let (y0, v0) = (self.y_m, self.v_mps);
+                        let (y1, v1) = h.rk4(u, tau, y0, v0, hs);
+                        if y1 >= h.l_max_m || y1 <= 0.0 {
+                            let bit = y1 >= h.l_max_m;
+                            let target = if bit { h.l_max_m } else { 0.0 };
+                            let crossed = |s: f64| {
+                                let y = h.rk4(u, tau, y0, v0, s).0;
+                                if bit {
+                                    y >= target
+                                } else {
+                                    y <= target
+                                }
+                            };
+                            let (mut lo, mut hi) = (0.0, hs);
+                            for _ in 0..60 {
+                                let mid = 0.5 * (lo + hi);
+                                if crossed(mid) {
+                                    hi = mid;
+                                } else {
+                                    lo = mid;
+                                }
+                            }
+                            let v_hit = h.rk4(u, tau, y0, v0, hi).1;
+                            tau += hi;
+                            self.y_m = target;
+                            self.v_mps = 0.0;
+                            if bit {
+                                self.wall = Wall::Bit;
+                                if matches!(event, Event::None) && v_hit > 0.0 {
+                                    event = Event::Impact {
+                                        tau_s: tau,
+                                        v_mps: v_hit,
+                                    };
+                                }
+                            } else {
+                                self.wall = Wall::Top;
+                            }
+                        } else {
+                            (self.y_m, self.v_mps) = (y1, v1);
+                            tau = end;
+                            k += 1;
+                        }
+                    }
+                }
+            }
+        }
+        event
+    }
+}
+
+/// Track the hammer over `ph_pa` (gauge Pa, samples `dt_s` apart, all finite) from rest against
+/// the top wall at sample 0: its state at sample `i0` (the strike's `t0`) and its first impact at
+/// the bit at or after `i0`, up to the last sample.
+pub fn track(hammer: &Hammer, ph_pa: &[f64], dt_s: f64, i0: usize) -> Tracked {
+    let mut out = Tracked {
+        y0_m: 0.0,
+        v0_mps: 0.0,
+        impact: None,
+    };
+    let Some(&p0) = ph_pa.first() else {
+        return out;
+    };
+    let mut t = Tracker::at_rest(hammer, dt_s, p0);
+    for (i, w) in ph_pa.windows(2).enumerate() {
+        if i == i0 {
+            (out.y0_m, out.v0_mps) = (t.y_m, t.v_mps);
+        }
+        let u = Input {
+            p0_pa: w[0],
+            slope_pa_s: (w[1] - w[0]) / dt_s,
+        };
+        if let Event::Impact { tau_s, v_mps } = t.advance(u, dt_s) {
+            if i >= i0 {
+                out.impact = Some(Impact {
+                    t_s: (i - i0) as f64 * dt_s + tau_s,
+                    v_mps,
+                    e_j: 0.5 * hammer.m_h_kg * v_mps * v_mps,
+                });
+                return out;
+            }
+        }
+    }
+    if i0 + 1 >= ph_pa.len() {
+        (out.y0_m, out.v0_mps) = (t.y_m, t.v_mps);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn hammer() -> Hammer {
+        Hammer::paper(1.75).unwrap()
+    }
+
+    #[test]
+    fn at_rest_without_pressure() {
+        let h = hammer();
+        let tr = track(&h, &vec![0.0; 2000], 1e-3, 1000);
+        assert_eq!((tr.y0_m, tr.v0_mps, tr.impact), (0.0, 0.0, None));
+    }
+
+    /// A constant pressure step: free flight from rest at the top, `y(t)` of the damped
+    /// oscillator in closed form; the impact where it reaches `L_max`, at its speed there.
+    #[test]
+    fn constant_pressure_impact_matches_closed_form() {
+        let h = hammer();
+        let p = 40.0 * wip_model::PA_PER_PSI;
+        let dt = 1e-3;
+        let ph = vec![p; 200];
+        let tr = track(&h, &ph, dt, 0);
+        let imp = tr
+            .impact
+            .expect("a 40 psig step drives the hammer to the bit");
+        // y'' + 2 z w y' + w^2 y = F/M from rest at 0: under-damped here.
+        let w = (h.k_n_m / h.m_h_kg).sqrt();
+        let z = h.c2_kg_s / (2.0 * (h.k_n_m * h.m_h_kg).sqrt());
+        assert!(z < 1.0);
+        let wd = w * (1.0 - z * z).sqrt();
+        let ys = (p * h.a_h_m2 + h.f_sh_n) / h.k_n_m;
+        let y = |t: f64| {
+            ys * (1.0 - (-z * w * t).exp() * ((wd * t).cos() + z * w / wd * (wd * t).sin()))
+        };
+        let v = |t: f64| ys * (-z * w * t).exp() * (w * w / wd) * (wd * t).sin();
+        let (mut lo, mut hi) = (0.0, 0.2);
+        for _ in 0..100 {
+            let m = 0.5 * (lo + hi);
+            if y(m) >= h.l_max_m {
+                hi = m
+            } else {
+                lo = m
+            }
+        }
+        assert!((imp.t_s - hi).abs() < 1e-9, "{} vs {hi}", imp.t_s);
+        assert!(
+            (imp.v_mps - v(hi)).abs() < 1e-6 * v(hi),
+            "{} vs {}",
+            imp.v_mps,
+            v(hi)
+        );
+        assert!((imp.e_j - 0.5 * h.m_h_kg * v(hi) * v(hi)).abs() < 1e-5);
+    }
+
+    /// Pressed to the bit, then released: the hammer returns to the top and rests there; a
+    /// second pulse gives a second impact, reported from its own `t0`.
+    #[test]
+    fn state_at_t0_and_first_impact_after_it() {
+        let h = hammer();
+        let p = 40.0 * wip_model::PA_PER_PSI;
+        let mut ph = vec![0.0; 3000];
+        ph[100..300].fill(p);
+        ph[2000..2200].fill(p);
+        let tr = track(&h, &ph, 1e-3, 1990);
+        assert_eq!((tr.y0_m, tr.v0_mps), (0.0, 0.0), "back at rest at the top");
+        // The same pulse from the same rest: the same impact, to the last bit.
+        let first = track(&h, &ph[90..], 1e-3, 0).impact.unwrap();
+        let second = tr.impact.unwrap();
+        assert_eq!(second.e_j, first.e_j);
+        assert!(
+            (second.t_s - first.t_s).abs() < 1e-12,
+            "{second:?} {first:?}"
+        );
+        // Still at the bit when the strike starts: no impact.
+        let pressed = track(&h, &ph, 1e-3, 250);
+        assert!(pressed.impact.is_some_and(|i| i.t_s > 1.7), "{pressed:?}");
+        assert_eq!(pressed.y0_m, h.l_max_m);
+    }
+}
