@@ -252,13 +252,13 @@ fn analyse_one(
                 .map_or(lb, |i| lb + i + 1);
             let history: Vec<f64> = ph[start..=b].iter().map(|p| p * PA_PER_PSI).collect();
             let tr = track(hammer, &history, dt_s, a - start);
+            rec.y0_m = Some(tr.y0_m);
             match tr.impact {
                 None => Some(AbnormalReason::NoTrackedImpact),
                 Some(imp) => {
                     rec.class = Class::Normal;
                     rec.t_hp_s = Some(imp.t_s);
-                    (rec.y0_m, rec.l_int_m, rec.e_p_j) =
-                        (Some(tr.y0_m), Some(hammer.l_max_m - tr.y0_m), Some(imp.e_j));
+                    (rec.l_int_m, rec.e_p_j) = (Some(hammer.l_max_m - tr.y0_m), Some(imp.e_j));
                     (rec.e_lint_j, rec.e_lmax_j) = (Some(imp.e_j), Some(imp.e_j));
                     None
                 }
@@ -322,6 +322,9 @@ pub struct AbnormalWindow {
     pub record: usize,
     pub dt_s: f64,
     pub ph_pa: Vec<f64>,
+    /// The hammer's position at `t0` where it is known ([`Kinematics::Tracking`]); `None` with
+    /// the shooting, which cannot place an abnormal strike's hammer.
+    pub y0_m: Option<f64>,
 }
 
 /// The strikes of one file, in order: rule (5) of [`crate::detect`] applied and the strikes numbered
@@ -367,6 +370,7 @@ impl Strikes {
                     record: self.records.len(),
                     dt_s: det.dt_s,
                     ph_pa: w,
+                    y0_m: rec.y0_m,
                 });
             }
             self.records.push(rec);
@@ -405,12 +409,22 @@ pub fn mean_l_int_m<'a>(records: impl IntoIterator<Item = &'a StrikeRecord>) -> 
 /// The `E|L_int` bound (`eq:AbnormalStrikeLintaveCond`) of one abnormal strike: the energy after
 /// a travel of `mean_l_int_m` from `y0 = L_max - mean_l_int_m`; 0 J if the hammer never gets
 /// that far.
+///
+/// Where the hammer's position at `t0` is known (tracking), the travel is at most its distance
+/// to the bit, `L_max - y0` (a named deviation: the paper's bound places the hammer at the mean
+/// start, which a tracked hammer resting on the bit contradicts; such a strike's bound is 0 J).
 pub fn lint_bound_j(
     hammer: &Hammer,
     w: &AbnormalWindow,
     mean_l_int_m: f64,
 ) -> Result<f64, AnalyzeError> {
-    let m = mean_l_int_m;
+    let room_m = w
+        .y0_m
+        .map_or(f64::INFINITY, |y| (hammer.l_max_m - y).max(0.0));
+    let m = mean_l_int_m.min(room_m);
+    if m <= 0.0 {
+        return Ok(0.0);
+    }
     Ok(energy_at_travel(hammer, &w.ph_pa, w.dt_s, hammer.l_max_m - m, m)?.unwrap_or(0.0))
 }
 

@@ -388,11 +388,14 @@ fn records_and_totals_of_the_rock_log() {
 
 mod eval;
 
-/// The hard-case logs of `scripts/accuracy` (only in `WIP_ACCURACY_DIR`), pooled over seeds.
-fn hard_cases() -> Option<Vec<(&'static str, eval::Score)>> {
+/// The hard-case logs of `scripts/accuracy` (only in `WIP_ACCURACY_DIR`): each seed's score, then
+/// the scores pooled over seeds.
+type HardCases = (Vec<(String, eval::Score)>, Vec<(&'static str, eval::Score)>);
+
+fn hard_cases() -> Option<HardCases> {
     let dir = std::path::PathBuf::from(std::env::var_os("WIP_ACCURACY_DIR")?);
-    let cfg = AnalysisConfig::quick_succession();
-    let mut out = vec![];
+    let cfg = AnalysisConfig::tracking();
+    let (mut seeds, mut out) = (vec![], vec![]);
     for (label, names) in [
         (
             "1 kHz, 25 % degraded",
@@ -412,19 +415,23 @@ fn hard_cases() -> Option<Vec<(&'static str, eval::Score)>> {
             let (s, _) = eval::score(&dir, n, &cfg);
             eprintln!("{n}: {}", s.line());
             pooled.merge(&s);
+            seeds.push((n.to_string(), s));
         }
         eprintln!("{label}: {}", pooled.line());
         out.push((label, pooled));
     }
-    Some(out)
+    Some((seeds, out))
 }
 
-/// With [`AnalysisConfig::quick_succession`], strikes in quick succession are found: recall and
-/// precision >= 0.99 for strikes above 1 J, follow-ups included, on the hard cases; at 50 kHz the
+/// With [`AnalysisConfig::tracking`], strikes in quick succession are found: recall and
+/// precision >= 0.99 for strikes above 1 J, follow-ups included, on the hard cases (pooled over
+/// seeds; the follow-ups are 18 to 27 a seed); at 50 kHz the
 /// timing and energy targets hold with it too.
 #[test]
 fn hard_cases_detection_and_50k_targets() {
-    let Some(scores) = hard_cases() else { return };
+    let Some((_, scores)) = hard_cases() else {
+        return;
+    };
     for (label, s) in &scores {
         assert!(s.recall() >= 0.99, "{label}: recall {}", s.recall());
         assert!(
@@ -445,14 +452,15 @@ fn hard_cases_detection_and_50k_targets() {
     }
 }
 
-/// The classification and run-energy targets on the hard cases: >= 95 % of the nominal strikes
-/// classified normal and `sum_all_lint_j` within ±5 % of the true total strike energy. NOT MET
-/// yet (docs/fidelity.md has the measured numbers), so ignored; run with `--ignored`.
+/// The classification and run-energy targets on the hard cases, with
+/// [`AnalysisConfig::tracking`], on every seed: >= 95 % of the nominal strikes classified normal
+/// and `sum_all_lint_j` within ±5 % of the true total strike energy.
 #[test]
-#[ignore]
 fn hard_cases_classification_and_run_energy_targets() {
-    let Some(scores) = hard_cases() else { return };
-    for (label, s) in &scores {
+    let Some((seeds, _)) = hard_cases() else {
+        return;
+    };
+    for (label, s) in &seeds {
         let (e_lint, _) = s.run_energy_errors();
         assert!(
             s.nominal_normal_share() >= 0.95,

@@ -22,38 +22,41 @@ fn fidelity_table() {
         })
         .collect();
     names.sort();
-    use wip_analyze::config::{Classification, Overlap, ThpMethod};
-    let d = AnalysisConfig::default();
+    use wip_analyze::config::{Classification, Kinematics, Overlap, ThpMethod};
+    let paper = AnalysisConfig::default();
+    let quick = AnalysisConfig::quick_succession();
     let cfgs: Vec<(&str, AnalysisConfig)> = vec![
-        ("default", d),
+        ("paper", paper),
         (
-            "paper",
-            AnalysisConfig {
-                overlap: Overlap::Drop,
-                t_hp_method: ThpMethod::Derivative,
-                classification: Classification::Paper,
-                ..d
-            },
-        ),
-        (
-            "deriv+physics",
-            AnalysisConfig {
-                t_hp_method: ThpMethod::Derivative,
-                ..d
-            },
-        ),
-        (
-            "fit+physics",
+            "paper+fit",
             AnalysisConfig {
                 t_hp_method: ThpMethod::Fit,
-                ..d
+                ..paper
+            },
+        ),
+        ("quick succession", quick),
+        (
+            "quick succession, deriv",
+            AnalysisConfig {
+                t_hp_method: ThpMethod::Derivative,
+                ..quick
             },
         ),
         (
-            "auto+paper",
+            "quick succession, fit",
             AnalysisConfig {
-                classification: Classification::Paper,
-                ..d
+                t_hp_method: ThpMethod::Fit,
+                classification: Classification::Physics,
+                ..quick
+            },
+        ),
+        ("tracking", AnalysisConfig::tracking()),
+        (
+            "tracking, drop",
+            AnalysisConfig {
+                overlap: Overlap::Drop,
+                kinematics: Kinematics::TRACKING,
+                ..paper
             },
         ),
     ];
