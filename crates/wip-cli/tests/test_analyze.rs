@@ -435,3 +435,62 @@ fn a_file_listed_twice_counts_once() {
     assert_eq!(n(&once), n(&twice));
     assert_eq!(n(&once).0, Some(100));
 }
+
+/// `--method tracking`: recorded in the provenance, the same strikes from the CSV and MCAP twins
+/// and for any thread count, and on the committed rock log every nominal cycle of the generator
+/// a normal strike (the paper's method calls 11 of them abnormal).
+#[test]
+fn method_tracking_is_selectable_recorded_and_deterministic() {
+    let d = tempfile::tempdir().unwrap();
+    let mut tables = vec![];
+    for (i, (file, threads)) in [("testdata/rock1k.csv", "1"), ("testdata/rock1k.mcap", "2")]
+        .into_iter()
+        .enumerate()
+    {
+        let out = d.path().join(format!("o{i}"));
+        let o = analyze(
+            &[
+                file,
+                "--method",
+                "tracking",
+                "--run-id",
+                "rock1k",
+                "--threads",
+                threads,
+            ],
+            &out,
+        );
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let s: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+        assert_eq!(s["provenance"]["settings"]["method"], "tracking");
+        tables.push(strikes_without_file(&out));
+    }
+    assert_eq!(tables[0], tables[1]);
+    let out = d.path().join("o0");
+    let t = CsvTable::read(&out.join("strikes.csv")).unwrap();
+    let class = t.strs("class").unwrap();
+    let t0 = t.f64s("t0_s").unwrap();
+    let truth = CsvTable::read(&root().join("testdata/rock1k_truth.csv")).unwrap();
+    let (tt0, abn) = (truth.f64s("t0_s").unwrap(), truth.strs("abnormal").unwrap());
+    let nominal: Vec<f64> = tt0
+        .iter()
+        .zip(&abn)
+        .filter(|(_, a)| **a == "false")
+        .map(|(t, _)| t.unwrap())
+        .collect();
+    let normal_nominal = nominal
+        .iter()
+        .filter(|&&tn| {
+            t0.iter()
+                .zip(&class)
+                .any(|(t, c)| (t.unwrap() - tn).abs() <= 15e-3 && *c == "normal")
+        })
+        .count();
+    assert_eq!(
+        normal_nominal,
+        nominal.len(),
+        "of {} nominal",
+        nominal.len()
+    );
+}

@@ -28,7 +28,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use wip_analyze::condition::{ConditionReport, Conditioner};
-use wip_analyze::config::{AnalysisConfig, Norm};
+use wip_analyze::config::Norm;
 use wip_analyze::driver::{drive, Driver, Exec};
 use wip_analyze::record::{lint_bound_j, Class, StrikeRecord, Strikes};
 use wip_analyze::run::{RunInfo, RunPartial};
@@ -38,7 +38,7 @@ use wip_telemetry::table::{Cell, CsvTableWriter};
 use wip_telemetry::ReadReport;
 
 use super::analyze::manifest::ChannelArgs;
-use super::analyze::{analysis_hammer, parse_norm};
+use super::analyze::{analysis_hammer, parse_norm, Method};
 
 /// Follow a live source and print each strike as it happens.
 #[derive(Debug, clap::Args)]
@@ -57,6 +57,9 @@ pub struct Args {
     /// Normalisation of the vent derivatives: a trailing window (a live source has no whole log).
     #[arg(long, default_value = "window:30s", value_parser = parse_norm, value_name = "window:DUR")]
     norm: Norm,
+    /// `paper` or `tracking`, as for `wip analyze --method`.
+    #[arg(long, value_enum, default_value_t = Method::Paper)]
+    method: Method,
     /// Warn when the abnormal share of the strikes over the last 60 s of log exceeds this.
     #[arg(long, default_value_t = 0.3, value_name = "FRACTION")]
     warn_abnormal: f64,
@@ -365,10 +368,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
         return usage("--idle must be a positive number of seconds");
     }
     let hammer = analysis_hammer(a.c2)?;
-    let cfg = AnalysisConfig {
-        norm: a.norm,
-        ..Default::default()
-    };
+    let cfg = a.method.config(a.norm);
     catch_ctrl_c();
     let channels = a.channels.channels();
     let follow = wip_telemetry::follow::Follow {
@@ -436,7 +436,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
             "wip_version": env!("CARGO_PKG_VERSION"),
             "command": "watch",
             "runs": [{"run_id": id, "files": [file_name]}],
-            "settings": {"norm": super::analyze::norm_text(&cfg.norm), "c2_kg_s": a.c2},
+            "settings": {"method": a.method.as_str(), "norm": super::analyze::norm_text(&cfg.norm), "c2_kg_s": a.c2},
         });
         crate::out::write_outputs(out, std::slice::from_ref(&run), &provenance)
             .with_context(|| format!("{}: writing the outputs", out.display()))?;

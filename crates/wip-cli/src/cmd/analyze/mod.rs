@@ -66,6 +66,12 @@ pub struct Args {
     /// `window:30s` (the trailing 30 s, as a live system would).
     #[arg(long, default_value = "global", value_parser = parse_norm, value_name = "global|window:DUR")]
     norm: Norm,
+    /// How each strike's impact, start position and energy are reconstructed: `paper` (the
+    /// paper's shooting and classification) or `tracking` (the hammer tracked with its walls
+    /// through the hammer-pressure history, strikes in quick succession split; better at every
+    /// rate on the model's truth, docs/fidelity.md).
+    #[arg(long, value_enum, default_value_t = Method::Paper)]
+    method: Method,
     #[command(flatten)]
     channels: ChannelArgs,
     /// Viscous friction of the hammer, kg/s (paper calibration 1.75; `wip calibrate` fits it).
@@ -100,6 +106,34 @@ Examples:
   wip analyze run.csv --out results --norm window:30s --threads 2 --quiet
   wip analyze rig.csv --out results --vent PV --hammer PH --load LC
   wip analyze --manifest testdata/campaign.toml --out results --plots";
+
+/// The analysis method of `--method`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Method {
+    /// `AnalysisConfig::default()`: the paper's steps.
+    Paper,
+    /// `AnalysisConfig::tracking()`.
+    Tracking,
+}
+
+impl Method {
+    /// The analysis settings of this method with the given normalisation.
+    pub fn config(self, norm: Norm) -> AnalysisConfig {
+        let base = match self {
+            Method::Paper => AnalysisConfig::default(),
+            Method::Tracking => AnalysisConfig::tracking(),
+        };
+        AnalysisConfig { norm, ..base }
+    }
+
+    /// As written on the command line and in the provenance.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Method::Paper => "paper",
+            Method::Tracking => "tracking",
+        }
+    }
+}
 
 /// `global` or `window:<seconds>` (`window:30s`, `window:30`).
 pub fn parse_norm(s: &str) -> Result<Norm, String> {
@@ -306,7 +340,12 @@ pub fn norm_text(norm: &Norm) -> String {
     }
 }
 
-fn provenance(runs: &[RunSpec], cfg: &AnalysisConfig, c2_kg_s: f64) -> serde_json::Value {
+fn provenance(
+    runs: &[RunSpec],
+    cfg: &AnalysisConfig,
+    method: Method,
+    c2_kg_s: f64,
+) -> serde_json::Value {
     let norm = norm_text(&cfg.norm);
     serde_json::json!({
         "wip_version": env!("CARGO_PKG_VERSION"),
@@ -316,6 +355,7 @@ fn provenance(runs: &[RunSpec], cfg: &AnalysisConfig, c2_kg_s: f64) -> serde_jso
             "files": r.files.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
         })).collect::<Vec<_>>(),
         "settings": {
+            "method": method.as_str(),
             "norm": norm,
             "c2_kg_s": c2_kg_s,
         },
@@ -349,10 +389,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
         }
     }
     let hammer = analysis_hammer(a.c2)?;
-    let cfg = AnalysisConfig {
-        norm: a.norm,
-        ..Default::default()
-    };
+    let cfg = a.method.config(a.norm);
     let threads = a.threads.map_or_else(
         || std::thread::available_parallelism().map_or(1, |n| n.get()),
         usize::from,
@@ -376,7 +413,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
         }
     }
     progress.finish();
-    write_outputs(&a.out, &results, &provenance(&runs, &cfg, a.c2))?;
+    write_outputs(&a.out, &results, &provenance(&runs, &cfg, a.method, a.c2))?;
     if a.plots {
         let specs = runs.clone();
         let files = crate::plot::analysis::plot_runs(&a.out, &results, &|id| {
