@@ -254,7 +254,10 @@ fn analyse_one(
             let tr = track(hammer, &history, dt_s, a - start);
             rec.y0_m = Some(tr.y0_m);
             match tr.impact {
-                None => Some(AbnormalReason::NoTrackedImpact),
+                None => {
+                    rec.t_hp_s = None; // no impact to time
+                    Some(AbnormalReason::NoTrackedImpact)
+                }
                 Some(imp) => {
                     rec.class = Class::Normal;
                     rec.t_hp_s = Some(imp.t_s);
