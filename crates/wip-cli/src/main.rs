@@ -54,7 +54,7 @@ fn main() -> ExitCode {
             if is_broken_pipe(&e) {
                 return ExitCode::SUCCESS;
             }
-            eprintln!("wip: error: {e:#}");
+            eprintln!("wip: error: {}", cmd::error_text(&e));
             ExitCode::from(1)
         }
     }

@@ -8,6 +8,7 @@ fn paper_rows_from_the_command_line() {
     for (e, depth, od, want) in [
         ("5560", "58.3mm", "1.41in", 94.7),
         ("13700", "0.038m", "35.814mm", 357.9),
+        ("13700", "3.8e-2m", "3.5814e1mm", 357.9),
     ] {
         let out = Command::new(env!("CARGO_BIN_EXE_wip"))
             .args([
@@ -32,5 +33,8 @@ fn paper_rows_from_the_command_line() {
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("a length must be positive"));
+    assert_eq!(
+        String::from_utf8_lossy(&out.stderr).lines().next(),
+        Some("error: invalid value '-2mm' for '--depth <LENGTH>': `-2mm`: a length must be finite and positive")
+    );
 }

@@ -42,10 +42,7 @@ pub fn si_factor(unit: &str) -> Result<(Quantity, f64, f64), ChannelError> {
 /// `0.19ft` (a bare number is meters).
 pub fn parse_length_m(s: &str) -> Result<f64, String> {
     let t = s.trim();
-    let split = t
-        .find(|c: char| c.is_ascii_alphabetic() || c == '"')
-        .unwrap_or(t.len());
-    let (num, unit) = t.split_at(split);
+    let (num, unit) = t.split_at(number_prefix_len(t));
     let x: f64 = num
         .trim()
         .parse()
@@ -64,9 +61,39 @@ pub fn parse_length_m(s: &str) -> Result<f64, String> {
     };
     let m = x * factor;
     if !(m.is_finite() && m > 0.0) {
-        return Err(format!("`{s}`: a length must be positive"));
+        return Err(format!("`{s}`: a length must be finite and positive"));
     }
     Ok(m)
+}
+
+/// Length in bytes of the decimal number that `s` starts with: a sign, digits with at most one
+/// point, and an exponent (`e-2`, `E+3`) only when digits follow it, so that in `3.8e-2m` the
+/// number is `3.8e-2` and the unit `m`. What follows is the unit (or, if the number is
+/// malformed, part of the text the parse then refuses).
+fn number_prefix_len(s: &str) -> usize {
+    let b = s.as_bytes();
+    let digits = |mut i: usize| {
+        while i < b.len() && b[i].is_ascii_digit() {
+            i += 1;
+        }
+        i
+    };
+    let mut i = usize::from(matches!(b.first(), Some(b'+' | b'-')));
+    i = digits(i);
+    if b.get(i) == Some(&b'.') {
+        i = digits(i + 1);
+    }
+    if matches!(b.get(i), Some(b'e' | b'E')) {
+        let mut j = i + 1;
+        if matches!(b.get(j), Some(b'+' | b'-')) {
+            j += 1;
+        }
+        let end = digits(j);
+        if end > j {
+            i = end;
+        }
+    }
+    i
 }
 
 /// The unit implied by a column name's suffix (`p_vent_psig` -> psig, `f_load_n` -> N).
@@ -118,5 +145,43 @@ mod tests {
             .unwrap_err()
             .contains("unknown length unit `furlong`"));
         assert!(parse_length_m("-1mm").is_err() && parse_length_m("abc").is_err());
+    }
+
+    /// A number with an exponent keeps it, whatever unit follows.
+    #[test]
+    fn lengths_with_exponents() {
+        for (s, m) in [
+            ("3.8e-2m", 3.8e-2),
+            ("3.8E-2 m", 3.8e-2),
+            ("38e0mm", 38e-3),
+            ("1e1in", 10.0 * 0.0254),
+            ("5.83e+1mm", 5.83e1 * 1e-3),
+            ("2e-2", 2e-2),
+            (".5cm", 0.5e-2),
+            ("+4mm", 4e-3),
+        ] {
+            assert_eq!(parse_length_m(s), Ok(m), "{s}");
+        }
+        // `e` without digits after it is a unit's letter: `em` is not a length unit.
+        assert_eq!(
+            parse_length_m("3em").unwrap_err(),
+            "`3em`: unknown length unit `em` (m, cm, mm, in, ft)"
+        );
+        assert_eq!(
+            parse_length_m("1e400mm").unwrap_err(),
+            "`1e400mm`: a length must be finite and positive"
+        );
+        assert_eq!(
+            parse_length_m("inf").unwrap_err(),
+            "`inf`: not a length (e.g. 1.41in, 58.3mm)"
+        );
+        assert_eq!(
+            parse_length_m("nan m").unwrap_err(),
+            "`nan m`: not a length (e.g. 1.41in, 58.3mm)"
+        );
+        assert_eq!(
+            parse_length_m("1.2.3mm").unwrap_err(),
+            "`1.2.3mm`: not a length (e.g. 1.41in, 58.3mm)"
+        );
     }
 }

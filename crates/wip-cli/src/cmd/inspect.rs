@@ -46,7 +46,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
         let mut src = match open_telemetry(path, (None, None)) {
             Ok(s) => s,
             Err(e) => {
-                eprintln!("wip: error: {e:#}");
+                eprintln!("wip: error: {}", super::error_text(&e.into()));
                 failed = true;
                 continue;
             }
@@ -81,7 +81,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
                 "channels": h.channels.iter().map(|c| serde_json::json!({"name": c.name, "topic": c.topic, "unit": c.unit, "sensor": c.sensor})).collect::<Vec<_>>(),
                 "samples": r.samples, "blocks": r.blocks, "span_s": span, "dropouts": r.dropouts, "gaps": r.gaps.len(),
                 "lost_blocks": r.lost_blocks, "format": facts, "analysis": checks, "read_s": secs, "samples_per_s": r.samples as f64 / secs,
-                "mb_per_s": bytes as f64 / 1e6 / secs, "peak_rss_bytes": peak_rss_bytes(), "error": error.as_ref().map(|e| format!("{e:#}")),
+                "mb_per_s": bytes as f64 / 1e6 / secs, "peak_rss_bytes": peak_rss_bytes(), "error": error.as_ref().map(|e| e.to_string()),
             });
             println!("{v}");
         } else {
@@ -130,7 +130,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
             );
         }
         if let Some(e) = error {
-            eprintln!("wip: error: {e:#}");
+            eprintln!("wip: error: {}", super::error_text(&e.into()));
             failed = true;
         }
     }

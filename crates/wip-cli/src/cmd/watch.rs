@@ -419,8 +419,8 @@ pub fn run(a: Args) -> Result<ExitCode> {
     }
     if let Some(e) = file.error.take() {
         eprintln!(
-            "wip: error: {:#} (the {} samples before it are analysed)",
-            anyhow::Error::new(e),
+            "wip: error: {} (the {} samples before it are analysed)",
+            super::error_text(&e.into()),
             file.samples
         );
         code = ExitCode::from(1);

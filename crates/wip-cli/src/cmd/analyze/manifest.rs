@@ -98,10 +98,22 @@ fn length(v: Option<Length>, what: &str, run: &str, path: &Path) -> Result<Optio
     v.map(|l| match l {
         Length::Text(s) => parse_length_m(&s).map_err(anyhow::Error::msg),
         Length::Meters(m) if m.is_finite() && m > 0.0 => Ok(m),
-        Length::Meters(m) => bail!("{m}: a length must be positive"),
+        Length::Meters(m) => bail!("{m}: a length must be finite and positive"),
     })
     .transpose()
     .with_context(|| format!("{}: run `{run}`: `{what}`", path.display()))
+}
+
+/// A physical quantity of a run that must be a finite number above zero (`target_po_psig`,
+/// `ucs_mpa`), or absent.
+fn positive(v: Option<f64>, what: &str, run: &str, path: &Path) -> Result<Option<f64>> {
+    match v {
+        Some(x) if !(x.is_finite() && x > 0.0) => bail!(
+            "{}: run `{run}`: `{what}` = {x}: must be finite and > 0",
+            path.display()
+        ),
+        _ => Ok(v),
+    }
 }
 
 /// Read a manifest; file globs are resolved relative to its folder.
@@ -138,10 +150,10 @@ pub fn read(path: &Path) -> Result<Vec<RunSpec>> {
                 info: RunInfo {
                     bit_od_m: length(r.bit_od, "bit_od", &r.id, path)?,
                     depth_m: length(r.depth, "depth", &r.id, path)?,
+                    ucs_mpa: positive(r.ucs_mpa, "ucs_mpa", &r.id, path)?,
+                    target_po_psig: positive(r.target_po_psig, "target_po_psig", &r.id, path)?,
                     id: r.id,
                     simulant: r.simulant,
-                    ucs_mpa: r.ucs_mpa,
-                    target_po_psig: r.target_po_psig,
                 },
                 files,
                 unmatched,
@@ -195,6 +207,30 @@ mod tests {
             e.contains("run `a`: `depth`") && e.contains("unknown length unit"),
             "{e}"
         );
+        for (line, msg) in [
+            (
+                "target_po_psig = nan",
+                "`target_po_psig` = NaN: must be finite and > 0",
+            ),
+            (
+                "target_po_psig = -100.0",
+                "`target_po_psig` = -100: must be finite and > 0",
+            ),
+            ("ucs_mpa = inf", "`ucs_mpa` = inf: must be finite and > 0"),
+            ("ucs_mpa = 0.0", "`ucs_mpa` = 0: must be finite and > 0"),
+            (
+                "bit_od = -inf",
+                "`bit_od`: -inf: a length must be finite and positive",
+            ),
+        ] {
+            std::fs::write(
+                &p,
+                format!("[[run]]\nid = \"a\"\nfiles = [\"x.csv\"]\n{line}\n"),
+            )
+            .unwrap();
+            let e = format!("{:#}", read(&p).unwrap_err());
+            assert_eq!(e, format!("{}: run `a`: {msg}", p.display()), "{line}");
+        }
         std::fs::write(&p, "[[run]]\nid = \"a\"\nfiles = [\"missing_*.csv\"]\n").unwrap();
         let runs = read(&p).unwrap();
         assert!(runs[0].files.is_empty() && runs[0].unmatched.len() == 1);

@@ -57,7 +57,7 @@ pub struct Args {
     #[arg(long, value_parser = parse_length_m, value_name = "LENGTH")]
     depth: Option<f64>,
     /// Target valve-opening pressure p_o of the run, psig (recorded in the summary).
-    #[arg(long, value_name = "PSIG")]
+    #[arg(long, value_name = "PSIG", value_parser = parse_po_psig)]
     po: Option<f64>,
     /// Analysis threads (default: the machine's cores). Outputs do not depend on it.
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..))]
@@ -117,6 +117,20 @@ pub fn parse_norm(s: &str) -> Result<Norm, String> {
         return Err(format!("`{s}`: the window must be positive"));
     }
     Ok(Norm::Trailing { window_s: secs })
+}
+
+/// A valve opening pressure in psig: finite and above zero.
+pub fn parse_po_psig(s: &str) -> Result<f64, String> {
+    let po: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}`: not a number of psig"))?;
+    if !(po.is_finite() && po > 0.0) {
+        return Err(format!(
+            "`{s}`: the valve opening pressure must be finite and > 0 psig"
+        ));
+    }
+    Ok(po)
 }
 
 /// The hammer the analysis integrates: `tab:parametersTable` geometry, the given `c2`.
@@ -261,8 +275,8 @@ fn finish_run(
                 }
                 if let Some(e) = out.error.take() {
                     progress.println(&format!(
-                        "wip: error: {:#} (the {} samples before it are analysed)",
-                        anyhow::Error::new(e),
+                        "wip: error: {} (the {} samples before it are analysed)",
+                        super::error_text(&e.into()),
                         out.samples
                     ));
                     *failed = true;
@@ -285,8 +299,8 @@ fn finish_run(
             }
             Err(e) => {
                 progress.println(&format!(
-                    "wip: error: {:#} (file skipped)",
-                    anyhow::Error::new(e)
+                    "wip: error: {} (file skipped)",
+                    super::error_text(&e.into())
                 ));
                 *failed = true;
             }
@@ -370,7 +384,11 @@ pub fn run(a: Args) -> Result<ExitCode> {
         match finish_run(spec, o, &hammer, &progress, &mut failed) {
             Ok(r) => results.push(r),
             Err(e) => {
-                progress.println(&format!("wip: error: run `{}`: {e:#}", spec.info.id));
+                progress.println(&format!(
+                    "wip: error: run `{}`: {}",
+                    spec.info.id,
+                    super::error_text(&e)
+                ));
                 failed = true;
             }
         }

@@ -161,7 +161,8 @@ impl DrillArgs {
             p.energy = e.into();
         }
         if let Some(po) = self.po {
-            p.set("p_o_psig", &po.to_string()).context("--po")?;
+            p.set("p_o_psig", &po.to_string())
+                .with_context(|| format!("--po {po}"))?;
         }
         for kv in &self.set {
             let (k, v) = kv
@@ -191,6 +192,13 @@ fn header_comments(preset: Preset, p: &Params, rate_hz: f64, seed: u64, what: &s
         "units: time s, pressure psig (gauge on p_atm), force N, position m, speed m/s, temperature K, area m^2".to_string(),
         "f_load_n = WOB - F_h (eq:FLCdef with the weight-on-bit tare); model-only columns: y_m ydot_mps p_exhaust_psig t_h_k a_v1_m2".to_string(),
     ]
+}
+
+/// A usage error found after clap: the message, a pointer to `--help`, exit status 2.
+fn usage(msg: &str) -> Result<ExitCode> {
+    eprintln!("wip simulate: {msg}");
+    eprintln!("Try `wip simulate --help`.");
+    Ok(ExitCode::from(2))
 }
 
 pub fn run(a: Args) -> Result<ExitCode> {

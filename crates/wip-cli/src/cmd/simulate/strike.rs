@@ -13,7 +13,7 @@ use super::trace::{n_trace_channels, TraceArgs, TraceSink, DEFAULT_RATE_HZ};
 use super::{header_comments, psig, DrillArgs, OutputArgs};
 
 pub(super) fn run(drill: &DrillArgs, trace: &TraceArgs, out: &OutputArgs) -> Result<ExitCode> {
-    let rate = trace.rate_hz(DEFAULT_RATE_HZ)?;
+    let rate = trace.rate_hz(DEFAULT_RATE_HZ);
     let preset = drill.preset_or(Preset::Ideal);
     let params = drill.apply(preset.params())?;
     let p_atm = params.p_atm_pa;

@@ -19,6 +19,7 @@ use super::telemetry::DEFAULT_SEED;
 use super::trace::DEFAULT_RATE_HZ;
 use super::{header_comments, param_name, psig, DrillArgs, OutputArgs};
 use crate::out::table::{Cell, Kind, TableWriter};
+use wip_telemetry::atomic::AtomicFile;
 
 /// The sweep mode's flags. clap refuses `--sweep` with `--rate`, `--wob-n` and `--channels` (a
 /// sweep writes a table of results, not a trace), and `--threads` without `--sweep`. (`requires`
@@ -143,8 +144,29 @@ pub(super) fn set(p: &mut Params, name: &str, value: f64) -> Result<(), SetError
     Ok(())
 }
 
-/// `NAME=START:STOP:STEP` -> (name, values).
-fn parse_sweep(s: &str) -> Result<(String, Vec<f64>)> {
+/// Most points of a sweep's grid, all axes together: 10^5 strikes, about 15 min on two cores.
+pub(super) const MAX_GRID_POINTS: u64 = 100_000;
+
+/// One axis of a sweep: `count` values from `start` by `step`.
+#[derive(Debug, Clone, PartialEq)]
+struct Axis {
+    name: String,
+    start: f64,
+    step: f64,
+    /// How many values, as a float: a hostile range can ask for more than `u64` holds.
+    count: f64,
+}
+
+impl Axis {
+    fn values(&self) -> Vec<f64> {
+        (0..self.count as u64)
+            .map(|i| self.start + self.step * i as f64)
+            .collect()
+    }
+}
+
+/// `NAME=START:STOP:STEP` -> its axis.
+fn parse_sweep(s: &str) -> Result<Axis> {
     let (name, range) = s
         .split_once('=')
         .with_context(|| format!("--sweep {s}: expected NAME=START:STOP:STEP"))?;
@@ -158,29 +180,61 @@ fn parse_sweep(s: &str) -> Result<(String, Vec<f64>)> {
             .with_context(|| format!("--sweep {s}: `{x}` is not a number"))
     };
     let (start, stop, step) = (num(a)?, num(b)?, num(c)?);
+    let steps = (stop - start) / step;
     if !(step.is_finite() && step != 0.0 && start.is_finite() && stop.is_finite())
-        || (stop - start) / step < 0.0
+        || steps.is_nan()
+        || steps < 0.0
     {
         bail!("--sweep {s}: STEP must be non-zero and lead from START to STOP");
     }
-    let n = ((stop - start) / step + 1e-9).floor() as usize + 1;
-    if n > 100_000 {
-        bail!("--sweep {s}: {n} points is too many (at most 100000)");
+    Ok(Axis {
+        name: name.trim().to_string(),
+        start,
+        step,
+        count: (steps + 1e-9).floor() + 1.0,
+    })
+}
+
+/// The usage error for a grid of more than [`MAX_GRID_POINTS`] points, naming every axis's
+/// count and their product.
+fn grid_too_big(sweeps: &[String], axes: &[Axis]) -> Option<String> {
+    let product: f64 = axes.iter().map(|a| a.count).product();
+    if product <= MAX_GRID_POINTS as f64 {
+        return None;
     }
-    Ok((
-        name.trim().to_string(),
-        (0..n).map(|i| start + step * i as f64).collect(),
+    let flags: Vec<String> = sweeps.iter().map(|s| format!("--sweep {s}")).collect();
+    let counts: Vec<String> = axes.iter().map(|a| format!("{}", a.count)).collect();
+    let product = if product < 1e15 {
+        format!("{product}")
+    } else {
+        format!("{product:.3e}")
+    };
+    let of = if axes.len() > 1 {
+        format!(" ({})", counts.join(" × "))
+    } else {
+        String::new()
+    };
+    Some(format!(
+        "{}: the grid has {product} points{of}; a sweep runs at most {MAX_GRID_POINTS} points in all",
+        flags.join(" ")
     ))
 }
 
 pub(super) fn run(args: &SweepArgs, drill: &DrillArgs, out: &OutputArgs) -> Result<ExitCode> {
     let preset = drill.preset_or(Preset::Ideal);
     let base = drill.apply(preset.params())?;
-    let axes: Vec<(String, Vec<f64>)> = args
+    let parsed: Vec<Axis> = args
         .sweep
         .iter()
         .map(|s| parse_sweep(s))
         .collect::<Result<_>>()?;
+    if let Some(msg) = grid_too_big(&args.sweep, &parsed) {
+        return super::usage(&msg);
+    }
+    let axes: Vec<(String, Vec<f64>)> = parsed
+        .into_iter()
+        .map(|a| (a.name.clone(), a.values()))
+        .collect();
     // Cartesian grid, first axis slowest.
     let mut grid: Vec<Vec<f64>> = vec![vec![]];
     for (_, vals) in &axes {
@@ -264,6 +318,7 @@ pub(super) fn run(args: &SweepArgs, drill: &DrillArgs, out: &OutputArgs) -> Resu
         }
     }
     if let Some(path) = &out.out {
+        AtomicFile::remove_stale(path);
         let mut schema: Vec<(&str, Kind)> = names.iter().map(|n| (*n, Kind::F64)).collect();
         schema.extend([
             ("t_h_s", Kind::OptF64),
@@ -366,17 +421,58 @@ mod tests {
 
     #[test]
     fn sweep_parsing() {
-        let (n, v) = parse_sweep("p_o_psig=30:100:5").unwrap();
-        assert_eq!(n, "p_o_psig");
+        let a = parse_sweep("p_o_psig=30:100:5").unwrap();
+        assert_eq!(a.name, "p_o_psig");
+        let v = a.values();
         assert_eq!(v.len(), 15);
         assert_eq!((v[0], v[14]), (30.0, 100.0));
         assert_eq!(
-            parse_sweep("x=1:0.5:-0.25").unwrap().1,
+            parse_sweep("x=1:0.5:-0.25").unwrap().values(),
             vec![1.0, 0.75, 0.5]
         );
-        for bad in ["x=1:2", "x1:2:3", "x=1:2:0", "x=1:2:-1", "x=a:2:1"] {
+        for bad in [
+            "x=1:2",
+            "x1:2:3",
+            "x=1:2:0",
+            "x=1:2:-1",
+            "x=a:2:1",
+            "x=nan:1:1",
+        ] {
             assert!(parse_sweep(bad).is_err(), "{bad}");
         }
+    }
+
+    /// The grid's size is the product of its axes' counts, checked before any value is made,
+    /// however large (a count beyond `u64` included).
+    #[test]
+    fn grid_cap_is_on_the_product() {
+        let sweeps = |s: &[&str]| -> (Vec<String>, Vec<Axis>) {
+            let s: Vec<String> = s.iter().map(|x| x.to_string()).collect();
+            let axes = s.iter().map(|x| parse_sweep(x).unwrap()).collect();
+            (s, axes)
+        };
+        let (s, a) = sweeps(&["po=30:100:5", "c2_kg_s=0:2:0.5"]);
+        assert_eq!(grid_too_big(&s, &a), None, "15 × 5 points");
+        let (s, a) = sweeps(&["po=1:100000:1"]);
+        assert_eq!(grid_too_big(&s, &a), None, "exactly the cap");
+        let (s, a) = sweeps(&["po=1:7000:1", "c2_kg_s=0:99999:1"]);
+        assert_eq!(
+            grid_too_big(&s, &a).unwrap(),
+            "--sweep po=1:7000:1 --sweep c2_kg_s=0:99999:1: the grid has 700000000 points \
+             (7000 × 100000); a sweep runs at most 100000 points in all"
+        );
+        let (s, a) = sweeps(&["po=0:1e300:1e-300"]);
+        assert_eq!(
+            grid_too_big(&s, &a).unwrap(),
+            "--sweep po=0:1e300:1e-300: the grid has inf points; a sweep runs at most 100000 \
+             points in all"
+        );
+        let (s, a) = sweeps(&["po=0:1e30:1e-10"]);
+        assert_eq!(
+            grid_too_big(&s, &a).unwrap(),
+            "--sweep po=0:1e30:1e-10: the grid has 1.000e40 points; a sweep runs at most 100000 \
+             points in all"
+        );
     }
 
     const PRESETS: [&str; 5] = [

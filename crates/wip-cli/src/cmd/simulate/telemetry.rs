@@ -18,8 +18,9 @@ use wip_model::sensors::{Instruments, SensorConfig};
 use wip_model::{
     simulate_cycles, CycleConfig, CycleInputs, Drill, LcCase, Preset, StrikeTruth, PA_PER_PSI,
 };
+use wip_telemetry::atomic::AtomicFile;
 
-use super::trace::{n_trace_channels, TraceArgs, TraceSink, DEFAULT_RATE_HZ};
+use super::trace::{n_trace_channels, TraceArgs, TraceSink, DEFAULT_RATE_HZ, MAX_TRACE_SAMPLES};
 use super::{header_comments, DrillArgs, OutputArgs};
 use crate::out::table::{Cell, Kind, TableWriter};
 
@@ -39,8 +40,8 @@ const SCENARIO_MDOT_IN_KG_S: f64 = 3e-4;
 #[derive(Debug, clap::Args)]
 #[command(next_help_heading = "Synthetic telemetry (--strikes)")]
 pub(super) struct TelemetryArgs {
-    /// Run N cycles and write telemetry (--out) and per-strike truth (--truth).
-    #[arg(long, value_name = "N", conflicts_with = "plot")]
+    /// Run N cycles (at most 1000000) and write telemetry (--out) and per-strike truth (--truth).
+    #[arg(long, value_name = "N", conflicts_with = "plot", value_parser = parse_strikes)]
     pub(super) strikes: Option<usize>,
     /// Per-strike truth table for --strikes (.csv or .parquet).
     #[arg(
@@ -102,6 +103,22 @@ impl TelemetryArgs {
     }
 }
 
+/// Most cycles one `--strikes` run simulates: 10^6, about a week of drilling at 1.6 strikes/s,
+/// whose truth table (kept in memory until the end) takes about 100 MB.
+pub(super) const MAX_STRIKES: usize = 1_000_000;
+
+/// `--strikes N` with `N <= MAX_STRIKES`.
+fn parse_strikes(s: &str) -> Result<usize, String> {
+    let n: usize = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}`: not a whole number of cycles"))?;
+    if n > MAX_STRIKES {
+        return Err(format!("`{s}`: at most {MAX_STRIKES} cycles in one run"));
+    }
+    Ok(n)
+}
+
 /// `LO:HI` with `0 < LO <= HI <= 1`.
 fn parse_share_range(s: &str) -> Result<(f64, f64), String> {
     let (lo, hi) = s
@@ -161,6 +178,36 @@ fn truth_row(s: &StrikeTruth) -> [Cell; 9] {
     ]
 }
 
+/// Whether `n` cycles at `rate_hz` would overflow [`MAX_TRACE_SAMPLES`], judged from two nominal
+/// cycles run beforehand (without a trace); the message for the usage error, if so. Runs that
+/// cannot reach the cap even with cycles of the longest closed phase skip the trial.
+fn too_many_samples(
+    model: &Drill,
+    nominal: CycleInputs,
+    n: usize,
+    rate_hz: f64,
+    rtol: f64,
+) -> Result<Option<String>> {
+    let trial = CycleConfig {
+        n_cycles: 2,
+        rtol,
+        ..Default::default()
+    };
+    let longest_cycle_s = trial.max_closed_s + nominal.t_close_s;
+    if n as f64 * longest_cycle_s * rate_hz <= MAX_TRACE_SAMPLES as f64 {
+        return Ok(None);
+    }
+    let r = simulate_cycles(model, &trial, &mut |_| nominal, &mut |_| {})?;
+    let cycle_s = r.t_end_s / trial.n_cycles as f64;
+    let samples = n as f64 * cycle_s * rate_hz;
+    Ok((samples > MAX_TRACE_SAMPLES as f64).then(|| {
+        format!(
+            "--strikes {n} at --rate {rate_hz} Hz makes about {samples:.2e} samples ({cycle_s:.3} s \
+             per cycle); one file holds at most {MAX_TRACE_SAMPLES} samples: lower --rate or --strikes"
+        )
+    }))
+}
+
 pub(super) fn run(
     args: &TelemetryArgs,
     n: usize,
@@ -172,7 +219,7 @@ pub(super) fn run(
         ROCK_RATE_HZ
     } else {
         DEFAULT_RATE_HZ
-    })?;
+    });
     let preset = drill.preset_or(if args.scenario.is_some() {
         Preset::Calibrated(LcCase::A1)
     } else {
@@ -201,9 +248,13 @@ pub(super) fn run(
     // committed logs were drawn with 0.30.
     let (area_lo, area_hi) = args.degraded_area.unwrap_or((0.15, 0.45));
     let area_span = args.degraded_area.map_or(0.30, |(lo, hi)| hi - lo);
-    if !(po_scatter.is_finite() && po_scatter >= 0.0 && tc_scatter.is_finite() && tc_scatter >= 0.0)
-    {
-        bail!("scatter must be finite and >= 0");
+    for (flag, v) in [
+        ("--po-scatter-psi", po_scatter),
+        ("--t-close-scatter-ms", tc_scatter),
+    ] {
+        if !(v.is_finite() && v >= 0.0) {
+            bail!("{flag} {v}: a standard deviation must be finite and >= 0");
+        }
     }
     if !(0.0..=1.0).contains(&abnormal) {
         bail!("--abnormal {abnormal}: a share between 0 and 1");
@@ -216,6 +267,11 @@ pub(super) fn run(
     let p_atm = params.p_atm_pa;
     let model = Drill::new(params.clone())?;
     let nominal = CycleInputs::nominal(&model);
+    if out.out.is_some() {
+        if let Some(msg) = too_many_samples(&model, nominal, n, rate, drill.rtol)? {
+            return super::usage(&msg);
+        }
+    }
     let mut rng = Rng::new(args.seed);
     let (po_sd, tc_sd) = (po_scatter * PA_PER_PSI, tc_scatter * 1e-3);
     // Abnormal cycles (paper sec:RockExperiments: partial, slow openings from a shifted control
@@ -264,6 +320,11 @@ pub(super) fn run(
             Some(Instruments::new(c, rate, args.seed))
         }
     };
+    // Both files are created (in their temporary form, stale ones of a killed run removed)
+    // before the run, so that a path that cannot be written fails at once; the truth is staged
+    // complete before the telemetry is renamed into place, and renamed right after it.
+    AtomicFile::remove_stale(truth_path);
+    let mut truth = TableWriter::create(truth_path, &TRUTH_SCHEMA, &comments, &[])?;
     let mut sink = TraceSink::new(
         out.out.as_ref(),
         &comments,
@@ -276,12 +337,12 @@ pub(super) fn run(
     let started = std::time::Instant::now();
     let run = simulate_cycles(&model, &cfg, &mut inputs, &mut |s| sink.push(s))?;
     let wall = started.elapsed().as_secs_f64();
-    let rows = sink.finish()?;
-    let mut truth = TableWriter::create(truth_path, &TRUTH_SCHEMA, &comments, &[])?;
     for s in &run.strikes {
         truth.write_row(&truth_row(s))?;
     }
-    truth.finish()?;
+    let truth = truth.finish_staged()?;
+    let rows = sink.finish()?;
+    truth.commit()?;
     let struck: Vec<&StrikeTruth> = run.strikes.iter().filter(|s| s.t_h_s.is_some()).collect();
     let mean_e = struck.iter().map(|s| s.e_strike_j).sum::<f64>() / struck.len().max(1) as f64;
     if out.json {

@@ -8,6 +8,7 @@ use anyhow::{bail, Result};
 use clap::ValueEnum;
 use wip_model::sensors::Instruments;
 use wip_model::Sample;
+use wip_telemetry::atomic::AtomicFile;
 use wip_telemetry::{block_len, Block, Channel, Header, Sink as TelemetrySink};
 
 use super::psig;
@@ -16,30 +17,65 @@ use crate::out::table::{Cell, Format as TableFormat, Kind, TableWriter};
 /// Sample rate of written traces when neither `--rate` nor a scenario sets one.
 pub(super) const DEFAULT_RATE_HZ: f64 = 50_000.0;
 
+/// The rates `--rate` accepts, Hz: those the readers and the analysis take (an MCAP sample
+/// period of 1 µs to 0.1 s, `wip_telemetry::mcap::PERIOD_RANGE_NS`), so that every file
+/// `wip simulate` writes can be read back and analysed.
+pub(super) const RATE_RANGE_HZ: (f64, f64) = wip_analyze::condition::RATE_RANGE_HZ;
+
+/// Most samples one trace holds: 10^8, 33 min at 50 kHz or 28 h at 1 kHz (about 6 GB of MCAP or
+/// 10 GB of CSV with every channel). A run that would write more is refused.
+pub const MAX_TRACE_SAMPLES: u64 = 100_000_000;
+
+/// `--rate`: a number of Hz within [`RATE_RANGE_HZ`].
+fn parse_rate_hz(s: &str) -> Result<f64, String> {
+    let rate: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}`: not a number of Hz"))?;
+    let (lo, hi) = RATE_RANGE_HZ;
+    if !(lo..=hi).contains(&rate) {
+        return Err(format!(
+            "`{s}`: the sample rate must be from {lo} Hz to {hi} Hz (what the readers and the analysis accept)"
+        ));
+    }
+    Ok(rate)
+}
+
 /// How traces are sampled and which channels telemetry files carry. `--sweep` and
 /// `--reproduce` write no trace and refuse these flags.
 #[derive(Debug, clap::Args)]
 #[command(next_help_heading = "Traces (single strike and --strikes)")]
 pub(super) struct TraceArgs {
-    /// Sample rate of written traces and telemetry, Hz [default: 50000; 1000 with --scenario rock].
-    #[arg(long, value_name = "HZ")]
+    /// Sample rate of written traces and telemetry, 10 to 1e6 Hz [default: 50000; 1000 with
+    /// --scenario rock].
+    #[arg(long, value_name = "HZ", value_parser = parse_rate_hz)]
     rate: Option<f64>,
-    /// Weight on bit for the load-cell channel f_load_n = WOB - F_h, N.
-    #[arg(long, default_value_t = 37.0, value_name = "N")]
+    /// Weight on bit for the load-cell channel f_load_n = WOB - F_h, N (finite, >= 0).
+    #[arg(long, default_value_t = 37.0, value_name = "N", value_parser = parse_wob_n)]
     pub(super) wob_n: f64,
     /// Channels of .csv/.mcap telemetry: all (default), or spec (what a rig logs).
     #[arg(long, value_enum, default_value = "all")]
     pub(super) channels: Channels,
 }
 
+/// `--wob-n`: a weight on bit in N, finite and not negative (the bit is pressed onto the rock).
+fn parse_wob_n(s: &str) -> Result<f64, String> {
+    let wob: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}`: not a number of N"))?;
+    if !(wob.is_finite() && wob >= 0.0) {
+        return Err(format!(
+            "`{s}`: the weight on bit must be finite and >= 0 N"
+        ));
+    }
+    Ok(wob)
+}
+
 impl TraceArgs {
-    /// `--rate`, or `default_hz`; an error unless it is a positive number of Hz.
-    pub(super) fn rate_hz(&self, default_hz: f64) -> Result<f64> {
-        let rate = self.rate.unwrap_or(default_hz);
-        if !(rate.is_finite() && rate > 0.0) {
-            bail!("--rate {rate}: must be a positive number of Hz");
-        }
-        Ok(rate)
+    /// `--rate` (clap has checked its range), or `default_hz`.
+    pub(super) fn rate_hz(&self, default_hz: f64) -> f64 {
+        self.rate.unwrap_or(default_hz)
     }
 }
 
@@ -79,7 +115,9 @@ fn trace_row(s: &Sample, p_atm: f64, wob_n: f64) -> [Cell; 9] {
 }
 
 /// Writes samples into a table (.parquet) or a telemetry file (.csv, .mcap), keeping the first
-/// error (the model's sink cannot fail).
+/// error (the model's sink cannot fail). The file is written under a temporary name and renamed
+/// into place by [`TraceSink::finish`]; stale temporary files of a killed run beside it are
+/// removed first (only those whose process is gone).
 pub(super) struct TraceSink {
     out: TraceOut,
     err: Option<anyhow::Error>,
@@ -134,6 +172,9 @@ impl TraceSink {
         instruments: Option<Instruments>,
         n_channels: usize,
     ) -> Result<Self> {
+        if let Some(p) = path {
+            AtomicFile::remove_stale(p);
+        }
         let out = match path {
             None => TraceOut::None,
             Some(p) if TableFormat::of(p).ok() == Some(TableFormat::Parquet) => {
@@ -192,6 +233,14 @@ impl TraceSink {
 
     pub(super) fn push(&mut self, s: &Sample) {
         if self.err.is_some() {
+            return;
+        }
+        if self.rows == MAX_TRACE_SAMPLES && !matches!(self.out, TraceOut::None) {
+            self.err = Some(anyhow::anyhow!(
+                "the trace reached {MAX_TRACE_SAMPLES} samples at t = {} s, the most one file \
+                 holds: lower --rate or --strikes (nothing was written)",
+                s.t_s
+            ));
             return;
         }
         let mut row = trace_row(s, self.p_atm, self.wob_n);
