@@ -732,3 +732,241 @@ fn run_ids_cannot_write_outside_out() {
         );
     }
 }
+
+fn wip_in(dir: &Path, args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_wip"))
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn files_in(dir: &Path) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    names
+}
+
+/// A sweep's grid is capped on the product of its axes (10^5 points), before anything is
+/// built: a usage error naming each axis's count and the product. A range too long for any
+/// count (1e600 points) is the same error, not an overflow.
+#[test]
+fn a_sweep_grid_is_capped_on_the_product_of_its_axes() {
+    let d = tempfile::tempdir().unwrap();
+    for (args, msg) in [
+        (
+            &["--sweep", "po=1:7000:1", "--sweep", "c2_kg_s=0:99999:1"][..],
+            "--sweep po=1:7000:1 --sweep c2_kg_s=0:99999:1: the grid has 700000000 points (7000 × 100000); a sweep runs at most 100000 points in all",
+        ),
+        (
+            &["--sweep", "po=0:1e300:1e-300"],
+            "--sweep po=0:1e300:1e-300: the grid has inf points; a sweep runs at most 100000 points in all",
+        ),
+    ] {
+        let mut all = vec!["simulate"];
+        all.extend(args);
+        all.extend(["--out", "grid.csv"]);
+        let o = wip_in(d.path(), &all);
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+        assert_eq!(
+            String::from_utf8_lossy(&o.stderr),
+            format!("wip simulate: {msg}\nTry `wip simulate --help`.\n")
+        );
+    }
+    assert!(files_in(d.path()).is_empty());
+}
+
+/// `--rate` takes what the readers and the analysis accept, 10 Hz to 1 MHz; `--strikes` at
+/// most 10^6 cycles; a trace at most 10^8 samples, judged before the run from two trial cycles.
+/// Each is a usage error that writes nothing.
+#[test]
+fn simulate_rates_cycles_and_samples_are_capped() {
+    let d = tempfile::tempdir().unwrap();
+    for (args, first_line) in [
+        (
+            &["--rate", "1e9", "--out", "x.csv"][..],
+            "error: invalid value '1e9' for '--rate <HZ>': `1e9`: the sample rate must be from 10 Hz to 1000000 Hz (what the readers and the analysis accept)",
+        ),
+        (
+            &["--rate", "5", "--out", "x.csv"],
+            "error: invalid value '5' for '--rate <HZ>': `5`: the sample rate must be from 10 Hz to 1000000 Hz (what the readers and the analysis accept)",
+        ),
+        (
+            &["--strikes", "2000000", "--truth", "t.csv"],
+            "error: invalid value '2000000' for '--strikes <N>': `2000000`: at most 1000000 cycles in one run",
+        ),
+        (
+            &["--strikes", "5000", "--rate", "1e6", "--truth", "t.csv", "--out", "x.csv"],
+            "wip simulate: --strikes 5000 at --rate 1000000 Hz makes about 1.59e9 samples (0.318 s per cycle); one file holds at most 100000000 samples: lower --rate or --strikes",
+        ),
+    ] {
+        let mut all = vec!["simulate"];
+        all.extend(args);
+        let o = wip_in(d.path(), &all);
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(err.lines().next(), Some(first_line), "{args:?}");
+    }
+    assert!(files_in(d.path()).is_empty());
+}
+
+/// Physical parameters that are not finite, or negative where that is impossible, are refused
+/// with the flag or key named.
+#[test]
+fn impossible_physical_parameters_are_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let rock = root().join("testdata/rock1k.csv");
+    let rock = rock.to_str().unwrap();
+    for (args, code, first_line) in [
+        (
+            &["simulate", "--wob-n", "nan"][..],
+            2,
+            "error: invalid value 'nan' for '--wob-n <N>': `nan`: the weight on bit must be finite and >= 0 N",
+        ),
+        (
+            &["simulate", "--wob-n=-1e308"],
+            2,
+            "error: invalid value '-1e308' for '--wob-n <N>': `-1e308`: the weight on bit must be finite and >= 0 N",
+        ),
+        (
+            &["simulate", "--po=-5"],
+            1,
+            "wip: error: --po -5: parameter `p_o_pa` = -34473.786465841804: must be finite and >= 0",
+        ),
+        (
+            &["simulate", "--po", "nan"],
+            1,
+            "wip: error: --po NaN: parameter `p_o_pa` = NaN: must be finite and >= 0",
+        ),
+        (
+            &["simulate", "--strikes", "2", "--truth", "t.csv", "--po-scatter-psi", "inf"],
+            1,
+            "wip: error: --po-scatter-psi inf: a standard deviation must be finite and >= 0",
+        ),
+        (
+            &["analyze", rock, "--out", "o", "--po", "nan"],
+            2,
+            "error: invalid value 'nan' for '--po <PSIG>': `nan`: the valve opening pressure must be finite and > 0 psig",
+        ),
+        (
+            &["analyze", rock, "--out", "o", "--po=-100"],
+            2,
+            "error: invalid value '-100' for '--po <PSIG>': `-100`: the valve opening pressure must be finite and > 0 psig",
+        ),
+        (
+            &["mse", "--energy-j", "13700", "--depth", "1e400mm", "--bit-od", "1.41in"],
+            2,
+            "error: invalid value '1e400mm' for '--depth <LENGTH>': `1e400mm`: a length must be finite and positive",
+        ),
+    ] {
+        let o = wip_in(d.path(), args);
+        assert_eq!(o.status.code(), Some(code), "{args:?}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(err.lines().next(), Some(first_line), "{args:?}");
+    }
+    assert!(files_in(d.path()).is_empty(), "{:?}", files_in(d.path()));
+    // In a manifest, as keys of the run.
+    std::fs::write(
+        d.path().join("m.toml"),
+        "[[run]]\nid = \"a\"\nfiles = [\"x.csv\"]\ntarget_po_psig = nan\n",
+    )
+    .unwrap();
+    let o = wip_in(d.path(), &["analyze", "--manifest", "m.toml", "--out", "o"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(
+        String::from_utf8_lossy(&o.stderr),
+        "wip: error: m.toml: run `a`: `target_po_psig` = NaN: must be finite and > 0\n"
+    );
+}
+
+/// An error whose message already carries its cause is printed once: the model's integrator
+/// failure used to print its step-size underflow twice.
+#[test]
+fn an_error_is_printed_once() {
+    let d = tempfile::tempdir().unwrap();
+    let o = wip_in(d.path(), &["simulate", "--rtol", "1e-300"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(
+        String::from_utf8_lossy(&o.stderr),
+        "wip: error: integrator failed in cycle 0 (strike): step size underflow at t = 0 s (h = 4.0960000000000004e-16 s)\n"
+    );
+    // A cause that adds something is still printed.
+    let o = wip_in(d.path(), &["inspect", "nowhere.csv"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(
+        String::from_utf8_lossy(&o.stderr),
+        "wip: error: nowhere.csv: cannot open: No such file or directory (os error 2)\n"
+    );
+}
+
+/// A kill of `wip simulate` leaves its outputs as they were and its temporary files
+/// (`.NAME.tmp-PID`) behind; the next run into the same paths removes them (only those whose
+/// process is gone) and writes both files complete.
+#[test]
+fn a_killed_simulate_leaves_temporary_files_the_next_run_removes() {
+    let d = tempfile::tempdir().unwrap();
+    let args = |n: &str| {
+        [
+            "simulate",
+            "--strikes",
+            n,
+            "--rate",
+            "50000",
+            "--channels",
+            "spec",
+            "--truth",
+            "truth.csv",
+            "--out",
+            "tele.csv",
+        ]
+        .map(String::from)
+    };
+    let read = || {
+        (
+            std::fs::read(d.path().join("tele.csv")).unwrap(),
+            std::fs::read(d.path().join("truth.csv")).unwrap(),
+        )
+    };
+    assert!(wip_in(d.path(), &args("2").each_ref().map(String::as_str))
+        .status
+        .success());
+    let old = read();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_wip"))
+        .current_dir(d.path())
+        .args(args("100"))
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let pid = child.id();
+    let temps = [
+        format!(".tele.csv.tmp-{pid}"),
+        format!(".truth.csv.tmp-{pid}"),
+    ];
+    // Kill it while it writes: once its temporary telemetry file has data.
+    let started = std::time::Instant::now();
+    while std::fs::metadata(d.path().join(&temps[0])).map_or(true, |m| m.len() < 100_000) {
+        assert!(started.elapsed().as_secs() < 60, "{:?}", files_in(d.path()));
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    unsafe {
+        libc::kill(pid as i32, libc::SIGKILL);
+    }
+    let _ = child.wait();
+    let mut left = vec!["tele.csv".to_string(), "truth.csv".to_string()];
+    left.extend(temps.iter().cloned());
+    left.sort();
+    assert_eq!(
+        files_in(d.path()),
+        left,
+        "the kill leaves its temporary files"
+    );
+    assert!(read() == old, "the outputs are the previous run's");
+    assert!(wip_in(d.path(), &args("2").each_ref().map(String::as_str))
+        .status
+        .success());
+    assert_eq!(files_in(d.path()), ["tele.csv", "truth.csv"]);
+    assert!(read() == old, "the same run writes the same bytes");
+}

@@ -124,6 +124,8 @@ pub(super) struct TraceSink {
     p_atm: f64,
     wob_n: f64,
     rows: u64,
+    /// The most samples written ([`MAX_TRACE_SAMPLES`]).
+    max_rows: u64,
     instruments: Option<Instruments>,
 }
 
@@ -227,6 +229,7 @@ impl TraceSink {
             p_atm,
             wob_n,
             rows: 0,
+            max_rows: MAX_TRACE_SAMPLES,
             instruments,
         })
     }
@@ -235,10 +238,11 @@ impl TraceSink {
         if self.err.is_some() {
             return;
         }
-        if self.rows == MAX_TRACE_SAMPLES && !matches!(self.out, TraceOut::None) {
+        if self.rows == self.max_rows && !matches!(self.out, TraceOut::None) {
             self.err = Some(anyhow::anyhow!(
-                "the trace reached {MAX_TRACE_SAMPLES} samples at t = {} s, the most one file \
-                 holds: lower --rate or --strikes (nothing was written)",
+                "the trace reached {} samples at t = {} s, the most one file holds: lower --rate \
+                 or --strikes (nothing was written)",
+                self.max_rows,
                 s.t_s
             ));
             return;
@@ -301,5 +305,69 @@ impl TraceSink {
             }
         }
         Ok(self.rows)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample(t_s: f64) -> Sample {
+        Sample {
+            t_s,
+            p_v_pa: 2e5,
+            p_h_pa: 1.5e5,
+            p_e_pa: 101_325.0,
+            y_m: 0.01,
+            ydot_m_s: 1.0,
+            t_h_k: 300.0,
+            f_h_n: 10.0,
+            a_v1_m2: 1e-4,
+        }
+    }
+
+    /// A trace that reaches its cap stops, fails with the time it got to, and leaves no file
+    /// (neither the target nor a temporary one).
+    #[test]
+    fn a_trace_over_its_cap_fails_and_writes_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("t.csv");
+        let mut sink = TraceSink::new(Some(&path), &[], 101_325.0, 37.0, 1000.0, None, 3).unwrap();
+        sink.max_rows = 5;
+        for k in 0..8 {
+            sink.push(&sample(k as f64 * 1e-3));
+        }
+        assert_eq!(
+            sink.finish().unwrap_err().to_string(),
+            "the trace reached 5 samples at t = 0.005 s, the most one file holds: lower --rate or \
+             --strikes (nothing was written)"
+        );
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+    }
+
+    #[test]
+    fn rates_and_weights_on_bit() {
+        assert_eq!(parse_rate_hz("10"), Ok(10.0));
+        assert_eq!(parse_rate_hz("1e6"), Ok(1e6));
+        for bad in ["1e9", "9.99", "0", "-5", "nan", "inf"] {
+            assert_eq!(
+                parse_rate_hz(bad).unwrap_err(),
+                format!("`{bad}`: the sample rate must be from 10 Hz to 1000000 Hz (what the readers and the analysis accept)"),
+            );
+        }
+        assert_eq!(
+            parse_rate_hz("fast").unwrap_err(),
+            "`fast`: not a number of Hz"
+        );
+        // The readers' range: an MCAP sample period of 1 µs to 0.1 s.
+        let (lo_ns, hi_ns) = wip_telemetry::mcap::PERIOD_RANGE_NS;
+        assert_eq!(RATE_RANGE_HZ, (1e9 / hi_ns as f64, 1e9 / lo_ns as f64));
+        assert_eq!(parse_wob_n("0"), Ok(0.0));
+        for bad in ["nan", "-1", "inf"] {
+            assert_eq!(
+                parse_wob_n(bad).unwrap_err(),
+                format!("`{bad}`: the weight on bit must be finite and >= 0 N")
+            );
+        }
     }
 }
