@@ -391,10 +391,8 @@ fn lexical(floor: &Path, p: &Path) -> PathBuf {
     let rel = p.strip_prefix(floor).unwrap_or(p);
     for c in rel.components() {
         match c {
-            Component::ParentDir => {
-                if out != floor {
-                    out.pop();
-                }
+            Component::ParentDir if out != floor => {
+                out.pop();
             }
             Component::Normal(n) => out.push(n),
             _ => {}

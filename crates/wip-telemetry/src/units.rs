@@ -43,10 +43,15 @@ pub fn si_factor(unit: &str) -> Result<(Quantity, f64, f64), ChannelError> {
 pub fn parse_length_m(s: &str) -> Result<f64, String> {
     let t = s.trim();
     let (num, unit) = t.split_at(number_prefix_len(t));
-    let x: f64 = num
-        .trim()
-        .parse()
-        .map_err(|_| format!("`{s}`: not a length (e.g. 1.41in, 58.3mm)"))?;
+    let not_a_length = || format!("`{s}`: not a length (e.g. 1.41in, 58.3mm)");
+    // A unit starts with a letter (or is `"`); anything else left over is a malformed number.
+    if unit
+        .trim_start()
+        .starts_with(|c: char| !(c.is_ascii_alphabetic() || c == '"'))
+    {
+        return Err(not_a_length());
+    }
+    let x: f64 = num.trim().parse().map_err(|_| not_a_length())?;
     let factor = match unit.trim().to_ascii_lowercase().as_str() {
         "" | "m" => 1.0,
         "mm" => 1e-3,
