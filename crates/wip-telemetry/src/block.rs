@@ -85,6 +85,23 @@ impl Channel {
     }
 }
 
+/// The name a reader gives one of several channels of the same name (or topic): the name and
+/// its place in the file, `p_vent_psig (column 4)`, `/wip/vent_pressure (channel id 3)`.
+pub fn with_place(name: &str, place: &str) -> String {
+    format!("{name} ({place})")
+}
+
+/// The name and place of a name made by [`with_place`] (`column N` or `channel id N`).
+pub fn split_place(s: &str) -> Option<(&str, &str)> {
+    let body = s.strip_suffix(')')?;
+    let i = body.rfind(" (")?;
+    let place = &body[i + 2..];
+    let num = place
+        .strip_prefix("column ")
+        .or_else(|| place.strip_prefix("channel id "))?;
+    (!num.is_empty() && num.bytes().all(|b| b.is_ascii_digit())).then_some((&s[..i], place))
+}
+
 /// What a file holds besides its samples.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Header {
@@ -104,17 +121,45 @@ impl Header {
     /// name (after the last `/`: `PV` for the TDMS channel `Pressures/PV`) is matched, then any of
     /// these case-insensitively (`P_Vent_Psig`), each only when one channel matches. A clear error
     /// names what was looked for and what the file has.
+    ///
+    /// A name or topic the file has several times (the readers name each by its place,
+    /// [`with_place`]) is refused, naming the places, unless `mapping` names one of them exactly
+    /// (`p_vent_psig (column 4)`, or a column name of an MCAP channel whose topic is duplicated).
     pub fn role_index(&self, role: Role, mapping: Option<&str>) -> Result<usize, ChannelError> {
         let (name, topic) = match mapping {
             Some(m) => (m, m),
             None => (role.column(), role.topic()),
         };
         let bare = |c: &Channel| c.name.rsplit('/').next().unwrap_or("").to_string();
-        if let Some(i) = self
+        let exact = self
             .channels
             .iter()
-            .position(|c| c.name == name || c.topic == topic)
-        {
+            .position(|c| c.name == name || c.topic == topic);
+        let base_is = |s: &str, want: &str| split_place(s).is_some_and(|(b, _)| b == want);
+        let dups: Vec<&Channel> = self
+            .channels
+            .iter()
+            .filter(|c| base_is(&c.name, name) || base_is(&c.topic, topic))
+            .collect();
+        if !dups.is_empty() && (mapping.is_none() || exact.is_none()) {
+            let place = |c: &Channel| {
+                split_place(&c.name)
+                    .or_else(|| split_place(&c.topic))
+                    .map_or("?", |(_, p)| p)
+                    .to_string()
+            };
+            return Err(ChannelError::Duplicate {
+                role: role.label(),
+                wanted: Self::wanted(role, mapping),
+                places: dups.iter().map(|c| place(c)).collect::<Vec<_>>().join(", "),
+                names: dups
+                    .iter()
+                    .map(|c| format!("`{}`", c.name))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            });
+        }
+        if let Some(i) = exact {
             return Ok(i);
         }
         let tiers: [&dyn Fn(&Channel) -> bool; 2] = [&|c| bare(c) == name, &|c| {
@@ -142,16 +187,20 @@ impl Header {
                 }
             }
         }
-        let wanted = mapping.map_or_else(
-            || format!("column `{}` or topic `{}`", role.column(), role.topic()),
-            |m| format!("`{m}`"),
-        );
         let have: Vec<&str> = self.channels.iter().map(|c| c.name.as_str()).collect();
         Err(ChannelError::Missing {
             role: role.label(),
-            wanted,
+            wanted: Self::wanted(role, mapping),
             have: have.join(", "),
         })
+    }
+
+    /// What [`Header::role_index`] looks for, as its messages say it.
+    fn wanted(role: Role, mapping: Option<&str>) -> String {
+        mapping.map_or_else(
+            || format!("column `{}` or topic `{}`", role.column(), role.topic()),
+            |m| format!("`{m}`"),
+        )
     }
 }
 
@@ -191,7 +240,23 @@ pub struct Gap {
     pub missing_s: f64,
 }
 
-/// What a reader saw on the way: counts, gaps, dropouts, lost MCAP blocks.
+/// How far a row's time may be from its place on the sample grid, as a fraction of the period
+/// (CSV, LVM). Within it the row is placed on the grid; beyond it the grid restarts at the row.
+pub const GRID_TOLERANCE: f64 = 0.25;
+
+/// A row whose time was more than [`GRID_TOLERANCE`] off its place on the sample grid: the
+/// grid restarted at it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Resync {
+    /// File line of the row.
+    pub line: u64,
+    pub t_s: f64,
+    /// Row time minus its place on the grid.
+    pub offset_s: f64,
+}
+
+/// What a reader saw on the way: counts, gaps, dropouts, lost MCAP blocks, timing and
+/// anything else worth a warning.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct ReadReport {
     pub samples: u64,
@@ -200,6 +265,35 @@ pub struct ReadReport {
     pub gaps: Vec<Gap>,
     /// MCAP messages missing by their per-channel sequence numbers.
     pub lost_blocks: u64,
+    /// Largest distance of a row's time from its place on the sample grid, s (CSV, LVM): how
+    /// far placing the samples on the grid moved them.
+    pub max_grid_offset_s: f64,
+    /// Rows more than [`GRID_TOLERANCE`] off the grid (the grid restarted at each), and the
+    /// first of them.
+    pub resyncs: u64,
+    pub first_resync: Option<Resync>,
+    /// What else the reader noticed, one line each: text columns read as nothing, duplicated
+    /// channel names, a channel that fell silent, a chunk index that was not trusted.
+    pub notes: Vec<String>,
+}
+
+impl ReadReport {
+    /// What a user should know about the read besides the counts, one line each (without the
+    /// file name): the notes, then the timing.
+    pub fn warnings(&self, period_ns: u64) -> Vec<String> {
+        let mut w = self.notes.clone();
+        if let Some(r) = self.first_resync {
+            w.push(format!(
+                "the time column drifts off the sample grid (period {period_ns} ns): {} rows were more than {} % of a period off their place (the first at line {}, t = {} s, {:.6} s off); the grid restarts at each",
+                self.resyncs,
+                GRID_TOLERANCE * 100.0,
+                r.line,
+                r.t_s,
+                r.offset_s
+            ));
+        }
+        w
+    }
 }
 
 /// A source of aligned blocks.

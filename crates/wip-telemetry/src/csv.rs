@@ -10,19 +10,28 @@
 //! * `# wip.channel: NAME; unit=UNIT; sensor=TEXT; topic=TOPIC` describes one column;
 //! * every other `#` line is free text, kept in order.
 //!
-//! Reading: the sample period comes from the first two rows, rounded to whole nanoseconds.
-//! A row whose interval is within ±25 % of the period continues the block (timing jitter is not
-//! kept: samples sit on the nominal grid); a longer interval is a gap (a new block starts at the
-//! row's own time and the gap is reported); a time that does not increase, or an interval below
-//! 75 % of the period (a rate change), is an error naming the line. Empty cells, `nan` and
-//! `null` are dropouts (NaN). Memory is one block, whatever the file length.
+//! Reading: the sample period is estimated from the first [`PERIOD_ROWS`] rows
+//! ([`estimate_period_ns`]), in whole nanoseconds. A row whose interval is within ±25 % of the
+//! period continues the block (timing jitter is not kept: samples sit on the nominal grid); a
+//! longer interval is a gap (a new block starts at the row's own time and the gap is reported);
+//! a time that does not increase, or an interval below 75 % of the period (a rate change), is
+//! an error naming the line. A row more than [`GRID_TOLERANCE`] of a period off its place on
+//! the grid restarts the grid there (reported), or is an error when the offset grew as a rate
+//! change makes it grow. Empty cells, `nan` and `null` are dropouts (NaN); in a column without
+//! a unit any other text is a dropout too (reported), and a column without a unit that holds
+//! only text in the first rows is not read. Columns of the same name are named by their place
+//! (`p_vent_psig (column 4)`). Memory is one block and the first rows, whatever the file length.
 
+use std::collections::VecDeque;
 use std::fs::File;
 use std::io::{BufRead, BufReader, Read, Write};
 use std::path::{Path, PathBuf};
 
 use crate::atomic::AtomicFile;
-use crate::block::{block_len, Block, BlockSource, Channel, Gap, Header, ReadReport};
+use crate::block::{
+    block_len, with_place, Block, BlockSource, Channel, Gap, Header, ReadReport, Resync,
+    GRID_TOLERANCE,
+};
 use crate::error::{ErrorKind, Position, Result, TelemetryError};
 
 pub const TIME_COLUMN: &str = "t_s";
@@ -125,6 +134,60 @@ pub(crate) fn read_error(path: &Path, e: std::io::Error) -> TelemetryError {
 /// A data row: time (ns), values, file line.
 pub(crate) type Row = (i64, Vec<f64>, u64);
 
+/// Rows read at the start of a file to find its sample period.
+pub const PERIOD_ROWS: usize = 1000;
+
+/// An estimated sample rate within this many parts per million of a whole number of hertz is
+/// taken as that rate (the timestamps' rounding, not the DAQ clock, makes the difference).
+pub const RATE_SNAP_PPM: f64 = 10.0;
+
+/// A row whose offset from the sample grid grew by more than this fraction of a period per row
+/// since the grid's last start marks a change of the sample rate (an error), not drift.
+const RATE_CHANGE_PER_ROW: f64 = 0.01;
+
+/// The sample period of rows at times `t_ns` (the first rows of a file), whole nanoseconds.
+///
+/// The intervals up to the first one that does not increase are used. Their median over the
+/// first 16 fixes a band of ±25 %; the run of intervals in the band from the first one in it
+/// gives the estimate: the median of `(t[i + h] - t[i]) / h` with `h` half the run, which a
+/// jittered row or a few outliers do not move and in which the timestamps' rounding is divided
+/// by `h`. A rate within [`RATE_SNAP_PPM`] of a whole number of hertz is snapped to it.
+pub(crate) fn estimate_period_ns(t_ns: &[i64]) -> u64 {
+    let d: Vec<i128> = t_ns
+        .windows(2)
+        .map(|w| w[1] as i128 - w[0] as i128)
+        .take_while(|&x| x > 0)
+        .collect();
+    if d.is_empty() {
+        return 1;
+    }
+    let mut head: Vec<i128> = d.iter().take(16).copied().collect();
+    head.sort_unstable();
+    let med = head[head.len() / 2];
+    let in_band = |x: i128| 4 * x >= 3 * med && 4 * x <= 5 * med;
+    let start = d.iter().position(|&x| in_band(x)).unwrap_or(0);
+    let m = d[start..]
+        .iter()
+        .take_while(|&&x| in_band(x))
+        .count()
+        .max(1);
+    let t = &t_ns[start..=start + m];
+    let h = (m / 2).max(1);
+    let mut est: Vec<f64> = (0..=m - h)
+        .map(|i| (t[i + h] as i128 - t[i] as i128) as f64 / h as f64)
+        .collect();
+    est.sort_by(f64::total_cmp);
+    let p = est[est.len() / 2];
+    let rate = 1e9 / p;
+    let r = rate.round();
+    let p = if r >= 1.0 && (rate - r).abs() <= RATE_SNAP_PPM * 1e-6 * r {
+        1e9 / r
+    } else {
+        p
+    };
+    (p.round() as u64).max(1)
+}
+
 /// How a row follows the previous one.
 enum Follows {
     Next,
@@ -132,9 +195,12 @@ enum Follows {
 }
 
 /// Cuts a stream of timed rows into blocks on the sample grid (shared by the CSV and LVM
-/// readers). The period is fixed before the first block; a row within ±25 % of the period
+/// readers). The period is fixed before the first block ([`estimate_period_ns`] over the first
+/// [`PERIOD_ROWS`] rows, or given); a row within ±25 % of the period after the previous one
 /// continues the block, a longer interval is a gap, a shorter one or a time that does not
-/// increase is an error naming the line.
+/// increase is an error naming the line. Every continuing row is also checked against its place
+/// on the grid: beyond [`GRID_TOLERANCE`] of a period the grid restarts at the row (reported in
+/// [`ReadReport::resyncs`]), unless the offset grew fast enough to be a rate change (an error).
 pub(crate) struct RowBlocks {
     path: PathBuf,
     pub(crate) period_ns: u64,
@@ -142,8 +208,14 @@ pub(crate) struct RowBlocks {
     pub(crate) report: ReadReport,
     /// The row read ahead (the first of the next block).
     pub(crate) ahead: Option<Row>,
+    /// Rows read at the start (to find the period), after `ahead`, and the error that ended
+    /// that read.
+    queue: VecDeque<Row>,
+    queued_error: Option<TelemetryError>,
     /// Where the next block starts on the grid when it continues the previous one.
     grid_next: Option<i64>,
+    /// Where the grid last started: time, file line, rows placed on it since.
+    anchor: (i64, u64, u64),
     /// An error found after samples that are still to be delivered.
     error: Option<TelemetryError>,
     done: bool,
@@ -157,7 +229,10 @@ impl RowBlocks {
             block_len: 1000,
             report: ReadReport::default(),
             ahead: None,
+            queue: VecDeque::new(),
+            queued_error: None,
             grid_next: None,
+            anchor: (0, 0, 0),
             error: None,
             done: false,
         }
@@ -166,6 +241,62 @@ impl RowBlocks {
     pub(crate) fn set_period(&mut self, period_ns: u64) {
         self.period_ns = period_ns;
         self.block_len = block_len(period_ns);
+    }
+
+    /// Read the first rows (after `read`, rows already read) up to [`PERIOD_ROWS`] and fix the
+    /// period from them. An error before two rows are read is returned; a later one comes after
+    /// the rows before it.
+    pub(crate) fn start(
+        &mut self,
+        read: Vec<Row>,
+        mut read_row: impl FnMut() -> Result<Option<Row>>,
+    ) -> Result<()> {
+        let mut rows = VecDeque::from(read);
+        while rows.len() < PERIOD_ROWS {
+            match read_row() {
+                Ok(Some(r)) => rows.push_back(r),
+                Ok(None) => break,
+                Err(e) if rows.len() >= 2 => {
+                    self.queued_error = Some(e);
+                    break;
+                }
+                Err(e) => return Err(e),
+            }
+        }
+        let err = |at, kind| TelemetryError::new(&self.path, at, kind);
+        match rows.len() {
+            0 => return Err(err(Position::File, ErrorKind::HeaderOnly)),
+            1 => return Err(err(Position::File, ErrorKind::OneSample)),
+            _ => {}
+        }
+        if rows[1].0 <= rows[0].0 {
+            return Err(err(
+                Position::Line(rows[1].2),
+                ErrorKind::TimeNotIncreasing {
+                    t_s: rows[1].0 as f64 * 1e-9,
+                },
+            ));
+        }
+        let times: Vec<i64> = rows.iter().map(|r| r.0).collect();
+        self.set_period(estimate_period_ns(&times));
+        self.ahead = rows.pop_front();
+        self.queue = rows;
+        Ok(())
+    }
+
+    /// The rows read at the start and not yet in a block (`ahead` first).
+    pub(crate) fn queued_rows_mut(&mut self) -> impl Iterator<Item = &mut Row> {
+        self.ahead.iter_mut().chain(self.queue.iter_mut())
+    }
+
+    fn pull(&mut self, read_row: &mut impl FnMut() -> Result<Option<Row>>) -> Result<Option<Row>> {
+        if let Some(r) = self.queue.pop_front() {
+            return Ok(Some(r));
+        }
+        if let Some(e) = self.queued_error.take() {
+            return Err(e);
+        }
+        read_row()
     }
 
     /// The next block, pulling rows from `read_row`. Everything read before an error is
@@ -181,11 +312,17 @@ impl RowBlocks {
         if self.done {
             return Ok(None);
         }
-        let Some((t_first, first, _)) = self.ahead.take() else {
+        let Some((t_first, first, first_line)) = self.ahead.take() else {
             self.done = true;
             return Ok(None);
         };
-        let t0 = self.grid_next.take().unwrap_or(t_first);
+        let t0 = match self.grid_next.take() {
+            Some(t) => t,
+            None => {
+                self.anchor = (t_first, first_line, 0);
+                t_first
+            }
+        };
         let mut values: Vec<Vec<f64>> = first
             .iter()
             .map(|x| {
@@ -194,10 +331,11 @@ impl RowBlocks {
                 v
             })
             .collect();
+        let p = self.period_ns as i64;
         let mut n = 1usize;
         let mut last_t = t_first;
         loop {
-            let row = match read_row() {
+            let row = match self.pull(&mut read_row) {
                 Ok(Some(r)) => r,
                 Ok(None) => break,
                 Err(e) => {
@@ -213,17 +351,48 @@ impl RowBlocks {
                 Ok(Follows::AfterGap) => {
                     self.report.gaps.push(Gap {
                         after_s: last_t as f64 * 1e-9,
-                        missing_s: (row.0 - last_t - self.period_ns as i64) as f64 * 1e-9,
+                        missing_s: (row.0 as i128 - last_t as i128 - p as i128) as f64 * 1e-9,
                     });
                     self.ahead = Some(row);
                     break;
                 }
-                Ok(Follows::Next) if n == self.block_len => {
-                    self.grid_next = Some(t0 + n as i64 * self.period_ns as i64);
-                    self.ahead = Some(row);
-                    break;
-                }
                 Ok(Follows::Next) => {
+                    let on_grid = t0.saturating_add((n as i64).saturating_mul(p));
+                    let off = row.0 as i128 - on_grid as i128;
+                    self.anchor.2 += 1;
+                    let off_abs = off.unsigned_abs() as f64;
+                    if off_abs > GRID_TOLERANCE * p as f64 {
+                        let (t_a, line_a, k) = self.anchor;
+                        if off_abs > RATE_CHANGE_PER_ROW * p as f64 * k as f64 {
+                            self.error = Some(TelemetryError::new(
+                                &self.path,
+                                Position::Line(row.2),
+                                ErrorKind::PeriodChange {
+                                    period_s: p as f64 * 1e-9,
+                                    new_period_s: (row.0 as i128 - t_a as i128) as f64 / k as f64
+                                        * 1e-9,
+                                    since_line: line_a,
+                                    offset_s: off as f64 * 1e-9,
+                                },
+                            ));
+                            break;
+                        }
+                        self.report.resyncs += 1;
+                        self.report.first_resync.get_or_insert(Resync {
+                            line: row.2,
+                            t_s: row.0 as f64 * 1e-9,
+                            offset_s: off as f64 * 1e-9,
+                        });
+                        self.ahead = Some(row);
+                        break;
+                    }
+                    self.report.max_grid_offset_s =
+                        self.report.max_grid_offset_s.max(off_abs * 1e-9);
+                    if n == self.block_len {
+                        self.grid_next = Some(on_grid);
+                        self.ahead = Some(row);
+                        break;
+                    }
                     for (v, x) in values.iter_mut().zip(&row.1) {
                         v.push(*x);
                     }
@@ -239,8 +408,8 @@ impl RowBlocks {
     }
 
     fn follows(&self, last_t: i64, row: &Row) -> Result<Follows> {
-        let p = self.period_ns as i64;
-        let dt = row.0 - last_t;
+        let p = self.period_ns as i128;
+        let dt = row.0 as i128 - last_t as i128;
         let err = |kind| TelemetryError::new(&self.path, Position::Line(row.2), kind);
         if dt <= 0 {
             return Err(err(ErrorKind::TimeGoesBack {
@@ -376,12 +545,18 @@ struct CsvRows {
     time_col: usize,
     /// Nanoseconds per unit of the time column.
     time_factor: f64,
+    /// Fields of a row (the header's).
+    ncols: usize,
     value_cols: Vec<usize>,
     names: Vec<String>,
+    /// Per channel: it has no unit, so a cell that is not a number is read as a dropout (a
+    /// column of notes) instead of failing the file; and how many such cells were met.
+    lenient: Vec<bool>,
+    text_seen: Vec<u64>,
     decimal_comma: bool,
-    /// Second row read by `open` to find the period, not yet consumed.
-    pending_second: Option<Row>,
     record: csv::ByteRecord,
+    /// Notes for the read report, not yet handed over.
+    notes: Vec<String>,
     from_ns: Option<i64>,
     to_ns: Option<i64>,
 }
@@ -491,6 +666,25 @@ impl CsvSource {
                 },
             ));
         };
+        // The time column once: a second column of the same name would be a second clock.
+        if let Some(j) = names
+            .iter()
+            .enumerate()
+            .skip(time_col + 1)
+            .find(|(_, n)| n.eq_ignore_ascii_case(&names[time_col]))
+            .map(|(j, _)| j)
+        {
+            return Err(TelemetryError::new(
+                path,
+                Position::Line(line_no),
+                ErrorKind::DuplicateTimeColumn {
+                    name: names[time_col].clone(),
+                    first: time_col + 1,
+                    second: j + 1,
+                },
+            ));
+        }
+        let mut notes = Vec::new();
         let mut channels = Vec::new();
         let mut value_cols = Vec::new();
         for (i, n) in names.iter().enumerate() {
@@ -515,6 +709,27 @@ impl CsvSource {
                     }
                 }
             }
+            // A duplicated name: every column of it is named by its place, so that none is
+            // taken for the channel silently (`Header::role_index` refuses the bare name).
+            let same: Vec<usize> = (0..names.len())
+                .filter(|&j| j != time_col && names[j] == *n)
+                .collect();
+            if same.len() > 1 {
+                let place = format!("column {}", i + 1);
+                ch.name = with_place(n, &place);
+                ch.topic = with_place(&ch.topic, &place);
+                if same[0] == i {
+                    let places: Vec<String> = same
+                        .iter()
+                        .map(|j| format!("`{}`", with_place(n, &format!("column {}", j + 1))))
+                        .collect();
+                    notes.push(format!(
+                        "{} columns are named `{n}`: read as {}",
+                        same.len(),
+                        places.join(", ")
+                    ));
+                }
+            }
             channels.push(ch);
             value_cols.push(i);
         }
@@ -530,49 +745,48 @@ impl CsvSource {
             header_line: line_no,
             time_col,
             time_factor,
+            ncols: names.len(),
+            lenient: channels.iter().map(|c| c.unit.is_empty()).collect(),
+            text_seen: vec![0; channels.len()],
             value_cols,
             names: channels.iter().map(|c| c.name.clone()).collect(),
             decimal_comma,
-            pending_second: None,
             record: csv::ByteRecord::new(),
+            notes: Vec::new(),
             from_ns: range_s.0.map(|s| (s * 1e9).round() as i64),
             to_ns: range_s.1.map(|s| (s * 1e9).round() as i64),
         };
         let mut blocks = RowBlocks::new(path);
-        // The period from the first two rows.
-        let first = rows.read_row()?;
-        let second = rows.read_row()?;
-        match (first, second) {
-            (Some(a), Some(b)) => {
-                let dt = b.0 - a.0;
-                if dt <= 0 {
-                    return Err(TelemetryError::new(
-                        path,
-                        Position::Line(b.2),
-                        ErrorKind::TimeNotIncreasing {
-                            t_s: b.0 as f64 * 1e-9,
-                        },
-                    ));
-                }
-                blocks.set_period(dt as u64);
-                blocks.ahead = Some(a);
-                rows.pending_second = Some(b);
-            }
-            (Some(_), None) => {
-                return Err(TelemetryError::new(
-                    path,
-                    Position::File,
-                    ErrorKind::OneSample,
-                ))
-            }
-            _ => {
-                return Err(TelemetryError::new(
-                    path,
-                    Position::File,
-                    ErrorKind::HeaderOnly,
-                ))
+        blocks.start(Vec::new(), || rows.read_row())?;
+        // A column without a unit whose every cell in the first rows is text (a timestamp, a
+        // note) is no channel: it is dropped and not read further.
+        let read = blocks.queued_rows_mut().count() as u64;
+        let text: Vec<usize> = (0..channels.len())
+            .filter(|&k| rows.lenient[k] && rows.text_seen[k] == read)
+            .collect();
+        rows.notes.clear();
+        for &k in text.iter().rev() {
+            notes.push(format!(
+                "column {} `{}` holds text, not numbers: not read",
+                rows.value_cols[k] + 1,
+                rows.names[k]
+            ));
+            channels.remove(k);
+            rows.value_cols.remove(k);
+            rows.names.remove(k);
+            rows.lenient.remove(k);
+            rows.text_seen.remove(k);
+            for r in blocks.queued_rows_mut() {
+                r.1.remove(k);
             }
         }
+        // Text met in the first rows of the other columns without a unit.
+        for k in 0..channels.len() {
+            if rows.lenient[k] && rows.text_seen[k] > 0 {
+                notes.push(rows.text_note(k));
+            }
+        }
+        blocks.report.notes = notes;
         Ok(Self {
             path: path.to_path_buf(),
             header: Header {
@@ -613,11 +827,16 @@ impl CsvRows {
         self.err(line, ErrorKind::BadCell { column, text })
     }
 
+    /// The note on text cells in channel `k` (a column without a unit).
+    fn text_note(&self, k: usize) -> String {
+        format!(
+            "column `{}` (no unit) has cells that are not numbers, read as dropouts",
+            self.names[k]
+        )
+    }
+
     /// Next data row: (time ns, values, file line).
     fn read_row(&mut self) -> Result<Option<Row>> {
-        if let Some(r) = self.pending_second.take() {
-            return Ok(Some(r));
-        }
         loop {
             let more = self.rdr.read_byte_record(&mut self.record).map_err(|e| {
                 let line = e.position().map_or(0, |p| p.line()) + self.header_line;
@@ -642,7 +861,7 @@ impl CsvRows {
             if self.record.get(0).is_some_and(|f| f.first() == Some(&b'#')) {
                 continue; // a comment after the header
             }
-            let ncols = self.value_cols.len() + 1;
+            let ncols = self.ncols;
             if self.record.len() != ncols {
                 return Err(self.err(
                     line,
@@ -670,20 +889,27 @@ impl CsvRows {
                     },
                 ));
             }
-            let mut vals = Vec::with_capacity(self.value_cols.len());
-            for (k, &c) in self.value_cols.iter().enumerate() {
-                let raw = self.record.get(c).unwrap_or_default();
-                match parse_number(raw, self.decimal_comma) {
-                    Some(v) => vals.push(v),
-                    None => return Err(self.bad_cell(line, self.names[k].clone(), raw)),
-                }
-            }
             let t_ns = t_ns as i64;
             if self.from_ns.is_some_and(|f| t_ns < f) {
                 continue;
             }
             if self.to_ns.is_some_and(|to| t_ns > to) {
                 return Ok(None);
+            }
+            let mut vals = Vec::with_capacity(self.value_cols.len());
+            for (k, &c) in self.value_cols.iter().enumerate() {
+                let raw = self.record.get(c).unwrap_or_default();
+                match parse_number(raw, self.decimal_comma) {
+                    Some(v) => vals.push(v),
+                    None if self.lenient[k] => {
+                        if self.text_seen[k] == 0 {
+                            self.notes.push(self.text_note(k));
+                        }
+                        self.text_seen[k] += 1;
+                        vals.push(f64::NAN);
+                    }
+                    None => return Err(self.bad_cell(line, self.names[k].clone(), raw)),
+                }
             }
             return Ok(Some((t_ns, vals, line)));
         }
@@ -713,7 +939,9 @@ impl BlockSource for CsvSource {
 
     fn next_block(&mut self) -> Result<Option<Block>> {
         let rows = &mut self.rows;
-        self.blocks.next_block(|| rows.read_row())
+        let b = self.blocks.next_block(|| rows.read_row());
+        self.blocks.report.notes.append(&mut self.rows.notes);
+        b
     }
 }
 

@@ -117,6 +117,19 @@ pub enum ErrorKind {
     TimeGoesBack { t_s: f64, previous_s: f64 },
     #[error("sample interval {dt_s} s is shorter than the file's {period_s} s (a rate change or a duplicated row)")]
     ShortInterval { dt_s: f64, period_s: f64 },
+    #[error("columns {first} and {second} are both the time column `{name}`: keep one")]
+    DuplicateTimeColumn {
+        name: String,
+        first: usize,
+        second: usize,
+    },
+    #[error("the rows come about every {new_period_s} s since line {since_line}, not every {period_s} s (this row is {offset_s} s off the sample grid): the sample rate changes; split the file at the change")]
+    PeriodChange {
+        period_s: f64,
+        new_period_s: f64,
+        since_line: u64,
+        offset_s: f64,
+    },
     #[error("one sample only; a sample rate needs at least two rows")]
     OneSample,
     #[error("header only, no samples")]
@@ -293,6 +306,13 @@ pub enum ChannelError {
         role: &'static str,
         wanted: String,
         matches: String,
+    },
+    #[error("{role} channel: {wanted} is in several places ({places}): name one of them in the channel mapping ({names})")]
+    Duplicate {
+        role: &'static str,
+        wanted: String,
+        places: String,
+        names: String,
     },
     #[error("unknown unit `{unit}` (pressure: psig, psia, psi, kPa, bar, Pa; force: N, lbf)")]
     UnknownUnit { unit: String },

@@ -44,7 +44,10 @@ use std::path::Path;
 
 use serde::Deserialize;
 
-pub use block::{block_len, Aligner, Block, BlockSource, Channel, Gap, Header, ReadReport, Role};
+pub use block::{
+    block_len, Aligner, Block, BlockSource, Channel, Gap, Header, ReadReport, Resync, Role,
+    GRID_TOLERANCE,
+};
 pub use error::{AlignError, ChannelError, ErrorKind, Position, Result, TelemetryError};
 use units::{si_factor, Quantity};
 

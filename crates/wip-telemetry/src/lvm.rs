@@ -88,7 +88,6 @@ struct LvmRows {
     dx_ns: Option<u64>,
     period_ns: Option<u64>,
     last_t: Option<i64>,
-    pending_second: Option<Row>,
     from_ns: Option<i64>,
     to_ns: Option<i64>,
     /// Field boundaries of the current row (kept to reuse the allocation).
@@ -174,7 +173,6 @@ impl LvmSource {
             dx_ns: None,
             period_ns: None,
             last_t: None,
-            pending_second: None,
             from_ns: range_s.0.map(|s| (s * 1e9).round() as i64),
             to_ns: range_s.1.map(|s| (s * 1e9).round() as i64),
             ranges: Vec::new(),
@@ -194,8 +192,11 @@ impl LvmSource {
                 },
             ));
         };
-        let period = match rows.period_ns {
-            Some(p) => p,
+        match rows.period_ns {
+            Some(p) => {
+                blocks.set_period(p);
+                blocks.ahead = Some(first);
+            }
             None => {
                 let Some(second) = rows.read_row()? else {
                     return Err(TelemetryError::new(
@@ -214,13 +215,14 @@ impl LvmSource {
                         },
                     ));
                 }
-                rows.pending_second = Some(second);
+                // The first interval serves the segment checks while the first rows are read;
+                // the period is then estimated from all of them.
                 rows.period_ns = Some(dt as u64);
-                dt as u64
+                blocks.start(vec![first, second], || rows.read_row())?;
+                rows.period_ns = Some(blocks.period_ns);
             }
-        };
-        blocks.set_period(period);
-        blocks.ahead = Some(first);
+        }
+        let period = blocks.period_ns;
         let channels = rows
             .names
             .iter()
@@ -516,9 +518,6 @@ impl LvmRows {
 
     /// Next data row: (time ns, values, file line).
     fn read_row(&mut self) -> Result<Option<Row>> {
-        if let Some(r) = self.pending_second.take() {
-            return Ok(Some(r));
-        }
         loop {
             if self.past_to {
                 return Ok(None);
