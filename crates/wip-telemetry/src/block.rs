@@ -309,8 +309,9 @@ pub trait BlockSource {
         0
     }
     /// Format-specific lines for `wip inspect`: a CSV's dialect, a TDMS file's groups, channels,
-    /// rates and segment count, an LVM file's segments. Complete once the file is read to its
-    /// end (segment counts grow while reading).
+    /// rates and segment count, an LVM file's segments; then the read's warnings
+    /// ([`ReadReport::warnings`]). Complete once the file is read to its end (segment counts
+    /// and warnings grow while reading).
     fn describe(&self) -> Vec<String> {
         Vec::new()
     }
@@ -321,6 +322,12 @@ pub trait BlockSource {
 /// every channel's next data is known, so a gap shared by all channels is a gap (reported, not
 /// filled) while samples missing from one channel are dropouts (NaN). Look-back is bounded by
 /// the skew between channels (a file's messages are in time order).
+///
+/// With a wait bound ([`Aligner::set_max_wait`]), a channel whose data ends more than that many
+/// samples before the latest run pushed (of any channel) is silent: the others are not held
+/// back for it, its samples there are dropouts, and data of it that comes later for samples
+/// already emitted is dropped (counted in [`Aligner::late_samples`]). Memory then stays within
+/// the bound whatever a channel does.
 pub struct Aligner {
     period_ns: u64,
     t_origin_ns: Option<i64>,
@@ -332,6 +339,18 @@ pub struct Aligner {
     emit: i64,
     /// Time just after the last emitted sample.
     end_ns: Option<i64>,
+    /// Start index of the latest run pushed.
+    now: i64,
+    max_wait: Option<i64>,
+    /// Per channel: filled with dropouts for want of data (reset when it delivers again).
+    silent: Vec<bool>,
+    /// Channels that fell silent, with the time of their first missing sample, ns; taken by
+    /// the reader to report them.
+    pub silenced: Vec<(usize, i64)>,
+    /// Samples that came after their place was emitted, dropped.
+    pub late_samples: u64,
+    /// Samples pending, all channels.
+    buffered: usize,
     pub report: ReadReport,
 }
 
@@ -344,8 +363,24 @@ impl Aligner {
             ends: vec![None; n_channels],
             emit: 0,
             end_ns: None,
+            now: i64::MIN,
+            max_wait: None,
+            silent: vec![false; n_channels],
+            silenced: Vec::new(),
+            late_samples: 0,
+            buffered: 0,
             report: ReadReport::default(),
         }
+    }
+
+    /// Wait at most `samples` past a channel's last data for it (see the type's description).
+    pub fn set_max_wait(&mut self, samples: u64) {
+        self.max_wait = Some(samples.min(i64::MAX as u64) as i64);
+    }
+
+    /// Samples pending in all channels.
+    pub fn buffered(&self) -> usize {
+        self.buffered
     }
 
     /// Add a run of samples of channel `c` starting at `t0_ns`.
@@ -362,11 +397,12 @@ impl Aligner {
                 });
                 self.t_origin_ns = Some(t0_ns);
                 self.emit = 0;
+                self.now = i64::MIN;
                 self.ends.iter_mut().for_each(|e| *e = None);
             }
         }
         let origin = *self.t_origin_ns.get_or_insert(t0_ns);
-        let rel = t0_ns - origin;
+        let rel = t0_ns.saturating_sub(origin);
         if rel.rem_euclid(p) != 0 {
             return Err(AlignError::OffGrid {
                 t0_ns,
@@ -378,15 +414,28 @@ impl Aligner {
         if self.ends[c].is_some_and(|e| idx < e) {
             return Err(AlignError::Overlap { t0_ns });
         }
-        // Samples before the emit point are already out (a channel that starts early).
+        // Samples before the emit point are already out (a channel that starts early, or one
+        // that was silent and delivers late).
         let skip = (self.emit - idx).clamp(0, values.len() as i64) as usize;
+        self.late_samples += skip as u64;
         self.ends[c] = Some(idx + values.len() as i64);
+        self.now = self.now.max(idx);
         if skip < values.len() {
             let kept = &values[skip..];
             self.report.dropouts += kept.iter().filter(|x| x.is_nan()).count() as u64;
+            self.buffered += kept.len();
+            self.silent[c] = false;
             self.runs[c].push_back((idx + skip as i64, kept.to_vec()));
         }
         Ok(())
+    }
+
+    /// The index up to which a silent channel is filled with dropouts, if the wait bound
+    /// allows any.
+    fn fill_limit(&self) -> Option<i64> {
+        let w = self.max_wait?;
+        let limit = self.now.checked_sub(w)?;
+        (limit > self.emit).then_some(limit)
     }
 
     /// Samples every channel has accounted for from the emit point (what `pop` without
@@ -420,7 +469,8 @@ impl Aligner {
         if self.runs.iter().all(VecDeque::is_empty) {
             return None;
         }
-        if !flush && self.runs.iter().any(VecDeque::is_empty) {
+        let fill = if flush { None } else { self.fill_limit() };
+        if !flush && fill.is_none() && self.runs.iter().any(VecDeque::is_empty) {
             return None; // a channel's next data is not known yet
         }
         let next_start = |q: &VecDeque<(i64, Vec<f64>)>| q.front().map(|r| r.0);
@@ -444,14 +494,25 @@ impl Aligner {
             .iter()
             .map(|q| q.back().map(|(start, v)| start + v.len() as i64 - emit))
             .collect();
+        let waited = fill.map_or(0, |l| l - emit);
         let n = if flush {
             reach.iter().flatten().copied().max()
         } else {
-            reach.iter().map(|r| r.unwrap_or(0)).min()
+            reach.iter().map(|r| r.unwrap_or(0).max(waited)).min()
         }?
         .min(max_len as i64);
         if n <= 0 {
             return None;
+        }
+        if !flush {
+            for (c, r) in reach.iter().enumerate() {
+                if r.unwrap_or(0) < n && !self.silent[c] {
+                    self.silent[c] = true;
+                    let first = emit + r.unwrap_or(0).max(0);
+                    self.silenced
+                        .push((c, origin + first * self.period_ns as i64));
+                }
+            }
         }
         let mut values = Vec::with_capacity(self.runs.len());
         for q in &mut self.runs {
@@ -463,6 +524,7 @@ impl Aligner {
                         let off = (at - *start) as usize;
                         let take = (run.len() - off).min((n - v.len() as i64) as usize);
                         v.extend_from_slice(&run[off..off + take]);
+                        self.buffered = self.buffered.saturating_sub(take);
                         if off + take == run.len() {
                             q.pop_front();
                         }

@@ -765,12 +765,14 @@ impl CsvSource {
             .filter(|&k| rows.lenient[k] && rows.text_seen[k] == read)
             .collect();
         rows.notes.clear();
-        for &k in text.iter().rev() {
+        for &k in &text {
             notes.push(format!(
                 "column {} `{}` holds text, not numbers: not read",
                 rows.value_cols[k] + 1,
                 rows.names[k]
             ));
+        }
+        for &k in text.iter().rev() {
             channels.remove(k);
             rows.value_cols.remove(k);
             rows.names.remove(k);
@@ -934,7 +936,9 @@ impl BlockSource for CsvSource {
     }
 
     fn describe(&self) -> Vec<String> {
-        vec![self.dialect.describe()]
+        let mut d = vec![self.dialect.describe()];
+        d.extend(self.blocks.report.warnings(self.header.period_ns));
+        d
     }
 
     fn next_block(&mut self) -> Result<Option<Block>> {

@@ -81,6 +81,8 @@ pub enum ErrorKind {
     /// A format `wip` reads but does not write.
     #[error("{format} is read, not written (write .csv or .mcap)")]
     ReadOnlyFormat { format: &'static str },
+    #[error("{what}, not a file: wip reads a log twice; save it to a file first, or stream it with `wip watch -`")]
+    NotAFile { what: &'static str },
     #[error("not a file path")]
     NotAFilePath,
 
@@ -182,7 +184,20 @@ pub enum ErrorKind {
         sequence: u32,
         period_ns: u64,
     },
-    #[error("channel `{topic}` first appears after the start of the file")]
+    #[error("channel `{topic}` message {sequence}: more than {limit} values (the profile's blocks hold about 1000): write shorter blocks")]
+    MessageTooLong {
+        topic: String,
+        sequence: u32,
+        limit: usize,
+    },
+    #[error("channel `{topic}` message {sequence}: {buffered} values would wait to be aligned, over the {limit}-value limit (the channels' blocks are too long or too far apart in time)")]
+    BufferLimit {
+        topic: String,
+        sequence: u32,
+        buffered: usize,
+        limit: usize,
+    },
+    #[error("channel `{topic}` first appears after the start of the file, which has no summary naming it (a stream or a cut file): define every channel before the first message")]
     LateChannel { topic: String },
     #[error("channel `{topic}` has sample period {period_ns} ns, the file {file_period_ns} ns (one sample clock per file)")]
     PeriodMismatch {

@@ -127,13 +127,46 @@ impl Format {
 
 /// Open a telemetry file of any format, keeping the samples with `from <= t <= to` (seconds
 /// on the file's clock; `None` for an open end).
+///
+/// A log is read twice by the analysis (and a time range seeks in it), so it must be a file: a
+/// named pipe, socket or terminal (`<(cat f.csv)`, `/dev/stdin`) is refused before anything is
+/// read from it. Live input goes through [`follow::open`].
 pub fn open(path: &Path, range_s: (Option<f64>, Option<f64>)) -> Result<Box<dyn BlockSource>> {
+    refuse_stream(path)?;
     Ok(match Format::sniff(path)? {
         Format::Mcap => Box::new(mcap::McapSource::open(path, range_s)?),
         Format::Csv => Box::new(csv::CsvSource::open_range(path, range_s)?),
         Format::Tdms => Box::new(tdms::TdmsSource::open(path, range_s)?),
         Format::Lvm => Box::new(lvm::LvmSource::open(path, range_s)?),
     })
+}
+
+/// Fails on a path that is a pipe, a socket or a character device, not a file.
+fn refuse_stream(path: &Path) -> Result<()> {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        if let Ok(m) = std::fs::metadata(path) {
+            let t = m.file_type();
+            let what = if t.is_fifo() {
+                Some("a pipe")
+            } else if t.is_socket() {
+                Some("a socket")
+            } else if t.is_char_device() {
+                Some("a character device")
+            } else {
+                None
+            };
+            if let Some(what) = what {
+                return Err(TelemetryError::new(
+                    path,
+                    Position::File,
+                    ErrorKind::NotAFile { what },
+                ));
+            }
+        }
+    }
+    Ok(())
 }
 
 /// A telemetry writer, CSV or MCAP, chosen by the file's extension.

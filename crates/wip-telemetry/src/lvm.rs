@@ -771,13 +771,15 @@ impl BlockSource for LvmSource {
             '\t' => "tab".to_string(),
             c => format!("`{c}`"),
         };
-        vec![format!(
+        let mut d = vec![format!(
             "LVM: {} segments read ({} restarting time), separator {sep}, decimal {}, X columns {:?}",
             self.rows.segments,
             self.rows.restarts,
             if self.rows.decimal_comma { "comma" } else { "point" },
             self.rows.x_columns
-        )]
+        )];
+        d.extend(self.blocks.report.warnings(self.header.period_ns));
+        d
     }
 
     fn next_block(&mut self) -> Result<Option<Block>> {

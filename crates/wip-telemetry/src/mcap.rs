@@ -25,7 +25,9 @@ use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use serde::Deserialize;
 
 use crate::atomic::AtomicFile;
-use crate::block::{block_len, Aligner, Block, BlockSource, Channel, Header, ReadReport, Role};
+use crate::block::{
+    block_len, with_place, Aligner, Block, BlockSource, Channel, Header, ReadReport, Role,
+};
 
 pub const PROFILE: &str = "wip.telemetry";
 /// Sample periods a reader accepts, ns: 1 MHz to 10 Hz, the rates the analysis accepts. A
@@ -34,6 +36,14 @@ pub const PERIOD_RANGE_NS: (u64, u64) = (1_000, 100_000_000);
 pub const SCHEMA_NAME: &str = "wip.SampleBlock";
 /// Longest record accepted when reading (a 1 MiB chunk compresses far below this).
 pub const RECORD_LIMIT: usize = 64 << 20;
+/// Most values one message may hold (the profile's blocks hold about 1000).
+pub const MESSAGE_VALUES_LIMIT: usize = 1 << 20;
+/// Most values waiting to be aligned, all channels together (128 MiB of samples).
+pub const BUFFERED_VALUES_LIMIT: usize = 1 << 24;
+/// How long the reader waits for a channel that has stopped delivering while the others go on,
+/// s, and at most how many samples: past that the channel is silent (dropouts, reported).
+pub const SILENCE_WAIT_S: f64 = 5.0;
+pub const SILENCE_WAIT_SAMPLES: u64 = 1 << 20;
 const COMMENTS: &str = "wip.comments";
 
 pub const SCHEMA_JSON: &str = r#"{"$schema":"https://json-schema.org/draft/2020-12/schema","title":"wip.SampleBlock","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer","minimum":0,"maximum":4294967295},"nsec":{"type":"integer","minimum":0,"maximum":999999999}},"required":["sec","nsec"]},"sample_period_ns":{"type":"integer","minimum":1},"values":{"type":"array","items":{"type":["number","null"]}}},"required":["timestamp","sample_period_ns","values"]}"#;
@@ -179,7 +189,40 @@ struct Stamp {
 struct SampleBlockMsg {
     timestamp: Stamp,
     sample_period_ns: u64,
-    values: Vec<Option<f64>>,
+    values: Values,
+}
+
+/// The start of the decoding error of a message over [`MESSAGE_VALUES_LIMIT`].
+const TOO_MANY_VALUES: &str = "wip: too many values";
+
+/// A message's values, `null` as NaN, refused past [`MESSAGE_VALUES_LIMIT`] before they are
+/// all in memory.
+struct Values(Vec<f64>);
+
+impl<'de> Deserialize<'de> for Values {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = Values;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("an array of numbers or nulls")
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(
+                self,
+                mut seq: A,
+            ) -> std::result::Result<Values, A::Error> {
+                let mut v = Vec::with_capacity(seq.size_hint().unwrap_or(0).min(4096));
+                while let Some(x) = seq.next_element::<Option<f64>>()? {
+                    if v.len() == MESSAGE_VALUES_LIMIT {
+                        return Err(serde::de::Error::custom(TOO_MANY_VALUES));
+                    }
+                    v.push(x.unwrap_or(f64::NAN));
+                }
+                Ok(Values(v))
+            }
+        }
+        d.deserialize_seq(V)
+    }
 }
 
 struct ChannelRec {
@@ -200,8 +243,10 @@ impl From<mcap::records::Channel> for ChannelRec {
     }
 }
 
-/// One decoded message: channel id, first-sample time, period, values.
+/// One decoded message: channel id, first-sample time, period, values, and the file offset of
+/// its record (of the chunk that holds it).
 struct Msg {
+    at: u64,
     channel: u16,
     sequence: u32,
     t0_ns: i64,
@@ -216,6 +261,11 @@ pub struct McapSource {
     reader: LinearReader,
     /// Bytes handed to the reader so far (file offset of the read position).
     offset: u64,
+    /// File offset of the record being read (of the chunk, for the records in a chunk): the
+    /// reader is given exactly the bytes it asks for, so the first request after a record is
+    /// the next record's start.
+    record_at: u64,
+    after_record: bool,
     schemas: HashMap<u16, (String, String)>,
     channels: HashMap<u16, ChannelRec>,
     order: HashMap<u16, usize>,
@@ -239,11 +289,16 @@ impl McapSource {
         let mut start = 0u64;
         let from_ns = range_s.0.map(|s| (s * 1e9).round() as i64);
         let to_ns = range_s.1.map(|s| (s * 1e9).round() as i64);
-        let mut skip_magic = false;
-        if let Some(from) = from_ns {
-            if let Some(off) = first_chunk_at(&mut f, from) {
-                start = off;
-                skip_magic = true;
+        let summary = read_summary(&mut f);
+        let mut note = None;
+        if let (Some(from), Some(sum)) = (from_ns, &summary) {
+            match check_chunk_index(&mut f, sum) {
+                Ok(()) => start = first_chunk_at(&sum.chunks, from).unwrap_or(0),
+                Err(why) => {
+                    note = Some(format!(
+                        "the chunk index does not match the file ({why}): read from the start"
+                    ))
+                }
             }
         }
         let mut data = open()?;
@@ -251,13 +306,18 @@ impl McapSource {
             data.seek(SeekFrom::Start(start))
                 .map_err(|e| TelemetryError::io(path, "seek failed", e))?;
         }
-        let mut src = Self::new(path, Box::new(data), skip_magic, (from_ns, to_ns));
+        let mut src = Self::new(path, Box::new(data), start > 0, (from_ns, to_ns));
+        // Schemas and channels from the summary: a read that starts mid-file needs them, and
+        // they name every channel, also one whose first message comes late.
+        if let Some(sum) = summary {
+            src.define(sum.recs);
+        }
         if start > 0 {
-            // Schemas and channels come from the summary when reading starts mid-file.
-            src.read_summary_definitions(&mut f)?;
             src.offset = start;
+            src.record_at = start;
         }
         src.discover()?;
+        src.aligner.report.notes.extend(note);
         Ok(src)
     }
 
@@ -284,6 +344,8 @@ impl McapSource {
             file: BufReader::with_capacity(1 << 20, reader),
             reader: LinearReader::new_with_options(opts),
             offset: 0,
+            record_at: 0,
+            after_record: true,
             schemas: HashMap::new(),
             channels: HashMap::new(),
             order: HashMap::new(),
@@ -304,9 +366,13 @@ impl McapSource {
         }
     }
 
-    /// An error at the current read position.
+    /// An error in the record being read.
     fn err(&self, kind: ErrorKind) -> TelemetryError {
-        TelemetryError::new(&self.path, Position::Byte(self.offset), kind)
+        self.err_at(self.record_at, kind)
+    }
+
+    fn err_at(&self, at: u64, kind: ErrorKind) -> TelemetryError {
+        TelemetryError::new(&self.path, Position::Byte(at), kind)
     }
 
     /// Pull records until the next message (or the end); defines schemas and channels on the way.
@@ -331,7 +397,11 @@ impl McapSource {
                     return Err(self.err(kind));
                 }
                 Ok(LinearReadEvent::ReadRequest(n)) => {
-                    let buf = self.reader.insert(n.max(64 << 10));
+                    if self.after_record {
+                        self.record_at = self.offset;
+                        self.after_record = false;
+                    }
+                    let buf = self.reader.insert(n);
                     let got = loop {
                         match self.file.read(buf) {
                             Ok(k) => break k,
@@ -346,6 +416,7 @@ impl McapSource {
                     self.reader.notify_read(got);
                 }
                 Ok(LinearReadEvent::Record { data, opcode }) => {
+                    self.after_record = true;
                     let rec = match mcap::parse_record(opcode, data) {
                         Ok(r) => r.into_owned(),
                         Err(e) => return Err(self.err(ErrorKind::BadRecord(e.to_string()))),
@@ -400,11 +471,20 @@ impl McapSource {
             }));
         }
         let m: SampleBlockMsg = serde_json::from_slice(data).map_err(|e| {
-            self.err(ErrorKind::BadMessage {
-                topic: ch.topic.clone(),
-                sequence: h.sequence,
-                schema_name: SCHEMA_NAME,
-                detail: e.to_string(),
+            let detail = e.to_string();
+            self.err(if detail.starts_with(TOO_MANY_VALUES) {
+                ErrorKind::MessageTooLong {
+                    topic: ch.topic.clone(),
+                    sequence: h.sequence,
+                    limit: MESSAGE_VALUES_LIMIT,
+                }
+            } else {
+                ErrorKind::BadMessage {
+                    topic: ch.topic.clone(),
+                    sequence: h.sequence,
+                    schema_name: SCHEMA_NAME,
+                    detail,
+                }
             })
         })?;
         if m.timestamp.nsec >= 1_000_000_000 || m.sample_period_ns == 0 {
@@ -422,22 +502,23 @@ impl McapSource {
         }
         let t0 = m.timestamp.sec as i64 * 1_000_000_000 + m.timestamp.nsec as i64;
         Ok(Msg {
+            at: self.record_at,
             channel: h.channel_id,
             sequence: h.sequence,
             t0_ns: t0,
             period_ns: m.sample_period_ns,
-            values: m
-                .values
-                .into_iter()
-                .map(|v| v.unwrap_or(f64::NAN))
-                .collect(),
+            values: m.values.0,
         })
     }
 
     /// Read ahead until every channel has shown itself (a second message of some channel), then
-    /// fix the header, channels in id order.
+    /// fix the header, channels in id order: those with messages so far and every other channel
+    /// of the profile's schema defined so far (the summary defines all of a file's), which are
+    /// dropouts until their first message. Channels of the same topic are named by their id
+    /// (`/wip/vent_pressure (channel id 3)`).
     fn discover(&mut self) -> Result<()> {
         let mut seen: Vec<u16> = Vec::new();
+        let mut pending_values = 0usize;
         loop {
             let m = match self.next_msg() {
                 Ok(Some(m)) => m,
@@ -454,6 +535,15 @@ impl McapSource {
             if !repeat {
                 seen.push(m.channel);
             }
+            pending_values += m.values.len();
+            if pending_values > BUFFERED_VALUES_LIMIT {
+                let e = self.too_much_buffered(&m, pending_values);
+                if self.pending.is_empty() {
+                    return Err(e);
+                }
+                self.error = Some(e);
+                break;
+            }
             self.pending.push_back(m);
             if repeat {
                 break;
@@ -466,6 +556,21 @@ impl McapSource {
                 ErrorKind::NoMessages,
             ));
         }
+        let wip_schema = |c: &ChannelRec| {
+            c.encoding == "json"
+                && self
+                    .schemas
+                    .get(&c.schema_id)
+                    .is_some_and(|(n, _)| n == SCHEMA_NAME)
+        };
+        let mut defined: Vec<u16> = self
+            .channels
+            .iter()
+            .filter(|(id, c)| !seen.contains(id) && wip_schema(c))
+            .map(|(id, _)| *id)
+            .collect();
+        defined.sort_unstable();
+        seen.extend(defined);
         let mut chans: Vec<(u16, Channel)> = seen
             .iter()
             .map(|id| {
@@ -495,6 +600,7 @@ impl McapSource {
             .collect();
         // Channel ids follow the writer's order: keep it (a conversion keeps the column order).
         chans.sort_by_key(|(id, _)| *id);
+        self.name_duplicates(&mut chans);
         for (i, (id, _)) in chans.iter().enumerate() {
             self.order.insert(*id, i);
         }
@@ -503,25 +609,97 @@ impl McapSource {
         self.header.period_ns = period;
         self.block_len = block_len(period);
         self.aligner = Aligner::new(self.header.channels.len(), period);
+        let wait = ((SILENCE_WAIT_S * 1e9 / period as f64) as u64).min(SILENCE_WAIT_SAMPLES);
+        self.aligner.set_max_wait(wait);
         Ok(())
     }
 
-    fn feed(&mut self, m: Msg) -> Result<()> {
-        let Some(&c) = self.order.get(&m.channel) else {
-            return Err(self.err(ErrorKind::LateChannel {
+    /// Channels that share a topic get it with their id as place; and so do their names if
+    /// they are the same too. A note says which.
+    fn name_duplicates(&mut self, chans: &mut [(u16, Channel)]) {
+        let mut notes = Vec::new();
+        for field in [0, 1] {
+            let get = |c: &Channel| {
+                if field == 0 {
+                    c.topic.clone()
+                } else {
+                    c.name.clone()
+                }
+            };
+            let mut done: Vec<String> = Vec::new();
+            for i in 0..chans.len() {
+                let value = get(&chans[i].1);
+                if done.contains(&value) {
+                    continue;
+                }
+                let same: Vec<usize> = (0..chans.len())
+                    .filter(|&j| get(&chans[j].1) == value)
+                    .collect();
+                if same.len() < 2 {
+                    continue;
+                }
+                done.push(value.clone());
+                let mut ids = Vec::new();
+                for &j in &same {
+                    let place = format!("channel id {}", chans[j].0);
+                    let c = &mut chans[j].1;
+                    let named = with_place(&value, &place);
+                    if field == 0 {
+                        c.topic = named.clone();
+                    } else {
+                        c.name = named.clone();
+                    }
+                    ids.push(format!("`{named}`"));
+                }
+                notes.push(format!(
+                    "{} channels have the {} `{value}`: read as {}",
+                    same.len(),
+                    if field == 0 { "topic" } else { "column name" },
+                    ids.join(", ")
+                ));
+            }
+        }
+        self.aligner.report.notes.extend(notes);
+    }
+
+    fn too_much_buffered(&self, m: &Msg, buffered: usize) -> TelemetryError {
+        self.err_at(
+            m.at,
+            ErrorKind::BufferLimit {
                 topic: self
                     .channels
                     .get(&m.channel)
                     .map_or("?", |c| c.topic.as_str())
                     .to_string(),
-            }));
+                sequence: m.sequence,
+                buffered,
+                limit: BUFFERED_VALUES_LIMIT,
+            },
+        )
+    }
+
+    fn feed(&mut self, m: Msg) -> Result<()> {
+        let Some(&c) = self.order.get(&m.channel) else {
+            return Err(self.err_at(
+                m.at,
+                ErrorKind::LateChannel {
+                    topic: self
+                        .channels
+                        .get(&m.channel)
+                        .map_or("?", |c| c.topic.as_str())
+                        .to_string(),
+                },
+            ));
         };
         if m.period_ns != self.header.period_ns {
-            return Err(self.err(ErrorKind::PeriodMismatch {
-                topic: self.header.channels[c].topic.clone(),
-                period_ns: m.period_ns,
-                file_period_ns: self.header.period_ns,
-            }));
+            return Err(self.err_at(
+                m.at,
+                ErrorKind::PeriodMismatch {
+                    topic: self.header.channels[c].topic.clone(),
+                    period_ns: m.period_ns,
+                    file_period_ns: self.header.period_ns,
+                },
+            ));
         }
         if let Some(&last) = self.last_seq.get(&m.channel) {
             if m.sequence > last.wrapping_add(1) {
@@ -546,22 +724,45 @@ impl McapSource {
             vals = &vals[..keep];
         }
         if !vals.is_empty() {
+            let buffered = self.aligner.buffered() + vals.len();
+            if buffered > BUFFERED_VALUES_LIMIT {
+                return Err(self.too_much_buffered(&m, buffered));
+            }
             if let Err(error) = self.aligner.push(c, t0, vals) {
-                return Err(self.err(ErrorKind::Align {
-                    topic: self.header.channels[c].topic.clone(),
-                    error,
-                }));
+                return Err(self.err_at(
+                    m.at,
+                    ErrorKind::Align {
+                        topic: self.header.channels[c].topic.clone(),
+                        error,
+                    },
+                ));
             }
         }
         Ok(())
     }
 
-    /// Schemas and channels from the summary section (for a read that starts mid-file).
-    fn read_summary_definitions(&mut self, f: &mut File) -> Result<()> {
-        let Some((summary, _)) = read_summary(f) else {
-            return Ok(());
-        };
-        for rec in summary {
+    /// Report the channels the aligner found silent.
+    fn note_silence(&mut self) {
+        for (c, t_ns) in std::mem::take(&mut self.aligner.silenced) {
+            let wait_s = self.aligner_wait_s();
+            let topic = self.header.channels[c].topic.clone();
+            self.aligner.report.notes.push(format!(
+                "channel `{topic}` has no data from t = {} s while the others go on: after waiting {wait_s} s of samples for it, its samples are dropouts",
+                t_ns as f64 * 1e-9
+            ));
+        }
+    }
+
+    fn aligner_wait_s(&self) -> f64 {
+        let p = self.header.period_ns.max(1);
+        ((SILENCE_WAIT_S * 1e9 / p as f64) as u64).min(SILENCE_WAIT_SAMPLES) as f64
+            * p as f64
+            * 1e-9
+    }
+
+    /// Define schemas and channels (from the summary section).
+    fn define(&mut self, recs: Vec<Rec>) {
+        for rec in recs {
             match rec {
                 Rec::Schema(id, name, enc) => {
                     self.schemas.insert(id, (name, enc));
@@ -571,7 +772,6 @@ impl McapSource {
                 }
             }
         }
-        Ok(())
     }
 }
 
@@ -580,11 +780,20 @@ enum Rec {
     Channel(u16, ChannelRec),
 }
 
-/// A chunk index entry: first and last message time, file offset of the chunk.
-type ChunkSpan = (u64, u64, u64);
+/// A chunk index entry: first and last message time, file offset and length of the chunk.
+type ChunkSpan = (u64, u64, u64, u64);
 
-/// Parse the footer and summary section: definitions and chunk indexes.
-fn read_summary(f: &mut File) -> Option<(Vec<Rec>, Vec<ChunkSpan>)> {
+/// What the summary section holds that the reader uses.
+struct Summary {
+    recs: Vec<Rec>,
+    chunks: Vec<ChunkSpan>,
+    /// Where the summary section starts (the data section ends before it).
+    start: u64,
+}
+
+/// Parse the footer and summary section: definitions and chunk indexes. Lengths from the file
+/// are checked before they are used; `None` for a file without a readable summary.
+fn read_summary(f: &mut File) -> Option<Summary> {
     let len = f.seek(SeekFrom::End(0)).ok()?;
     // Footer record: opcode(1) + length(8) + summary_start(8) + summary_offset_start(8) + crc(4), then magic(8).
     let footer_len = 1 + 8 + 8 + 8 + 4 + 8;
@@ -599,7 +808,7 @@ fn read_summary(f: &mut File) -> Option<(Vec<Rec>, Vec<ChunkSpan>)> {
     }
     let summary_start = u64::from_le_bytes(foot[9..17].try_into().ok()?);
     let footer_pos = len - footer_len as u64;
-    if summary_start == 0
+    if summary_start < 8
         || summary_start >= footer_pos
         || footer_pos - summary_start > RECORD_LIMIT as u64
     {
@@ -611,10 +820,11 @@ fn read_summary(f: &mut File) -> Option<(Vec<Rec>, Vec<ChunkSpan>)> {
     let mut recs = Vec::new();
     let mut chunks = Vec::new();
     let mut i = 0usize;
-    while i + 9 <= buf.len() {
+    while i.checked_add(9)? <= buf.len() {
         let op = buf[i];
-        let l = u64::from_le_bytes(buf[i + 1..i + 9].try_into().ok()?) as usize;
-        let body = buf.get(i + 9..i + 9 + l)?;
+        let l = usize::try_from(u64::from_le_bytes(buf[i + 1..i + 9].try_into().ok()?)).ok()?;
+        let end = i.checked_add(9)?.checked_add(l)?;
+        let body = buf.get(i + 9..end)?;
         match mcap::parse_record(op, body).ok()? {
             Record::Schema { header, .. } => {
                 recs.push(Rec::Schema(header.id, header.name, header.encoding))
@@ -624,19 +834,56 @@ fn read_summary(f: &mut File) -> Option<(Vec<Rec>, Vec<ChunkSpan>)> {
                 ci.message_start_time,
                 ci.message_end_time,
                 ci.chunk_start_offset,
+                ci.chunk_length,
             )),
             _ => {}
         }
-        i += 9 + l;
+        i = end;
     }
     // Comments live in the data section, before the first chunk: a read that starts mid-file
     // (time-range selection) does not see them.
-    Some((recs, chunks))
+    Some(Summary {
+        recs,
+        chunks,
+        start: summary_start,
+    })
+}
+
+/// Check every chunk index entry against the file: the chunk lies inside the data section, the
+/// record at its offset is a chunk of that length, with the entry's start and end times. Says
+/// what is wrong with the first entry that fails.
+fn check_chunk_index(f: &mut File, sum: &Summary) -> std::result::Result<(), String> {
+    for (k, &(t_start, t_end, offset, length)) in sum.chunks.iter().enumerate() {
+        let what = |why: &str| format!("entry {k}: chunk at byte {offset}, {length} bytes: {why}");
+        let end = offset
+            .checked_add(length)
+            .filter(|&e| offset >= 8 && e <= sum.start)
+            .ok_or_else(|| what("outside the data section"))?;
+        let mut head = [0u8; 25];
+        f.seek(SeekFrom::Start(offset))
+            .and_then(|_| f.read_exact(&mut head))
+            .map_err(|_| what("cannot be read"))?;
+        let body_len = u64::from_le_bytes(head[1..9].try_into().unwrap_or_default());
+        let (start, stop) = (
+            u64::from_le_bytes(head[9..17].try_into().unwrap_or_default()),
+            u64::from_le_bytes(head[17..25].try_into().unwrap_or_default()),
+        );
+        if head[0] != mcap::records::op::CHUNK
+            || body_len.checked_add(9) != Some(length)
+            || end > sum.start
+        {
+            return Err(what("no chunk record of that length there"));
+        }
+        if (start, stop) != (t_start, t_end) {
+            return Err(what("the chunk there has other message times"));
+        }
+    }
+    Ok(())
 }
 
 /// File offset of the first chunk whose messages can reach `from_ns` (by the chunk index).
-fn first_chunk_at(f: &mut File, from_ns: i64) -> Option<u64> {
-    let (_, mut chunks) = read_summary(f)?;
+fn first_chunk_at(chunks: &[ChunkSpan], from_ns: i64) -> Option<u64> {
+    let mut chunks = chunks.to_vec();
     chunks.sort_by_key(|c| c.2);
     let from = from_ns.max(0) as u64;
     // Blocks are stamped with their first sample: a chunk ending before `from` may still hold
@@ -662,7 +909,25 @@ impl BlockSource for McapSource {
         self.offset
     }
 
+    fn describe(&self) -> Vec<String> {
+        self.aligner.report.warnings(self.header.period_ns)
+    }
+
     fn next_block(&mut self) -> Result<Option<Block>> {
+        let b = self.next_aligned();
+        self.note_silence();
+        if self.aligner.late_samples > 0 && self.done {
+            let n = std::mem::take(&mut self.aligner.late_samples);
+            self.aligner.report.notes.push(format!(
+                "{n} samples came after their time had been read as dropouts (a silent channel delivering late), dropped"
+            ));
+        }
+        b
+    }
+}
+
+impl McapSource {
+    fn next_aligned(&mut self) -> Result<Option<Block>> {
         if self.done {
             return Ok(None);
         }

@@ -5,6 +5,11 @@
 //! over. A damaged input (a CSV row that does not parse, an MCAP cut short or with a bad CRC)
 //! still gives the complete prefix before the damage: it is written, the error is reported with
 //! its location, and the command exits 1.
+//!
+//! Rows of a CSV or LVM file are placed on the sample grid: one within `GRID_TOLERANCE` of a
+//! period of its place moves by at most that (the largest move is said); beyond it the reader
+//! restarts the grid at the row, which a CSV output keeps (with a warning saying how far) and
+//! an MCAP output, one grid per file, cannot: the conversion is refused there.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -12,7 +17,7 @@ use std::process::ExitCode;
 use anyhow::Result;
 
 use wip_telemetry::units::si_factor;
-use wip_telemetry::{open as open_telemetry, Header, Role, Sink};
+use wip_telemetry::{open as open_telemetry, Format, Header, Role, Sink, GRID_TOLERANCE};
 
 /// One line per drill channel: which column carries it and whether its unit converts to SI.
 /// The load cell is optional.
@@ -91,10 +96,25 @@ pub fn run(a: Args) -> Result<ExitCode> {
         Err(e) => return Err(e.into()),
     };
     let header = src.header().clone();
+    let to_mcap = Format::for_output(&a.output)? == Format::Mcap;
     let mut sink = Sink::create(&a.output, &header)?;
     let mut failure = None;
     loop {
         match src.next_block() {
+            Ok(Some(_)) if to_mcap && src.report().first_resync.is_some() => {
+                let r = src.report().first_resync.unwrap_or_else(|| unreachable!());
+                drop(sink);
+                eprintln!(
+                    "wip: error: {}:{}: the row at t = {} s is {:.6} s off the sample grid (more than {} % of the {} ns period): an MCAP file has one sample grid, so converting would move it; nothing was written (convert to CSV, which keeps the time, or fix the time column)",
+                    a.input.display(),
+                    r.line,
+                    r.t_s,
+                    r.offset_s,
+                    GRID_TOLERANCE * 100.0,
+                    header.period_ns
+                );
+                return Ok(ExitCode::from(1));
+            }
             Ok(Some(b)) => sink.write_block(&b)?,
             Ok(None) => break,
             Err(e) => {
@@ -114,6 +134,9 @@ pub fn run(a: Args) -> Result<ExitCode> {
     }
     sink.finish()?;
     let r = src.report();
+    for w in r.warnings(header.period_ns) {
+        eprintln!("wip: warning: {}: {w}", a.input.display());
+    }
     if !a.quiet || failure.is_some() {
         let names: Vec<String> = header
             .channels
@@ -140,6 +163,14 @@ pub fn run(a: Args) -> Result<ExitCode> {
         );
     }
     if !a.quiet {
+        if r.max_grid_offset_s > 0.0 {
+            eprintln!(
+                "  rows placed on the sample grid: moved by at most {:.9} s ({:.1} % of the period; the tolerance is {} %)",
+                r.max_grid_offset_s,
+                r.max_grid_offset_s / (header.period_ns as f64 * 1e-9) * 100.0,
+                GRID_TOLERANCE * 100.0
+            );
+        }
         for line in analysability(&header) {
             eprintln!("  {line}");
         }
