@@ -284,9 +284,9 @@ impl ReadReport {
         let mut w = self.notes.clone();
         if let Some(r) = self.first_resync {
             w.push(format!(
-                "the time column drifts off the sample grid (period {period_ns} ns): {} rows were more than {} % of a period off their place (the first at line {}, t = {} s, {:.6} s off); the grid restarts at each",
-                self.resyncs,
+                "the time column drifts off the sample grid (period {period_ns} ns): rows more than {} % of a period off their place, where the grid restarts: {} (the first at line {}, t = {} s, {} s off)",
                 GRID_TOLERANCE * 100.0,
+                self.resyncs,
                 r.line,
                 r.t_s,
                 r.offset_s

@@ -368,11 +368,12 @@ impl RowBlocks {
                                 &self.path,
                                 Position::Line(row.2),
                                 ErrorKind::PeriodChange {
-                                    period_s: p as f64 * 1e-9,
-                                    new_period_s: (row.0 as i128 - t_a as i128) as f64 / k as f64
-                                        * 1e-9,
+                                    period_s: p as f64 / 1e9,
+                                    new_period_s: ((row.0 as i128 - t_a as i128) as f64 / k as f64)
+                                        .round()
+                                        / 1e9,
                                     since_line: line_a,
-                                    offset_s: off as f64 * 1e-9,
+                                    offset_s: off as f64 / 1e9,
                                 },
                             ));
                             break;
@@ -380,8 +381,8 @@ impl RowBlocks {
                         self.report.resyncs += 1;
                         self.report.first_resync.get_or_insert(Resync {
                             line: row.2,
-                            t_s: row.0 as f64 * 1e-9,
-                            offset_s: off as f64 * 1e-9,
+                            t_s: row.0 as f64 / 1e9,
+                            offset_s: off as f64 / 1e9,
                         });
                         self.ahead = Some(row);
                         break;

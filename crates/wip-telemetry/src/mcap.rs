@@ -44,6 +44,10 @@ pub const BUFFERED_VALUES_LIMIT: usize = 1 << 24;
 /// s, and at most how many samples: past that the channel is silent (dropouts, reported).
 pub const SILENCE_WAIT_S: f64 = 5.0;
 pub const SILENCE_WAIT_SAMPLES: u64 = 1 << 20;
+/// Before it fixes the channels, the reader reads ahead until some channel has a second message
+/// and the messages span more than this, s: a channel whose first message comes within it is
+/// found also in a stream, which has no summary naming every channel.
+pub const DISCOVER_SPAN_S: f64 = 1.0;
 const COMMENTS: &str = "wip.comments";
 
 pub const SCHEMA_JSON: &str = r#"{"$schema":"https://json-schema.org/draft/2020-12/schema","title":"wip.SampleBlock","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer","minimum":0,"maximum":4294967295},"nsec":{"type":"integer","minimum":0,"maximum":999999999}},"required":["sec","nsec"]},"sample_period_ns":{"type":"integer","minimum":1},"values":{"type":"array","items":{"type":["number","null"]}}},"required":["timestamp","sample_period_ns","values"]}"#;
@@ -511,14 +515,16 @@ impl McapSource {
         })
     }
 
-    /// Read ahead until every channel has shown itself (a second message of some channel), then
-    /// fix the header, channels in id order: those with messages so far and every other channel
+    /// Read ahead until every channel has shown itself (a second message of some channel, and
+    /// more than [`DISCOVER_SPAN_S`] of messages), then fix the header, channels in id order: those with messages so far and every other channel
     /// of the profile's schema defined so far (the summary defines all of a file's), which are
     /// dropouts until their first message. Channels of the same topic are named by their id
     /// (`/wip/vent_pressure (channel id 3)`).
     fn discover(&mut self) -> Result<()> {
         let mut seen: Vec<u16> = Vec::new();
         let mut pending_values = 0usize;
+        let mut repeated = false;
+        let mut first_ns: Option<i64> = None;
         loop {
             let m = match self.next_msg() {
                 Ok(Some(m)) => m,
@@ -531,10 +537,12 @@ impl McapSource {
                     break;
                 }
             };
-            let repeat = seen.contains(&m.channel);
-            if !repeat {
+            repeated |= seen.contains(&m.channel);
+            if !seen.contains(&m.channel) {
                 seen.push(m.channel);
             }
+            let t_first = *first_ns.get_or_insert(m.t0_ns);
+            let spanned = (m.t0_ns as f64 - t_first as f64) > DISCOVER_SPAN_S * 1e9;
             pending_values += m.values.len();
             if pending_values > BUFFERED_VALUES_LIMIT {
                 let e = self.too_much_buffered(&m, pending_values);
@@ -545,7 +553,7 @@ impl McapSource {
                 break;
             }
             self.pending.push_back(m);
-            if repeat {
+            if repeated && spanned {
                 break;
             }
         }

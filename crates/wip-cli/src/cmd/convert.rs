@@ -105,7 +105,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
                 let r = src.report().first_resync.unwrap_or_else(|| unreachable!());
                 drop(sink);
                 eprintln!(
-                    "wip: error: {}:{}: the row at t = {} s is {:.6} s off the sample grid (more than {} % of the {} ns period): an MCAP file has one sample grid, so converting would move it; nothing was written (convert to CSV, which keeps the time, or fix the time column)",
+                    "wip: error: {}:{}: the row at t = {} s is {} s off the sample grid (more than {} % of the {} ns period): an MCAP file has one sample grid, so converting would move it; nothing was written (convert to CSV, which keeps the time, or fix the time column)",
                     a.input.display(),
                     r.line,
                     r.t_s,
@@ -165,7 +165,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
     if !a.quiet {
         if r.max_grid_offset_s > 0.0 {
             eprintln!(
-                "  rows placed on the sample grid: moved by at most {:.9} s ({:.1} % of the period; the tolerance is {} %)",
+                "  rows placed on the sample grid: moved by at most {:.9} s ({:.3} % of the period; the tolerance is {} %)",
                 r.max_grid_offset_s,
                 r.max_grid_offset_s / (header.period_ns as f64 * 1e-9) * 100.0,
                 GRID_TOLERANCE * 100.0
