@@ -608,7 +608,7 @@ impl McapSource {
             .collect();
         // Channel ids follow the writer's order: keep it (a conversion keeps the column order).
         chans.sort_by_key(|(id, _)| *id);
-        self.name_duplicates(&mut chans);
+        let notes = self.name_duplicates(&mut chans);
         for (i, (id, _)) in chans.iter().enumerate() {
             self.order.insert(*id, i);
         }
@@ -619,12 +619,13 @@ impl McapSource {
         self.aligner = Aligner::new(self.header.channels.len(), period);
         let wait = ((SILENCE_WAIT_S * 1e9 / period as f64) as u64).min(SILENCE_WAIT_SAMPLES);
         self.aligner.set_max_wait(wait);
+        self.aligner.report.notes = notes;
         Ok(())
     }
 
     /// Channels that share a topic get it with their id as place; and so do their names if
-    /// they are the same too. A note says which.
-    fn name_duplicates(&mut self, chans: &mut [(u16, Channel)]) {
+    /// they are the same too. The notes say which.
+    fn name_duplicates(&self, chans: &mut [(u16, Channel)]) -> Vec<String> {
         let mut notes = Vec::new();
         for field in [0, 1] {
             let get = |c: &Channel| {
@@ -667,7 +668,7 @@ impl McapSource {
                 ));
             }
         }
-        self.aligner.report.notes.extend(notes);
+        notes
     }
 
     fn too_much_buffered(&self, m: &Msg, buffered: usize) -> TelemetryError {
