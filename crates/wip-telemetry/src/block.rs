@@ -629,4 +629,44 @@ mod tests {
         assert!(a.push(0, 16_500, &[1.0]).is_err(), "off the grid");
         assert!(a.push(0, 10_000, &[1.0]).is_err(), "back in time");
     }
+
+    #[test]
+    fn a_silent_channel_is_filled_after_the_wait() {
+        let mut a = Aligner::new(2, 1000);
+        a.set_max_wait(10);
+        a.push(0, 0, &[1.0; 4]).unwrap();
+        a.push(1, 0, &[2.0; 4]).unwrap();
+        assert_eq!(a.pop(100, false).unwrap().len(), 4);
+        // Channel 1 stops; channel 0 goes on in runs of 4.
+        for k in 1..=5 {
+            a.push(0, k * 4000, &[1.0; 4]).unwrap();
+        }
+        assert_eq!(a.buffered(), 20);
+        // Latest run starts at sample 20: samples before 20 - 10 are no longer waited for.
+        let b = a.pop(100, false).unwrap();
+        assert_eq!((b.t0_ns, b.len()), (4000, 6));
+        assert!(b.values[1].iter().all(|x| x.is_nan()));
+        assert_eq!(a.silenced, vec![(1, 4000)]);
+        assert!(a.pop(100, false).is_none(), "within the wait");
+        assert_eq!(a.buffered(), 14);
+        // Data of channel 1 for samples already out is dropped and counted.
+        a.push(1, 4000, &[2.0; 8]).unwrap();
+        assert_eq!(a.late_samples, 6);
+        let b = a.pop(100, false).unwrap();
+        assert_eq!(b.values[1], vec![2.0, 2.0]);
+    }
+
+    #[test]
+    fn duplicated_names_carry_their_place() {
+        assert_eq!(
+            split_place("p_vent_psig (column 4)"),
+            Some(("p_vent_psig", "column 4"))
+        );
+        assert_eq!(
+            split_place(&with_place("/wip/x", "channel id 3")),
+            Some(("/wip/x", "channel id 3"))
+        );
+        assert_eq!(split_place("Pressure (psig)"), None);
+        assert_eq!(split_place("x (column )"), None);
+    }
 }

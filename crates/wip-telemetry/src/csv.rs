@@ -1014,3 +1014,26 @@ impl CsvSink {
         self.file.commit_file(self.w)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn period_estimate_ignores_a_jittered_row_and_timestamp_rounding() {
+        let mut t: Vec<i64> = (0..1000).map(|k| k * 1_000_000).collect();
+        t[1] = 1_100_000;
+        assert_eq!(estimate_period_ns(&t), 1_000_000, "one jittered row");
+        // Epoch times in f64 seconds: steps of about 238 ns.
+        let t: Vec<i64> = (0..1000)
+            .map(|k| ((1.7e9 + k as f64 * 0.001) * 1e9).round() as i64)
+            .collect();
+        assert_eq!(estimate_period_ns(&t), 1_000_000, "snapped to 1000 Hz");
+        // A real 50 ppm clock error is kept, not snapped.
+        let t: Vec<i64> = (0..1000).map(|k| k * 1_000_050).collect();
+        assert_eq!(estimate_period_ns(&t), 1_000_050);
+        // Two rows: their interval; a rate change after row 3 does not move the estimate.
+        assert_eq!(estimate_period_ns(&[0, 20_000]), 20_000);
+        assert_eq!(estimate_period_ns(&[0, 1000, 2000, 2500, 3000]), 1000);
+    }
+}
