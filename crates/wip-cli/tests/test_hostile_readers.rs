@@ -217,9 +217,11 @@ fn a_duplicated_column_is_refused_unless_mapped_by_its_place() {
     );
 }
 
-/// A `wip.telemetry` MCAP file: per channel (topic, column, unit, block length, first sample,
-/// values), 1 kHz, messages in time order.
-fn write_mcap(path: &Path, chans: &[(&str, &str, &str, usize, usize, Vec<f64>)]) {
+/// One channel of [`write_mcap`]: topic, column, unit, block length, first sample, values.
+type ChannelSpec<'a> = (&'a str, &'a str, &'a str, usize, usize, Vec<f64>);
+
+/// A `wip.telemetry` MCAP file of `chans` at 1 kHz, messages in time order.
+fn write_mcap(path: &Path, chans: &[ChannelSpec]) {
     let f = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
     let mut w = mcap::WriteOptions::new()
         .profile("wip.telemetry")
