@@ -253,6 +253,8 @@ pub struct Resync {
     pub t_s: f64,
     /// Row time minus its place on the grid.
     pub offset_s: f64,
+    /// The file's sample period.
+    pub period_ns: u64,
 }
 
 /// What a reader saw on the way: counts, gaps, dropouts, lost MCAP blocks, timing and
@@ -280,11 +282,12 @@ pub struct ReadReport {
 impl ReadReport {
     /// What a user should know about the read besides the counts, one line each (without the
     /// file name): the notes, then the timing.
-    pub fn warnings(&self, period_ns: u64) -> Vec<String> {
+    pub fn warnings(&self) -> Vec<String> {
         let mut w = self.notes.clone();
         if let Some(r) = self.first_resync {
             w.push(format!(
-                "the time column drifts off the sample grid (period {period_ns} ns): rows more than {} % of a period off their place, where the grid restarts: {} (the first at line {}, t = {} s, {} s off)",
+                "the time column drifts off the sample grid (period {} ns): rows more than {} % of a period off their place, where the grid restarts: {} (the first at line {}, t = {} s, {} s off)",
+                r.period_ns,
                 GRID_TOLERANCE * 100.0,
                 self.resyncs,
                 r.line,

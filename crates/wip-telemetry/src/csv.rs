@@ -383,6 +383,7 @@ impl RowBlocks {
                             line: row.2,
                             t_s: row.0 as f64 / 1e9,
                             offset_s: off as f64 / 1e9,
+                            period_ns: self.period_ns,
                         });
                         self.ahead = Some(row);
                         break;
@@ -938,7 +939,7 @@ impl BlockSource for CsvSource {
 
     fn describe(&self) -> Vec<String> {
         let mut d = vec![self.dialect.describe()];
-        d.extend(self.blocks.report.warnings(self.header.period_ns));
+        d.extend(self.blocks.report.warnings());
         d
     }
 

@@ -778,7 +778,7 @@ impl BlockSource for LvmSource {
             if self.rows.decimal_comma { "comma" } else { "point" },
             self.rows.x_columns
         )];
-        d.extend(self.blocks.report.warnings(self.header.period_ns));
+        d.extend(self.blocks.report.warnings());
         d
     }
 

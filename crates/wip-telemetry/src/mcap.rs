@@ -919,7 +919,7 @@ impl BlockSource for McapSource {
     }
 
     fn describe(&self) -> Vec<String> {
-        self.aligner.report.warnings(self.header.period_ns)
+        self.aligner.report.warnings()
     }
 
     fn next_block(&mut self) -> Result<Option<Block>> {

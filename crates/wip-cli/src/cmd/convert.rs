@@ -134,7 +134,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
     }
     sink.finish()?;
     let r = src.report();
-    for w in r.warnings(header.period_ns) {
+    for w in r.warnings() {
         eprintln!("wip: warning: {}: {w}", a.input.display());
     }
     if !a.quiet || failure.is_some() {
