@@ -85,6 +85,23 @@ impl Channel {
     }
 }
 
+/// The name a reader gives one of several channels of the same name (or topic): the name and
+/// its place in the file, `p_vent_psig (column 4)`, `/wip/vent_pressure (channel id 3)`.
+pub fn with_place(name: &str, place: &str) -> String {
+    format!("{name} ({place})")
+}
+
+/// The name and place of a name made by [`with_place`] (`column N` or `channel id N`).
+pub fn split_place(s: &str) -> Option<(&str, &str)> {
+    let body = s.strip_suffix(')')?;
+    let i = body.rfind(" (")?;
+    let place = &body[i + 2..];
+    let num = place
+        .strip_prefix("column ")
+        .or_else(|| place.strip_prefix("channel id "))?;
+    (!num.is_empty() && num.bytes().all(|b| b.is_ascii_digit())).then_some((&s[..i], place))
+}
+
 /// What a file holds besides its samples.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Header {
@@ -104,17 +121,45 @@ impl Header {
     /// name (after the last `/`: `PV` for the TDMS channel `Pressures/PV`) is matched, then any of
     /// these case-insensitively (`P_Vent_Psig`), each only when one channel matches. A clear error
     /// names what was looked for and what the file has.
+    ///
+    /// A name or topic the file has several times (the readers name each by its place,
+    /// [`with_place`]) is refused, naming the places, unless `mapping` names one of them exactly
+    /// (`p_vent_psig (column 4)`, or a column name of an MCAP channel whose topic is duplicated).
     pub fn role_index(&self, role: Role, mapping: Option<&str>) -> Result<usize, ChannelError> {
         let (name, topic) = match mapping {
             Some(m) => (m, m),
             None => (role.column(), role.topic()),
         };
         let bare = |c: &Channel| c.name.rsplit('/').next().unwrap_or("").to_string();
-        if let Some(i) = self
+        let exact = self
             .channels
             .iter()
-            .position(|c| c.name == name || c.topic == topic)
-        {
+            .position(|c| c.name == name || c.topic == topic);
+        let base_is = |s: &str, want: &str| split_place(s).is_some_and(|(b, _)| b == want);
+        let dups: Vec<&Channel> = self
+            .channels
+            .iter()
+            .filter(|c| base_is(&c.name, name) || base_is(&c.topic, topic))
+            .collect();
+        if !dups.is_empty() && (mapping.is_none() || exact.is_none()) {
+            let place = |c: &Channel| {
+                split_place(&c.name)
+                    .or_else(|| split_place(&c.topic))
+                    .map_or("?", |(_, p)| p)
+                    .to_string()
+            };
+            return Err(ChannelError::Duplicate {
+                role: role.label(),
+                wanted: Self::wanted(role, mapping),
+                places: dups.iter().map(|c| place(c)).collect::<Vec<_>>().join(", "),
+                names: dups
+                    .iter()
+                    .map(|c| format!("`{}`", c.name))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            });
+        }
+        if let Some(i) = exact {
             return Ok(i);
         }
         let tiers: [&dyn Fn(&Channel) -> bool; 2] = [&|c| bare(c) == name, &|c| {
@@ -142,16 +187,20 @@ impl Header {
                 }
             }
         }
-        let wanted = mapping.map_or_else(
-            || format!("column `{}` or topic `{}`", role.column(), role.topic()),
-            |m| format!("`{m}`"),
-        );
         let have: Vec<&str> = self.channels.iter().map(|c| c.name.as_str()).collect();
         Err(ChannelError::Missing {
             role: role.label(),
-            wanted,
+            wanted: Self::wanted(role, mapping),
             have: have.join(", "),
         })
+    }
+
+    /// What [`Header::role_index`] looks for, as its messages say it.
+    fn wanted(role: Role, mapping: Option<&str>) -> String {
+        mapping.map_or_else(
+            || format!("column `{}` or topic `{}`", role.column(), role.topic()),
+            |m| format!("`{m}`"),
+        )
     }
 }
 
@@ -191,7 +240,25 @@ pub struct Gap {
     pub missing_s: f64,
 }
 
-/// What a reader saw on the way: counts, gaps, dropouts, lost MCAP blocks.
+/// How far a row's time may be from its place on the sample grid, as a fraction of the period
+/// (CSV, LVM). Within it the row is placed on the grid; beyond it the grid restarts at the row.
+pub const GRID_TOLERANCE: f64 = 0.25;
+
+/// A row whose time was more than [`GRID_TOLERANCE`] off its place on the sample grid: the
+/// grid restarted at it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Resync {
+    /// File line of the row.
+    pub line: u64,
+    pub t_s: f64,
+    /// Row time minus its place on the grid.
+    pub offset_s: f64,
+    /// The file's sample period.
+    pub period_ns: u64,
+}
+
+/// What a reader saw on the way: counts, gaps, dropouts, lost MCAP blocks, timing and
+/// anything else worth a warning.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct ReadReport {
     pub samples: u64,
@@ -200,6 +267,36 @@ pub struct ReadReport {
     pub gaps: Vec<Gap>,
     /// MCAP messages missing by their per-channel sequence numbers.
     pub lost_blocks: u64,
+    /// Largest distance of a row's time from its place on the sample grid, s (CSV, LVM): how
+    /// far placing the samples on the grid moved them.
+    pub max_grid_offset_s: f64,
+    /// Rows more than [`GRID_TOLERANCE`] off the grid (the grid restarted at each), and the
+    /// first of them.
+    pub resyncs: u64,
+    pub first_resync: Option<Resync>,
+    /// What else the reader noticed, one line each: text columns read as nothing, duplicated
+    /// channel names, a channel that fell silent, a chunk index that was not trusted.
+    pub notes: Vec<String>,
+}
+
+impl ReadReport {
+    /// What a user should know about the read besides the counts, one line each (without the
+    /// file name): the notes, then the timing.
+    pub fn warnings(&self) -> Vec<String> {
+        let mut w = self.notes.clone();
+        if let Some(r) = self.first_resync {
+            w.push(format!(
+                "the time column drifts off the sample grid (period {} ns): rows more than {} % of a period off their place, where the grid restarts: {} (the first at line {}, t = {} s, {} s off)",
+                r.period_ns,
+                GRID_TOLERANCE * 100.0,
+                self.resyncs,
+                r.line,
+                r.t_s,
+                r.offset_s
+            ));
+        }
+        w
+    }
 }
 
 /// A source of aligned blocks.
@@ -215,8 +312,9 @@ pub trait BlockSource {
         0
     }
     /// Format-specific lines for `wip inspect`: a CSV's dialect, a TDMS file's groups, channels,
-    /// rates and segment count, an LVM file's segments. Complete once the file is read to its
-    /// end (segment counts grow while reading).
+    /// rates and segment count, an LVM file's segments; then the read's warnings
+    /// ([`ReadReport::warnings`]). Complete once the file is read to its end (segment counts
+    /// and warnings grow while reading).
     fn describe(&self) -> Vec<String> {
         Vec::new()
     }
@@ -227,6 +325,12 @@ pub trait BlockSource {
 /// every channel's next data is known, so a gap shared by all channels is a gap (reported, not
 /// filled) while samples missing from one channel are dropouts (NaN). Look-back is bounded by
 /// the skew between channels (a file's messages are in time order).
+///
+/// With a wait bound ([`Aligner::set_max_wait`]), a channel whose data ends more than that many
+/// samples before the latest run pushed (of any channel) is silent: the others are not held
+/// back for it, its samples there are dropouts, and data of it that comes later for samples
+/// already emitted is dropped (counted in [`Aligner::late_samples`]). Memory then stays within
+/// the bound whatever a channel does.
 pub struct Aligner {
     period_ns: u64,
     t_origin_ns: Option<i64>,
@@ -238,6 +342,18 @@ pub struct Aligner {
     emit: i64,
     /// Time just after the last emitted sample.
     end_ns: Option<i64>,
+    /// Start index of the latest run pushed.
+    now: i64,
+    max_wait: Option<i64>,
+    /// Per channel: filled with dropouts for want of data (reset when it delivers again).
+    silent: Vec<bool>,
+    /// Channels that fell silent, with the time of their first missing sample, ns; taken by
+    /// the reader to report them.
+    pub silenced: Vec<(usize, i64)>,
+    /// Samples that came after their place was emitted, dropped.
+    pub late_samples: u64,
+    /// Samples pending, all channels.
+    buffered: usize,
     pub report: ReadReport,
 }
 
@@ -250,8 +366,24 @@ impl Aligner {
             ends: vec![None; n_channels],
             emit: 0,
             end_ns: None,
+            now: i64::MIN,
+            max_wait: None,
+            silent: vec![false; n_channels],
+            silenced: Vec::new(),
+            late_samples: 0,
+            buffered: 0,
             report: ReadReport::default(),
         }
+    }
+
+    /// Wait at most `samples` past a channel's last data for it (see the type's description).
+    pub fn set_max_wait(&mut self, samples: u64) {
+        self.max_wait = Some(samples.min(i64::MAX as u64) as i64);
+    }
+
+    /// Samples pending in all channels.
+    pub fn buffered(&self) -> usize {
+        self.buffered
     }
 
     /// Add a run of samples of channel `c` starting at `t0_ns`.
@@ -268,11 +400,12 @@ impl Aligner {
                 });
                 self.t_origin_ns = Some(t0_ns);
                 self.emit = 0;
+                self.now = i64::MIN;
                 self.ends.iter_mut().for_each(|e| *e = None);
             }
         }
         let origin = *self.t_origin_ns.get_or_insert(t0_ns);
-        let rel = t0_ns - origin;
+        let rel = t0_ns.saturating_sub(origin);
         if rel.rem_euclid(p) != 0 {
             return Err(AlignError::OffGrid {
                 t0_ns,
@@ -284,15 +417,28 @@ impl Aligner {
         if self.ends[c].is_some_and(|e| idx < e) {
             return Err(AlignError::Overlap { t0_ns });
         }
-        // Samples before the emit point are already out (a channel that starts early).
+        // Samples before the emit point are already out (a channel that starts early, or one
+        // that was silent and delivers late).
         let skip = (self.emit - idx).clamp(0, values.len() as i64) as usize;
+        self.late_samples += skip as u64;
         self.ends[c] = Some(idx + values.len() as i64);
+        self.now = self.now.max(idx);
         if skip < values.len() {
             let kept = &values[skip..];
             self.report.dropouts += kept.iter().filter(|x| x.is_nan()).count() as u64;
+            self.buffered += kept.len();
+            self.silent[c] = false;
             self.runs[c].push_back((idx + skip as i64, kept.to_vec()));
         }
         Ok(())
+    }
+
+    /// The index up to which a silent channel is filled with dropouts, if the wait bound
+    /// allows any.
+    fn fill_limit(&self) -> Option<i64> {
+        let w = self.max_wait?;
+        let limit = self.now.checked_sub(w)?;
+        (limit > self.emit).then_some(limit)
     }
 
     /// Samples every channel has accounted for from the emit point (what `pop` without
@@ -326,7 +472,8 @@ impl Aligner {
         if self.runs.iter().all(VecDeque::is_empty) {
             return None;
         }
-        if !flush && self.runs.iter().any(VecDeque::is_empty) {
+        let fill = if flush { None } else { self.fill_limit() };
+        if !flush && fill.is_none() && self.runs.iter().any(VecDeque::is_empty) {
             return None; // a channel's next data is not known yet
         }
         let next_start = |q: &VecDeque<(i64, Vec<f64>)>| q.front().map(|r| r.0);
@@ -350,14 +497,25 @@ impl Aligner {
             .iter()
             .map(|q| q.back().map(|(start, v)| start + v.len() as i64 - emit))
             .collect();
+        let waited = fill.map_or(0, |l| l - emit);
         let n = if flush {
             reach.iter().flatten().copied().max()
         } else {
-            reach.iter().map(|r| r.unwrap_or(0)).min()
+            reach.iter().map(|r| r.unwrap_or(0).max(waited)).min()
         }?
         .min(max_len as i64);
         if n <= 0 {
             return None;
+        }
+        if !flush {
+            for (c, r) in reach.iter().enumerate() {
+                if r.unwrap_or(0) < n && !self.silent[c] {
+                    self.silent[c] = true;
+                    let first = emit + r.unwrap_or(0).max(0);
+                    self.silenced
+                        .push((c, origin + first * self.period_ns as i64));
+                }
+            }
         }
         let mut values = Vec::with_capacity(self.runs.len());
         for q in &mut self.runs {
@@ -369,6 +527,7 @@ impl Aligner {
                         let off = (at - *start) as usize;
                         let take = (run.len() - off).min((n - v.len() as i64) as usize);
                         v.extend_from_slice(&run[off..off + take]);
+                        self.buffered = self.buffered.saturating_sub(take);
                         if off + take == run.len() {
                             q.pop_front();
                         }
@@ -472,5 +631,45 @@ mod tests {
         assert!((a.report.gaps[0].missing_s - 11e-6).abs() < 1e-15);
         assert!(a.push(0, 16_500, &[1.0]).is_err(), "off the grid");
         assert!(a.push(0, 10_000, &[1.0]).is_err(), "back in time");
+    }
+
+    #[test]
+    fn a_silent_channel_is_filled_after_the_wait() {
+        let mut a = Aligner::new(2, 1000);
+        a.set_max_wait(10);
+        a.push(0, 0, &[1.0; 4]).unwrap();
+        a.push(1, 0, &[2.0; 4]).unwrap();
+        assert_eq!(a.pop(100, false).unwrap().len(), 4);
+        // Channel 1 stops; channel 0 goes on in runs of 4.
+        for k in 1..=5 {
+            a.push(0, k * 4000, &[1.0; 4]).unwrap();
+        }
+        assert_eq!(a.buffered(), 20);
+        // Latest run starts at sample 20: samples before 20 - 10 are no longer waited for.
+        let b = a.pop(100, false).unwrap();
+        assert_eq!((b.t0_ns, b.len()), (4000, 6));
+        assert!(b.values[1].iter().all(|x| x.is_nan()));
+        assert_eq!(a.silenced, vec![(1, 4000)]);
+        assert!(a.pop(100, false).is_none(), "within the wait");
+        assert_eq!(a.buffered(), 14);
+        // Data of channel 1 for samples already out is dropped and counted.
+        a.push(1, 4000, &[2.0; 8]).unwrap();
+        assert_eq!(a.late_samples, 6);
+        let b = a.pop(100, false).unwrap();
+        assert_eq!(b.values[1], vec![2.0, 2.0]);
+    }
+
+    #[test]
+    fn duplicated_names_carry_their_place() {
+        assert_eq!(
+            split_place("p_vent_psig (column 4)"),
+            Some(("p_vent_psig", "column 4"))
+        );
+        assert_eq!(
+            split_place(&with_place("/wip/x", "channel id 3")),
+            Some(("/wip/x", "channel id 3"))
+        );
+        assert_eq!(split_place("Pressure (psig)"), None);
+        assert_eq!(split_place("x (column )"), None);
     }
 }

@@ -81,6 +81,8 @@ pub enum ErrorKind {
     /// A format `wip` reads but does not write.
     #[error("{format} is read, not written (write .csv or .mcap)")]
     ReadOnlyFormat { format: &'static str },
+    #[error("{what}, not a file: wip reads a log twice; save it to a file first, or stream it with `wip watch -`")]
+    NotAFile { what: &'static str },
     #[error("not a file path")]
     NotAFilePath,
 
@@ -117,6 +119,19 @@ pub enum ErrorKind {
     TimeGoesBack { t_s: f64, previous_s: f64 },
     #[error("sample interval {dt_s} s is shorter than the file's {period_s} s (a rate change or a duplicated row)")]
     ShortInterval { dt_s: f64, period_s: f64 },
+    #[error("columns {first} and {second} are both the time column `{name}`: keep one")]
+    DuplicateTimeColumn {
+        name: String,
+        first: usize,
+        second: usize,
+    },
+    #[error("the rows come about every {new_period_s} s since line {since_line}, not every {period_s} s (this row is {offset_s} s off the sample grid): the sample rate changes; split the file at the change")]
+    PeriodChange {
+        period_s: f64,
+        new_period_s: f64,
+        since_line: u64,
+        offset_s: f64,
+    },
     #[error("one sample only; a sample rate needs at least two rows")]
     OneSample,
     #[error("header only, no samples")]
@@ -169,7 +184,20 @@ pub enum ErrorKind {
         sequence: u32,
         period_ns: u64,
     },
-    #[error("channel `{topic}` first appears after the start of the file")]
+    #[error("channel `{topic}` message {sequence}: more than {limit} values (the profile's blocks hold about 1000): write shorter blocks")]
+    MessageTooLong {
+        topic: String,
+        sequence: u32,
+        limit: usize,
+    },
+    #[error("channel `{topic}` message {sequence}: {buffered} values would wait to be aligned, over the {limit}-value limit (the channels' blocks are too long or too far apart in time)")]
+    BufferLimit {
+        topic: String,
+        sequence: u32,
+        buffered: usize,
+        limit: usize,
+    },
+    #[error("channel `{topic}` first appears after the start of the file, which has no summary naming it (a stream or a cut file): define every channel before the first message")]
     LateChannel { topic: String },
     #[error("channel `{topic}` has sample period {period_ns} ns, the file {file_period_ns} ns (one sample clock per file)")]
     PeriodMismatch {
@@ -293,6 +321,13 @@ pub enum ChannelError {
         role: &'static str,
         wanted: String,
         matches: String,
+    },
+    #[error("{role} channel: {wanted} is in several places ({places}): name one of them in the channel mapping ({names})")]
+    Duplicate {
+        role: &'static str,
+        wanted: String,
+        places: String,
+        names: String,
     },
     #[error("unknown unit `{unit}` (pressure: psig, psia, psi, kPa, bar, Pa; force: N, lbf)")]
     UnknownUnit { unit: String },
