@@ -383,6 +383,7 @@ fn drift_beyond_the_tolerance_is_reported_and_not_moved_into_mcap() {
     let o = analyze_in(d.path(), &["drift.csv"]);
     assert_eq!(o.code, Some(0), "{}", o.stderr);
     assert_eq!(n_total(&o), 100);
+    assert!(o.stderr.contains("wip: warning: drift.csv: the time column drifts off the sample grid (period 1000000 ns)"), "{}", o.stderr);
 }
 
 #[test]

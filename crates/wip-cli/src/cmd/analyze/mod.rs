@@ -329,6 +329,9 @@ fn finish_run(
                         r.lost_blocks
                     ));
                 }
+                for w in r.warnings() {
+                    progress.println(&format!("wip: warning: {path}: {w}"));
+                }
                 run = run.merge(out.into());
             }
             Err(e) => {
