@@ -260,8 +260,8 @@ const CLI_MAX_TIME_S: f64 = 9.0e9;
 /// Time ranges to read `data` with, picked from its bytes: around the times the full read saw
 /// (first, a middle one, the last, a nanosecond either side) and hostile ones within what the
 /// command line admits (±9e9 s, 0, the smallest positive float, negative times, empty ranges,
-/// from after to). With `WIP_FUZZ_HOSTILE_RANGES=1` also bounds beyond it (NaN, infinities,
-/// ±1e300, 9.3e9 s, whose nanoseconds overflow `i64`).
+/// from after to), and bounds beyond it (NaN, infinities, ±1e300, 9.3e9 s, whose nanoseconds
+/// overflow `i64`): the readers clamp a bound beyond ±2^62 ns and refuse a NaN one.
 fn ranges_for(data: &[u8], times_ns: &[i64]) -> Vec<(Option<f64>, Option<f64>)> {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     for &b in data {
@@ -276,20 +276,13 @@ fn ranges_for(data: &[u8], times_ns: &[i64]) -> Vec<(Option<f64>, Option<f64>)> 
         Some(-1.0),
         Some(0.0),
         Some(f64::MIN_POSITIVE),
+        Some(f64::NAN),
+        Some(f64::INFINITY),
+        Some(f64::NEG_INFINITY),
+        Some(1e300),
+        Some(-1e300),
+        Some(9.3e9),
     ];
-    if std::env::var("WIP_FUZZ_HOSTILE_RANGES").is_ok_and(|v| v == "1") {
-        picks.extend(
-            [
-                f64::NAN,
-                f64::INFINITY,
-                f64::NEG_INFINITY,
-                1e300,
-                -1e300,
-                9.3e9,
-            ]
-            .map(Some),
-        );
-    }
     if let (Some(&first), Some(&last)) = (times_ns.first(), times_ns.last()) {
         let mid = times_ns[times_ns.len() / 2];
         for t in [first, mid, last] {

@@ -597,6 +597,7 @@ impl CsvSource {
         path: &Path,
         range_s: (Option<f64>, Option<f64>),
     ) -> Result<Self> {
+        let (from_ns, to_ns) = crate::range_ns(path, range_s)?;
         let mut br = BufReader::with_capacity(1 << 20, LineLimit::new(reader));
         let bom = text_start(path, &mut br)?;
         let mut comments = Vec::new();
@@ -755,8 +756,8 @@ impl CsvSource {
             decimal_comma,
             record: csv::ByteRecord::new(),
             notes: Vec::new(),
-            from_ns: range_s.0.map(|s| (s * 1e9).round() as i64),
-            to_ns: range_s.1.map(|s| (s * 1e9).round() as i64),
+            from_ns,
+            to_ns,
         };
         let mut blocks = RowBlocks::new(path);
         blocks.start(Vec::new(), || rows.read_row())?;

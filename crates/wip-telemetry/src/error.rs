@@ -85,6 +85,9 @@ pub enum ErrorKind {
     NotAFile { what: &'static str },
     #[error("not a file path")]
     NotAFilePath,
+    /// A time-range bound that is not a number.
+    #[error("the time range bound `{bound}` is not a number")]
+    BadRange { bound: &'static str },
 
     // CSV
     #[error("no header row (the file is empty or has only comments)")]

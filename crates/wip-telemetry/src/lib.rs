@@ -132,6 +132,27 @@ impl Format {
 /// A log is read twice by the analysis (and a time range seeks in it), so it must be a file: a
 /// named pipe, socket or terminal (`<(cat f.csv)`, `/dev/stdin`) is refused before anything is
 /// read from it. Live input goes through [`follow::open`].
+/// A time range in seconds as the readers' nanoseconds: a bound beyond ±2^62 ns (146 years) is
+/// clamped there, so that no reader's arithmetic on it can overflow; a NaN bound is an error.
+pub(crate) fn range_ns(
+    path: &Path,
+    (from, to): (Option<f64>, Option<f64>),
+) -> Result<(Option<i64>, Option<i64>)> {
+    const LIMIT_NS: f64 = (1u64 << 62) as f64;
+    let ns = |s: Option<f64>, bound: &'static str| -> Result<Option<i64>> {
+        match s {
+            None => Ok(None),
+            Some(s) if s.is_nan() => Err(TelemetryError::new(
+                path,
+                Position::File,
+                ErrorKind::BadRange { bound },
+            )),
+            Some(s) => Ok(Some((s * 1e9).round().clamp(-LIMIT_NS, LIMIT_NS) as i64)),
+        }
+    };
+    Ok((ns(from, "from")?, ns(to, "to")?))
+}
+
 pub fn open(path: &Path, range_s: (Option<f64>, Option<f64>)) -> Result<Box<dyn BlockSource>> {
     refuse_stream(path)?;
     Ok(match Format::sniff(path)? {

@@ -147,6 +147,7 @@ fn unit_in_name(name: &str) -> Option<String> {
 impl LvmSource {
     /// Open keeping only rows with `from <= t <= to` (seconds).
     pub fn open(path: &Path, range_s: (Option<f64>, Option<f64>)) -> Result<Self> {
+        let (from_ns, to_ns) = crate::range_ns(path, range_s)?;
         let file = File::open(path).map_err(|e| TelemetryError::io(path, "cannot open", e))?;
         let mut br = BufReader::with_capacity(1 << 20, LineLimit::new(file));
         text_start(path, &mut br)?;
@@ -173,8 +174,8 @@ impl LvmSource {
             dx_ns: None,
             period_ns: None,
             last_t: None,
-            from_ns: range_s.0.map(|s| (s * 1e9).round() as i64),
-            to_ns: range_s.1.map(|s| (s * 1e9).round() as i64),
+            from_ns,
+            to_ns,
             ranges: Vec::new(),
         };
         let comments = rows.file_header()?;

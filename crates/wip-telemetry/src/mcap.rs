@@ -291,8 +291,7 @@ impl McapSource {
         let open = || File::open(path).map_err(|e| TelemetryError::io(path, "cannot open", e));
         let mut f = open()?;
         let mut start = 0u64;
-        let from_ns = range_s.0.map(|s| (s * 1e9).round() as i64);
-        let to_ns = range_s.1.map(|s| (s * 1e9).round() as i64);
+        let (from_ns, to_ns) = crate::range_ns(path, range_s)?;
         let summary = read_summary(&mut f);
         let mut note = None;
         if let (Some(from), Some(sum)) = (from_ns, &summary) {

@@ -494,6 +494,7 @@ impl TdmsSource {
     /// Open a file; `range_s` keeps only samples with `from <= t <= to` (seconds from the first
     /// sample).
     pub fn open(path: &Path, range_s: (Option<f64>, Option<f64>)) -> Result<Self> {
+        let (from_ns, to_ns) = crate::range_ns(path, range_s)?;
         let file = File::open(path).map_err(|e| TelemetryError::io(path, "cannot open", e))?;
         let file_len = file
             .metadata()
@@ -527,8 +528,8 @@ impl TdmsSource {
             aligner: Aligner::new(0, 1),
             block_len: 1000,
             lag_limit: LAG_LIMIT,
-            from_ns: range_s.0.map(|s| (s * 1e9).round() as i64),
-            to_ns: range_s.1.map(|s| (s * 1e9).round() as i64),
+            from_ns,
+            to_ns,
             buf: Vec::new(),
             bytes_read: 0,
             describe: vec![],
@@ -1490,12 +1491,15 @@ impl TdmsSource {
             self.cursor[c] += vals.len() as u64;
             let mut vals: &[f64] = vals;
             if let Some(from) = self.from_ns {
-                let skip = ((from - t0 + p - 1).div_euclid(p)).clamp(0, vals.len() as i64) as usize;
+                let (from, t0w, pw) = (from as i128, t0 as i128, p as i128);
+                let skip =
+                    ((from - t0w + pw - 1).div_euclid(pw)).clamp(0, vals.len() as i128) as usize;
                 vals = &vals[skip..];
                 t0 += skip as i64 * p;
             }
             if let Some(to) = self.to_ns {
-                let keep = ((to - t0).div_euclid(p) + 1).clamp(0, vals.len() as i64) as usize;
+                let keep = ((to as i128 - t0 as i128).div_euclid(p as i128) + 1)
+                    .clamp(0, vals.len() as i128) as usize;
                 vals = &vals[..keep];
             }
             if !vals.is_empty() {
