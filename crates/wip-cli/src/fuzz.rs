@@ -147,7 +147,8 @@ fn fuzz_with(
     assert!(!pool.is_empty(), "empty corpus for {target}");
     let work = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target/fuzz-work");
     std::fs::create_dir_all(&work).unwrap();
-    let input = work.join(format!("current-{target}.{ext}"));
+    // Named by the process too: two runs at once (CI and a long run) must not share an input.
+    let input = work.join(format!("current-{target}-{}.{ext}", std::process::id()));
     let crashes = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target/fuzz-crashes");
     // Watchdog: abort, naming the input, if one execution takes too long.
     let beat = Arc::new(AtomicU64::new(0));
@@ -196,6 +197,7 @@ fn fuzz_with(
         }
     }
     done.store(1, Ordering::Relaxed);
+    let _ = std::fs::remove_file(&input);
     let t = start.elapsed().as_secs_f64();
     eprintln!(
         "fuzz {target}: {execs} executions in {t:.1} s ({:.0}/s), {} distinct outcomes, pool {}",

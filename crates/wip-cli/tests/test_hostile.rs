@@ -452,7 +452,7 @@ fn foreign_or_empty_mcap() {
     );
     let o = analyze_in(d.path(), &["cdr.mcap"]);
     assert_eq!(o.code, Some(1));
-    assert!(o.stderr.contains("channel `/wip/vent_pressure` has schema `wip.SampleBlock` (jsonschema) and encoding `cdr`; the `wip.telemetry` profile needs schema `wip.SampleBlock` with json messages"), "{}", o.stderr);
+    assert!(o.stderr.contains("channel `/wip/vent_pressure` has schema `wip.SampleBlock` (jsonschema) and encoding `cdr`; the `wip.telemetry` profile needs schema `wip.SampleBlock` with protobuf messages (schema encoding protobuf) or json messages (schema encoding jsonschema)"), "{}", o.stderr);
     // No messages at all.
     let f = std::io::BufWriter::new(std::fs::File::create(d.path().join("none.mcap")).unwrap());
     let mut w = mcap::WriteOptions::new()

@@ -159,7 +159,7 @@ pub enum ErrorKind {
     },
     #[error("message on undefined channel {channel_id}")]
     UndefinedChannel { channel_id: u16 },
-    #[error("channel `{topic}` has schema `{schema}` ({schema_encoding}) and encoding `{message_encoding}`; the `{profile}` profile needs schema `{schema_name}` with json messages")]
+    #[error("channel `{topic}` has schema `{schema}` ({schema_encoding}) and encoding `{message_encoding}`; the `{profile}` profile needs schema `{schema_name}` with protobuf messages (schema encoding protobuf) or json messages (schema encoding jsonschema)")]
     WrongSchema {
         topic: String,
         schema: String,

@@ -198,10 +198,18 @@ pub enum Sink {
 }
 
 impl Sink {
+    /// A writer for `path`; an MCAP file gets protobuf messages ([`mcap::Encoding::Protobuf`]).
     pub fn create(path: &Path, header: &Header) -> Result<Self> {
+        Self::create_with(path, header, mcap::Encoding::default())
+    }
+
+    /// A writer for `path`, with the MCAP message encoding `encoding` (a CSV file ignores it).
+    pub fn create_with(path: &Path, header: &Header, encoding: mcap::Encoding) -> Result<Self> {
         Ok(match Format::for_output(path)? {
             Format::Csv => Sink::Csv(csv::CsvSink::create(path, header)?),
-            Format::Mcap => Sink::Mcap(Box::new(mcap::McapSink::create(path, header)?)),
+            Format::Mcap => Sink::Mcap(Box::new(mcap::McapSink::create_with(
+                path, header, encoding,
+            )?)),
             Format::Tdms | Format::Lvm => unreachable!("for_output refuses read-only formats"),
         })
     }

@@ -1,9 +1,11 @@
 //! MCAP telemetry, profile `wip.telemetry` (`docs/mcap-profile.md`).
 //!
-//! * One channel per sensor, message encoding `json`, schema `wip.SampleBlock` (jsonschema):
-//!   `{"timestamp": {"sec", "nsec"}, "sample_period_ns", "values": [number|null]}`; `timestamp`
-//!   is the block's first sample, `null` a dropout. `log_time = publish_time = timestamp` in ns,
-//!   `sequence` counts blocks per channel.
+//! * One channel per sensor, schema `wip.SampleBlock`, in one of two message encodings
+//!   ([`Encoding`]): `protobuf` (schema encoding `protobuf`, the message of [`crate::proto`],
+//!   what `wip` writes by default) or `json` (schema encoding `jsonschema`,
+//!   `{"timestamp": {"sec", "nsec"}, "sample_period_ns", "values": [number|null]}`). A reader
+//!   takes both, channel by channel. `timestamp` is the block's first sample, NaN or `null` a
+//!   dropout. `log_time = publish_time = timestamp` in ns, `sequence` counts blocks per channel.
 //! * Channel metadata: `unit`, `sample_rate_hz`, `sensor`, and `column` (the CSV column name, so
 //!   a conversion back restores it). Free-text comments are one metadata record `wip.comments`
 //!   (keys `0000`, `0001`, ...).
@@ -52,6 +54,26 @@ const COMMENTS: &str = "wip.comments";
 
 pub const SCHEMA_JSON: &str = r#"{"$schema":"https://json-schema.org/draft/2020-12/schema","title":"wip.SampleBlock","type":"object","properties":{"timestamp":{"type":"object","properties":{"sec":{"type":"integer","minimum":0,"maximum":4294967295},"nsec":{"type":"integer","minimum":0,"maximum":999999999}},"required":["sec","nsec"]},"sample_period_ns":{"type":"integer","minimum":1},"values":{"type":"array","items":{"type":["number","null"]}}},"required":["timestamp","sample_period_ns","values"]}"#;
 
+/// The message encoding of the `wip.SampleBlock` messages a [`McapSink`] writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Encoding {
+    /// Packed doubles (8 bytes a value before compression): the default.
+    #[default]
+    Protobuf,
+    /// JSON text (about 13 bytes a value before compression), for readers without protobuf.
+    Json,
+}
+
+impl Encoding {
+    /// The channel's `message_encoding`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Encoding::Protobuf => crate::proto::ENCODING,
+            Encoding::Json => "json",
+        }
+    }
+}
+
 /// Streaming MCAP writer of the `wip.telemetry` profile.
 pub struct McapSink {
     file: AtomicFile,
@@ -59,11 +81,18 @@ pub struct McapSink {
     ids: Vec<u16>,
     seq: Vec<u32>,
     period_ns: u64,
+    encoding: Encoding,
     buf: String,
+    bytes: Vec<u8>,
 }
 
 impl McapSink {
+    /// A writer of protobuf messages ([`Encoding::Protobuf`]).
     pub fn create(path: &Path, header: &Header) -> Result<Self> {
+        Self::create_with(path, header, Encoding::default())
+    }
+
+    pub fn create_with(path: &Path, header: &Header, encoding: Encoding) -> Result<Self> {
         let mut file = AtomicFile::create(path)?;
         let w = file.take();
         let ctx = |e: mcap::McapError| {
@@ -94,9 +123,15 @@ impl McapSink {
                 })
                 .map_err(ctx)?;
         }
-        let schema = writer
-            .add_schema(SCHEMA_NAME, "jsonschema", SCHEMA_JSON.as_bytes())
-            .map_err(ctx)?;
+        let schema = match encoding {
+            Encoding::Protobuf => writer.add_schema(
+                SCHEMA_NAME,
+                crate::proto::ENCODING,
+                &crate::proto::file_descriptor_set(),
+            ),
+            Encoding::Json => writer.add_schema(SCHEMA_NAME, "jsonschema", SCHEMA_JSON.as_bytes()),
+        }
+        .map_err(ctx)?;
         let mut ids = Vec::new();
         for ch in &header.channels {
             let mut meta = BTreeMap::new();
@@ -109,7 +144,7 @@ impl McapSink {
             meta.insert("column".to_string(), ch.name.clone());
             ids.push(
                 writer
-                    .add_channel(schema, &ch.topic, "json", &meta)
+                    .add_channel(schema, &ch.topic, encoding.as_str(), &meta)
                     .map_err(ctx)?,
             );
         }
@@ -120,7 +155,9 @@ impl McapSink {
             ids,
             seq: vec![0; n],
             period_ns: header.period_ns,
+            encoding,
             buf: String::new(),
+            bytes: Vec::new(),
         })
     }
 
@@ -137,23 +174,33 @@ impl McapSink {
             return Err(err(ErrorKind::TimeTooLarge { sec }));
         }
         for (c, values) in b.values.iter().enumerate() {
-            self.buf.clear();
-            let _ = write!(
-                self.buf,
-                r#"{{"timestamp":{{"sec":{sec},"nsec":{nsec}}},"sample_period_ns":{},"values":["#,
-                self.period_ns
-            );
-            for (i, x) in values.iter().enumerate() {
-                if i > 0 {
-                    self.buf.push(',');
+            let data: &[u8] = match self.encoding {
+                Encoding::Protobuf => {
+                    self.bytes.clear();
+                    crate::proto::encode(&mut self.bytes, b.t0_ns, self.period_ns, values);
+                    &self.bytes
                 }
-                if x.is_finite() {
-                    let _ = write!(self.buf, "{x:?}");
-                } else {
-                    self.buf.push_str("null");
+                Encoding::Json => {
+                    self.buf.clear();
+                    let _ = write!(
+                        self.buf,
+                        r#"{{"timestamp":{{"sec":{sec},"nsec":{nsec}}},"sample_period_ns":{},"values":["#,
+                        self.period_ns
+                    );
+                    for (i, x) in values.iter().enumerate() {
+                        if i > 0 {
+                            self.buf.push(',');
+                        }
+                        if x.is_finite() {
+                            let _ = write!(self.buf, "{x:?}");
+                        } else {
+                            self.buf.push_str("null");
+                        }
+                    }
+                    self.buf.push_str("]}");
+                    self.buf.as_bytes()
                 }
-            }
-            self.buf.push_str("]}");
+            };
             let header = MessageHeader {
                 channel_id: self.ids[c],
                 sequence: self.seq[c],
@@ -161,7 +208,7 @@ impl McapSink {
                 publish_time: t,
             };
             self.writer
-                .write_to_known_channel(&header, self.buf.as_bytes())
+                .write_to_known_channel(&header, data)
                 .map_err(|e| err(ErrorKind::Write(format!("MCAP write failed: {e}"))))?;
             self.seq[c] += 1;
         }
@@ -226,6 +273,20 @@ impl<'de> Deserialize<'de> for Values {
             }
         }
         d.deserialize_seq(V)
+    }
+}
+
+/// The profile's encoding of a channel with schema `name` (`schema_encoding`) and
+/// `message_encoding`, if it is one.
+fn profile_encoding(name: &str, schema_encoding: &str, message_encoding: &str) -> Option<Encoding> {
+    if name != SCHEMA_NAME {
+        return None;
+    }
+    match (schema_encoding, message_encoding) {
+        ("protobuf", "protobuf") => Some(Encoding::Protobuf),
+        // An empty schema encoding is MCAP's self-describing JSON.
+        ("jsonschema" | "", "json") => Some(Encoding::Json),
+        _ => None,
     }
 }
 
@@ -463,7 +524,7 @@ impl McapSource {
             })
         })?;
         let (sname, senc) = self.schemas.get(&ch.schema_id).cloned().unwrap_or_default();
-        if sname != SCHEMA_NAME || ch.encoding != "json" {
+        let Some(encoding) = profile_encoding(&sname, &senc, &ch.encoding) else {
             return Err(self.err(ErrorKind::WrongSchema {
                 topic: ch.topic.clone(),
                 schema: sname,
@@ -472,9 +533,8 @@ impl McapSource {
                 profile: PROFILE,
                 schema_name: SCHEMA_NAME,
             }));
-        }
-        let m: SampleBlockMsg = serde_json::from_slice(data).map_err(|e| {
-            let detail = e.to_string();
+        };
+        let bad = |detail: String| {
             self.err(if detail.starts_with(TOO_MANY_VALUES) {
                 ErrorKind::MessageTooLong {
                     topic: ch.topic.clone(),
@@ -489,7 +549,31 @@ impl McapSource {
                     detail,
                 }
             })
-        })?;
+        };
+        let m: SampleBlockMsg = match encoding {
+            Encoding::Json => serde_json::from_slice(data).map_err(|e| bad(e.to_string()))?,
+            Encoding::Protobuf => {
+                let p = crate::proto::decode(data, MESSAGE_VALUES_LIMIT).map_err(|e| {
+                    bad(if e.starts_with("more than") {
+                        format!("{TOO_MANY_VALUES}: {e}")
+                    } else {
+                        e
+                    })
+                })?;
+                // The JSON form's ranges: seconds in u32, nanoseconds below 1e9.
+                let (Ok(sec), Ok(nsec)) = (u32::try_from(p.seconds), u32::try_from(p.nanos)) else {
+                    return Err(self.err(ErrorKind::BadTimestamp {
+                        topic: ch.topic.clone(),
+                        sequence: h.sequence,
+                    }));
+                };
+                SampleBlockMsg {
+                    timestamp: Stamp { sec, nsec },
+                    sample_period_ns: p.sample_period_ns,
+                    values: Values(p.values),
+                }
+            }
+        };
         if m.timestamp.nsec >= 1_000_000_000 || m.sample_period_ns == 0 {
             return Err(self.err(ErrorKind::BadTimestamp {
                 topic: ch.topic.clone(),
@@ -564,11 +648,9 @@ impl McapSource {
             ));
         }
         let wip_schema = |c: &ChannelRec| {
-            c.encoding == "json"
-                && self
-                    .schemas
-                    .get(&c.schema_id)
-                    .is_some_and(|(n, _)| n == SCHEMA_NAME)
+            self.schemas
+                .get(&c.schema_id)
+                .is_some_and(|(n, e)| profile_encoding(n, e, &c.encoding).is_some())
         };
         let mut defined: Vec<u16> = self
             .channels

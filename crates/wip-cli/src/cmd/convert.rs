@@ -43,6 +43,7 @@ pub fn analysability(h: &Header) -> Vec<String> {
 /// Examples:
 ///   wip convert run.csv run.mcap
 ///   wip convert run.mcap back.csv --from 10 --to 70
+///   wip convert run.csv run-json.mcap --encoding json
 #[derive(Debug, clap::Args)]
 #[command(verbatim_doc_comment)]
 pub struct Args {
@@ -56,9 +57,29 @@ pub struct Args {
     /// Keep samples up to this time (s).
     #[arg(long, value_name = "S")]
     to: Option<f64>,
+    /// Message encoding of an MCAP output: `protobuf` (packed doubles, the default) or `json`
+    /// (for readers without protobuf).
+    #[arg(long, value_enum, default_value_t = McapEncoding::Protobuf)]
+    encoding: McapEncoding,
     /// Print nothing on success.
     #[arg(long)]
     quiet: bool,
+}
+
+/// `--encoding`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum McapEncoding {
+    Protobuf,
+    Json,
+}
+
+impl From<McapEncoding> for wip_telemetry::mcap::Encoding {
+    fn from(e: McapEncoding) -> Self {
+        match e {
+            McapEncoding::Protobuf => Self::Protobuf,
+            McapEncoding::Json => Self::Json,
+        }
+    }
 }
 
 /// Largest time a range may name, s: the sample clock is in nanoseconds in an `i64`.
@@ -97,7 +118,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
     };
     let header = src.header().clone();
     let to_mcap = Format::for_output(&a.output)? == Format::Mcap;
-    let mut sink = Sink::create(&a.output, &header)?;
+    let mut sink = Sink::create_with(&a.output, &header, a.encoding.into())?;
     let mut failure = None;
     loop {
         match src.next_block() {
