@@ -177,12 +177,198 @@ fn loose_walk(x: &[f64], p: usize, limit: usize, forward: bool) -> usize {
     }
 }
 
+/// Visits of the pre-filter's first, short walk on each side of a candidate.
+const SHORT_WALK: usize = 8;
+
+/// The pre-filter's walks visit at most this many samples and blocks per sample of the
+/// stretch in all, else the stacks take over (a visit costs a fraction of a sample's work in
+/// the two stack passes; the cap bounds signals where many candidates walk far, such as a slow
+/// sine without noise).
+const WALK_BUDGET_PER_SAMPLE: usize = 16;
+
+/// Per block of [`BLOCK`] samples of a stretch: its minimum, the first and last index where
+/// it occurs, and its maximum, for walks that skip whole blocks.
+struct Blocks {
+    mins: Vec<(f64, usize, usize)>,
+    maxs: Vec<f64>,
+}
+
+const BLOCK: usize = 64;
+
+impl Blocks {
+    fn new(x: &[f64]) -> Self {
+        let (mut mins, mut maxs) = (Vec::new(), Vec::new());
+        for (b, c) in x.chunks(BLOCK).enumerate() {
+            let (mut m, mut first, mut last, mut hi) = (c[0], 0, 0, c[0]);
+            for (i, &v) in c.iter().enumerate().skip(1) {
+                if v < m {
+                    (m, first, last) = (v, i, i);
+                } else if v == m {
+                    last = i;
+                }
+                hi = hi.max(v);
+            }
+            mins.push((m, b * BLOCK + first, b * BLOCK + last));
+            maxs.push(hi);
+        }
+        Self { mins, maxs }
+    }
+
+    /// From candidate `p` towards `limit` (inclusive): the minimum of the samples before the
+    /// first one higher than `x[p]` (`strict`) or at least as high, `p` included, and its index
+    /// nearest to `p` on ties; with the number of samples and blocks visited. With `depth`, the
+    /// walk also ends (returning that sample) at the first sample at least `depth` below `x[p]`.
+    /// `None` if it has not ended after `max_visits` visits.
+    #[allow(clippy::too_many_arguments)]
+    fn walk(
+        &self,
+        x: &[f64],
+        p: usize,
+        limit: usize,
+        forward: bool,
+        strict: bool,
+        depth: Option<f64>,
+        max_visits: usize,
+    ) -> Option<(f64, usize, usize)> {
+        let v = x[p];
+        let stops = |u: f64| if strict { u > v } else { u >= v };
+        let deep = |u: f64| depth.is_some_and(|d| v - u >= d);
+        let (mut best, mut at, mut k, mut visits) = (v, p, p, 0);
+        while k != limit {
+            if visits == max_visits {
+                return None;
+            }
+            visits += 1;
+            // The next whole block between k and limit, skipped if nothing in it stops the walk.
+            let (next, block) = if forward {
+                let nk = k + 1;
+                (
+                    nk,
+                    (nk % BLOCK == 0 && nk + BLOCK - 1 <= limit).then_some(nk / BLOCK),
+                )
+            } else {
+                let nk = k - 1;
+                (
+                    nk,
+                    (nk % BLOCK == BLOCK - 1 && nk + 1 >= limit + BLOCK).then_some(nk / BLOCK),
+                )
+            };
+            if let Some(b) = block {
+                if !stops(self.maxs[b]) && !deep(self.mins[b].0) {
+                    let (m, first, last) = self.mins[b];
+                    if m < best {
+                        (best, at) = (m, if forward { first } else { last });
+                    }
+                    k = if forward {
+                        next + BLOCK - 1
+                    } else {
+                        next + 1 - BLOCK
+                    };
+                    continue;
+                }
+            }
+            k = next;
+            if stops(x[k]) {
+                break;
+            }
+            if x[k] < best {
+                (best, at) = (x[k], k);
+            }
+            if deep(x[k]) {
+                break;
+            }
+        }
+        Some((best, at, visits))
+    }
+}
+
+/// With a prominence threshold, the peaks of a stretch by direct walks that skip whole blocks.
+/// A candidate is ruled out as soon as one side's base region (up to the first sample strictly
+/// higher, or the window's edge) ends with every sample in it less than the threshold below the
+/// peak: the higher of the two sides' minima is then less than the threshold below the peak. On
+/// a noisy signal (a local maximum every few samples, a higher sample a few samples away) that
+/// takes a few steps per candidate. The few that remain get the full walks for their
+/// prominence and saddles. The same peaks, figures and order as the monotone stacks (the
+/// definitions are the same); `None` (use the stacks) when the threshold is not positive or
+/// when the walks would visit more than `n` samples and blocks in all.
+fn prefiltered(x: &[f64], cands: &[usize], offset: usize, opts: &PeakOptions) -> Option<Vec<Peak>> {
+    let n = x.len();
+    let thr = opts.min_prominence;
+    if thr.is_nan() || thr <= 0.0 {
+        return None;
+    }
+    let bounds = |p: usize| match opts.half_window {
+        Some(w) => (p.saturating_sub(w), (p + w).min(n - 1)),
+        None => (0, n - 1),
+    };
+    let blocks = Blocks::new(x);
+    let mut budget = WALK_BUDGET_PER_SAMPLE * n;
+    let mut spend = |visits: usize| -> Option<()> {
+        budget = budget.checked_sub(visits)?;
+        Some(())
+    };
+    let mut out = Vec::new();
+    for &p in cands {
+        let (lo, hi) = bounds(p);
+        let v = x[p];
+        // Whether one side is shallower than the threshold (which rules the candidate out), or
+        // `None` if its walk has not ended within `max_visits`.
+        let mut shallow =
+            |limit: usize, forward: bool, max_visits: usize| -> Option<Option<bool>> {
+                let r = blocks.walk(x, p, limit, forward, true, Some(thr), max_visits);
+                spend(r.map_or(max_visits, |r| r.2))?;
+                Some(r.map(|(m, _, _)| v - m < thr))
+            };
+        // Each side first gets a short walk (the nearer higher sample is usually a few samples
+        // away on one side, while the other side may run far along a slope), then an unlimited
+        // one.
+        let quick = [
+            shallow(lo, false, SHORT_WALK)?,
+            shallow(hi, true, SHORT_WALK)?,
+        ];
+        if quick.contains(&Some(true)) {
+            continue;
+        }
+        if quick[0].is_none() && shallow(lo, false, usize::MAX)? == Some(true)
+            || quick[1].is_none() && shallow(hi, true, usize::MAX)? == Some(true)
+        {
+            continue;
+        }
+        let mut full = |limit: usize, forward: bool, strict: bool| -> Option<(f64, usize)> {
+            let (m, at, visits) = blocks
+                .walk(x, p, limit, forward, strict, None, usize::MAX)
+                .unwrap_or((v, p, 0));
+            spend(visits)?;
+            Some((m, at))
+        };
+        let (lmin, rmin) = (full(lo, false, true)?.0, full(hi, true, true)?.0);
+        let prominence = v - lmin.max(rmin);
+        if prominence >= thr {
+            let (lb, rb) = (full(lo, false, false)?.1, full(hi, true, false)?.1);
+            out.push(with_width(x, p, prominence, lb, rb, offset));
+        }
+    }
+    Some(out)
+}
+
 fn peaks_in_stretch(x: &[f64], offset: usize, opts: &PeakOptions, out: &mut Vec<Peak>) {
     let n = x.len();
     if n < 3 {
         return;
     }
-    // Candidate peaks (plateaus at their first sample).
+    let cands = candidates(x);
+    if cands.is_empty() {
+        return;
+    }
+    match prefiltered(x, &cands, offset, opts) {
+        Some(peaks) => out.extend(peaks),
+        None => stacked(x, &cands, offset, opts, out),
+    }
+}
+
+/// Candidate peaks of a stretch of 3 samples or more (plateaus at their first sample).
+fn candidates(x: &[f64]) -> Vec<usize> {
+    let n = x.len();
     let mut cands = Vec::new();
     let mut i = 1;
     while i < n - 1 {
@@ -199,9 +385,12 @@ fn peaks_in_stretch(x: &[f64], offset: usize, opts: &PeakOptions, out: &mut Vec<
             i += 1;
         }
     }
-    if cands.is_empty() {
-        return;
-    }
+    cands
+}
+
+/// The peaks among the candidates `cands` of a stretch by monotone stacks over all its samples.
+fn stacked(x: &[f64], cands: &[usize], offset: usize, opts: &PeakOptions, out: &mut Vec<Peak>) {
+    let n = x.len();
     let half_window = opts.half_window;
     // A side whose higher sample lies beyond the window takes the minimum of the window instead
     // (the region `(max(higher, p - W - 1), p]`).
@@ -209,7 +398,7 @@ fn peaks_in_stretch(x: &[f64], offset: usize, opts: &PeakOptions, out: &mut Vec<
         None => true,
         Some(h) => h.abs_diff(p) > w,
     };
-    let (ls, rs) = (bases(x, true, true, &cands), bases(x, true, false, &cands));
+    let (ls, rs) = (bases(x, true, true, cands), bases(x, true, false, cands));
     // Window minima per candidate and side, where a bounded search needs them (only the
     // candidates with no higher sample within the window): range-minimum queries over blocks.
     let windowed = half_window.map(|w| {
@@ -267,10 +456,7 @@ fn peaks_in_stretch(x: &[f64], offset: usize, opts: &PeakOptions, out: &mut Vec<
             })
             .collect()
     } else {
-        let (ll, rl) = (
-            bases(x, false, true, &cands),
-            bases(x, false, false, &cands),
-        );
+        let (ll, rl) = (bases(x, false, true, cands), bases(x, false, false, cands));
         keep.iter()
             .map(|&c| {
                 let p = cands[c];
@@ -288,36 +474,40 @@ fn peaks_in_stretch(x: &[f64], offset: usize, opts: &PeakOptions, out: &mut Vec<
             .collect()
     };
     for (&c, &(lb, rb)) in keep.iter().zip(&saddles) {
-        let p = cands[c];
-        let v = x[p];
-        let prominence = prominence[c];
-        let reference = v - prominence / 2.0;
-        let mut k = p;
-        while k > lb && x[k] > reference {
-            k -= 1;
-        }
-        let left_ip = if x[k] > reference {
-            lb as f64
-        } else {
-            k as f64 + (reference - x[k]) / (x[k + 1] - x[k])
-        };
-        let mut k = p;
-        while k < rb && x[k] > reference {
-            k += 1;
-        }
-        let right_ip = if x[k] > reference {
-            rb as f64
-        } else {
-            k as f64 - (reference - x[k]) / (x[k - 1] - x[k])
-        };
-        out.push(Peak {
-            index: p + offset,
-            value: v,
-            prominence,
-            width: right_ip - left_ip,
-            left_ip: left_ip + offset as f64,
-            right_ip: right_ip + offset as f64,
-        });
+        out.push(with_width(x, cands[c], prominence[c], lb, rb, offset));
+    }
+}
+
+/// The peak at `p` with its width at half prominence, the crossings sought no further than the
+/// saddles `lb <= p <= rb`.
+fn with_width(x: &[f64], p: usize, prominence: f64, lb: usize, rb: usize, offset: usize) -> Peak {
+    let v = x[p];
+    let reference = v - prominence / 2.0;
+    let mut k = p;
+    while k > lb && x[k] > reference {
+        k -= 1;
+    }
+    let left_ip = if x[k] > reference {
+        lb as f64
+    } else {
+        k as f64 + (reference - x[k]) / (x[k + 1] - x[k])
+    };
+    let mut k = p;
+    while k < rb && x[k] > reference {
+        k += 1;
+    }
+    let right_ip = if x[k] > reference {
+        rb as f64
+    } else {
+        k as f64 - (reference - x[k]) / (x[k - 1] - x[k])
+    };
+    Peak {
+        index: p + offset,
+        value: v,
+        prominence,
+        width: right_ip - left_ip,
+        left_ip: left_ip + offset as f64,
+        right_ip: right_ip + offset as f64,
     }
 }
 
@@ -527,5 +717,120 @@ mod tests {
             prop_assert_eq!(bm.min_nearest_end(a, b), (m, last));
             prop_assert_eq!(bm.min_nearest_start(a, b), (m, first));
         }
+    }
+
+    /// The pre-filter's peaks, when it applies, and the stacks' (thresholded) on one stretch.
+    fn both_paths(x: &[f64], opts: &PeakOptions) -> (Option<Vec<Peak>>, Vec<Peak>) {
+        let cands = if x.len() < 3 { vec![] } else { candidates(x) };
+        let mut stacks = Vec::new();
+        if !cands.is_empty() {
+            stacked(x, &cands, 0, opts, &mut stacks);
+        }
+        stacks.retain(|p| p.prominence >= opts.min_prominence);
+        (prefiltered(x, &cands, 0, opts), stacks)
+    }
+
+    /// A noisy pressure-like signal: pulses on a slow baseline, noise quantised to 0.25 (ties).
+    fn noisy(seed: u64, n: usize, noise: f64, pulses: usize) -> Vec<f64> {
+        let mut rng = wip_model::rng::Rng::new(seed);
+        let centres: Vec<(f64, f64, f64)> = (0..pulses)
+            .map(|_| {
+                (
+                    rng.uniform() * n as f64,
+                    5.0 + 30.0 * rng.uniform(),
+                    3.0 + 0.05 * n as f64 * rng.uniform(),
+                )
+            })
+            .collect();
+        (0..n)
+            .map(|i| {
+                let t = i as f64;
+                let base = 2.0 * (t / 300.0).sin();
+                let pulse: f64 = centres
+                    .iter()
+                    .map(|&(c, h, w)| h * (-((t - c) / w).powi(2)).exp())
+                    .sum();
+                ((base + pulse + noise * (rng.uniform() - 0.5)) * 4.0).round() / 4.0
+            })
+            .collect()
+    }
+
+    proptest! {
+        /// On noisy signals with pulses (the pre-filter's case: a local maximum every few
+        /// samples), the pre-filter gives exactly the stacks' peaks above the threshold
+        /// (index, prominence, width bounds, bit for bit), bounded window or not.
+        #[test]
+        fn prefilter_equals_stacks(
+            seed in 0u64..1_000_000,
+            n in 3usize..3000,
+            noise in 0.0f64..3.0,
+            pulses in 0usize..8,
+            thr in 0.25f64..12.0,
+            w in proptest::option::of(1usize..600),
+        ) {
+            let x = noisy(seed, n, noise, pulses);
+            let opts = PeakOptions { min_prominence: thr, half_window: w, ..Default::default() };
+            let (pre, stacks) = both_paths(&x, &opts);
+            if let Some(pre) = pre {
+                prop_assert_eq!(pre, stacks);
+            }
+        }
+    }
+
+    /// The pre-filter applies where it is meant to and agrees: 20 noisy signals of 20 000
+    /// samples (4 psi threshold as the detector's `p_h` search, windows of 5000 samples and
+    /// unbounded) all take the pre-filter and give the stacks' peaks; a threshold of 0 and a
+    /// signal whose walks are long (10 000 equal peaks over shallow dips, each walking to both
+    /// ends) fall back to the stacks.
+    #[test]
+    fn prefilter_applies_on_noise_and_agrees() {
+        for seed in 0..20 {
+            let x = noisy(seed, 20_000, 1.5, 30);
+            for w in [Some(5000), None] {
+                let opts = PeakOptions {
+                    min_prominence: 4.0,
+                    half_window: w,
+                    ..Default::default()
+                };
+                let (pre, stacks) = both_paths(&x, &opts);
+                assert!(!stacks.is_empty());
+                assert_eq!(pre, Some(stacks), "seed {seed}, window {w:?}");
+            }
+        }
+        // Equal peaks over shallow dips: every candidate's walks run to the stretch's ends.
+        let comb: Vec<f64> = (0..=20_000)
+            .map(|i| {
+                if i % 20_000 == 0 {
+                    0.0
+                } else {
+                    [0.5, 1.0][i % 2]
+                }
+            })
+            .collect();
+        let opts = PeakOptions {
+            min_prominence: 1.0,
+            ..Default::default()
+        };
+        let (pre, stacks) = both_paths(&comb, &opts);
+        assert_eq!((pre, stacks.len()), (None, 10_000), "walks over the budget");
+        let zero = PeakOptions::default();
+        assert_eq!(both_paths(&noisy(1, 2000, 1.5, 3), &zero).0, None);
+    }
+
+    /// The committed 50 kHz log's `p_h` with the detector's search (4 psi, 0.5 s window): the
+    /// pre-filter applies and finds the stacks' peaks.
+    #[test]
+    fn prefilter_equals_stacks_on_the_50khz_log() {
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata/lc50k.csv");
+        let log = crate::condition::Log::read(&path, &wip_telemetry::Channels::default()).unwrap();
+        let opts = PeakOptions {
+            min_prominence: 4.0,
+            half_window: Some((0.5 / log.dt_s).round() as usize),
+            ..Default::default()
+        };
+        let (pre, stacks) = both_paths(&log.ph_psig, &opts);
+        assert!(stacks.len() >= 6, "{}", stacks.len());
+        assert_eq!(pre, Some(stacks));
     }
 }
