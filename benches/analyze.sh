@@ -1,10 +1,17 @@
 #!/usr/bin/env bash
-# End-to-end benchmark of `wip analyze`: generates a 1-hour 1 kHz CSV (about 3.6 M
-# rows, 6200 strikes) and a 10-minute 50 kHz MCAP (30 M samples per channel, load cell) with
-# `wip simulate` (not committed; kept in OUT_DIR for reruns), then times `wip analyze` on each,
-# on 1 and 2 threads, with its peak RSS (GNU time). Each run's outputs stay in
-# OUT_DIR/$RES/<file>.t<threads> (RES=res by default), for comparing two binaries' strike tables
-# with benches/compare_strikes.py.
+# End-to-end benchmark of `wip analyze` against a peer measured in the same run.
+#
+# Generates (with `wip simulate`, not committed; kept in OUT_DIR for reruns) a 1-hour 1 kHz rock
+# CSV (about 3.6 M rows, 6400 strikes) and a 10-minute 50 kHz load-cell MCAP (30 M samples per
+# channel, protobuf messages, the default). With LONG=1 also the paper's 2-hour rock test at
+# 50 kHz (360 M samples per channel), as four 30-minute MCAP files of one run (one file holds at
+# most 1e8 samples).
+#
+# Prints, for each log and for 1 and 2 threads, the best of 3 wall times of the whole `wip
+# analyze` process with its peak RSS (GNU time), samples/s of log, and the speed-up of 2 threads
+# over 1; for the CSV also polars' bare `read_csv` of the same file in-process (best of 3) and
+# the ratio. Each run's outputs stay in OUT_DIR/$RES/<file>.t<threads> (RES=res by default), for
+# comparing two binaries' strike tables with benches/compare_strikes.py.
 #   benches/analyze.sh [OUT_DIR]    (WIP=path/to/wip to choose the binary; default release)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -20,20 +27,54 @@ gen() { # name scenario strikes rate ext
 }
 c60=$(gen rock_60min rock 6480 1000 csv)
 m10=$(gen lc_10min lc 970 50000 mcap)
-printf '%-16s %8s %7s %12s %8s %9s %14s %8s %11s\n' file MB threads samples strikes wall_s samples_per_s MB_per_s peak_RSS_MB
-for f in "$c60" "$m10"; do
+runs=("$c60" "$m10")
+if [[ ${LONG:-0} == 1 ]]; then
+  long=()
+  for part in 1 2 3 4; do
+    long+=("$(gen "rock50k_2h_part$part" rock 1800 50000 mcap)")
+  done
+  runs+=("${long[*]}")
+fi
+
+echo "machine: $(nproc) cores, $(uname -m), $(date -u +%F); wip: $("$WIP" --version)"
+# The peer: polars' read_csv of the same CSV, in-process, best of 3.
+polars_s=$(python3 - "$c60" <<'PY'
+import sys, time
+import polars as pl
+best = min((lambda t0: (pl.read_csv(sys.argv[1], comment_prefix="#"), time.perf_counter() - t0)[1])(time.perf_counter()) for _ in range(3))
+print(f"{best:.3f}")
+PY
+)
+printf '%-28s %8s %7s %12s %8s %9s %14s %8s %11s\n' log MB threads samples strikes wall_s samples_per_s MB_per_s peak_RSS_MB
+declare -A best_wall
+for files in "${runs[@]}"; do
+  read -r -a fs <<< "$files"
+  name=$(basename "${fs[0]}")
+  [[ ${#fs[@]} -gt 1 ]] && name="$name+$(( ${#fs[@]} - 1 )) more"
   for t in 1 2; do
-    res="$OUT/$RES/$(basename "$f").t$t"
-    rm -rf "$res"
-    /usr/bin/time -f '%e %M' -o "$OUT/time.txt" "$WIP" analyze "$f" --out "$res" --threads "$t" --quiet
-    read -r wall rss_kb < "$OUT/time.txt"
-    python3 - "$f" "$t" "$wall" "$rss_kb" "$res/summary.json" <<'PY'
+    res="$OUT/$RES/$(basename "${fs[0]}").t$t"
+    best="" best_rss=""
+    for rep in 1 2 3; do
+      rm -rf "$res"
+      /usr/bin/time -f '%e %M' -o "$OUT/time.txt" "$WIP" analyze "${fs[@]}" --run-id bench --out "$res" --threads "$t" --quiet 2>/dev/null
+      read -r wall rss_kb < "$OUT/time.txt"
+      if [[ -z $best ]] || python3 -c "import sys; sys.exit(not float('$wall') < float('$best'))"; then
+        best=$wall best_rss=$rss_kb
+      fi
+    done
+    best_wall["$name.$t"]=$best
+    python3 - "$name" "$t" "$best" "$best_rss" "$res/summary.json" "${fs[@]}" <<'PY'
 import json, os, sys
-f, t, wall, rss, summ = sys.argv[1:]
+name, t, wall, rss, summ, *files = sys.argv[1:]
 r = json.load(open(summ))["runs"][0]
-mb = os.path.getsize(f) / 1e6
+mb = sum(os.path.getsize(f) for f in files) / 1e6
 n = r["samples"]
-print("%-16s %8.1f %7s %12d %8d %9.2f %14.3e %8.1f %11.1f" % (os.path.basename(f), mb, t, n, r["n_total"], float(wall), n / float(wall), mb / float(wall), int(rss) / 1024))
+print("%-28s %8.1f %7s %12d %8d %9.2f %14.3e %8.1f %11.1f" % (name, mb, t, n, r["n_total"], float(wall), n / float(wall), mb / float(wall), int(rss) / 1024))
 PY
   done
+  python3 -c "print('  %s: 2 threads %.2fx faster than 1' % ('$name', float('${best_wall[$name.1]}') / float('${best_wall[$name.2]}')))"
 done
+c60name=$(basename "$c60")
+python3 -c "
+w = min(float('${best_wall[$c60name.1]}'), float('${best_wall[$c60name.2]}'))
+print('polars read_csv of $c60name: %.3f s (in-process, best of 3); wip analyze end to end %.2f s: %.1fx polars' % (float('$polars_s'), w, w / float('$polars_s')))"
