@@ -180,8 +180,11 @@ pub struct Conditioner {
     last_valid: [Option<f64>; 3],
     deferred_err: Option<FileError>,
     deferred_seg: Option<Conditioned>,
-    /// Block channel of vent, hammer, load cell, and each one's `(scale, offset)` to psig / N.
+    /// Block channel of vent, hammer, load cell (`None` when absent or not read), and each
+    /// one's `(scale, offset)` to psig / N.
     idx: [Option<usize>; 3],
+    /// The file has a load-cell channel.
+    load_cell: bool,
     conv: [(f64, f64); 3],
     period_ns: i64,
     next_ns: Option<i64>,
@@ -203,8 +206,33 @@ impl Conditioner {
         Self::new(wip_telemetry::open(path, range_s)?, channels)
     }
 
+    /// Open a file for its vent pressure only: the other channels are found and checked as
+    /// [`Conditioner::open`] does, but not decoded where the reader can skip them
+    /// ([`wip_telemetry::select`]); [`Conditioned::Samples`] then has `ph_psig` empty and
+    /// `f_lc_n` `None`. The vent samples and segments are those of [`Conditioner::open`], as
+    /// far as the read goes: a read error that only decoding the other channels finds (a bad
+    /// cell in the hammer column) is not met. [`Conditioner::read_report`] counts dropouts and
+    /// notes of the vent channel only; the conditioning report counts it alone too.
+    pub fn open_vent(path: &Path, channels: &Channels) -> Result<Self, FileError> {
+        Self::with_roles(
+            wip_telemetry::open(path, (None, None))?,
+            channels,
+            &[Role::Vent],
+        )
+    }
+
     /// Condition any block source (a file being written, a pipe).
     pub fn new(src: Box<dyn BlockSource>, channels: &Channels) -> Result<Self, FileError> {
+        Self::with_roles(src, channels, &Role::ALL)
+    }
+
+    /// Condition the channels of `roles` (the vent among them) of `src`, the others resolved
+    /// and checked but not read.
+    fn with_roles(
+        src: Box<dyn BlockSource>,
+        channels: &Channels,
+        roles: &[Role],
+    ) -> Result<Self, FileError> {
         let path = src.path().to_path_buf();
         let h = src.header();
         let mut idx = [None; 3];
@@ -232,6 +260,22 @@ impl Conditioner {
         if !(RATE_RANGE_HZ.0..=RATE_RANGE_HZ.1).contains(&rate_hz) {
             return Err(FileError::RateOutOfRange { path, rate_hz });
         }
+        let load_cell = idx[2].is_some();
+        let n = h.channels.len();
+        let mut src = src;
+        if roles.len() < Role::ALL.len() {
+            for (k, role) in Role::ALL.into_iter().enumerate() {
+                if !roles.contains(&role) {
+                    idx[k] = None;
+                }
+            }
+            let keep: Vec<bool> = (0..n).map(|c| idx.contains(&Some(c))).collect();
+            // A block holds the kept channels in header order.
+            for i in idx.iter_mut().flatten() {
+                *i = keep[..*i].iter().filter(|&&k| k).count();
+            }
+            src = wip_telemetry::select(src, &keep);
+        }
         Ok(Self {
             path,
             src,
@@ -247,6 +291,7 @@ impl Conditioner {
             deferred_err: None,
             deferred_seg: None,
             idx,
+            load_cell,
             conv,
             period_ns,
             next_ns: None,
@@ -267,8 +312,9 @@ impl Conditioner {
         1.0 / self.rate_hz()
     }
 
+    /// The file has a load-cell channel (read unless [`Conditioner::open_vent`]).
     pub fn has_load_cell(&self) -> bool {
-        self.idx[2].is_some()
+        self.load_cell
     }
 
     /// What the conditioning did so far.
@@ -443,8 +489,12 @@ impl Conditioner {
                 let nan = vec![f64::NAN; missing];
                 return Ok(Some(Conditioned::Samples {
                     pv_psig: nan.clone(),
-                    ph_psig: nan.clone(),
-                    f_lc_n: self.has_load_cell().then_some(nan),
+                    ph_psig: if self.idx[1].is_some() {
+                        nan.clone()
+                    } else {
+                        Vec::new()
+                    },
+                    f_lc_n: self.idx[2].is_some().then_some(nan),
                 }));
             }
             Some(_) => {}

@@ -455,14 +455,21 @@ impl Drop for Driver<'_> {
     }
 }
 
-/// Pass 1: the per-segment magnitudes of the vent derivatives.
+/// Pass 1: the per-segment magnitudes of the vent derivatives, read from the vent channel alone
+/// ([`Conditioner::open_vent`]) or with every channel, and the read error that ended the read,
+/// if any (as its message).
 fn scan(
     path: &Path,
     channels: &Channels,
     cfg: &AnalysisConfig,
     observer: &dyn Observer,
-) -> Result<Vec<Scales>, FileError> {
-    let mut c = Conditioner::open(path, channels)?;
+    vent_only: bool,
+) -> Result<(Vec<Scales>, Option<String>), FileError> {
+    let mut c = if vent_only {
+        Conditioner::open_vent(path, channels)?
+    } else {
+        Conditioner::open(path, channels)?
+    };
     let dt = c.dt_s();
     let analysis = |error| FileError::Analysis {
         path: path.to_path_buf(),
@@ -472,7 +479,12 @@ fn scan(
     let mut scan: Option<ScaleScan> = None;
     let mut last_bytes = 0;
     // A read error ends the pass; the second pass stops at the same place.
-    while let Ok(Some(item)) = c.next() {
+    let end = loop {
+        let item = match c.next() {
+            Ok(Some(item)) => item,
+            Ok(None) => break None,
+            Err(e) => break Some(e.to_string()),
+        };
         match item {
             Conditioned::Segment { .. } => {
                 if let Some(s) = scan.take() {
@@ -489,17 +501,24 @@ fn scan(
         let b = c.bytes_read();
         observer.bytes(b.saturating_sub(last_bytes));
         last_bytes = b;
-    }
+    };
     if let Some(s) = scan.take() {
         out.push(s.finish().map_err(analysis)?);
     }
-    Ok(out)
+    Ok((out, end))
 }
 
 /// Analyse one telemetry file: conditioning, then the detector. With [`Norm::Global`] or a
 /// pool, the file is read twice (the first pass finds the normalisation); otherwise once. A read
 /// error after some samples is kept in the result ([`FilePartial::error`]): everything before it
 /// is analysed.
+///
+/// The first pass reads the vent channel alone. Its vent samples are those of the full read, so
+/// its scales are too, wherever both reads end alike (at the end, or at the same read error).
+/// When the second pass ends otherwise (an error in another channel, which the first pass did
+/// not decode) or fails, or the first pass fails, the file is analysed again with a first pass
+/// over every channel: the result is always that of two full reads. The repeated passes are not
+/// shown to `observer`.
 pub fn analyze_file(
     path: &Path,
     channels: &Channels,
@@ -509,11 +528,33 @@ pub fn analyze_file(
     observer: &dyn Observer,
 ) -> Result<FilePartial, FileError> {
     let two_pass = cfg.norm == Norm::Global || matches!(exec, Exec::Pool(_));
-    let scales = if two_pass {
-        Some(scan(path, channels, cfg, observer)?)
-    } else {
-        None
-    };
+    if !two_pass {
+        return second_pass(path, channels, cfg, hammer, exec, observer, None);
+    }
+    let mut quiet: &dyn Observer = observer;
+    if let Ok((scales, end)) = scan(path, channels, cfg, observer, true) {
+        let partial = second_pass(path, channels, cfg, hammer, exec, observer, Some(scales));
+        if let Ok(p) = &partial {
+            if p.error.as_ref().map(|e| e.to_string()) == end {
+                return partial;
+            }
+        }
+        quiet = &();
+    }
+    let (scales, _) = scan(path, channels, cfg, quiet, false)?;
+    second_pass(path, channels, cfg, hammer, exec, quiet, Some(scales))
+}
+
+/// The analysing pass of [`analyze_file`], with the first pass's scales if there is one.
+fn second_pass(
+    path: &Path,
+    channels: &Channels,
+    cfg: &AnalysisConfig,
+    hammer: &Hammer,
+    exec: Exec<'_>,
+    observer: &dyn Observer,
+    scales: Option<Vec<Scales>>,
+) -> Result<FilePartial, FileError> {
     let c = Conditioner::open(path, channels)?;
     let d =
         Driver::new(c.dt_s(), cfg, hammer, c.has_load_cell(), exec, scales).map_err(|error| {

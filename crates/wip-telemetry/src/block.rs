@@ -318,6 +318,69 @@ pub trait BlockSource {
     fn describe(&self) -> Vec<String> {
         Vec::new()
     }
+    /// Deliver only the channels `c` with `keep[c]` (a missing entry is `false`); called once,
+    /// before the first block: a block's `values` then hold the kept channels in header order, and the header
+    /// still lists every channel. A reader that can leave the other channels undecoded does so
+    /// and returns `true`; one that cannot returns `false` and goes on delivering every channel
+    /// ([`select`] then drops them). The read itself (times, gaps, block lengths) is that of
+    /// the whole file, but what the reader finds only by decoding an unkept channel's values (a
+    /// bad cell, a bad message) is not found, and the [`ReadReport`]'s dropouts and notes cover
+    /// the kept channels. A selection that keeps no channel is ignored.
+    fn select(&mut self, _keep: &[bool]) -> bool {
+        false
+    }
+}
+
+/// `src` delivering only the channels `c` with `keep[c]` ([`BlockSource::select`]): natively
+/// where the reader can skip the others (CSV cells, MCAP messages are then not decoded), else by
+/// dropping them from each block (TDMS, LVM).
+pub fn select(mut src: Box<dyn BlockSource>, keep: &[bool]) -> Box<dyn BlockSource> {
+    let n = src.header().channels.len();
+    let keep: Vec<bool> = (0..n).map(|c| keep.get(c) == Some(&true)).collect();
+    if keep.iter().all(|&k| k) || !keep.contains(&true) || src.select(&keep) {
+        return src;
+    }
+    Box::new(Dropping { src, keep })
+}
+
+/// A source whose blocks lose the channels not kept.
+struct Dropping {
+    src: Box<dyn BlockSource>,
+    keep: Vec<bool>,
+}
+
+impl BlockSource for Dropping {
+    fn header(&self) -> &Header {
+        self.src.header()
+    }
+
+    fn next_block(&mut self) -> Result<Option<Block>> {
+        Ok(self.src.next_block()?.map(|b| Block {
+            t0_ns: b.t0_ns,
+            values: b
+                .values
+                .into_iter()
+                .zip(&self.keep)
+                .filter_map(|(v, &k)| k.then_some(v))
+                .collect(),
+        }))
+    }
+
+    fn path(&self) -> &Path {
+        self.src.path()
+    }
+
+    fn report(&self) -> &ReadReport {
+        self.src.report()
+    }
+
+    fn bytes_read(&self) -> u64 {
+        self.src.bytes_read()
+    }
+
+    fn describe(&self) -> Vec<String> {
+        self.src.describe()
+    }
 }
 
 /// Merges per-channel runs of samples (MCAP messages) into aligned blocks on a common sample
@@ -331,11 +394,16 @@ pub trait BlockSource {
 /// back for it, its samples there are dropouts, and data of it that comes later for samples
 /// already emitted is dropped (counted in [`Aligner::late_samples`]). Memory then stays within
 /// the bound whatever a channel does.
+///
+/// A channel can be aligned by its sample counts alone ([`Aligner::push_count`]): it shapes the
+/// blocks as if its values were there (gaps, lengths, silence), and the blocks leave it out.
 pub struct Aligner {
     period_ns: u64,
     t_origin_ns: Option<i64>,
-    /// Per channel: pending runs (start index, samples), in order.
-    runs: Vec<VecDeque<(i64, Vec<f64>)>>,
+    /// Per channel: pending runs, in order.
+    runs: Vec<VecDeque<Run>>,
+    /// Per channel: aligned by its sample counts only, left out of the blocks.
+    counted: Vec<bool>,
     /// Index after each channel's last pushed sample.
     ends: Vec<Option<i64>>,
     /// Next sample index to emit.
@@ -357,12 +425,29 @@ pub struct Aligner {
     pub report: ReadReport,
 }
 
+/// A channel's pending run of samples: its start index, length and values (none for a counted
+/// channel).
+#[derive(Clone)]
+struct Run {
+    start: i64,
+    len: usize,
+    values: Vec<f64>,
+}
+
+impl Run {
+    /// Index after its last sample.
+    fn end(&self) -> i64 {
+        self.start + self.len as i64
+    }
+}
+
 impl Aligner {
     pub fn new(n_channels: usize, period_ns: u64) -> Self {
         Self {
             period_ns,
             t_origin_ns: None,
             runs: vec![VecDeque::new(); n_channels],
+            counted: vec![false; n_channels],
             ends: vec![None; n_channels],
             emit: 0,
             end_ns: None,
@@ -388,6 +473,25 @@ impl Aligner {
 
     /// Add a run of samples of channel `c` starting at `t0_ns`.
     pub fn push(&mut self, c: usize, t0_ns: i64, values: &[f64]) -> Result<(), AlignError> {
+        self.push_run(c, t0_ns, values.len(), Some(values))
+    }
+
+    /// Add a run of `len` samples of channel `c` starting at `t0_ns`, by its length only: from
+    /// then on the channel is left out of the blocks (its values are not known), and its
+    /// dropouts are not counted. The blocks' times and lengths are those [`Aligner::push`] of
+    /// the values would give.
+    pub fn push_count(&mut self, c: usize, t0_ns: i64, len: usize) -> Result<(), AlignError> {
+        self.counted[c] = true;
+        self.push_run(c, t0_ns, len, None)
+    }
+
+    fn push_run(
+        &mut self,
+        c: usize,
+        t0_ns: i64,
+        len: usize,
+        values: Option<&[f64]>,
+    ) -> Result<(), AlignError> {
         let p = self.period_ns as i64;
         // After a gap that is not a whole number of periods (CSV files can have them), the
         // grid restarts at the first block past the gap, once everything before it is out.
@@ -419,16 +523,26 @@ impl Aligner {
         }
         // Samples before the emit point are already out (a channel that starts early, or one
         // that was silent and delivers late).
-        let skip = (self.emit - idx).clamp(0, values.len() as i64) as usize;
+        let skip = (self.emit - idx).clamp(0, len as i64) as usize;
         self.late_samples += skip as u64;
-        self.ends[c] = Some(idx + values.len() as i64);
+        self.ends[c] = Some(idx + len as i64);
         self.now = self.now.max(idx);
-        if skip < values.len() {
-            let kept = &values[skip..];
-            self.report.dropouts += kept.iter().filter(|x| x.is_nan()).count() as u64;
-            self.buffered += kept.len();
+        if skip < len {
+            let values = match values {
+                Some(v) => {
+                    let kept = &v[skip..];
+                    self.report.dropouts += kept.iter().filter(|x| x.is_nan()).count() as u64;
+                    kept.to_vec()
+                }
+                None => Vec::new(),
+            };
+            self.buffered += len - skip;
             self.silent[c] = false;
-            self.runs[c].push_back((idx + skip as i64, kept.to_vec()));
+            self.runs[c].push_back(Run {
+                start: idx + skip as i64,
+                len: len - skip,
+                values,
+            });
         }
         Ok(())
     }
@@ -450,15 +564,12 @@ impl Aligner {
         let min_start = self
             .runs
             .iter()
-            .filter_map(|q| q.front().map(|r| r.0))
+            .filter_map(|q| q.front().map(|r| r.start))
             .min();
         let emit = min_start.map_or(self.emit, |s| s.max(self.emit));
         self.runs
             .iter()
-            .map(|q| {
-                q.back()
-                    .map_or(0, |(start, v)| start + v.len() as i64 - emit)
-            })
+            .map(|q| q.back().map_or(0, |r| r.end() - emit))
             .min()
             .unwrap_or(0)
             .max(0) as usize
@@ -466,7 +577,8 @@ impl Aligner {
 
     /// Emit the longest stretch every channel has accounted for, at most `max_len` samples.
     /// With `flush` (end of file), channels that ended early are filled with NaN: the file's
-    /// complete prefix.
+    /// complete prefix. The block holds the channels not counted ([`Aligner::push_count`]), in
+    /// order.
     pub fn pop(&mut self, max_len: usize, flush: bool) -> Option<Block> {
         let origin = self.t_origin_ns?;
         if self.runs.iter().all(VecDeque::is_empty) {
@@ -476,7 +588,7 @@ impl Aligner {
         if !flush && fill.is_none() && self.runs.iter().any(VecDeque::is_empty) {
             return None; // a channel's next data is not known yet
         }
-        let next_start = |q: &VecDeque<(i64, Vec<f64>)>| q.front().map(|r| r.0);
+        let next_start = |q: &VecDeque<Run>| q.front().map(|r| r.start);
         let min_start = self.runs.iter().filter_map(next_start).min()?;
         if min_start > self.emit {
             // Every channel resumes later: a gap.
@@ -495,7 +607,7 @@ impl Aligner {
         let reach: Vec<Option<i64>> = self
             .runs
             .iter()
-            .map(|q| q.back().map(|(start, v)| start + v.len() as i64 - emit))
+            .map(|q| q.back().map(|r| r.end() - emit))
             .collect();
         let waited = fill.map_or(0, |l| l - emit);
         let n = if flush {
@@ -518,33 +630,46 @@ impl Aligner {
             }
         }
         let mut values = Vec::with_capacity(self.runs.len());
-        for q in &mut self.runs {
-            let mut v = Vec::with_capacity(n as usize);
-            while (v.len() as i64) < n {
-                let at = emit + v.len() as i64;
+        for (q, &counted) in self.runs.iter_mut().zip(&self.counted) {
+            // A counted channel's runs are consumed the same way, without values.
+            let mut v = Vec::with_capacity(if counted { 0 } else { n as usize });
+            let mut got = 0i64;
+            while got < n {
+                let at = emit + got;
                 match q.front_mut() {
-                    Some((start, run)) if *start <= at => {
-                        let off = (at - *start) as usize;
-                        let take = (run.len() - off).min((n - v.len() as i64) as usize);
-                        v.extend_from_slice(&run[off..off + take]);
+                    Some(run) if run.start <= at => {
+                        let off = (at - run.start) as usize;
+                        let take = (run.len - off).min((n - got) as usize);
+                        if !counted {
+                            v.extend_from_slice(&run.values[off..off + take]);
+                        }
+                        got += take as i64;
                         self.buffered = self.buffered.saturating_sub(take);
-                        if off + take == run.len() {
+                        if off + take == run.len {
                             q.pop_front();
                         }
                     }
-                    Some((start, _)) => {
-                        let hole = (*start - at).min(n - v.len() as i64) as usize;
-                        self.report.dropouts += hole as u64;
-                        v.extend(std::iter::repeat_n(f64::NAN, hole));
+                    Some(run) => {
+                        let hole = (run.start - at).min(n - got) as usize;
+                        got += hole as i64;
+                        if !counted {
+                            self.report.dropouts += hole as u64;
+                            v.extend(std::iter::repeat_n(f64::NAN, hole));
+                        }
                     }
                     None => {
-                        let rest = (n - v.len() as i64) as usize;
-                        self.report.dropouts += rest as u64;
-                        v.extend(std::iter::repeat_n(f64::NAN, rest));
+                        let rest = (n - got) as usize;
+                        got = n;
+                        if !counted {
+                            self.report.dropouts += rest as u64;
+                            v.extend(std::iter::repeat_n(f64::NAN, rest));
+                        }
                     }
                 }
             }
-            values.push(v);
+            if !counted {
+                values.push(v);
+            }
         }
         let block = Block {
             t0_ns: origin + emit * self.period_ns as i64,

@@ -555,6 +555,9 @@ struct CsvRows {
     /// column of notes) instead of failing the file; and how many such cells were met.
     lenient: Vec<bool>,
     text_seen: Vec<u64>,
+    /// Per channel: its cells are parsed ([`BlockSource::select`]); a row holds the values of
+    /// these channels only.
+    parsed: Vec<bool>,
     decimal_comma: bool,
     record: csv::ByteRecord,
     /// Notes for the read report, not yet handed over.
@@ -751,6 +754,7 @@ impl CsvSource {
             ncols: names.len(),
             lenient: channels.iter().map(|c| c.unit.is_empty()).collect(),
             text_seen: vec![0; channels.len()],
+            parsed: vec![true; channels.len()],
             value_cols,
             names: channels.iter().map(|c| c.name.clone()).collect(),
             decimal_comma,
@@ -781,6 +785,7 @@ impl CsvSource {
             rows.names.remove(k);
             rows.lenient.remove(k);
             rows.text_seen.remove(k);
+            rows.parsed.remove(k);
             for r in blocks.queued_rows_mut() {
                 r.1.remove(k);
             }
@@ -903,6 +908,9 @@ impl CsvRows {
             }
             let mut vals = Vec::with_capacity(self.value_cols.len());
             for (k, &c) in self.value_cols.iter().enumerate() {
+                if !self.parsed[k] {
+                    continue;
+                }
                 let raw = self.record.get(c).unwrap_or_default();
                 match parse_number(raw, self.decimal_comma) {
                     Some(v) => vals.push(v),
@@ -942,6 +950,26 @@ impl BlockSource for CsvSource {
         let mut d = vec![self.dialect.describe()];
         d.extend(self.blocks.report.warnings());
         d
+    }
+
+    /// Only the time column and the kept columns' cells are parsed from here on; the rows
+    /// read already (to find the period) lose the others' values.
+    fn select(&mut self, keep: &[bool]) -> bool {
+        if !keep.contains(&true) {
+            return true;
+        }
+        let parsed: Vec<bool> = (0..self.header.channels.len())
+            .map(|k| keep.get(k) == Some(&true))
+            .collect();
+        for r in self.blocks.queued_rows_mut() {
+            let mut k = 0;
+            r.1.retain(|_| {
+                k += 1;
+                parsed[k - 1]
+            });
+        }
+        self.rows.parsed = parsed;
+        true
     }
 
     fn next_block(&mut self) -> Result<Option<Block>> {

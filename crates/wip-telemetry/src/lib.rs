@@ -46,7 +46,7 @@ use std::path::Path;
 use serde::Deserialize;
 
 pub use block::{
-    block_len, Aligner, Block, BlockSource, Channel, Gap, Header, ReadReport, Resync, Role,
+    block_len, select, Aligner, Block, BlockSource, Channel, Gap, Header, ReadReport, Resync, Role,
     GRID_TOLERANCE,
 };
 pub use error::{AlignError, ChannelError, ErrorKind, Position, Result, TelemetryError};

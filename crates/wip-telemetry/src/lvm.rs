@@ -16,6 +16,8 @@
 //! * Units: `Y_Unit_Label`, else a `(unit)` or `[unit]` at the end of the channel name, else the
 //!   name's suffix (`_psig`).
 //! * Streaming, line by line: memory is one block. Errors name the line.
+//! * A channel selection ([`crate::BlockSource::select`]) is not native: every channel is
+//!   decoded, and [`crate::select`] drops the others from the blocks.
 
 use std::fs::File;
 use std::io::{BufRead, BufReader};

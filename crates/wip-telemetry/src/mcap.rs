@@ -237,10 +237,10 @@ struct Stamp {
 }
 
 #[derive(Deserialize)]
-struct SampleBlockMsg {
+struct SampleBlockMsg<V> {
     timestamp: Stamp,
     sample_period_ns: u64,
-    values: Values,
+    values: V,
 }
 
 /// The start of the decoding error of a message over [`MESSAGE_VALUES_LIMIT`].
@@ -270,6 +270,36 @@ impl<'de> Deserialize<'de> for Values {
                     v.push(x.unwrap_or(f64::NAN));
                 }
                 Ok(Values(v))
+            }
+        }
+        d.deserialize_seq(V)
+    }
+}
+
+/// How many values a message holds, counted without reading them as numbers (any JSON value
+/// counts), refused past [`MESSAGE_VALUES_LIMIT`] as [`Values`] are.
+struct Count(usize);
+
+impl<'de> Deserialize<'de> for Count {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = Count;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("an array of numbers or nulls")
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(
+                self,
+                mut seq: A,
+            ) -> std::result::Result<Count, A::Error> {
+                let mut n = 0usize;
+                while seq.next_element::<serde::de::IgnoredAny>()?.is_some() {
+                    if n == MESSAGE_VALUES_LIMIT {
+                        return Err(serde::de::Error::custom(TOO_MANY_VALUES));
+                    }
+                    n += 1;
+                }
+                Ok(Count(n))
             }
         }
         d.deserialize_seq(V)
@@ -308,14 +338,16 @@ impl From<mcap::records::Channel> for ChannelRec {
     }
 }
 
-/// One decoded message: channel id, first-sample time, period, values, and the file offset of
-/// its record (of the chunk that holds it).
+/// One decoded message: channel id, first-sample time, period, values (none for a channel
+/// not selected), their number, and the file offset of its record (of the chunk that holds
+/// it).
 struct Msg {
     at: u64,
     channel: u16,
     sequence: u32,
     t0_ns: i64,
     period_ns: u64,
+    len: usize,
     values: Vec<f64>,
 }
 
@@ -334,6 +366,8 @@ pub struct McapSource {
     schemas: HashMap<u16, (String, String)>,
     channels: HashMap<u16, ChannelRec>,
     order: HashMap<u16, usize>,
+    /// Per header channel: not selected ([`BlockSource::select`]), its messages counted only.
+    counted: Vec<bool>,
     last_seq: HashMap<u16, u32>,
     header: Header,
     aligner: Aligner,
@@ -413,6 +447,7 @@ impl McapSource {
             schemas: HashMap::new(),
             channels: HashMap::new(),
             order: HashMap::new(),
+            counted: Vec::new(),
             last_seq: HashMap::new(),
             header: Header {
                 channels: vec![],
@@ -550,10 +585,40 @@ impl McapSource {
                 }
             })
         };
-        let m: SampleBlockMsg = match encoding {
-            Encoding::Json => serde_json::from_slice(data).map_err(|e| bad(e.to_string()))?,
+        // A channel not selected: the message is checked and its values counted, not read.
+        let count_only = self
+            .order
+            .get(&h.channel_id)
+            .is_some_and(|&c| self.counted.get(c) == Some(&true));
+        let m: SampleBlockMsg<(usize, Vec<f64>)> = match encoding {
+            Encoding::Json if count_only => {
+                let m: SampleBlockMsg<Count> =
+                    serde_json::from_slice(data).map_err(|e| bad(e.to_string()))?;
+                SampleBlockMsg {
+                    timestamp: m.timestamp,
+                    sample_period_ns: m.sample_period_ns,
+                    values: (m.values.0, Vec::new()),
+                }
+            }
+            Encoding::Json => {
+                let m: SampleBlockMsg<Values> =
+                    serde_json::from_slice(data).map_err(|e| bad(e.to_string()))?;
+                SampleBlockMsg {
+                    timestamp: m.timestamp,
+                    sample_period_ns: m.sample_period_ns,
+                    values: (m.values.0.len(), m.values.0),
+                }
+            }
             Encoding::Protobuf => {
-                let p = crate::proto::decode(data, MESSAGE_VALUES_LIMIT).map_err(|e| {
+                let decoded = if count_only {
+                    crate::proto::decode_count(data, MESSAGE_VALUES_LIMIT)
+                } else {
+                    crate::proto::decode(data, MESSAGE_VALUES_LIMIT).map(|p| {
+                        let n = p.values.len();
+                        (p, n)
+                    })
+                };
+                let (p, n) = decoded.map_err(|e| {
                     bad(if e.starts_with("more than") {
                         format!("{TOO_MANY_VALUES}: {e}")
                     } else {
@@ -570,7 +635,7 @@ impl McapSource {
                 SampleBlockMsg {
                     timestamp: Stamp { sec, nsec },
                     sample_period_ns: p.sample_period_ns,
-                    values: Values(p.values),
+                    values: (n, p.values),
                 }
             }
         };
@@ -594,7 +659,8 @@ impl McapSource {
             sequence: h.sequence,
             t0_ns: t0,
             period_ns: m.sample_period_ns,
-            values: m.values.0,
+            len: m.values.0,
+            values: m.values.1,
         })
     }
 
@@ -626,7 +692,7 @@ impl McapSource {
             }
             let t_first = *first_ns.get_or_insert(m.t0_ns);
             let spanned = (m.t0_ns as f64 - t_first as f64) > DISCOVER_SPAN_S * 1e9;
-            pending_values += m.values.len();
+            pending_values += m.len;
             if pending_values > BUFFERED_VALUES_LIMIT {
                 let e = self.too_much_buffered(&m, pending_values);
                 if self.pending.is_empty() {
@@ -800,25 +866,31 @@ impl McapSource {
         // Time range: trim the run to [from, to].
         let p = m.period_ns as i64;
         let mut t0 = m.t0_ns;
-        let mut vals: &[f64] = &m.values;
+        // The samples kept, `first..first + len` of the message's.
+        let (mut first, mut len) = (0usize, m.len);
         if let Some(from) = self.from_ns {
             // In i128: `from` comes from the user and may be far from any sample time.
             let (f, t, pp) = (from as i128, t0 as i128, p as i128);
-            let skip = ((f - t + pp - 1).div_euclid(pp)).clamp(0, vals.len() as i128) as usize;
-            vals = &vals[skip..];
+            let skip = ((f - t + pp - 1).div_euclid(pp)).clamp(0, len as i128) as usize;
+            first = skip;
+            len -= skip;
             t0 += skip as i64 * p;
         }
         if let Some(to) = self.to_ns {
             let (to, t, pp) = (to as i128, t0 as i128, p as i128);
-            let keep = ((to - t).div_euclid(pp) + 1).clamp(0, vals.len() as i128) as usize;
-            vals = &vals[..keep];
+            len = ((to - t).div_euclid(pp) + 1).clamp(0, len as i128) as usize;
         }
-        if !vals.is_empty() {
-            let buffered = self.aligner.buffered() + vals.len();
+        if len > 0 {
+            let buffered = self.aligner.buffered() + len;
             if buffered > BUFFERED_VALUES_LIMIT {
                 return Err(self.too_much_buffered(&m, buffered));
             }
-            if let Err(error) = self.aligner.push(c, t0, vals) {
+            let pushed = if self.counted.get(c) == Some(&true) {
+                self.aligner.push_count(c, t0, len)
+            } else {
+                self.aligner.push(c, t0, &m.values[first..first + len])
+            };
+            if let Err(error) = pushed {
                 return Err(self.err_at(
                     m.at,
                     ErrorKind::Align {
@@ -1001,6 +1073,19 @@ impl BlockSource for McapSource {
 
     fn describe(&self) -> Vec<String> {
         self.aligner.report.warnings()
+    }
+
+    /// The messages of the channels not kept are checked and counted, not decoded: the
+    /// aligner places them by their sample counts, so the blocks' times and lengths stay those
+    /// of the whole file.
+    fn select(&mut self, keep: &[bool]) -> bool {
+        if !keep.contains(&true) {
+            return true;
+        }
+        self.counted = (0..self.header.channels.len())
+            .map(|c| keep.get(c) != Some(&true))
+            .collect();
+        true
     }
 
     fn next_block(&mut self) -> Result<Option<Block>> {

@@ -191,7 +191,22 @@ fn expect(field: &str, wire: u8, want: u8) -> Result<(), String> {
 
 /// Decode one `wip.SampleBlock` message; at most `max_values` values.
 pub fn decode(data: &[u8], max_values: usize) -> Result<SampleBlock, String> {
+    decode_with(data, max_values, true).map(|(m, _)| m)
+}
+
+/// [`decode`] without the values: the message with `values` empty, and how many values it
+/// holds. It checks the message as [`decode`] does and fails with the same errors.
+pub fn decode_count(data: &[u8], max_values: usize) -> Result<(SampleBlock, usize), String> {
+    decode_with(data, max_values, false)
+}
+
+fn decode_with(
+    data: &[u8],
+    max_values: usize,
+    keep_values: bool,
+) -> Result<(SampleBlock, usize), String> {
     let mut w = Wire { b: data, at: 0 };
+    let mut count_all = 0usize;
     let mut m = SampleBlock {
         seconds: 0,
         nanos: 0,
@@ -235,24 +250,30 @@ pub fn decode(data: &[u8], max_values: usize) -> Result<SampleBlock, String> {
                         return Err(format!("packed `values` of {n} bytes, not a multiple of 8"));
                     }
                     let count = usize::try_from(n / 8).unwrap_or(usize::MAX);
-                    if m.values.len().saturating_add(count) > max_values {
-                        return Err(too_many(m.values.len().saturating_add(count)));
+                    if count_all.saturating_add(count) > max_values {
+                        return Err(too_many(count_all.saturating_add(count)));
                     }
                     let bytes = w.take(n)?;
-                    m.values.reserve(count);
-                    m.values.extend(
-                        bytes
-                            .chunks_exact(8)
-                            .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes"))),
-                    );
+                    count_all += count;
+                    if keep_values {
+                        m.values.reserve(count);
+                        m.values.extend(
+                            bytes
+                                .chunks_exact(8)
+                                .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes"))),
+                        );
+                    }
                 }
                 FIXED64 => {
-                    if m.values.len() >= max_values {
-                        return Err(too_many(m.values.len() + 1));
+                    if count_all >= max_values {
+                        return Err(too_many(count_all + 1));
                     }
                     let c = w.take(8)?;
-                    m.values
-                        .push(f64::from_le_bytes(c.try_into().expect("8 bytes")));
+                    count_all += 1;
+                    if keep_values {
+                        m.values
+                            .push(f64::from_le_bytes(c.try_into().expect("8 bytes")));
+                    }
                 }
                 _ => {
                     return Err(format!(
@@ -263,7 +284,7 @@ pub fn decode(data: &[u8], max_values: usize) -> Result<SampleBlock, String> {
             _ => w.skip(wire)?,
         }
     }
-    Ok(m)
+    Ok((m, count_all))
 }
 
 // The schema: descriptor.proto's field numbers and enum values.

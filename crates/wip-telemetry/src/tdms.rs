@@ -26,6 +26,8 @@
 //! * Faults (a cut file, a bad lead-in tag, an absurd length, a data type that changes, a
 //!   partial chunk) are errors with the byte offset of the segment, after the complete samples
 //!   before them are delivered.
+//! * A channel selection ([`crate::BlockSource::select`]) is not native: every channel is
+//!   decoded, and [`crate::select`] drops the others from the blocks.
 
 use std::collections::HashMap;
 use std::fs::File;
