@@ -784,6 +784,136 @@ mod tests {
         assert_eq!(b.values[1], vec![2.0, 2.0]);
     }
 
+    /// The same runs, channel 1 once with its values and once by its counts: the blocks have
+    /// the same times and lengths and channel 0's values, through a lost run of channel 0, a
+    /// gap of both, a silent channel 1 and the flush at the end.
+    #[test]
+    fn a_counted_channel_shapes_the_blocks_as_its_values_do() {
+        let runs: Vec<(usize, i64, Vec<f64>)> = vec![
+            (0, 0, vec![1.0, 2.0, 3.0]),
+            (1, 0, vec![10.0, 20.0]),
+            (1, 2000, vec![30.0, 40.0, 50.0]),
+            // Channel 0 loses samples 3..6, channel 1 does not.
+            (1, 5000, vec![60.0, f64::NAN]),
+            (0, 6000, vec![7.0, 8.0]),
+            // Both resume at sample 20.
+            (0, 20_000, vec![9.0; 4]),
+            (1, 20_000, vec![90.0; 2]),
+            // Channel 1 falls silent while channel 0 goes on.
+            (0, 24_000, vec![5.0; 8]),
+            (0, 32_000, vec![6.0; 8]),
+            (0, 40_000, vec![4.0; 3]),
+        ];
+        let blocks = |counted: bool| {
+            let mut a = Aligner::new(2, 1000);
+            a.set_max_wait(10);
+            let mut out = Vec::new();
+            for (c, t0, v) in &runs {
+                if counted && *c == 1 {
+                    a.push_count(1, *t0, v.len()).unwrap();
+                } else {
+                    a.push(*c, *t0, v).unwrap();
+                }
+                while let Some(b) = a.pop(4, false) {
+                    out.push(b);
+                }
+            }
+            while let Some(b) = a.pop(4, true) {
+                out.push(b);
+            }
+            (out, a.report.gaps.clone(), a.silenced.clone())
+        };
+        let (full, gaps, silenced) = blocks(false);
+        let (counted, counted_gaps, counted_silenced) = blocks(true);
+        let shape: Vec<(i64, usize)> = full.iter().map(|b| (b.t0_ns, b.len())).collect();
+        assert_eq!(
+            shape,
+            [
+                (0, 2),
+                (2000, 1),
+                (3000, 4),
+                (7000, 3),
+                (20_000, 2),
+                (22_000, 4),
+                (26_000, 4),
+                (30_000, 4),
+                (34_000, 4),
+                (38_000, 4),
+                (42_000, 1)
+            ]
+        );
+        assert_eq!(
+            full[2].values[0][..3].iter().filter(|x| x.is_nan()).count(),
+            3
+        );
+        assert_eq!(gaps.len(), 1);
+        assert_eq!(silenced, vec![(1, 7000), (1, 22_000)]);
+        assert_eq!((counted_gaps, counted_silenced), (gaps, silenced));
+        assert_eq!(counted.len(), full.len());
+        for (f, c) in full.iter().zip(&counted) {
+            assert_eq!((c.t0_ns, c.len(), c.values.len()), (f.t0_ns, f.len(), 1));
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&c.values[0]), bits(&f.values[0]));
+        }
+    }
+
+    /// A reader without a native selection delivers every channel; [`select`] drops the others.
+    #[test]
+    fn select_drops_the_channels_a_reader_cannot_skip() {
+        struct Two {
+            header: Header,
+            report: ReadReport,
+            sent: bool,
+        }
+        impl BlockSource for Two {
+            fn header(&self) -> &Header {
+                &self.header
+            }
+            fn next_block(&mut self) -> Result<Option<Block>> {
+                let first = !std::mem::replace(&mut self.sent, true);
+                Ok(first.then(|| Block {
+                    t0_ns: 5,
+                    values: vec![vec![1.0, 2.0], vec![3.0, 4.0], vec![5.0, 6.0]],
+                }))
+            }
+            fn path(&self) -> &Path {
+                Path::new("two.tdms")
+            }
+            fn report(&self) -> &ReadReport {
+                &self.report
+            }
+        }
+        let src = || {
+            Box::new(Two {
+                header: Header {
+                    channels: ["a", "b", "c"].map(Channel::from_column).to_vec(),
+                    period_ns: 1,
+                    comments: vec![],
+                },
+                report: ReadReport::default(),
+                sent: false,
+            })
+        };
+        let mut s = select(src(), &[false, true, true]);
+        assert_eq!(
+            s.header().channels.len(),
+            3,
+            "the header keeps every channel"
+        );
+        let b = s.next_block().unwrap().unwrap();
+        assert_eq!(
+            (b.t0_ns, b.values),
+            (5, vec![vec![3.0, 4.0], vec![5.0, 6.0]])
+        );
+        assert!(s.next_block().unwrap().is_none());
+        let mut none = select(src(), &[]);
+        assert_eq!(
+            none.next_block().unwrap().unwrap().values.len(),
+            3,
+            "a selection of nothing is ignored"
+        );
+    }
+
     #[test]
     fn duplicated_names_carry_their_place() {
         assert_eq!(
