@@ -214,7 +214,7 @@ impl Role {
     }
 }
 
-/// Consecutive samples of every channel.
+/// Consecutive samples of every channel (of the kept ones, after [`BlockSource::select`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Block {
     pub t0_ns: i64,
