@@ -322,7 +322,7 @@ pub trait BlockSource {
     /// before the first block: a block's `values` then hold the kept channels in header order, and the header
     /// still lists every channel. A reader that can leave the other channels undecoded does so
     /// and returns `true`; one that cannot returns `false` and goes on delivering every channel
-    /// ([`select`] then drops them). The read itself (times, gaps, block lengths) is that of
+    /// ([`crate::select`] then drops them). The read itself (times, gaps, block lengths) is that of
     /// the whole file, but what the reader finds only by decoding an unkept channel's values (a
     /// bad cell, a bad message) is not found, and the [`ReadReport`]'s dropouts and notes cover
     /// the kept channels. A selection that keeps no channel is ignored.
