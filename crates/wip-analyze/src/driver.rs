@@ -517,8 +517,8 @@ fn scan(
 /// its scales are too, wherever both reads end alike (at the end, or at the same read error).
 /// When the second pass ends otherwise (an error in another channel, which the first pass did
 /// not decode) or fails, or the first pass fails, the file is analysed again with a first pass
-/// over every channel: the result is always that of two full reads. The repeated passes are not
-/// shown to `observer`.
+/// over every channel: the result is always that of two full reads. Passes repeated after a
+/// second pass are not shown to `observer`.
 pub fn analyze_file(
     path: &Path,
     channels: &Channels,
