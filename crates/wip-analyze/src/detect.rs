@@ -289,6 +289,9 @@ impl Scales {
     }
 }
 
+/// Longest tracking look-back accepted, s ([`Kinematics::Tracking`]): parts hold it in memory.
+pub const MAX_TRACK_LOOK_BACK_S: f64 = 10.0;
+
 /// The detection at one sample rate with one configuration.
 #[derive(Debug, Clone)]
 pub struct Detector {
@@ -325,6 +328,13 @@ impl Detector {
             Norm::Global => 0,
             Norm::Trailing { window_s } => samples("norm window_s", window_s)?.div_ceil(block),
         };
+        if let Kinematics::Tracking { look_back_s } = cfg.kinematics {
+            if !(look_back_s > 0.0 && look_back_s <= MAX_TRACK_LOOK_BACK_S) {
+                return Err(AnalyzeError::BadSignal(
+                    "the tracking look-back must be more than 0 s and at most 10 s",
+                ));
+            }
+        }
         Ok(Self {
             cfg: *cfg,
             dt_s,
@@ -355,7 +365,8 @@ impl Detector {
     }
 
     /// Samples a part needs before the first `p_h` peak it owns: the `tthr` searches twice, the
-    /// prominence window, the cut-end margin, and the 10 ms load-cell tare.
+    /// prominence window, the cut-end margin, and before `t0` the longer of the 10 ms load-cell
+    /// tare and the tracking's look-back ([`Self::track_len`]).
     pub fn look_back(&self) -> usize {
         2 * self.max_gap
             + self.half_window.unwrap_or(0)

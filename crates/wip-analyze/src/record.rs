@@ -261,7 +261,7 @@ fn analyse_one(
                 Some(imp) => {
                     rec.class = Class::Normal;
                     rec.t_hp_s = Some(imp.t_s);
-                    (rec.l_int_m, rec.e_p_j) = (Some(hammer.l_max_m - tr.y0_m), Some(imp.e_j));
+                    (rec.l_int_m, rec.e_p_j) = (Some(hammer.l_max_m - tr.y_min_m), Some(imp.e_j));
                     (rec.e_lint_j, rec.e_lmax_j) = (Some(imp.e_j), Some(imp.e_j));
                     None
                 }

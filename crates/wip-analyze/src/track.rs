@@ -53,6 +53,9 @@ pub struct Tracked {
     /// Position and speed at `t0`.
     pub y0_m: f64,
     pub v0_mps: f64,
+    /// The highest position (smallest `y`) from `t0` to the impact: where the stroke that ends
+    /// in the impact starts. `L_max - y_min` is its travel, `L_int`.
+    pub y_min_m: f64,
     pub impact: Option<Impact>,
 }
 
@@ -105,13 +108,24 @@ struct Tracker<'a> {
     wall: Wall,
     y_m: f64,
     v_mps: f64,
-    /// Steps per sample interval, so that a step is at most 1 ms.
+    /// Steps per sample interval, so that a step is at most 1 ms (at most [`MAX_STEPS`]).
     steps: usize,
+    /// The smallest position reached since it was last reset.
+    y_min_m: f64,
 }
+
+/// Most Runge–Kutta steps in one sample interval (100 covers the slowest rate the readers take,
+/// 10 Hz).
+const MAX_STEPS: f64 = 100.0;
+/// Most regime changes (rest, flight) followed within one sample interval; a return from the bit
+/// to the top takes about 85 ms, so at 10 Hz no more than a few happen.
+const MAX_REGIMES: usize = 16;
 
 /// What happened in an interval.
 enum Event {
     None,
+    /// The state overflowed; the hammer is back at rest at the top.
+    Restart,
     /// Reached the bit `tau_s` into the interval at `v_mps`.
     Impact {
         tau_s: f64,
@@ -127,7 +141,8 @@ impl<'a> Tracker<'a> {
             wall: if free { Wall::Free } else { Wall::Top },
             y_m: 0.0,
             v_mps: 0.0,
-            steps: (dt_s / 1e-3).ceil().max(1.0) as usize,
+            steps: (dt_s / 1e-3).ceil().clamp(1.0, MAX_STEPS) as usize,
+            y_min_m: 0.0,
         }
     }
 
@@ -136,10 +151,9 @@ impl<'a> Tracker<'a> {
         let h = self.hammer;
         let mut tau = 0.0;
         let mut event = Event::None;
-        // At most a few regime changes per interval (rest, flight, rest); each pass either ends
-        // the interval or changes the regime, and a hammer that has just left a wall cannot
-        // reach it again before flying.
-        for _ in 0..4 {
+        // Each pass either ends the interval or changes the regime (a hammer that has just left
+        // a wall flies before it can reach one again).
+        for _ in 0..MAX_REGIMES {
             if tau >= dt_s {
                 break;
             }
@@ -164,6 +178,7 @@ impl<'a> Tracker<'a> {
                     }
                     self.y_m = y;
                     self.v_mps = 0.0;
+                    self.y_min_m = self.y_min_m.min(y);
                 }
                 Wall::Free => {
                     let n = self.steps;
@@ -179,6 +194,13 @@ impl<'a> Tracker<'a> {
                         }
                         let (y0, v0) = (self.y_m, self.v_mps);
                         let (y1, v1) = h.rk4(u, tau, y0, v0, hs);
+                        if !(y1.is_finite() && v1.is_finite()) {
+                            // An input too large for the arithmetic (finite in pascals, not
+                            // in the state): the track starts again at rest at the top.
+                            (self.wall, self.y_m, self.v_mps) = (Wall::Top, 0.0, 0.0);
+                            return Event::Restart;
+                        }
+                        self.y_min_m = self.y_min_m.min(y1.max(0.0));
                         if y1 >= h.l_max_m || y1 <= 0.0 {
                             let bit = y1 >= h.l_max_m;
                             let target = if bit { h.l_max_m } else { 0.0 };
@@ -234,6 +256,7 @@ pub fn track(hammer: &Hammer, ph_pa: &[f64], dt_s: f64, i0: usize) -> Tracked {
     let mut out = Tracked {
         y0_m: 0.0,
         v0_mps: 0.0,
+        y_min_m: 0.0,
         impact: None,
     };
     let Some(&p0) = ph_pa.first() else {
@@ -243,25 +266,32 @@ pub fn track(hammer: &Hammer, ph_pa: &[f64], dt_s: f64, i0: usize) -> Tracked {
     for (i, w) in ph_pa.windows(2).enumerate() {
         if i == i0 {
             (out.y0_m, out.v0_mps) = (t.y_m, t.v_mps);
+            t.y_min_m = t.y_m;
         }
         let u = Input {
             p0_pa: w[0],
             slope_pa_s: (w[1] - w[0]) / dt_s,
         };
-        if let Event::Impact { tau_s, v_mps } = t.advance(u, dt_s) {
-            if i >= i0 {
+        match t.advance(u, dt_s) {
+            Event::Impact { tau_s, v_mps } if i >= i0 => {
                 out.impact = Some(Impact {
                     t_s: (i - i0) as f64 * dt_s + tau_s,
                     v_mps,
                     e_j: 0.5 * hammer.m_h_kg * v_mps * v_mps,
                 });
+                out.y_min_m = t.y_min_m;
                 return out;
             }
+            // Before `t0`, an impact or a restart only sets the state; after it, a restart
+            // makes `y0` unknown: the track from rest is what remains.
+            Event::Restart if i >= i0 => t.y_min_m = 0.0,
+            _ => {}
         }
     }
     if i0 + 1 >= ph_pa.len() {
         (out.y0_m, out.v0_mps) = (t.y_m, t.v_mps);
     }
+    out.y_min_m = t.y_min_m.min(out.y0_m);
     out
 }
 
@@ -278,6 +308,24 @@ mod tests {
         let h = hammer();
         let tr = track(&h, &vec![0.0; 2000], 1e-3, 1000);
         assert_eq!((tr.y0_m, tr.v0_mps, tr.impact), (0.0, 0.0, None));
+    }
+
+    /// A pressure too large for the arithmetic (finite in pascals) restarts the track at rest:
+    /// a clean pulse after it still strikes as from rest.
+    #[test]
+    fn an_overflowing_input_restarts_the_track() {
+        let h = hammer();
+        let p = 40.0 * wip_model::PA_PER_PSI;
+        let mut ph = vec![0.0; 400];
+        ph[50] = 1.7e308;
+        ph[300..350].fill(p);
+        let tr = track(&h, &ph, 1e-3, 290);
+        assert_eq!((tr.y0_m, tr.v0_mps), (0.0, 0.0));
+        let clean = track(&h, &ph[200..], 1e-3, 90);
+        assert_eq!(tr.impact, clean.impact);
+        assert!(tr.impact.is_some());
+        // A sample interval far beyond any reader's still returns (the steps are capped).
+        let _ = track(&h, &[3e5; 10], 1e300, 0);
     }
 
     /// A constant pressure step: free flight from rest at the top, `y(t)` of the damped

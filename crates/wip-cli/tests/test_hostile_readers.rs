@@ -386,6 +386,22 @@ fn drift_beyond_the_tolerance_is_reported_and_not_moved_into_mcap() {
     assert!(o.stderr.contains("wip: warning: drift.csv: the time column drifts off the sample grid (period 1000000 ns)"), "{}", o.stderr);
 }
 
+/// A late first timestamp and one early row a few rows on (every interval within ±15 %): the
+/// grid restarts once at the early row, with the warning, and the whole log is analysed; it is
+/// not a rate change.
+#[test]
+fn a_late_first_row_and_an_early_one_are_jitter_not_a_rate_change() {
+    let l = retimed(|k| match k {
+        0 => "0.00015".to_string(),
+        3 => "0.00289".to_string(),
+        _ => format!("{:.3}", k as f64 * 0.001),
+    });
+    let o = analyze_lines("jit.csv", &l, &[]);
+    assert_eq!(o.code, Some(0), "{}", o.stderr);
+    assert_eq!(n_total(&o), 100);
+    assert!(o.stderr.contains("wip: warning: jit.csv: the time column drifts off the sample grid (period 1000000 ns): rows more than 25 % of a period off their place, where the grid restarts: 1 (the first at line 5, t = 0.00289 s, -0.00026 s off)"), "{}", o.stderr);
+}
+
 #[test]
 fn a_rate_step_within_the_interval_band_is_an_error_naming_the_line() {
     // 1000 Hz for 20 s, then a row every 1.1 ms: each interval is within ±25 %.

@@ -142,8 +142,13 @@ pub const PERIOD_ROWS: usize = 1000;
 pub const RATE_SNAP_PPM: f64 = 10.0;
 
 /// A row whose offset from the sample grid grew by more than this fraction of a period per row
-/// since the grid's last start marks a change of the sample rate (an error), not drift.
+/// since the grid's last start marks a change of the sample rate (an error), not drift...
 const RATE_CHANGE_PER_ROW: f64 = 0.01;
+/// ... once the grid has held this many rows; sooner, a row off the grid is a single late or
+/// early timestamp (the grid restarts at it) unless the grid restarted, off the same way, within
+/// the last [`RATE_CHANGE_REPEAT_ROWS`] rows: a rate that changed makes the restarts repeat.
+const RATE_CHANGE_MIN_ROWS: u64 = 8;
+const RATE_CHANGE_REPEAT_ROWS: u64 = 50;
 
 /// The sample period of rows at times `t_ns` (the first rows of a file), whole nanoseconds.
 ///
@@ -216,6 +221,9 @@ pub(crate) struct RowBlocks {
     grid_next: Option<i64>,
     /// Where the grid last started: time, file line, rows placed on it since.
     anchor: (i64, u64, u64),
+    /// The file line of the last restart of the grid at a row off it, and whether that row was
+    /// late.
+    last_resync: Option<(u64, bool)>,
     /// An error found after samples that are still to be delivered.
     error: Option<TelemetryError>,
     done: bool,
@@ -233,6 +241,7 @@ impl RowBlocks {
             queued_error: None,
             grid_next: None,
             anchor: (0, 0, 0),
+            last_resync: None,
             error: None,
             done: false,
         }
@@ -363,7 +372,13 @@ impl RowBlocks {
                     let off_abs = off.unsigned_abs() as f64;
                     if off_abs > GRID_TOLERANCE * p as f64 {
                         let (t_a, line_a, k) = self.anchor;
-                        if off_abs > RATE_CHANGE_PER_ROW * p as f64 * k as f64 {
+                        let repeated = self.last_resync.is_some_and(|(line, late)| {
+                            late == (off > 0)
+                                && row.2.saturating_sub(line) <= RATE_CHANGE_REPEAT_ROWS
+                        });
+                        let growing = k >= RATE_CHANGE_MIN_ROWS
+                            && off_abs > RATE_CHANGE_PER_ROW * p as f64 * k as f64;
+                        if growing || repeated {
                             self.error = Some(TelemetryError::new(
                                 &self.path,
                                 Position::Line(row.2),
@@ -378,6 +393,7 @@ impl RowBlocks {
                             ));
                             break;
                         }
+                        self.last_resync = Some((row.2, off > 0));
                         self.report.resyncs += 1;
                         self.report.first_resync.get_or_insert(Resync {
                             line: row.2,

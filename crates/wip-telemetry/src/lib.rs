@@ -126,12 +126,6 @@ impl Format {
     }
 }
 
-/// Open a telemetry file of any format, keeping the samples with `from <= t <= to` (seconds
-/// on the file's clock; `None` for an open end).
-///
-/// A log is read twice by the analysis (and a time range seeks in it), so it must be a file: a
-/// named pipe, socket or terminal (`<(cat f.csv)`, `/dev/stdin`) is refused before anything is
-/// read from it. Live input goes through [`follow::open`].
 /// A time range in seconds as the readers' nanoseconds: a bound beyond ±2^62 ns (146 years) is
 /// clamped there, so that no reader's arithmetic on it can overflow; a NaN bound is an error.
 pub(crate) fn range_ns(
@@ -153,6 +147,12 @@ pub(crate) fn range_ns(
     Ok((ns(from, "from")?, ns(to, "to")?))
 }
 
+/// Open a telemetry file of any format, keeping the samples with `from <= t <= to` (seconds
+/// on the file's clock; `None` for an open end).
+///
+/// A log is read twice by the analysis (and a time range seeks in it), so it must be a file: a
+/// named pipe, socket or terminal (`<(cat f.csv)`, `/dev/stdin`) is refused before anything is
+/// read from it. Live input goes through [`follow::open`].
 pub fn open(path: &Path, range_s: (Option<f64>, Option<f64>)) -> Result<Box<dyn BlockSource>> {
     refuse_stream(path)?;
     Ok(match Format::sniff(path)? {

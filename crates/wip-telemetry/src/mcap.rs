@@ -1094,7 +1094,7 @@ impl BlockSource for McapSource {
         if self.aligner.late_samples > 0 && self.done {
             let n = std::mem::take(&mut self.aligner.late_samples);
             self.aligner.report.notes.push(format!(
-                "{n} samples came after their time had been read as dropouts (a silent channel delivering late), dropped"
+                "{n} samples came after their time had been delivered (as dropouts, or from a channel whose messages are out of time order), dropped"
             ));
         }
         b

@@ -68,8 +68,9 @@ pub struct Args {
     norm: Norm,
     /// How each strike's impact, start position and energy are reconstructed: `paper` (the
     /// paper's shooting and classification) or `tracking` (the hammer tracked with its walls
-    /// through the hammer-pressure history, strikes in quick succession split; better at every
-    /// rate on the model's truth, docs/fidelity.md).
+    /// through the hammer-pressure history, strikes in quick succession split; on the model's
+    /// truth it classifies and times strikes better and gets the run energy closer at every
+    /// rate, docs/fidelity.md).
     #[arg(long, value_enum, default_value_t = Method::Paper)]
     method: Method,
     #[command(flatten)]
