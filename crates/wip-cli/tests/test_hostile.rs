@@ -7,66 +7,7 @@ mod common;
 
 use std::process::Command;
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-/// The committed rock log's data lines (header first), without the comment preamble.
-fn rock_lines() -> Vec<String> {
-    std::fs::read_to_string(root().join("testdata/rock1k.csv"))
-        .unwrap()
-        .lines()
-        .filter(|l| !l.starts_with('#'))
-        .map(String::from)
-        .collect()
-}
-
-struct Outcome {
-    code: Option<i32>,
-    stderr: String,
-    /// Strike rows: (t0_s, class, e_lint_j) as text.
-    strikes: Vec<Vec<String>>,
-    summary: serde_json::Value,
-}
-
-fn analyze_in(dir: &Path, args: &[&str]) -> Outcome {
-    let out = dir.join("out");
-    let o = Command::new(env!("CARGO_BIN_EXE_wip"))
-        .current_dir(dir)
-        .arg("analyze")
-        .args(args)
-        .args(["--out", out.to_str().unwrap(), "--quiet"])
-        .output()
-        .unwrap();
-    let strikes = wip_telemetry::table::CsvTable::read(&out.join("strikes.csv"))
-        .map(|t| t.rows)
-        .unwrap_or_default();
-    let summary = std::fs::read_to_string(out.join("summary.json"))
-        .ok()
-        .and_then(|s| serde_json::from_str(&s).ok())
-        .unwrap_or(serde_json::Value::Null);
-    Outcome {
-        code: o.status.code(),
-        stderr: String::from_utf8_lossy(&o.stderr).into_owned(),
-        strikes,
-        summary,
-    }
-}
-
-/// Analyse one file made of `lines` (joined with newlines).
-fn analyze_lines(name: &str, lines: &[String], extra: &[&str]) -> Outcome {
-    let d = tempfile::tempdir().unwrap();
-    std::fs::write(d.path().join(name), lines.join("\n") + "\n").unwrap();
-    let mut args = vec![name];
-    args.extend_from_slice(extra);
-    let o = analyze_in(d.path(), &args);
-    drop(d);
-    o
-}
-
-fn n(o: &Outcome, key: &str) -> i64 {
-    o.summary["runs"][0][key].as_i64().unwrap_or(-1)
-}
+use common::{analyze_in, analyze_lines, n, rock_lines, root, Outcome};
 
 /// A strike row without `run_id`, `file` and `e_lint_j` (an abnormal strike's `E|L_int` uses the
 /// mean `L_int` of the whole run, which a prefix changes).

@@ -9,19 +9,7 @@ use std::process::Command;
 
 mod common;
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-/// The committed rock log's data lines (header first), without the comment preamble.
-fn rock_lines() -> Vec<String> {
-    std::fs::read_to_string(root().join("testdata/rock1k.csv"))
-        .unwrap()
-        .lines()
-        .filter(|l| !l.starts_with('#'))
-        .map(String::from)
-        .collect()
-}
+use common::{analyze_in, analyze_lines, n, rock_lines, Outcome};
 
 /// The rock log's data rows as (t_s, vent, hammer, load) text fields.
 fn rock_rows() -> Vec<Vec<String>> {
@@ -29,13 +17,6 @@ fn rock_rows() -> Vec<Vec<String>> {
         .iter()
         .map(|l| l.split(',').map(String::from).collect())
         .collect()
-}
-
-struct Outcome {
-    code: Option<i32>,
-    stderr: String,
-    strikes: Vec<Vec<String>>,
-    summary: serde_json::Value,
 }
 
 fn wip(dir: &Path, args: &[&str]) -> (Option<i32>, String, String) {
@@ -51,38 +32,8 @@ fn wip(dir: &Path, args: &[&str]) -> (Option<i32>, String, String) {
     )
 }
 
-fn analyze_in(dir: &Path, args: &[&str]) -> Outcome {
-    let out = dir.join("out");
-    let mut all = vec!["analyze"];
-    all.extend_from_slice(args);
-    all.extend_from_slice(&["--out", out.to_str().unwrap(), "--quiet"]);
-    let (code, _, stderr) = wip(dir, &all);
-    let strikes = wip_telemetry::table::CsvTable::read(&out.join("strikes.csv"))
-        .map(|t| t.rows)
-        .unwrap_or_default();
-    let summary = std::fs::read_to_string(out.join("summary.json"))
-        .ok()
-        .and_then(|s| serde_json::from_str(&s).ok())
-        .unwrap_or(serde_json::Value::Null);
-    Outcome {
-        code,
-        stderr,
-        strikes,
-        summary,
-    }
-}
-
-/// Analyse one file made of `lines` (joined with newlines).
-fn analyze_lines(name: &str, lines: &[String], extra: &[&str]) -> Outcome {
-    let d = tempfile::tempdir().unwrap();
-    std::fs::write(d.path().join(name), lines.join("\n") + "\n").unwrap();
-    let mut args = vec![name];
-    args.extend_from_slice(extra);
-    analyze_in(d.path(), &args)
-}
-
 fn n_total(o: &Outcome) -> i64 {
-    o.summary["runs"][0]["n_total"].as_i64().unwrap_or(-1)
+    n(o, "n_total")
 }
 
 /// A strike row from its `t0_s` on, without `e_lint_j` (which depends on the run's mean) and
