@@ -3,9 +3,11 @@
 Each script is run as `python3 tests/interop/NAME.py PATH_TO_WIP_BINARY` and prints one
 `NAME: N passed, N failed` line; it exits 1 if any test failed.
 """
+import math
 import subprocess
 import sys
 import traceback
+from pathlib import Path
 
 WIP = sys.argv[1] if len(sys.argv) > 1 else "target/debug/wip"
 
@@ -16,6 +18,23 @@ def wip(*args):
     if r.returncode != 0:
         raise AssertionError(f"wip {' '.join(map(str, args))} failed ({r.returncode}): {r.stderr}")
     return r
+
+
+def read_csv(path):
+    """A CSV that wip wrote: channel metadata (`# wip.channel:` lines), header, and the rows as
+    floats (NaN for empty cells)."""
+    meta, header, rows = {}, None, []
+    for line in Path(path).read_text().splitlines():
+        if line.startswith("# wip.channel: "):
+            name, *kv = line[len("# wip.channel: "):].split(";")
+            meta[name.strip()] = dict(p.strip().split("=", 1) for p in kv)
+        elif line.startswith("#"):
+            continue
+        elif header is None:
+            header = line.split(",")
+        else:
+            rows.append([float(c) if c else math.nan for c in line.split(",")])
+    return meta, header, rows
 
 
 def run(name, tests):

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import lvm_read
 import numpy as np
+import harness
 from harness import run, wip
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -29,17 +30,7 @@ TMP = Path(tempfile.mkdtemp(prefix="wip-lvm-interop-"))
 
 def read_csv(path):
     """Channel metadata, header, and the columns as float64 arrays (NaN for empty cells)."""
-    meta, header, rows = {}, None, []
-    for line in Path(path).read_text().splitlines():
-        if line.startswith("# wip.channel: "):
-            name, *kv = line[len("# wip.channel: "):].split(";")
-            meta[name.strip()] = dict(p.strip().split("=", 1) for p in kv)
-        elif line.startswith("#"):
-            continue
-        elif header is None:
-            header = line.split(",")
-        else:
-            rows.append([float(c) if c else math.nan for c in line.split(",")])
+    meta, header, rows = harness.read_csv(path)
     return meta, header, np.array(rows, dtype=np.float64).T
 
 

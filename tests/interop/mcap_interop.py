@@ -27,7 +27,7 @@ from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 from mcap_protobuf.decoder import DecoderFactory
 from mcap_protobuf.writer import Writer as ProtobufWriter
-from harness import run, wip
+from harness import read_csv, run, wip
 
 TMP = Path(tempfile.mkdtemp(prefix="wip-interop-"))
 SCHEMA = {
@@ -42,22 +42,6 @@ SCHEMA = {
 }
 
 
-
-
-def read_csv(path):
-    """Comments, channel metadata, header, rows of floats (NaN for empty cells)."""
-    meta, header, rows = {}, None, []
-    for line in Path(path).read_text().splitlines():
-        if line.startswith("# wip.channel: "):
-            name, *kv = line[len("# wip.channel: "):].split(";")
-            meta[name.strip()] = dict(p.strip().split("=", 1) for p in kv)
-        elif line.startswith("#"):
-            continue
-        elif header is None:
-            header = line.split(",")
-        else:
-            rows.append([float(c) if c else math.nan for c in line.split(",")])
-    return meta, header, rows
 
 
 def data_lines(path):

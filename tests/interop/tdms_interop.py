@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 from nptdms import ChannelObject, GroupObject, RootObject, TdmsFile, TdmsWriter
+import harness
 from harness import run, wip
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -39,19 +40,8 @@ A, B = 0.004, 60.0
 
 def read_csv(path):
     """Channel metadata, header, and the columns as float64 arrays (NaN for empty cells)."""
-    meta, header, rows = {}, None, []
-    for line in Path(path).read_text().splitlines():
-        if line.startswith("# wip.channel: "):
-            name, *kv = line[len("# wip.channel: "):].split(";")
-            meta[name.strip()] = dict(p.strip().split("=", 1) for p in kv)
-        elif line.startswith("#"):
-            continue
-        elif header is None:
-            header = line.split(",")
-        else:
-            rows.append([float(c) if c else math.nan for c in line.split(",")])
-    cols = np.array(rows, dtype=np.float64).T
-    return meta, header, cols
+    meta, header, rows = harness.read_csv(path)
+    return meta, header, np.array(rows, dtype=np.float64).T
 
 
 def write_csv(path, header, cols, units):
