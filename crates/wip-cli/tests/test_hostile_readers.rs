@@ -171,15 +171,21 @@ fn a_duplicated_column_is_refused_unless_mapped_by_its_place() {
 /// One channel of [`write_mcap`]: topic, column, unit, block length, first sample, values.
 type ChannelSpec<'a> = (&'a str, &'a str, &'a str, usize, usize, Vec<f64>);
 
-/// A `wip.telemetry` MCAP file of `chans` at 1 kHz, messages in time order.
-fn write_mcap(path: &Path, chans: &[ChannelSpec]) {
+/// A `wip.telemetry` MCAP writer with the JSON schema registered: the writer and the schema id
+/// (`chunk_size` `None`: the crate's default).
+fn json_mcap_writer(
+    path: &Path,
+    zstd: bool,
+    chunk_size: Option<u64>,
+) -> (mcap::Writer<std::io::BufWriter<std::fs::File>>, u16) {
     let f = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
-    let mut w = mcap::WriteOptions::new()
+    let mut opts = mcap::WriteOptions::new()
         .profile("wip.telemetry")
-        .compression(Some(mcap::Compression::Zstd))
-        .chunk_size(Some(1 << 18))
-        .create(f)
-        .unwrap();
+        .compression(zstd.then_some(mcap::Compression::Zstd));
+    if chunk_size.is_some() {
+        opts = opts.chunk_size(chunk_size);
+    }
+    let mut w = opts.create(f).unwrap();
     let s = w
         .add_schema(
             "wip.SampleBlock",
@@ -187,6 +193,12 @@ fn write_mcap(path: &Path, chans: &[ChannelSpec]) {
             wip_telemetry::mcap::SCHEMA_JSON.as_bytes(),
         )
         .unwrap();
+    (w, s)
+}
+
+/// A `wip.telemetry` MCAP file of `chans` at 1 kHz, messages in time order.
+fn write_mcap(path: &Path, chans: &[ChannelSpec]) {
+    let (mut w, s) = json_mcap_writer(path, true, Some(1 << 18));
     let mut msgs = Vec::new();
     for (topic, column, unit, block, first, values) in chans {
         let meta = BTreeMap::from([
@@ -432,19 +444,7 @@ fn mcap_channels_of_different_block_sizes_and_a_late_channel_align_by_time() {
 
 /// Three channels at 50 kHz for `seconds`; the hammer channel stops after its first block.
 fn write_stopping_mcap(path: &Path, seconds: usize) {
-    let f = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
-    let mut w = mcap::WriteOptions::new()
-        .profile("wip.telemetry")
-        .compression(Some(mcap::Compression::Zstd))
-        .create(f)
-        .unwrap();
-    let s = w
-        .add_schema(
-            "wip.SampleBlock",
-            "jsonschema",
-            wip_telemetry::mcap::SCHEMA_JSON.as_bytes(),
-        )
-        .unwrap();
+    let (mut w, s) = json_mcap_writer(path, true, None);
     let ids: Vec<u16> = [
         ("/wip/vent_pressure", "psig"),
         ("/wip/hammer_pressure", "psig"),
@@ -514,19 +514,7 @@ fn an_mcap_message_of_too_many_values_is_refused_before_it_is_held() {
     let data = format!(
         r#"{{"timestamp":{{"sec":0,"nsec":0}},"sample_period_ns":20000,"values":[{body}]}}"#
     );
-    let f = std::io::BufWriter::new(std::fs::File::create(&p).unwrap());
-    let mut w = mcap::WriteOptions::new()
-        .profile("wip.telemetry")
-        .compression(Some(mcap::Compression::Zstd))
-        .create(f)
-        .unwrap();
-    let s = w
-        .add_schema(
-            "wip.SampleBlock",
-            "jsonschema",
-            wip_telemetry::mcap::SCHEMA_JSON.as_bytes(),
-        )
-        .unwrap();
+    let (mut w, s) = json_mcap_writer(&p, true, None);
     for k in 0..20 {
         let meta = BTreeMap::from([("unit".to_string(), "psig".to_string())]);
         let id = w
@@ -663,20 +651,7 @@ fn an_mcap_error_names_the_offset_of_the_record() {
     let (p, bytes, summary) = rock_mcap(d.path());
     // A message record of the fourth chunk whose JSON is cut: stored uncompressed, so that the
     // damage can be made in place.
-    let f = std::io::BufWriter::new(std::fs::File::create(&p).unwrap());
-    let mut w = mcap::WriteOptions::new()
-        .profile("wip.telemetry")
-        .compression(None)
-        .chunk_size(Some(1 << 16))
-        .create(f)
-        .unwrap();
-    let s = w
-        .add_schema(
-            "wip.SampleBlock",
-            "jsonschema",
-            wip_telemetry::mcap::SCHEMA_JSON.as_bytes(),
-        )
-        .unwrap();
+    let (mut w, s) = json_mcap_writer(&p, false, Some(1 << 16));
     let id = w
         .add_channel(
             s,
