@@ -241,10 +241,10 @@ pub fn simulate_cycles(
                         s.step(drill, st, regime);
                     }
                 })
-                .map_err(|source| ModelError::Integrator {
+                .map_err(|error| ModelError::Integrator {
                     cycle: k,
                     phase,
-                    source,
+                    error,
                 })?;
             stats += r.stats;
             (t, x, h, contact) = (r.t, r.x, r.h, r.contact);

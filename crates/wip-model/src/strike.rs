@@ -25,11 +25,13 @@ pub const DEFAULT_RTOL: f64 = 1e-8;
 pub enum ModelError {
     #[error(transparent)]
     Params(#[from] ParamError),
-    #[error("integrator failed in cycle {cycle} ({phase}): {source}")]
+    /// The integrator's error is part of the message (not a separate cause, which a chain
+    /// printer would print a second time).
+    #[error("integrator failed in cycle {cycle} ({phase}): {error}")]
     Integrator {
         cycle: usize,
         phase: &'static str,
-        source: IntegratorError,
+        error: IntegratorError,
     },
     #[error("cycle {cycle}: the vent did not reach the opening pressure {p_open_pa:.0} Pa within {waited_s} s after t = {t_s} s (mdot_in too small?)")]
     NoOpening {
@@ -69,7 +71,7 @@ pub fn model_solver(drill: &Drill, rtol: f64, max_step_s: f64) -> Result<Rk45, M
         .map_err(|e| ModelError::Integrator {
             cycle: 0,
             phase: "setup",
-            source: e,
+            error: e,
         })
 }
 
@@ -161,10 +163,10 @@ pub fn simulate_strike(
     }
     let mut peak = PeakTracker::new();
     let mut stats = Stats::default();
-    let fail = |source| ModelError::Integrator {
+    let fail = |error| ModelError::Integrator {
         cycle: 0,
         phase: "strike",
-        source,
+        error,
     };
     let (mut t, mut x, mut h) = (0.0, x0, 0.0);
     let mut contact = Contact::at(x0[ix::Y], drill.l_max_m);

@@ -8,22 +8,9 @@ pub mod plot;
 pub mod simulate;
 pub mod watch;
 
-/// An error and its causes on one line, `outer: cause: root`, as `{:#}` prints them, but a cause
-/// whose text the message before it already ends with is left out: an error type that writes its
-/// source into its own message and also returns it from `source()` would otherwise print it
-/// twice.
+/// An error and its causes on one line, `outer: cause: root`.
 pub fn error_text(e: &anyhow::Error) -> String {
-    let mut text = String::new();
-    for cause in e.chain() {
-        let part = cause.to_string();
-        if text.is_empty() {
-            text = part;
-        } else if !text.ends_with(&part) {
-            text.push_str(": ");
-            text.push_str(&part);
-        }
-    }
-    text
+    format!("{e:#}")
 }
 
 #[cfg(test)]
@@ -32,13 +19,13 @@ mod tests {
     use wip_model::rk45::IntegratorError;
     use wip_model::ModelError;
 
-    /// The model's integrator error writes its source into its message: printed once.
+    /// The model's integrator error is part of its message: printed once.
     #[test]
     fn a_cause_already_in_the_message_is_printed_once() {
         let e = ModelError::Integrator {
             cycle: 0,
             phase: "strike",
-            source: IntegratorError::StepSizeUnderflow { t: 0.0, h: 4e-16 },
+            error: IntegratorError::StepSizeUnderflow { t: 0.0, h: 4e-16 },
         };
         let e = anyhow::Error::new(e).context("--strikes");
         assert_eq!(
