@@ -312,6 +312,13 @@ impl Conditioner {
         1.0 / self.rate_hz()
     }
 
+    /// Let the reader decode ahead on up to `threads` threads of its own
+    /// ([`wip_telemetry::BlockSource::set_decode_threads`]; the samples are the same for any
+    /// number). Call it before the first [`Conditioner::next`].
+    pub fn set_decode_threads(&mut self, threads: usize) {
+        self.src.set_decode_threads(threads);
+    }
+
     /// The file has a load-cell channel (read unless [`Conditioner::open_vent`]).
     pub fn has_load_cell(&self) -> bool {
         self.load_cell

@@ -464,12 +464,14 @@ fn scan(
     cfg: &AnalysisConfig,
     observer: &dyn Observer,
     vent_only: bool,
+    decode_threads: usize,
 ) -> Result<(Vec<Scales>, Option<String>), FileError> {
     let mut c = if vent_only {
         Conditioner::open_vent(path, channels)?
     } else {
         Conditioner::open(path, channels)?
     };
+    c.set_decode_threads(decode_threads);
     let dt = c.dt_s();
     let analysis = |error| FileError::Analysis {
         path: path.to_path_buf(),
@@ -532,7 +534,7 @@ pub fn analyze_file(
         return second_pass(path, channels, cfg, hammer, exec, observer, None);
     }
     let mut quiet: &dyn Observer = observer;
-    if let Ok((scales, end)) = scan(path, channels, cfg, observer, true) {
+    if let Ok((scales, end)) = scan(path, channels, cfg, observer, true, decode_threads(exec)) {
         let partial = second_pass(path, channels, cfg, hammer, exec, observer, Some(scales));
         if let Ok(p) = &partial {
             if p.error.as_ref().map(|e| e.to_string()) == end {
@@ -541,8 +543,16 @@ pub fn analyze_file(
         }
         quiet = &();
     }
-    let (scales, _) = scan(path, channels, cfg, quiet, false)?;
+    let (scales, _) = scan(path, channels, cfg, quiet, false, decode_threads(exec))?;
     second_pass(path, channels, cfg, hammer, exec, quiet, Some(scales))
+}
+
+/// Threads a reader may decode ahead on: those of the pool, or none of its own.
+fn decode_threads(exec: Exec<'_>) -> usize {
+    match exec {
+        Exec::Pool(pool) => pool.current_num_threads(),
+        Exec::Serial | Exec::Live => 1,
+    }
 }
 
 /// The analysing pass of [`analyze_file`], with the first pass's scales if there is one.
@@ -555,7 +565,8 @@ fn second_pass(
     observer: &dyn Observer,
     scales: Option<Vec<Scales>>,
 ) -> Result<FilePartial, FileError> {
-    let c = Conditioner::open(path, channels)?;
+    let mut c = Conditioner::open(path, channels)?;
+    c.set_decode_threads(decode_threads(exec));
     let d =
         Driver::new(c.dt_s(), cfg, hammer, c.has_load_cell(), exec, scales).map_err(|error| {
             FileError::Analysis {

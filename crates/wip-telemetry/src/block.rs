@@ -329,6 +329,10 @@ pub trait BlockSource {
     fn select(&mut self, _keep: &[bool]) -> bool {
         false
     }
+    /// Decode ahead on up to `threads` threads of the reader's own (`1`: on the caller's thread,
+    /// the default). Called before the first block; a reader that has nothing to decode in
+    /// parallel ignores it. The blocks, the report and every error are the same for any number.
+    fn set_decode_threads(&mut self, _threads: usize) {}
 }
 
 /// `src` delivering only the channels `c` with `keep[c]` ([`BlockSource::select`]): natively
@@ -380,6 +384,10 @@ impl BlockSource for Dropping {
 
     fn describe(&self) -> Vec<String> {
         self.src.describe()
+    }
+
+    fn set_decode_threads(&mut self, threads: usize) {
+        self.src.set_decode_threads(threads);
     }
 }
 
