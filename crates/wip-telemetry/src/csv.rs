@@ -33,6 +33,7 @@ use crate::block::{
     GRID_TOLERANCE,
 };
 use crate::error::{ErrorKind, Position, Result, TelemetryError};
+use crate::plain::{Field, Layout, Next, PlainRows, RowRun};
 
 pub const TIME_COLUMN: &str = "t_s";
 const CHANNEL_TAG: &str = "wip.channel:";
@@ -74,10 +75,15 @@ pub struct LineLimit<R> {
 
 impl<R> LineLimit<R> {
     pub fn new(inner: R) -> Self {
+        Self::from_line(inner, 1)
+    }
+
+    /// `inner` starts at file line `line`.
+    pub fn from_line(inner: R, line: u64) -> Self {
         Self {
             inner,
             since_newline: 0,
-            line: 1,
+            line,
         }
     }
 }
@@ -133,6 +139,24 @@ pub(crate) fn read_error(path: &Path, e: std::io::Error) -> TelemetryError {
 
 /// A data row: time (ns), values, file line.
 pub(crate) type Row = (i64, Vec<f64>, u64);
+
+/// Where [`RowBlocks`] takes its rows from: one at a time, or, from a reader that parsed ahead,
+/// runs of them in columns.
+pub(crate) trait RowSource {
+    /// The next row (the first of the current run, if there is one).
+    fn read_row(&mut self) -> Result<Option<Row>>;
+
+    /// Rows parsed ahead, at least one not taken, if the reader has them ready now.
+    fn run(&mut self) -> Option<&mut RowRun> {
+        None
+    }
+}
+
+impl<F: FnMut() -> Result<Option<Row>>> RowSource for F {
+    fn read_row(&mut self) -> Result<Option<Row>> {
+        self()
+    }
+}
 
 /// Rows read at the start of a file to find its sample period.
 pub const PERIOD_ROWS: usize = 1000;
@@ -298,22 +322,70 @@ impl RowBlocks {
         self.ahead.iter_mut().chain(self.queue.iter_mut())
     }
 
-    fn pull(&mut self, read_row: &mut impl FnMut() -> Result<Option<Row>>) -> Result<Option<Row>> {
+    fn pull(&mut self, src: &mut impl RowSource) -> Result<Option<Row>> {
         if let Some(r) = self.queue.pop_front() {
             return Ok(Some(r));
         }
         if let Some(e) = self.queued_error.take() {
             return Err(e);
         }
-        read_row()
+        src.read_row()
     }
 
-    /// The next block, pulling rows from `read_row`. Everything read before an error is
-    /// delivered first; the error comes with the next call.
-    pub(crate) fn next_block(
+    /// Place the rows of `run` from its position on, as long as each is the next sample on
+    /// the grid within the tolerance and the block has room: what the row-by-row loop of
+    /// [`RowBlocks::next_block`] does with such a row, for many at once. The first row that is
+    /// anything else is left for that loop.
+    fn place_run(
         &mut self,
-        mut read_row: impl FnMut() -> Result<Option<Row>>,
-    ) -> Result<Option<Block>> {
+        run: &mut RowRun,
+        values: &mut [Vec<f64>],
+        t0: i64,
+        n: &mut usize,
+        last_t: &mut i64,
+    ) {
+        let p = self.period_ns as i64;
+        let p128 = p as i128;
+        let tolerance = GRID_TOLERANCE * p as f64;
+        let start = run.pos;
+        let end = run.len().min(start + self.block_len.saturating_sub(*n));
+        let (mut i, mut prev, mut max_off) = (start, *last_t, 0u64);
+        while i < end {
+            let t = run.t_ns[i];
+            let dt = t as i128 - prev as i128;
+            if dt <= 0 || 4 * dt < 3 * p128 || 4 * dt > 5 * p128 {
+                break;
+            }
+            let on_grid = t0.saturating_add(((*n + i - start) as i64).saturating_mul(p));
+            let Ok(off) = u64::try_from((t as i128 - on_grid as i128).unsigned_abs()) else {
+                break;
+            };
+            if off as f64 > tolerance {
+                break;
+            }
+            max_off = max_off.max(off);
+            prev = t;
+            i += 1;
+        }
+        let k = i - start;
+        if k == 0 {
+            return;
+        }
+        for (v, c) in values.iter_mut().zip(&run.cols) {
+            v.extend_from_slice(&c[start..i]);
+        }
+        run.pos = i;
+        *n += k;
+        *last_t = prev;
+        self.anchor.2 += k as u64;
+        // The largest offset in seconds is the seconds of the largest offset (both conversions
+        // are monotone).
+        self.report.max_grid_offset_s = self.report.max_grid_offset_s.max(max_off as f64 * 1e-9);
+    }
+
+    /// The next block, pulling rows from `src`. Everything read before an error is delivered
+    /// first; the error comes with the next call.
+    pub(crate) fn next_block(&mut self, src: &mut impl RowSource) -> Result<Option<Block>> {
         if let Some(e) = self.error.take() {
             self.done = true;
             return Err(e);
@@ -344,7 +416,15 @@ impl RowBlocks {
         let mut n = 1usize;
         let mut last_t = t_first;
         loop {
-            let row = match self.pull(&mut read_row) {
+            if self.queue.is_empty() && self.queued_error.is_none() {
+                if let Some(run) = src.run() {
+                    self.place_run(run, &mut values, t0, &mut n, &mut last_t);
+                    if run.remaining() == 0 {
+                        continue;
+                    }
+                }
+            }
+            let row = match self.pull(src) {
                 Ok(Some(r)) => r,
                 Ok(None) => break,
                 Err(e) => {
@@ -557,7 +637,7 @@ pub struct CsvSource {
 /// The row reader of a CSV file.
 struct CsvRows {
     path: PathBuf,
-    rdr: csv::Reader<BufReader<LineLimit<Box<dyn Read + Send>>>>,
+    rdr: RowReader,
     /// File line of the header row (1-based).
     header_line: u64,
     time_col: usize,
@@ -580,6 +660,40 @@ struct CsvRows {
     notes: Vec<String>,
     from_ns: Option<i64>,
     to_ns: Option<i64>,
+    separator: u8,
+    /// File offset of `rdr`'s first byte.
+    rdr_offset: u64,
+    fast: Fast,
+    /// Rows of the fast path not yet taken.
+    run: RowRun,
+}
+
+/// The fast path of a CSV file ([`crate::plain`]).
+enum Fast {
+    /// Not for this file (a stream, or a time range), or stopped: rows come from `rdr`.
+    Off,
+    /// To start at the next row read after the first rows, on this many threads.
+    Ready(usize),
+    On(PlainRows),
+    /// The fast path read the file to its end, this many bytes.
+    Ended(u64),
+    /// Going on row by row failed (the file could not be opened again): the error, once.
+    Failed(Option<TelemetryError>),
+}
+
+/// The row reader of a file's data. A row ends at `\n` only, so that every record's line is
+/// its file line (with CSV's default `\r\n`, the `\n` of a CRLF line end would be read as the
+/// start of the next record, one line too early); the `\r` of a CRLF line end is then the last
+/// cell's, and [`CsvRows::cell`] drops it.
+type RowReader = csv::Reader<BufReader<LineLimit<Box<dyn Read + Send>>>>;
+
+fn row_reader(separator: u8, br: BufReader<LineLimit<Box<dyn Read + Send>>>) -> RowReader {
+    csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .delimiter(separator)
+        .terminator(csv::Terminator::Any(b'\n'))
+        .from_reader(br)
 }
 
 /// The start of a text file: a UTF-8 BOM is skipped (and reported); CR-only line ends are
@@ -607,6 +721,17 @@ impl CsvSource {
     /// Open keeping only rows with `from <= t_s <= to`.
     pub fn open_range(path: &Path, range_s: (Option<f64>, Option<f64>)) -> Result<Self> {
         let file = File::open(path).map_err(|e| TelemetryError::io(path, "cannot open", e))?;
+        let mut src = Self::from_reader(Box::new(file), path, range_s)?;
+        if range_s == (None, None) {
+            src.rows.fast = Fast::Ready(1);
+        }
+        Ok(src)
+    }
+
+    /// [`CsvSource::open_range`] without the fast path: every row through the row-by-row
+    /// reader, the reference the fast path is tested and fuzzed against.
+    pub fn open_row_by_row(path: &Path, range_s: (Option<f64>, Option<f64>)) -> Result<Self> {
+        let file = File::open(path).map_err(|e| TelemetryError::io(path, "cannot open", e))?;
         Self::from_reader(Box::new(file), path, range_s)
     }
 
@@ -622,6 +747,7 @@ impl CsvSource {
         let mut comments = Vec::new();
         let mut metas = Vec::new();
         let mut line_no = 0u64;
+        let mut header_bytes = if bom { 3u64 } else { 0 };
         let mut line = String::new();
         // Comment preamble, then the header row.
         let (header_row, crlf) = loop {
@@ -635,6 +761,7 @@ impl CsvSource {
                 ));
             }
             line_no += 1;
+            header_bytes += n as u64;
             let l = line.trim_end_matches(['\n', '\r']);
             if let Some(c) = l.strip_prefix('#') {
                 let c = c.strip_prefix(' ').unwrap_or(c);
@@ -755,11 +882,7 @@ impl CsvSource {
             channels.push(ch);
             value_cols.push(i);
         }
-        let rdr = csv::ReaderBuilder::new()
-            .has_headers(false)
-            .flexible(true)
-            .delimiter(separator)
-            .from_reader(br);
+        let rdr = row_reader(separator, br);
         let decimal_comma = separator != b',';
         let mut rows = CsvRows {
             path: path.to_path_buf(),
@@ -778,6 +901,10 @@ impl CsvSource {
             notes: Vec::new(),
             from_ns,
             to_ns,
+            separator,
+            rdr_offset: header_bytes,
+            fast: Fast::Off,
+            run: RowRun::default(),
         };
         let mut blocks = RowBlocks::new(path);
         blocks.start(Vec::new(), || rows.read_row())?;
@@ -861,8 +988,111 @@ impl CsvRows {
         )
     }
 
+    /// The fast path's layout of a row: the time, the parsed channels' values in order, the
+    /// other fields skipped.
+    fn layout(&self) -> Layout {
+        let mut fields = vec![Field::Skip; self.ncols];
+        fields[self.time_col] = Field::Time;
+        let mut values = 0;
+        for (k, &c) in self.value_cols.iter().enumerate() {
+            if self.parsed[k] {
+                fields[c] = Field::Value(values);
+                values += 1;
+            }
+        }
+        Layout {
+            separator: self.separator,
+            decimal_comma: self.decimal_comma,
+            fields,
+            values,
+            time_factor: self.time_factor,
+        }
+    }
+
+    /// Refill the run from the fast path (starting it if it is ready); `false` when the fast
+    /// path has no rows: the file has ended (`Fast::Ended`), `rdr` goes on (`Fast::Off`) or
+    /// cannot (`Fast::Failed`).
+    fn fetch(&mut self) -> bool {
+        if let Fast::Ready(threads) = self.fast {
+            let pos = self.rdr.position();
+            let base = self.rdr_offset + pos.byte();
+            let line = self.header_line + pos.line();
+            self.fast = match PlainRows::start(&self.path, self.layout(), base, line, threads) {
+                Some(p) => Fast::On(p),
+                None => Fast::Off,
+            };
+        }
+        let Fast::On(p) = &mut self.fast else {
+            return false;
+        };
+        match p.next() {
+            Next::Run(r) => {
+                self.run = r;
+                return true;
+            }
+            Next::End => self.fast = Fast::Ended(p.offset()),
+            Next::Stop { offset, line } => {
+                self.fast = match self.reopen(offset, line) {
+                    Ok(()) => Fast::Off,
+                    Err(e) => Fast::Failed(Some(e)),
+                }
+            }
+        }
+        false
+    }
+
+    /// Go on row by row from byte `offset`, the start of file line `line`.
+    fn reopen(&mut self, offset: u64, line: u64) -> Result<()> {
+        let mut f =
+            File::open(&self.path).map_err(|e| TelemetryError::io(&self.path, "cannot open", e))?;
+        std::io::Seek::seek(&mut f, std::io::SeekFrom::Start(offset))
+            .map_err(|e| TelemetryError::io(&self.path, "seek failed", e))?;
+        let inner: Box<dyn Read + Send> = Box::new(f);
+        self.rdr = row_reader(
+            self.separator,
+            BufReader::with_capacity(1 << 20, LineLimit::from_line(inner, line)),
+        );
+        self.rdr_offset = offset;
+        self.header_line = line - 1;
+        Ok(())
+    }
+
+    /// Bytes of the file read.
+    fn bytes_read(&self) -> u64 {
+        match &self.fast {
+            Fast::On(p) => p.offset(),
+            Fast::Ended(bytes) => *bytes,
+            _ => self.rdr_offset + self.rdr.position().byte(),
+        }
+    }
+
     /// Next data row: (time ns, values, file line).
     fn read_row(&mut self) -> Result<Option<Row>> {
+        loop {
+            if self.run.remaining() > 0 {
+                return Ok(Some(self.run.take()));
+            }
+            if !self.fetch() {
+                return match &mut self.fast {
+                    Fast::Ended(_) => Ok(None),
+                    Fast::Failed(e) => e.take().map_or(Ok(None), Err),
+                    Fast::Off | Fast::Ready(_) | Fast::On(_) => self.read_row_by_row(),
+                };
+            }
+        }
+    }
+
+    /// Field `c` of the record read, without the `\r` of a CRLF line end.
+    fn cell(&self, c: usize) -> &[u8] {
+        let raw = self.record.get(c).unwrap_or_default();
+        match raw.strip_suffix(b"\r") {
+            Some(r) if c + 1 == self.record.len() => r,
+            _ => raw,
+        }
+    }
+
+    /// Next data row from `rdr`.
+    fn read_row_by_row(&mut self) -> Result<Option<Row>> {
         loop {
             let more = self.rdr.read_byte_record(&mut self.record).map_err(|e| {
                 let line = e.position().map_or(0, |p| p.line()) + self.header_line;
@@ -897,7 +1127,7 @@ impl CsvRows {
                     },
                 ));
             }
-            let t_raw = self.record.get(self.time_col).unwrap_or_default();
+            let t_raw = self.cell(self.time_col);
             let Some(t) = parse_number(t_raw, self.decimal_comma).filter(|t| t.is_finite()) else {
                 return Err(self.err(
                     line,
@@ -927,7 +1157,7 @@ impl CsvRows {
                 if !self.parsed[k] {
                     continue;
                 }
-                let raw = self.record.get(c).unwrap_or_default();
+                let raw = self.cell(c);
                 match parse_number(raw, self.decimal_comma) {
                     Some(v) => vals.push(v),
                     None if self.lenient[k] => {
@@ -945,6 +1175,19 @@ impl CsvRows {
     }
 }
 
+impl RowSource for CsvRows {
+    fn read_row(&mut self) -> Result<Option<Row>> {
+        CsvRows::read_row(self)
+    }
+
+    fn run(&mut self) -> Option<&mut RowRun> {
+        if self.run.remaining() == 0 && !self.fetch() {
+            return None;
+        }
+        Some(&mut self.run)
+    }
+}
+
 impl BlockSource for CsvSource {
     fn header(&self) -> &Header {
         &self.header
@@ -959,7 +1202,7 @@ impl BlockSource for CsvSource {
     }
 
     fn bytes_read(&self) -> u64 {
-        self.rows.rdr.position().byte()
+        self.rows.bytes_read()
     }
 
     fn describe(&self) -> Vec<String> {
@@ -988,9 +1231,15 @@ impl BlockSource for CsvSource {
         true
     }
 
+    /// The fast path parses on `threads` workers (on the caller's thread with 1).
+    fn set_decode_threads(&mut self, threads: usize) {
+        if let Fast::Ready(t) = &mut self.rows.fast {
+            *t = threads.max(1);
+        }
+    }
+
     fn next_block(&mut self) -> Result<Option<Block>> {
-        let rows = &mut self.rows;
-        let b = self.blocks.next_block(|| rows.read_row());
+        let b = self.blocks.next_block(&mut self.rows);
         self.blocks.report.notes.append(&mut self.rows.notes);
         b
     }

@@ -36,6 +36,7 @@ mod error;
 pub mod follow;
 pub mod lvm;
 pub mod mcap;
+mod plain;
 pub mod proto;
 pub mod table;
 pub mod tdms;

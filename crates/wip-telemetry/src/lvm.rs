@@ -787,6 +787,6 @@ impl BlockSource for LvmSource {
 
     fn next_block(&mut self) -> Result<Option<Block>> {
         let rows = &mut self.rows;
-        self.blocks.next_block(|| rows.read_row())
+        self.blocks.next_block(&mut || rows.read_row())
     }
 }
