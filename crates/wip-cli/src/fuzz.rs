@@ -342,6 +342,53 @@ fn read_all(path: &Path) -> String {
     format!("{sig} {}", ranged.iter().collect::<String>())
 }
 
+/// A CSV file read by the fast path (on 1 and 2 threads, in 1 MiB and in 61-byte chunks, so
+/// that a small input crosses many chunk boundaries) gives exactly the row-by-row reader's
+/// blocks, report and error.
+fn csv_paths_agree(path: &Path) {
+    use wip_telemetry::csv::CsvSource;
+    use wip_telemetry::BlockSource;
+    type Read = (
+        Vec<(i64, Vec<Vec<u64>>)>,
+        wip_telemetry::ReadReport,
+        Option<String>,
+    );
+    let drain = |src: std::result::Result<CsvSource, wip_telemetry::TelemetryError>,
+                 setup: &dyn Fn(&mut CsvSource)|
+     -> std::result::Result<Read, String> {
+        let mut src = src.map_err(|e| e.to_string())?;
+        setup(&mut src);
+        let mut blocks = Vec::new();
+        let error = loop {
+            match src.next_block() {
+                Ok(Some(b)) => blocks.push((
+                    b.t0_ns,
+                    b.values
+                        .iter()
+                        .map(|v| v.iter().map(|x| x.to_bits()).collect())
+                        .collect(),
+                )),
+                Ok(None) => break None,
+                Err(e) => break Some(e.to_string()),
+            }
+        };
+        Ok((blocks, src.report().clone(), error))
+    };
+    let reference = drain(CsvSource::open_row_by_row(path, (None, None)), &|_| {});
+    for (threads, chunk) in [(1, None), (2, Some(61))] {
+        let fast = drain(CsvSource::open_range(path, (None, None)), &|s| {
+            s.set_decode_threads(threads);
+            if let Some(c) = chunk {
+                s.set_chunk_bytes(c);
+            }
+        });
+        assert!(
+            fast == reference,
+            "the fast path ({threads} threads, chunks {chunk:?}) and the row-by-row reader differ"
+        );
+    }
+}
+
 /// The first words of an error without numbers and paths, so that outcomes group by kind.
 fn signature(e: &anyhow::Error) -> String {
     let s = format!("{e:#}");
@@ -547,6 +594,7 @@ mod tests {
         let cfg = wip_analyze::config::AnalysisConfig::default();
         let progress = crate::cmd::analyze::progress::Progress::new(0, true);
         fuzz("csv", "csv", true, |p| {
+            csv_paths_agree(p);
             let sig = read_all(p);
             if sig.starts_with("ok") {
                 let ch = Channels::default();

@@ -664,6 +664,8 @@ struct CsvRows {
     /// File offset of `rdr`'s first byte.
     rdr_offset: u64,
     fast: Fast,
+    /// Bytes of a fast-path chunk.
+    chunk_bytes: u64,
     /// Rows of the fast path not yet taken.
     run: RowRun,
 }
@@ -904,6 +906,7 @@ impl CsvSource {
             separator,
             rdr_offset: header_bytes,
             fast: Fast::Off,
+            chunk_bytes: crate::plain::CHUNK,
             run: RowRun::default(),
         };
         let mut blocks = RowBlocks::new(path);
@@ -957,6 +960,12 @@ impl CsvSource {
                 time_column: names[time_col].clone(),
             },
         })
+    }
+
+    /// Parse the fast path's chunks of `bytes` (1 MiB by default) from here on. Small chunks
+    /// put many chunk boundaries into a small file: the tests and the fuzzer use them.
+    pub fn set_chunk_bytes(&mut self, bytes: u64) {
+        self.rows.chunk_bytes = bytes.max(1);
     }
 
     /// The dialect the file was read in.
@@ -1017,10 +1026,12 @@ impl CsvRows {
             let pos = self.rdr.position();
             let base = self.rdr_offset + pos.byte();
             let line = self.header_line + pos.line();
-            self.fast = match PlainRows::start(&self.path, self.layout(), base, line, threads) {
-                Some(p) => Fast::On(p),
-                None => Fast::Off,
-            };
+            let at = (base, line);
+            self.fast =
+                match PlainRows::start(&self.path, self.layout(), at, self.chunk_bytes, threads) {
+                    Some(p) => Fast::On(p),
+                    None => Fast::Off,
+                };
         }
         let Fast::On(p) = &mut self.fast else {
             return false;

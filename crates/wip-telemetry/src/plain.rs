@@ -11,7 +11,7 @@
 //! rows that reader reads the same way.
 //!
 //! Chunks tile the data: chunk `c` holds the lines whose first byte lies in
-//! `[base + c * CHUNK, base + (c + 1) * CHUNK)`, so each worker finds its own chunk's lines from
+//! `[base + c * CHUNK, base + (c + 1) * CHUNK)` ([`CHUNK`] by default), so each worker finds its own chunk's lines from
 //! the file alone. Worker `w` of `T` parses chunks `w, w + T, …` (its own file handle), at most
 //! [`AHEAD`] ahead of the reader; the reader takes them in order and numbers their lines.
 //!
@@ -29,7 +29,7 @@ use std::thread::JoinHandle;
 use crate::csv::parse_number;
 
 /// Bytes of a chunk (nominal; a chunk ends at a line end).
-pub(crate) const CHUNK: u64 = 1 << 20;
+pub const CHUNK: u64 = 1 << 20;
 
 /// Longest line the fast path takes; a longer one stops it (the row-by-row reader applies
 /// [`crate::csv::MAX_LINE`]).
@@ -112,6 +112,7 @@ type Parsed = Option<(u64, Vec<i64>, Vec<Vec<f64>>)>;
 pub(crate) struct PlainRows {
     layout: Layout,
     base: u64,
+    chunk_bytes: u64,
     chunks: u64,
     next_chunk: u64,
     /// End of the rows taken (the start of the next chunk), and its file line.
@@ -125,22 +126,24 @@ pub(crate) struct PlainRows {
 }
 
 impl PlainRows {
-    /// The fast path from byte `base`, the first byte of file line `line`, with `threads`
-    /// workers (`1`: on the caller's thread). `None` if the file cannot be opened again (the
-    /// row-by-row reader goes on and reports what is wrong).
+    /// The fast path from byte `base`, the first byte of file line `line`, in chunks of
+    /// `chunk_bytes`, with `threads` workers (`1`: on the caller's thread). `None` if the file
+    /// cannot be opened again (the row-by-row reader goes on and reports what is wrong).
     pub fn start(
         path: &Path,
         layout: Layout,
-        base: u64,
-        line: u64,
+        (base, line): (u64, u64),
+        chunk_bytes: u64,
         threads: usize,
     ) -> Option<Self> {
         let file = File::open(path).ok()?;
         let size = file.metadata().ok()?.len();
-        let chunks = size.saturating_sub(base).div_ceil(CHUNK);
+        let chunk_bytes = chunk_bytes.max(1);
+        let chunks = size.saturating_sub(base).div_ceil(chunk_bytes);
         let mut rows = Self {
             layout,
             base,
+            chunk_bytes,
             chunks,
             next_chunk: 0,
             offset: base,
@@ -167,7 +170,7 @@ impl PlainRows {
                     };
                     let mut c = w;
                     while c < chunks {
-                        let parsed = chunk(&mut f, &layout, base, c, chunks);
+                        let parsed = chunk(&mut f, &layout, (base, chunk_bytes), c, chunks);
                         let plain = parsed.is_some();
                         if tx.send(parsed).is_err() || !plain {
                             return;
@@ -207,7 +210,13 @@ impl PlainRows {
         }
         let c = self.next_chunk;
         let parsed = match &mut self.inline {
-            Some(f) => chunk(f, &self.layout, self.base, c, self.chunks),
+            Some(f) => chunk(
+                f,
+                &self.layout,
+                (self.base, self.chunk_bytes),
+                c,
+                self.chunks,
+            ),
             None => {
                 let w = (c % self.workers.len() as u64) as usize;
                 self.workers[w].recv().ok().flatten()
@@ -251,55 +260,61 @@ impl Drop for PlainRows {
 /// Read `len` bytes at `at` (fewer at the end of the file).
 fn read_at(f: &mut File, at: u64, len: u64) -> Option<Vec<u8>> {
     f.seek(SeekFrom::Start(at)).ok()?;
-    let mut buf = Vec::with_capacity(len.min(2 * CHUNK + MAX_PLAIN_LINE) as usize);
+    let mut buf = Vec::with_capacity(len.min(CHUNK + 4096) as usize);
     f.take(len).read_to_end(&mut buf).ok()?;
     Some(buf)
 }
 
-/// Chunk `c` of `chunks` from `base`, parsed: its end offset and rows, or `None` if it is not
-/// all plain or cannot be read.
-fn chunk(f: &mut File, layout: &Layout, base: u64, c: u64, chunks: u64) -> Parsed {
-    let nominal = base + c * CHUNK;
+/// Chunk `c` of `chunks` of `size` bytes from `base`, parsed: its end offset and rows, or
+/// `None` if it is not all plain or cannot be read.
+fn chunk(f: &mut File, layout: &Layout, (base, size): (u64, u64), c: u64, chunks: u64) -> Parsed {
+    let nominal = base + c * size;
     let last = c + 1 == chunks;
     // From the byte before the chunk (a `\n` there means a line starts at the chunk) to the
-    // first line end at or after the byte before the next chunk.
+    // first line end at or after the byte before the next chunk: first with a little more than
+    // the chunk, then, if a line runs past that, with the longest plain line more.
     let from = if c == 0 { base } else { nominal - 1 };
-    let len = if last {
-        u64::MAX - from
-    } else {
-        nominal + CHUNK - from + MAX_PLAIN_LINE
-    };
-    let buf = read_at(f, from, len)?;
-    let at_eof = last || (buf.len() as u64) < len;
-    let start = if c == 0 {
-        0
-    } else {
-        match buf.iter().position(|&b| b == b'\n') {
-            Some(i) if (i as u64) < CHUNK + MAX_PLAIN_LINE => i + 1,
-            // A line of more than MAX_PLAIN_LINE bytes, or none starts in the chunk.
-            Some(_) => return None,
-            None if at_eof => buf.len(),
-            None => return None,
+    for extra in [4096, MAX_PLAIN_LINE] {
+        let len = if last {
+            u64::MAX - from
+        } else {
+            nominal + size - from + extra
+        };
+        let buf = read_at(f, from, len)?;
+        let at_eof = last || (buf.len() as u64) < len;
+        let start = if c == 0 {
+            Some(0)
+        } else {
+            match buf.iter().position(|&b| b == b'\n') {
+                Some(i) => Some(i + 1),
+                None if at_eof => Some(buf.len()),
+                None => None,
+            }
+        };
+        let end = if last {
+            Some(buf.len())
+        } else {
+            let next = (nominal + size - 1 - from) as usize;
+            match buf
+                .get(next..)
+                .and_then(|t| t.iter().position(|&b| b == b'\n'))
+            {
+                Some(i) => Some(next + i + 1),
+                None if at_eof => Some(buf.len()),
+                None => None,
+            }
+        };
+        // A line end not found within the read: a longer line, plain only within the limit.
+        let (Some(start), Some(end)) = (start, end) else {
+            continue;
+        };
+        if start > end {
+            return None;
         }
-    };
-    let end = if last {
-        buf.len()
-    } else {
-        let next = (nominal + CHUNK - 1 - from) as usize;
-        match buf
-            .get(next..)
-            .and_then(|t| t.iter().position(|&b| b == b'\n'))
-        {
-            Some(i) => next + i + 1,
-            None if at_eof => buf.len(),
-            None => return None,
-        }
-    };
-    if start > end {
-        return None;
+        let (t, cols) = parse_rows(&buf[start..end], layout)?;
+        return Some((from + end as u64, t, cols));
     }
-    let (t, cols) = parse_rows(&buf[start..end], layout)?;
-    Some((from + end as u64, t, cols))
+    None
 }
 
 /// The rows of `b` (whole lines; the last may end at the end of `b`), or `None` if a line is
@@ -690,8 +705,8 @@ mod tests {
         }
         std::fs::write(&p, &text).unwrap();
         let l = layout(&[Field::Time, Field::Value(0)], 1);
-        for threads in [1, 2, 3] {
-            let mut rows = PlainRows::start(&p, l.clone(), 6, 2, threads).unwrap();
+        for (threads, chunk) in [(1, CHUNK), (2, CHUNK), (3, CHUNK), (2, 7), (1, 100)] {
+            let mut rows = PlainRows::start(&p, l.clone(), (6, 2), chunk, threads).unwrap();
             let (mut t, mut v, mut line) = (Vec::new(), Vec::new(), 2);
             loop {
                 match rows.next() {
