@@ -17,14 +17,14 @@
 
 use std::collections::BTreeMap;
 use std::path::Path;
-use std::sync::mpsc;
+use std::sync::{mpsc, Arc};
 
 use wip_telemetry::Channels;
 
 use crate::condition::{Conditioned, Conditioner};
 use crate::config::{AnalysisConfig, Norm};
 use crate::detect::{Detector, Held, Scales};
-use crate::record::{analyse_part, Analysed, ScaleScan, StrikeRecord, Strikes};
+use crate::record::{analyse_part, Analysed, ScaleScan, ScanPart, StrikeRecord, Strikes};
 use crate::run::FilePartial;
 use crate::shoot::Hammer;
 use crate::{AnalyzeError, FileError};
@@ -464,14 +464,15 @@ fn scan(
     cfg: &AnalysisConfig,
     observer: &dyn Observer,
     vent_only: bool,
-    decode_threads: usize,
+    exec: Exec<'_>,
 ) -> Result<(Vec<Scales>, Option<String>), FileError> {
     let mut c = if vent_only {
         Conditioner::open_vent(path, channels)?
     } else {
         Conditioner::open(path, channels)?
     };
-    c.set_decode_threads(decode_threads);
+    c.set_decode_threads(decode_threads(exec));
+    let mut parts = ScanParts::new(exec);
     let dt = c.dt_s();
     let analysis = |error| FileError::Analysis {
         path: path.to_path_buf(),
@@ -490,13 +491,15 @@ fn scan(
         match item {
             Conditioned::Segment { .. } => {
                 if let Some(s) = scan.take() {
-                    out.push(s.finish().map_err(analysis)?);
+                    out.push(parts.finish(s).map_err(analysis)?);
                 }
                 scan = Some(ScaleScan::new(dt, cfg).map_err(analysis)?);
             }
             Conditioned::Samples { pv_psig, .. } => {
                 if let Some(s) = scan.as_mut() {
-                    s.push(&pv_psig).map_err(analysis)?;
+                    if let Some(part) = s.push_part(&pv_psig) {
+                        parts.submit(s, part).map_err(analysis)?;
+                    }
                 }
             }
         }
@@ -505,9 +508,95 @@ fn scan(
         last_bytes = b;
     };
     if let Some(s) = scan.take() {
-        out.push(s.finish().map_err(analysis)?);
+        out.push(parts.finish(s).map_err(analysis)?);
     }
     Ok((out, end))
+}
+
+type ScanResult = (usize, Result<Scales, AnalyzeError>);
+
+/// The first pass's parts ([`ScanPart`]), scanned on the caller's thread or on a pool (at most
+/// `threads + 1` in flight) and merged in the order they were cut, so the scales are the same
+/// either way.
+struct ScanParts<'p> {
+    pool: Option<&'p rayon::ThreadPool>,
+    tx: mpsc::Sender<ScanResult>,
+    rx: mpsc::Receiver<ScanResult>,
+    /// The segment's detector, shared by its parts on the pool.
+    det: Option<Arc<Detector>>,
+    next_seq: usize,
+    next_merge: usize,
+    done: BTreeMap<usize, Result<Scales, AnalyzeError>>,
+    max_in_flight: usize,
+}
+
+impl<'p> ScanParts<'p> {
+    fn new(exec: Exec<'p>) -> Self {
+        let pool = match exec {
+            Exec::Pool(pool) => Some(pool),
+            Exec::Serial | Exec::Live => None,
+        };
+        let (tx, rx) = mpsc::channel();
+        Self {
+            pool,
+            tx,
+            rx,
+            det: None,
+            next_seq: 0,
+            next_merge: 0,
+            done: BTreeMap::new(),
+            max_in_flight: pool.map_or(1, |p| p.current_num_threads() + 1),
+        }
+    }
+
+    fn submit(&mut self, scan: &mut ScaleScan, part: ScanPart) -> Result<(), AnalyzeError> {
+        let Some(pool) = self.pool else {
+            let s = part.scan(scan.detector())?;
+            scan.merge(&s);
+            return Ok(());
+        };
+        let det = self
+            .det
+            .get_or_insert_with(|| Arc::new(scan.detector().clone()))
+            .clone();
+        let (seq, tx) = (self.next_seq, self.tx.clone());
+        self.next_seq += 1;
+        pool.spawn(move || {
+            let _ = tx.send((seq, part.scan(&det)));
+        });
+        while self.next_seq - self.next_merge > self.max_in_flight {
+            self.merge_next(scan)?;
+        }
+        Ok(())
+    }
+
+    /// Wait for the next part in order and merge it.
+    fn merge_next(&mut self, scan: &mut ScaleScan) -> Result<(), AnalyzeError> {
+        loop {
+            if let Some(r) = self.done.remove(&self.next_merge) {
+                self.next_merge += 1;
+                scan.merge(&r?);
+                return Ok(());
+            }
+            let (seq, r) = self
+                .rx
+                .recv()
+                .map_err(|_| AnalyzeError::Misuse("a first-pass part was lost"))?;
+            self.done.insert(seq, r);
+        }
+    }
+
+    /// Every part of `scan`'s segment merged, and the last one: its scales.
+    fn finish(&mut self, mut scan: ScaleScan) -> Result<Scales, AnalyzeError> {
+        if let Some(part) = scan.finish_part() {
+            self.submit(&mut scan, part)?;
+        }
+        while self.next_merge < self.next_seq {
+            self.merge_next(&mut scan)?;
+        }
+        self.det = None;
+        Ok(scan.into_scales())
+    }
 }
 
 /// Analyse one telemetry file: conditioning, then the detector. With [`Norm::Global`] or a
@@ -534,7 +623,7 @@ pub fn analyze_file(
         return second_pass(path, channels, cfg, hammer, exec, observer, None);
     }
     let mut quiet: &dyn Observer = observer;
-    if let Ok((scales, end)) = scan(path, channels, cfg, observer, true, decode_threads(exec)) {
+    if let Ok((scales, end)) = scan(path, channels, cfg, observer, true, exec) {
         let partial = second_pass(path, channels, cfg, hammer, exec, observer, Some(scales));
         if let Ok(p) = &partial {
             if p.error.as_ref().map(|e| e.to_string()) == end {
@@ -543,7 +632,7 @@ pub fn analyze_file(
         }
         quiet = &();
     }
-    let (scales, _) = scan(path, channels, cfg, quiet, false, decode_threads(exec))?;
+    let (scales, _) = scan(path, channels, cfg, quiet, false, exec)?;
     second_pass(path, channels, cfg, hammer, exec, quiet, Some(scales))
 }
 
@@ -651,4 +740,35 @@ pub fn drive(
         conditioning: c.report(),
         error: read_error,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The first pass on a pool (parts scanned out of order on 1–3 threads) gives the serial
+    /// pass's scales exactly, on the committed 50 kHz log with its many parts.
+    #[test]
+    fn first_pass_scales_are_the_same_on_a_pool() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata/lc50k.mcap");
+        let ch = Channels::default();
+        let cfg = AnalysisConfig::default();
+        let serial = scan(&path, &ch, &cfg, &(), true, Exec::Serial).unwrap();
+        assert!(!serial.0.is_empty() && serial.1.is_none());
+        for threads in 1..=3 {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let pooled = scan(&path, &ch, &cfg, &(), true, Exec::Pool(&pool)).unwrap();
+            assert_eq!(pooled, serial, "{threads} threads");
+        }
+        // And on the full read.
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        let full = scan(&path, &ch, &cfg, &(), false, Exec::Pool(&pool)).unwrap();
+        assert_eq!(full, serial);
+    }
 }
