@@ -14,7 +14,7 @@
 
 use crate::deriv::{df5, Boundary};
 use crate::filter::zero_phase_mean;
-use crate::peaks::{find_peaks, PeakOptions};
+use crate::peaks::highest_peak;
 use crate::AnalyzeError;
 
 /// Events of one strike, in samples from the window start.
@@ -65,21 +65,18 @@ pub fn strike_events(
     let d2 = df5(&d1, dt_s, Boundary::Corrected)?;
     let d2f = zero_phase_mean(&d2, n_filter)?;
     let after = &d2f[i_pkh..];
-    let t_hp = find_peaks(after, &PeakOptions::default())?
-        .into_iter()
-        .max_by(|a, b| a.value.total_cmp(&b.value))
-        .map(|pk| {
-            let k = i_pkh + pk.index;
-            // Parabolic vertex through (k-1, k, k+1); the peak is interior, so both neighbours exist.
-            let (a, b, c) = (d2f[k - 1], d2f[k], d2f[k + 1]);
-            let den = a - 2.0 * b + c;
-            let off = if den != 0.0 {
-                (0.5 * (a - c) / den).clamp(-0.5, 0.5)
-            } else {
-                0.0
-            };
-            k as f64 + off
-        });
+    let t_hp = highest_peak(after).map(|pk| {
+        let k = i_pkh + pk.index;
+        // Parabolic vertex through (k-1, k, k+1); the peak is interior, so both neighbours exist.
+        let (a, b, c) = (d2f[k - 1], d2f[k], d2f[k + 1]);
+        let den = a - 2.0 * b + c;
+        let off = if den != 0.0 {
+            (0.5 * (a - c) / den).clamp(-0.5, 0.5)
+        } else {
+            0.0
+        };
+        k as f64 + off
+    });
     Ok(Events {
         i_pkh,
         ph_peak_psig: p_hammer_psig[i_pkh],

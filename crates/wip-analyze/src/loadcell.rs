@@ -10,7 +10,7 @@
 //! * `E_LC = M_h ydot_LC(t_hLC)^2 / 2`.
 
 use crate::deriv::{df5, Boundary};
-use crate::peaks::{find_peaks, PeakOptions};
+use crate::peaks::highest_peak;
 use crate::AnalyzeError;
 
 /// `F_thr` of `tab:PressureStrikeDetection`.
@@ -58,10 +58,7 @@ pub fn load_cell_strike(
             "load-cell force has a dropout in the strike window",
         ));
     }
-    let Some(lc_max) = find_peaks(f_lc_n, &PeakOptions::default())?
-        .into_iter()
-        .max_by(|a, b| a.value.total_cmp(&b.value))
-    else {
+    let Some(lc_max) = highest_peak(f_lc_n) else {
         return Ok(None);
     };
     let d1 = df5(f_lc_n, dt_s, Boundary::Corrected)?;

@@ -520,21 +520,73 @@ pub fn find_peaks(x: &[f64], opts: &PeakOptions) -> Result<Vec<Peak>, AnalyzeErr
         });
     }
     let mut out = Vec::new();
+    for (start, end) in stretches(x) {
+        peaks_in_stretch(&x[start..end], start, opts, &mut out);
+    }
+    out.retain(|p| p.prominence >= opts.min_prominence && p.width >= opts.min_width);
+    Ok(out)
+}
+
+/// The NaN-free stretches of `x` (half-open index ranges), in order.
+fn stretches(x: &[f64]) -> impl Iterator<Item = (usize, usize)> + '_ {
     let mut start = 0;
-    while start < x.len() {
-        if x[start].is_nan() {
+    std::iter::from_fn(move || {
+        while start < x.len() && x[start].is_nan() {
             start += 1;
-            continue;
+        }
+        if start == x.len() {
+            return None;
         }
         let end = x[start..]
             .iter()
             .position(|v| v.is_nan())
             .map_or(x.len(), |k| start + k);
-        peaks_in_stretch(&x[start..end], start, opts, &mut out);
+        let s = (start, end);
         start = end;
+        Some(s)
+    })
+}
+
+/// The highest peak of `x` with no selection: `find_peaks(x, &PeakOptions::default())`'s
+/// peak of greatest value, the last one of equal values (by [`f64::total_cmp`], as
+/// `Iterator::max_by` takes it). Only the candidate of greatest value gets its prominence and
+/// width, by direct walks (the definitions of the monotone stacks); should it fail the selection
+/// (a figure that is not a number, from infinite samples), every peak is computed.
+pub fn highest_peak(x: &[f64]) -> Option<Peak> {
+    let by_value = |a: &Peak, b: &Peak| a.value.total_cmp(&b.value);
+    let mut best: Option<(usize, usize, usize)> = None;
+    for (start, end) in stretches(x) {
+        if end - start < 3 {
+            continue;
+        }
+        for c in candidates(&x[start..end]) {
+            let i = start + c;
+            if best.is_none_or(|(_, _, b)| x[i].total_cmp(&x[b]).is_ge()) {
+                best = Some((start, end, i));
+            }
+        }
     }
-    out.retain(|p| p.prominence >= opts.min_prominence && p.width >= opts.min_width);
-    Ok(out)
+    let (start, end, i) = best?;
+    let s = &x[start..end];
+    let (p, n) = (i - start, s.len());
+    let v = s[p];
+    // The minimum of each side up to the first strictly higher sample or the stretch's end.
+    let side_min = |m: f64, &u: &f64| if u < m { u } else { m };
+    let lmin = s[..p]
+        .iter()
+        .rev()
+        .take_while(|&&u| u <= v)
+        .fold(v, side_min);
+    let rmin = s[p + 1..].iter().take_while(|&&u| u <= v).fold(v, side_min);
+    let (lb, rb) = (loose_walk(s, p, 0, false), loose_walk(s, p, n - 1, true));
+    let peak = with_width(s, p, v - lmin.max(rmin), lb, rb, start);
+    if peak.prominence >= 0.0 && peak.width >= 0.0 {
+        return Some(peak);
+    }
+    find_peaks(x, &PeakOptions::default())
+        .ok()?
+        .into_iter()
+        .max_by(by_value)
 }
 
 #[cfg(test)]
@@ -701,6 +753,50 @@ mod tests {
                 }
             }
         }
+    }
+
+    proptest! {
+        /// The highest peak is `find_peaks`' peak of greatest value (the last of equal values),
+        /// every figure bit for bit, on signals of few levels (plateaus, equal heights) with NaN
+        /// stretches, signed zeros and infinities, and on noisy pulses.
+        #[test]
+        fn highest_peak_is_the_greatest_of_all(
+            v in proptest::collection::vec(0u8..9, 0..200),
+            seed in 0u64..1_000_000,
+            n in 0usize..3000,
+        ) {
+            let levels = [0.0, -0.0, 1.0, 2.0, 3.0, f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 2.5];
+            let few: Vec<f64> = v.iter().map(|&k| levels[k as usize]).collect();
+            let mut pulses = noisy(seed, n, 1.5, 4);
+            for i in (0..n).step_by(997) {
+                pulses[i] = f64::NAN;
+            }
+            for x in [few, pulses] {
+                let want = all(&x).into_iter().max_by(|a, b| a.value.total_cmp(&b.value));
+                let got = highest_peak(&x);
+                prop_assert_eq!(got.map(|p| p.index), want.map(|p| p.index));
+                let bits = |p: Option<Peak>| p.map(|p| [p.value, p.prominence, p.width, p.left_ip, p.right_ip].map(f64::to_bits));
+                prop_assert_eq!(bits(got), bits(want));
+            }
+        }
+    }
+
+    /// By hand: the last of two equal highest peaks; NaN cuts the signal; an infinite peak
+    /// (whose width is not a number, so `find_peaks` drops it) gives way to the next highest.
+    #[test]
+    fn highest_peak_by_hand() {
+        let p = highest_peak(&[0.0, 3.0, 1.0, 3.0, 0.0, 2.0, 0.0]).unwrap();
+        assert_eq!((p.index, p.prominence), (3, 3.0));
+        assert_eq!(
+            highest_peak(&[0.0, 5.0, f64::NAN, 1.0, 2.0, 0.0])
+                .unwrap()
+                .index,
+            4
+        );
+        let inf = [0.0, f64::INFINITY, 0.0, 2.0, 1.0];
+        assert_eq!(highest_peak(&inf).unwrap().index, 3);
+        assert_eq!(highest_peak(&[1.0, 2.0, 3.0]), None);
+        assert_eq!(highest_peak(&[]), None);
     }
 
     proptest! {
