@@ -282,12 +282,42 @@ impl Blocks {
     }
 }
 
+/// Samples either side of a candidate that [`near_higher_no_dip`] looks at.
+const NEAR: usize = 8;
+
+/// Whether the samples within [`NEAR`] of `p` (and within `lo ..= hi`) hold one higher than
+/// `x[p]` and none at least `thr` below it. Then the side of that higher sample has its base
+/// region's minimum less than `thr` below the peak, so the prominence is below `thr`: the
+/// candidate is ruled out with one branch-free pass over 2 [`NEAR`] + 1 samples (most
+/// candidates of a noisy signal are).
+fn near_higher_no_dip(x: &[f64], p: usize, lo: usize, hi: usize, thr: f64, w: usize) -> bool {
+    let near = &x[p.saturating_sub(w).max(lo)..=(p + w).min(hi)];
+    // Four running maxima and minima, so that the comparisons do not wait on each other.
+    let (mut hi4, mut lo4) = ([f64::NEG_INFINITY; 4], [f64::INFINITY; 4]);
+    let mut chunks = near.chunks_exact(4);
+    for c in &mut chunks {
+        for k in 0..4 {
+            hi4[k] = if c[k] > hi4[k] { c[k] } else { hi4[k] };
+            lo4[k] = if c[k] < lo4[k] { c[k] } else { lo4[k] };
+        }
+    }
+    for (k, &u) in chunks.remainder().iter().enumerate() {
+        hi4[k] = if u > hi4[k] { u } else { hi4[k] };
+        lo4[k] = if u < lo4[k] { u } else { lo4[k] };
+    }
+    let v = x[p];
+    let higher = hi4.iter().any(|&m| m > v);
+    let deep = lo4.iter().any(|&m| v - m >= thr);
+    higher && !deep
+}
+
 /// With a prominence threshold, the peaks of a stretch by direct walks that skip whole blocks.
 /// A candidate is ruled out as soon as one side's base region (up to the first sample strictly
 /// higher, or the window's edge) ends with every sample in it less than the threshold below the
 /// peak: the higher of the two sides' minima is then less than the threshold below the peak. On
-/// a noisy signal (a local maximum every few samples, a higher sample a few samples away) that
-/// takes a few steps per candidate. The few that remain get the full walks for their
+/// a noisy signal (a local maximum every few samples, a higher sample a few samples away) most
+/// candidates are ruled out by [`near_higher_no_dip`] over [`NEAR`] and then 8 [`NEAR`] samples
+/// either side, and most others by a few steps of the walks. The few that remain get the full walks for their
 /// prominence and saddles. The same peaks, figures and order as the monotone stacks (the
 /// definitions are the same); `None` (use the stacks) when the threshold is not positive or
 /// when the walks would visit more than `n` samples and blocks in all.
@@ -311,6 +341,11 @@ fn prefiltered(x: &[f64], cands: &[usize], offset: usize, opts: &PeakOptions) ->
     for &p in cands {
         let (lo, hi) = bounds(p);
         let v = x[p];
+        if near_higher_no_dip(x, p, lo, hi, thr, NEAR)
+            || near_higher_no_dip(x, p, lo, hi, thr, 8 * NEAR)
+        {
+            continue;
+        }
         // Whether one side is shallower than the threshold (which rules the candidate out), or
         // `None` if its walk has not ended within `max_visits`.
         let mut shallow =
@@ -322,13 +357,15 @@ fn prefiltered(x: &[f64], cands: &[usize], offset: usize, opts: &PeakOptions) ->
         // Each side first gets a short walk (the nearer higher sample is usually a few samples
         // away on one side, while the other side may run far along a slope), then an unlimited
         // one.
-        let quick = [
-            shallow(lo, false, SHORT_WALK)?,
-            shallow(hi, true, SHORT_WALK)?,
-        ];
-        if quick.contains(&Some(true)) {
+        let left = shallow(lo, false, SHORT_WALK)?;
+        if left == Some(true) {
             continue;
         }
+        let right = shallow(hi, true, SHORT_WALK)?;
+        if right == Some(true) {
+            continue;
+        }
+        let quick = [left, right];
         if quick[0].is_none() && shallow(lo, false, usize::MAX)? == Some(true)
             || quick[1].is_none() && shallow(hi, true, usize::MAX)? == Some(true)
         {
@@ -869,6 +906,55 @@ mod tests {
             let (pre, stacks) = both_paths(&x, &opts);
             if let Some(pre) = pre {
                 prop_assert_eq!(pre, stacks);
+            }
+        }
+    }
+
+    proptest! {
+        /// With a threshold (the pre-filter and its near-sample test), `find_peaks` keeps exactly
+        /// the peaks of the unthresholded search (the stacks) at or above it, bit for bit, on noisy
+        /// pulses cut by NaN stretches, with plateaus and equal heights (a coarse grid).
+        #[test]
+        fn threshold_equals_stacks_with_nan_and_plateaus(
+            seed in 0u64..1_000_000,
+            n in 3usize..4000,
+            noise in 0.0f64..3.0,
+            grid in prop_oneof![Just(0.25f64), Just(2.0)],
+            pulses in 0usize..8,
+            thr in 0.25f64..12.0,
+            w in proptest::option::of(1usize..600),
+            nans in proptest::collection::vec((0usize..4000, 1usize..40), 0..4),
+        ) {
+            let mut x: Vec<f64> = noisy(seed, n, noise, pulses)
+                .into_iter()
+                .map(|v| (v / grid).round() * grid)
+                .collect();
+            for (at, len) in nans {
+                for v in x.iter_mut().skip(at).take(len) {
+                    *v = f64::NAN;
+                }
+            }
+            let o = PeakOptions { min_prominence: thr, half_window: w, ..Default::default() };
+            let base = PeakOptions { half_window: w, ..Default::default() };
+            let want: Vec<Peak> = find_peaks(&x, &base).unwrap().into_iter().filter(|p| p.prominence >= thr).collect();
+            prop_assert_eq!(find_peaks(&x, &o).unwrap(), want);
+        }
+
+        /// A candidate the near-sample test rules out has a prominence below the threshold (the
+        /// brute-force definition), for every window.
+        #[test]
+        fn near_test_rules_out_only_low_peaks(
+            v in proptest::collection::vec(0u8..8, 3..300),
+            thr in 0.5f64..6.0,
+            w in 1usize..300,
+            near in 1usize..80,
+        ) {
+            let x: Vec<f64> = v.iter().map(|&k| k as f64).collect();
+            for p in candidates(&x) {
+                let (lo, hi) = (p.saturating_sub(w), (p + w).min(x.len() - 1));
+                if near_higher_no_dip(&x, p, lo, hi, thr, near) {
+                    prop_assert!(brute_w(&x, p, w).0 < thr, "p {} {:?}", p, x);
+                }
             }
         }
     }
