@@ -30,27 +30,91 @@ pub fn resync_period(n: usize) -> usize {
     (4 * n).max(8)
 }
 
-/// Causal N-tap mean over `x`, in place, starting from the steady state of input `x[0]` (as if
-/// the input had been `x[0]` forever). A running sum, re-summed exactly wherever `resync(i)` says
-/// (and wherever it stops being finite), which bounds rounding and, because the caller ties
-/// `resync` to the sample's index in the log, makes each output a function of the log alone, not
-/// of where this stretch of it began.
-fn causal_mean(x: &mut [f64], n: usize, resync: impl Fn(usize) -> bool) {
-    if n <= 1 || x.is_empty() {
-        return;
+/// The phase of log index `g` on the re-summation grid of `period`, and the step to the next
+/// (or previous) index: a counter instead of a division per sample.
+#[derive(Clone, Copy)]
+struct Grid {
+    phase: i64,
+    period: i64,
+}
+
+impl Grid {
+    fn at(g: i64, period: i64) -> Self {
+        Self {
+            phase: g.rem_euclid(period),
+            period,
+        }
     }
-    let x0 = x[0];
-    let mut window: std::collections::VecDeque<f64> = std::iter::repeat_n(x0, n).collect();
+
+    fn on(&self) -> bool {
+        self.phase == 0
+    }
+
+    fn next(&mut self) {
+        self.phase += 1;
+        if self.phase == self.period {
+            self.phase = 0;
+        }
+    }
+
+    fn prev(&mut self) {
+        self.phase = if self.phase == 0 {
+            self.period - 1
+        } else {
+            self.phase - 1
+        };
+    }
+}
+
+/// Causal N-tap mean of `y` into `out` (same length), starting from the steady state of input
+/// `y[0]` (as if the input had been `y[0]` forever). A running sum, re-summed exactly (oldest
+/// input first) where `grid` (the log index of `y[0]`, stepped forward) is on the grid and
+/// wherever it stops being finite, which bounds rounding and, because the grid is tied to the
+/// sample's index in the log, makes each output a function of the log alone, not of where this
+/// stretch of it began.
+fn causal_mean_forward(y: &[f64], out: &mut [f64], n: usize, mut grid: Grid) {
+    let x0 = y[0];
     let mut sum = x0 * n as f64;
     let inv = 1.0 / n as f64;
-    for (i, xi) in x.iter_mut().enumerate() {
-        let old = window.pop_front().unwrap_or(x0);
-        window.push_back(*xi);
-        sum += *xi - old;
-        if resync(i) || !sum.is_finite() {
-            sum = window.iter().sum();
+    for (i, (&yi, o)) in y.iter().zip(out.iter_mut()).enumerate() {
+        let old = if i >= n { y[i - n] } else { x0 };
+        sum += yi - old;
+        if grid.on() || !sum.is_finite() {
+            sum = if i + 1 >= n {
+                y[i + 1 - n..=i].iter().sum()
+            } else {
+                std::iter::repeat_n(x0, n - 1 - i)
+                    .chain(y[..=i].iter().copied())
+                    .sum()
+            };
         }
-        *xi = sum * inv;
+        *o = sum * inv;
+        grid.next();
+    }
+}
+
+/// The same causal mean run over `f` from its last sample to sample `from` (the time-reversed
+/// signal), `grid` being the log index of `f`'s last sample stepped backward; the output for
+/// sample `j` goes to `out[j - from]`.
+fn causal_mean_backward(f: &[f64], from: usize, out: &mut [f64], n: usize, mut grid: Grid) {
+    let total = f.len();
+    let x0 = f[total - 1];
+    let mut sum = x0 * n as f64;
+    let inv = 1.0 / n as f64;
+    for j in (from..total).rev() {
+        let old = if j + n < total { f[j + n] } else { x0 };
+        sum += f[j] - old;
+        if grid.on() || !sum.is_finite() {
+            sum = if j + n <= total {
+                f[j..j + n].iter().rev().sum()
+            } else {
+                std::iter::repeat_n(x0, j + n - total)
+                    .chain(f[j..].iter().rev().copied())
+                    .sum()
+            };
+        }
+        out[j - from] = sum * inv;
+        grid.prev();
     }
 }
 
@@ -99,14 +163,16 @@ pub fn zero_phase_mean_part(
     y.extend((1..=pr).map(|k| 2.0 * last - x[len - 1 - k]));
     // Index in the log of y[i]: g0 - pl + i (negative inside the start padding).
     let total = y.len();
-    let log_index = |i: usize| g0 as i64 - pl as i64 + i as i64;
     let period = resync_period(n) as i64;
-    let on_grid = |g: i64| g.rem_euclid(period) == 0;
-    causal_mean(&mut y, n, |i| on_grid(log_index(i)));
-    y.reverse();
-    causal_mean(&mut y, n, |i| on_grid(log_index(total - 1 - i)));
-    y.reverse();
-    Ok(y[pl..pl + len].to_vec())
+    let first = g0 as i64 - pl as i64;
+    let mut forward = vec![0.0; total];
+    causal_mean_forward(&y, &mut forward, n, Grid::at(first, period));
+    // The backward pass, from the end to the first sample of the stretch, into `y` (no longer
+    // needed) at the stretch's indices.
+    let last = Grid::at(first + total as i64 - 1, period);
+    causal_mean_backward(&forward, pl, &mut y, n, last);
+    y.truncate(len);
+    Ok(y)
 }
 
 #[cfg(test)]
@@ -136,6 +202,77 @@ mod tests {
         let mut b = pass(&f);
         b.reverse();
         b[pad..pad + len].to_vec()
+    }
+
+    /// The running-sum filter written the direct way (a window of the last `n` inputs, the
+    /// signal reversed between the passes), the reference for the bit-for-bit test.
+    fn direct_part(x: &[f64], n: usize, g0: usize, at_start: bool, at_end: bool) -> Vec<f64> {
+        fn causal(x: &mut [f64], n: usize, resync: impl Fn(usize) -> bool) {
+            let x0 = x[0];
+            let mut window: std::collections::VecDeque<f64> = std::iter::repeat_n(x0, n).collect();
+            let mut sum = x0 * n as f64;
+            let inv = 1.0 / n as f64;
+            for (i, xi) in x.iter_mut().enumerate() {
+                let old = window.pop_front().unwrap_or(x0);
+                window.push_back(*xi);
+                sum += *xi - old;
+                if resync(i) || !sum.is_finite() {
+                    sum = window.iter().sum();
+                }
+                *xi = sum * inv;
+            }
+        }
+        let len = x.len();
+        if n == 1 || len <= 1 {
+            return x.to_vec();
+        }
+        let pad = (3 * (n - 1)).min(len - 1);
+        let (pl, pr) = (if at_start { pad } else { 0 }, if at_end { pad } else { 0 });
+        let mut y: Vec<f64> = (1..=pl).rev().map(|k| 2.0 * x[0] - x[k]).collect();
+        y.extend_from_slice(x);
+        y.extend((1..=pr).map(|k| 2.0 * x[len - 1] - x[len - 1 - k]));
+        let total = y.len();
+        let log_index = |i: usize| g0 as i64 - pl as i64 + i as i64;
+        let period = resync_period(n) as i64;
+        causal(&mut y, n, |i| log_index(i).rem_euclid(period) == 0);
+        y.reverse();
+        causal(&mut y, n, |i| {
+            log_index(total - 1 - i).rem_euclid(period) == 0
+        });
+        y.reverse();
+        y[pl..pl + len].to_vec()
+    }
+
+    proptest::proptest! {
+        /// Bit for bit the direct running-sum filter, on random signals with NaN, infinities and
+        /// huge values (the re-summation when the sum stops being finite), for windows from 1 to
+        /// 90, any start in the log and either end padded or cut.
+        #[test]
+        fn equals_the_direct_running_sum(
+            v in proptest::collection::vec((0u8..40, -1.0e3f64..1.0e3), 0..700),
+            n in 1usize..90,
+            g0 in 0usize..5000,
+            at_start: bool,
+            at_end: bool,
+        ) {
+            let x: Vec<f64> = v
+                .iter()
+                .map(|&(k, u)| match k {
+                    0 => f64::NAN,
+                    1 => f64::INFINITY,
+                    2 => f64::NEG_INFINITY,
+                    3 => 1.7e308,
+                    4..=9 => u.round(),
+                    _ => u,
+                })
+                .collect();
+            let got = zero_phase_mean_part(&x, n, g0, at_start, at_end).unwrap();
+            let want = direct_part(&x, n, g0, at_start, at_end);
+            proptest::prop_assert_eq!(
+                got.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                want.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+            );
+        }
     }
 
     #[test]
