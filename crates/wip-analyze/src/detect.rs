@@ -181,6 +181,29 @@ impl Held {
         self.g0 += k;
     }
 
+    /// The held samples up to log index `end`, moved out, keeping those from log index `keep`
+    /// on (copied into a buffer of the same capacity): what [`Self::forget_before`] after a
+    /// copy of the first samples does, with only the kept samples copied.
+    pub fn split(&mut self, end: usize, keep: usize) -> Held {
+        let n = end.saturating_sub(self.g0).min(self.pv.len());
+        let k = keep.saturating_sub(self.g0).min(self.pv.len());
+        let split = |v: &mut Vec<f64>| {
+            let mut rest = Vec::with_capacity(v.capacity());
+            rest.extend_from_slice(&v[k..]);
+            let mut out = std::mem::replace(v, rest);
+            out.truncate(n);
+            out
+        };
+        let out = Held {
+            pv: split(&mut self.pv),
+            ph: split(&mut self.ph),
+            lc: self.lc.as_mut().map(split),
+            g0: self.g0,
+        };
+        self.g0 += k;
+        out
+    }
+
     /// The held samples up to log index `end` as a [`Part`].
     pub fn part(&self, end: usize, at_end: bool) -> Part<'_> {
         let n = end.saturating_sub(self.g0).min(self.pv.len());
@@ -193,6 +216,29 @@ impl Held {
             at_end,
         }
     }
+}
+
+/// The largest `|v|` of the finite values of `d`, 0 if none: four running maxima, so that the
+/// comparisons do not wait on each other (a maximum is exact in any order).
+fn finite_abs_max(d: &[f64]) -> f64 {
+    let mut m = [0.0f64; 4];
+    let step = |m: &mut f64, v: f64| {
+        let a = v.abs();
+        // `a <= f64::MAX` is false for infinities and NaN.
+        if a > *m && a <= f64::MAX {
+            *m = a;
+        }
+    };
+    let mut chunks = d.chunks_exact(4);
+    for c in &mut chunks {
+        for k in 0..4 {
+            step(&mut m[k], c[k]);
+        }
+    }
+    for (k, &v) in chunks.remainder().iter().enumerate() {
+        step(&mut m[k], v);
+    }
+    m.iter().fold(0.0f64, |a, &b| a.max(b))
 }
 
 /// Largest finite `|dp_v/dt|` and `|d2p_v/dt2|` per block of samples (blocks aligned at the first
@@ -233,12 +279,7 @@ impl Scales {
         while g < valid.end {
             let b = g / self.block;
             let stop = ((b + 1) * self.block).min(valid.end);
-            let fold = |d: &[f64]| {
-                d[g - g0..stop - g0]
-                    .iter()
-                    .filter(|v| v.is_finite())
-                    .fold(0.0f64, |a, v| a.max(v.abs()))
-            };
+            let fold = |d: &[f64]| finite_abs_max(&d[g - g0..stop - g0]);
             let (m1, m2) = (fold(d1), fold(d2));
             if let Some(k) = self.slot(b) {
                 self.d1[k] = self.d1[k].max(m1);
@@ -457,12 +498,17 @@ impl Detector {
         if part.pv.len() < 5 || own.is_empty() {
             return Ok(vec![]);
         }
-        let (d1, d2) = self.derivs(part)?;
+        let (mut d1, mut d2) = self.derivs(part)?;
         // Only the trailing window reads the per-block magnitudes; the global one was fixed by
         // the first pass.
         if matches!(self.cfg.norm, Norm::Trailing { .. }) {
             self.scales.update(part.g0, &d1, &d2, self.valid(part));
         }
+        // The peaks sought are those of `-dp_v/dt` and `-d2p_v/dt2`: negated in place.
+        for v in d1.iter_mut().chain(d2.iter_mut()) {
+            *v = -*v;
+        }
+        let (n1, n2) = (d1, d2);
         let global = match self.cfg.norm {
             Norm::Global => Some(self.global.ok_or(AnalyzeError::Misuse(
                 "global normalisation needs the first pass (Detector::set_global)",
@@ -481,8 +527,6 @@ impl Detector {
                 half_window: hw,
             },
         )?;
-        let neg = |d: &[f64]| d.iter().map(|v| -v).collect::<Vec<f64>>();
-        let (n1, n2) = (neg(&d1), neg(&d2));
         // With a global magnitude the threshold is known before the search, which then skips the
         // widths of the peaks below it; the trailing magnitude varies and is applied after.
         let opts = |thr: f64, pick: fn((f64, f64)) -> f64| PeakOptions {
@@ -652,6 +696,52 @@ pub fn detect_strikes(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    proptest::proptest! {
+        /// The largest finite magnitude equals the filtered fold, with NaN, infinities and
+        /// signed zeros among the values.
+        #[test]
+        fn finite_abs_max_is_the_fold(v in proptest::collection::vec((0u8..12, -1.0e6f64..1.0e6), 0..40)) {
+            let d: Vec<f64> = v
+                .iter()
+                .map(|&(k, u)| match k {
+                    0 => f64::NAN,
+                    1 => f64::INFINITY,
+                    2 => f64::NEG_INFINITY,
+                    3 => -0.0,
+                    _ => u,
+                })
+                .collect();
+            let want = d.iter().filter(|v| v.is_finite()).fold(0.0f64, |a, v| a.max(v.abs()));
+            proptest::prop_assert_eq!(finite_abs_max(&d).to_bits(), want.to_bits());
+        }
+    }
+
+    /// Splitting the held samples moves out those up to the end and keeps the tail, as a copy
+    /// followed by forgetting would.
+    #[test]
+    fn held_split_equals_copy_and_forget() {
+        let mut h = Held::new(true);
+        h.push(&[1.0, 2.0], &[3.0, 4.0], Some(&[5.0, 6.0]));
+        h.forget_before(1);
+        h.push(
+            &[7.0, 8.0, 9.0],
+            &[10.0, 11.0, 12.0],
+            Some(&[13.0, 14.0, 15.0]),
+        );
+        let mut copy = h.clone();
+        let part = copy.part(3, false);
+        let want = Held {
+            pv: part.pv.to_vec(),
+            ph: part.ph.to_vec(),
+            lc: part.lc.map(<[f64]>::to_vec),
+            g0: part.g0,
+        };
+        copy.forget_before(2);
+        assert_eq!(h.split(3, 2), want);
+        assert_eq!(h, copy);
+        assert_eq!((h.g0, h.pv.as_slice()), (2, &[7.0, 8.0, 9.0][..]));
+    }
 
     #[test]
     fn edge_cases() {

@@ -284,25 +284,22 @@ impl<'p> Driver<'p> {
         } else {
             return None;
         };
-        let part = seg
-            .held
-            .part(if at_end { end } else { own_end + la }, at_end);
+        // The piece takes the held samples; the look-back of the next piece and what follows
+        // stay held.
+        let data = seg.held.split(
+            if at_end { end } else { own_end + la },
+            own_end.saturating_sub(lb),
+        );
         let piece = Piece {
             seq: self.next_seq,
             segment: seg.index,
             t_start_s: seg.t_start_s,
-            data: Held {
-                pv: part.pv.to_vec(),
-                ph: part.ph.to_vec(),
-                lc: part.lc.map(<[f64]>::to_vec),
-                g0: part.g0,
-            },
+            data,
             at_end,
             own: seg.next_own..own_end,
         };
         self.next_seq += 1;
         seg.next_own = own_end;
-        seg.held.forget_before(seg.next_own.saturating_sub(lb));
         Some(piece)
     }
 
