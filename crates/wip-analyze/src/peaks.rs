@@ -282,12 +282,42 @@ impl Blocks {
     }
 }
 
+/// Samples either side of a candidate that [`near_higher_no_dip`] looks at.
+const NEAR: usize = 8;
+
+/// Whether the samples within [`NEAR`] of `p` (and within `lo ..= hi`) hold one higher than
+/// `x[p]` and none at least `thr` below it. Then the side of that higher sample has its base
+/// region's minimum less than `thr` below the peak, so the prominence is below `thr`: the
+/// candidate is ruled out with one branch-free pass over 2 [`NEAR`] + 1 samples (most
+/// candidates of a noisy signal are).
+fn near_higher_no_dip(x: &[f64], p: usize, lo: usize, hi: usize, thr: f64, w: usize) -> bool {
+    let near = &x[p.saturating_sub(w).max(lo)..=(p + w).min(hi)];
+    // Four running maxima and minima, so that the comparisons do not wait on each other.
+    let (mut hi4, mut lo4) = ([f64::NEG_INFINITY; 4], [f64::INFINITY; 4]);
+    let mut chunks = near.chunks_exact(4);
+    for c in &mut chunks {
+        for k in 0..4 {
+            hi4[k] = if c[k] > hi4[k] { c[k] } else { hi4[k] };
+            lo4[k] = if c[k] < lo4[k] { c[k] } else { lo4[k] };
+        }
+    }
+    for (k, &u) in chunks.remainder().iter().enumerate() {
+        hi4[k] = if u > hi4[k] { u } else { hi4[k] };
+        lo4[k] = if u < lo4[k] { u } else { lo4[k] };
+    }
+    let v = x[p];
+    let higher = hi4.iter().any(|&m| m > v);
+    let deep = lo4.iter().any(|&m| v - m >= thr);
+    higher && !deep
+}
+
 /// With a prominence threshold, the peaks of a stretch by direct walks that skip whole blocks.
 /// A candidate is ruled out as soon as one side's base region (up to the first sample strictly
 /// higher, or the window's edge) ends with every sample in it less than the threshold below the
 /// peak: the higher of the two sides' minima is then less than the threshold below the peak. On
-/// a noisy signal (a local maximum every few samples, a higher sample a few samples away) that
-/// takes a few steps per candidate. The few that remain get the full walks for their
+/// a noisy signal (a local maximum every few samples, a higher sample a few samples away) most
+/// candidates are ruled out by [`near_higher_no_dip`] over [`NEAR`] and then 8 [`NEAR`] samples
+/// either side, and most others by a few steps of the walks. The few that remain get the full walks for their
 /// prominence and saddles. The same peaks, figures and order as the monotone stacks (the
 /// definitions are the same); `None` (use the stacks) when the threshold is not positive or
 /// when the walks would visit more than `n` samples and blocks in all.
@@ -311,6 +341,11 @@ fn prefiltered(x: &[f64], cands: &[usize], offset: usize, opts: &PeakOptions) ->
     for &p in cands {
         let (lo, hi) = bounds(p);
         let v = x[p];
+        if near_higher_no_dip(x, p, lo, hi, thr, NEAR)
+            || near_higher_no_dip(x, p, lo, hi, thr, 8 * NEAR)
+        {
+            continue;
+        }
         // Whether one side is shallower than the threshold (which rules the candidate out), or
         // `None` if its walk has not ended within `max_visits`.
         let mut shallow =
@@ -322,13 +357,15 @@ fn prefiltered(x: &[f64], cands: &[usize], offset: usize, opts: &PeakOptions) ->
         // Each side first gets a short walk (the nearer higher sample is usually a few samples
         // away on one side, while the other side may run far along a slope), then an unlimited
         // one.
-        let quick = [
-            shallow(lo, false, SHORT_WALK)?,
-            shallow(hi, true, SHORT_WALK)?,
-        ];
-        if quick.contains(&Some(true)) {
+        let left = shallow(lo, false, SHORT_WALK)?;
+        if left == Some(true) {
             continue;
         }
+        let right = shallow(hi, true, SHORT_WALK)?;
+        if right == Some(true) {
+            continue;
+        }
+        let quick = [left, right];
         if quick[0].is_none() && shallow(lo, false, usize::MAX)? == Some(true)
             || quick[1].is_none() && shallow(hi, true, usize::MAX)? == Some(true)
         {
@@ -520,21 +557,73 @@ pub fn find_peaks(x: &[f64], opts: &PeakOptions) -> Result<Vec<Peak>, AnalyzeErr
         });
     }
     let mut out = Vec::new();
+    for (start, end) in stretches(x) {
+        peaks_in_stretch(&x[start..end], start, opts, &mut out);
+    }
+    out.retain(|p| p.prominence >= opts.min_prominence && p.width >= opts.min_width);
+    Ok(out)
+}
+
+/// The NaN-free stretches of `x` (half-open index ranges), in order.
+fn stretches(x: &[f64]) -> impl Iterator<Item = (usize, usize)> + '_ {
     let mut start = 0;
-    while start < x.len() {
-        if x[start].is_nan() {
+    std::iter::from_fn(move || {
+        while start < x.len() && x[start].is_nan() {
             start += 1;
-            continue;
+        }
+        if start == x.len() {
+            return None;
         }
         let end = x[start..]
             .iter()
             .position(|v| v.is_nan())
             .map_or(x.len(), |k| start + k);
-        peaks_in_stretch(&x[start..end], start, opts, &mut out);
+        let s = (start, end);
         start = end;
+        Some(s)
+    })
+}
+
+/// The highest peak of `x` with no selection: `find_peaks(x, &PeakOptions::default())`'s
+/// peak of greatest value, the last one of equal values (by [`f64::total_cmp`], as
+/// `Iterator::max_by` takes it). Only the candidate of greatest value gets its prominence and
+/// width, by direct walks (the definitions of the monotone stacks); should it fail the selection
+/// (a figure that is not a number, from infinite samples), every peak is computed.
+pub fn highest_peak(x: &[f64]) -> Option<Peak> {
+    let by_value = |a: &Peak, b: &Peak| a.value.total_cmp(&b.value);
+    let mut best: Option<(usize, usize, usize)> = None;
+    for (start, end) in stretches(x) {
+        if end - start < 3 {
+            continue;
+        }
+        for c in candidates(&x[start..end]) {
+            let i = start + c;
+            if best.is_none_or(|(_, _, b)| x[i].total_cmp(&x[b]).is_ge()) {
+                best = Some((start, end, i));
+            }
+        }
     }
-    out.retain(|p| p.prominence >= opts.min_prominence && p.width >= opts.min_width);
-    Ok(out)
+    let (start, end, i) = best?;
+    let s = &x[start..end];
+    let (p, n) = (i - start, s.len());
+    let v = s[p];
+    // The minimum of each side up to the first strictly higher sample or the stretch's end.
+    let side_min = |m: f64, &u: &f64| if u < m { u } else { m };
+    let lmin = s[..p]
+        .iter()
+        .rev()
+        .take_while(|&&u| u <= v)
+        .fold(v, side_min);
+    let rmin = s[p + 1..].iter().take_while(|&&u| u <= v).fold(v, side_min);
+    let (lb, rb) = (loose_walk(s, p, 0, false), loose_walk(s, p, n - 1, true));
+    let peak = with_width(s, p, v - lmin.max(rmin), lb, rb, start);
+    if peak.prominence >= 0.0 && peak.width >= 0.0 {
+        return Some(peak);
+    }
+    find_peaks(x, &PeakOptions::default())
+        .ok()?
+        .into_iter()
+        .max_by(by_value)
 }
 
 #[cfg(test)]
@@ -704,6 +793,50 @@ mod tests {
     }
 
     proptest! {
+        /// The highest peak is `find_peaks`' peak of greatest value (the last of equal values),
+        /// every figure bit for bit, on signals of few levels (plateaus, equal heights) with NaN
+        /// stretches, signed zeros and infinities, and on noisy pulses.
+        #[test]
+        fn highest_peak_is_the_greatest_of_all(
+            v in proptest::collection::vec(0u8..9, 0..200),
+            seed in 0u64..1_000_000,
+            n in 0usize..3000,
+        ) {
+            let levels = [0.0, -0.0, 1.0, 2.0, 3.0, f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 2.5];
+            let few: Vec<f64> = v.iter().map(|&k| levels[k as usize]).collect();
+            let mut pulses = noisy(seed, n, 1.5, 4);
+            for i in (0..n).step_by(997) {
+                pulses[i] = f64::NAN;
+            }
+            for x in [few, pulses] {
+                let want = all(&x).into_iter().max_by(|a, b| a.value.total_cmp(&b.value));
+                let got = highest_peak(&x);
+                prop_assert_eq!(got.map(|p| p.index), want.map(|p| p.index));
+                let bits = |p: Option<Peak>| p.map(|p| [p.value, p.prominence, p.width, p.left_ip, p.right_ip].map(f64::to_bits));
+                prop_assert_eq!(bits(got), bits(want));
+            }
+        }
+    }
+
+    /// By hand: the last of two equal highest peaks; NaN cuts the signal; an infinite peak
+    /// (whose width is not a number, so `find_peaks` drops it) gives way to the next highest.
+    #[test]
+    fn highest_peak_by_hand() {
+        let p = highest_peak(&[0.0, 3.0, 1.0, 3.0, 0.0, 2.0, 0.0]).unwrap();
+        assert_eq!((p.index, p.prominence), (3, 3.0));
+        assert_eq!(
+            highest_peak(&[0.0, 5.0, f64::NAN, 1.0, 2.0, 0.0])
+                .unwrap()
+                .index,
+            4
+        );
+        let inf = [0.0, f64::INFINITY, 0.0, 2.0, 1.0];
+        assert_eq!(highest_peak(&inf).unwrap().index, 3);
+        assert_eq!(highest_peak(&[1.0, 2.0, 3.0]), None);
+        assert_eq!(highest_peak(&[]), None);
+    }
+
+    proptest! {
         /// Block range minima equal a scan, with ties to the end asked for.
         #[test]
         fn block_minima(v in proptest::collection::vec(0u8..4, 1..700), a in 0usize..700, len in 0usize..700) {
@@ -773,6 +906,55 @@ mod tests {
             let (pre, stacks) = both_paths(&x, &opts);
             if let Some(pre) = pre {
                 prop_assert_eq!(pre, stacks);
+            }
+        }
+    }
+
+    proptest! {
+        /// With a threshold (the pre-filter and its near-sample test), `find_peaks` keeps exactly
+        /// the peaks of the unthresholded search (the stacks) at or above it, bit for bit, on noisy
+        /// pulses cut by NaN stretches, with plateaus and equal heights (a coarse grid).
+        #[test]
+        fn threshold_equals_stacks_with_nan_and_plateaus(
+            seed in 0u64..1_000_000,
+            n in 3usize..4000,
+            noise in 0.0f64..3.0,
+            grid in prop_oneof![Just(0.25f64), Just(2.0)],
+            pulses in 0usize..8,
+            thr in 0.25f64..12.0,
+            w in proptest::option::of(1usize..600),
+            nans in proptest::collection::vec((0usize..4000, 1usize..40), 0..4),
+        ) {
+            let mut x: Vec<f64> = noisy(seed, n, noise, pulses)
+                .into_iter()
+                .map(|v| (v / grid).round() * grid)
+                .collect();
+            for (at, len) in nans {
+                for v in x.iter_mut().skip(at).take(len) {
+                    *v = f64::NAN;
+                }
+            }
+            let o = PeakOptions { min_prominence: thr, half_window: w, ..Default::default() };
+            let base = PeakOptions { half_window: w, ..Default::default() };
+            let want: Vec<Peak> = find_peaks(&x, &base).unwrap().into_iter().filter(|p| p.prominence >= thr).collect();
+            prop_assert_eq!(find_peaks(&x, &o).unwrap(), want);
+        }
+
+        /// A candidate the near-sample test rules out has a prominence below the threshold (the
+        /// brute-force definition), for every window.
+        #[test]
+        fn near_test_rules_out_only_low_peaks(
+            v in proptest::collection::vec(0u8..8, 3..300),
+            thr in 0.5f64..6.0,
+            w in 1usize..300,
+            near in 1usize..80,
+        ) {
+            let x: Vec<f64> = v.iter().map(|&k| k as f64).collect();
+            for p in candidates(&x) {
+                let (lo, hi) = (p.saturating_sub(w), (p + w).min(x.len() - 1));
+                if near_higher_no_dip(&x, p, lo, hi, thr, near) {
+                    prop_assert!(brute_w(&x, p, w).0 < thr, "p {} {:?}", p, x);
+                }
             }
         }
     }
