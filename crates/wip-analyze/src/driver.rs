@@ -63,9 +63,9 @@ fn serial_piece_len(det: &Detector) -> usize {
     (2 * (det.look_back() + det.look_ahead())).max(4096)
 }
 
-/// Samples a pool piece owns: about 2^17, and at least 4 times the overlap.
+/// Samples a pool piece owns: about 2^17, and at least 6 times the overlap.
 fn pool_piece_len(det: &Detector) -> usize {
-    (1usize << 17).max(4 * (det.look_back() + det.look_ahead()))
+    (1usize << 17).max(6 * (det.look_back() + det.look_ahead()))
 }
 
 /// One piece, owning its samples.
