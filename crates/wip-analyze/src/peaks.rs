@@ -404,24 +404,36 @@ fn peaks_in_stretch(x: &[f64], offset: usize, opts: &PeakOptions, out: &mut Vec<
 }
 
 /// Candidate peaks of a stretch of 3 samples or more (plateaus at their first sample).
+///
+/// A sample higher than both neighbours is written at the next place and kept by advancing
+/// the count by the comparison's outcome, without a branch (on a noisy signal a branch on it
+/// is mispredicted about every other sample); only the start of a plateau, a sample higher
+/// than the one before and equal to the one after, is followed to the plateau's end. Two
+/// candidates are at least two samples apart, so `n / 2 + 1` places hold them all.
 fn candidates(x: &[f64]) -> Vec<usize> {
     let n = x.len();
-    let mut cands = Vec::new();
+    let mut cands = vec![0usize; n / 2 + 1];
+    let mut k = 0;
     let mut i = 1;
     while i < n - 1 {
-        if x[i] > x[i - 1] {
-            let mut j = i;
-            while j + 1 < n && x[j + 1] == x[i] {
+        let (a, b, c) = (x[i - 1], x[i], x[i + 1]);
+        if b > a && b == c {
+            let mut j = i + 1;
+            while j + 1 < n && x[j + 1] == b {
                 j += 1;
             }
-            if j + 1 < n && x[j + 1] < x[i] {
-                cands.push(i);
+            if j + 1 < n && x[j + 1] < b {
+                cands[k] = i;
+                k += 1;
             }
             i = j + 1;
-        } else {
-            i += 1;
+            continue;
         }
+        cands[k] = i;
+        k += usize::from(b > a && b > c);
+        i += 1;
     }
+    cands.truncate(k);
     cands
 }
 
@@ -1014,5 +1026,43 @@ mod tests {
         let (pre, stacks) = both_paths(&log.ph_psig, &opts);
         assert!(stacks.len() >= 6, "{}", stacks.len());
         assert_eq!(pre, Some(stacks));
+    }
+
+    /// The candidate scan as a plain loop with a branch per sample: the reference of the
+    /// branch-free one.
+    fn candidates_by_branches(x: &[f64]) -> Vec<usize> {
+        let n = x.len();
+        let mut cands = Vec::new();
+        let mut i = 1;
+        while i < n - 1 {
+            if x[i] > x[i - 1] {
+                let mut j = i;
+                while j + 1 < n && x[j + 1] == x[i] {
+                    j += 1;
+                }
+                if j + 1 < n && x[j + 1] < x[i] {
+                    cands.push(i);
+                }
+                i = j + 1;
+            } else {
+                i += 1;
+            }
+        }
+        cands
+    }
+
+    proptest! {
+        #[test]
+        fn candidate_scan_equals_the_branching_scan(
+            levels in proptest::collection::vec(0u8..5, 3..400),
+            inf in proptest::bool::ANY,
+        ) {
+            // Few levels: plateaus at every height, rises and drops onto them, equal peaks.
+            let x: Vec<f64> = levels
+                .iter()
+                .map(|&l| if inf && l == 4 { f64::INFINITY } else { l as f64 * 0.5 - 1.0 })
+                .collect();
+            prop_assert_eq!(candidates(&x), candidates_by_branches(&x));
+        }
     }
 }
