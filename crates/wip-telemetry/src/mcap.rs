@@ -16,10 +16,12 @@
 //! * Time-range selection reads the summary's chunk indexes and starts at the first chunk that
 //!   can hold the range.
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::{BTreeMap, HashMap, HashSet};
 use std::fs::File;
 use std::io::{BufReader, BufWriter, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
+use std::sync::mpsc::{self, Receiver, SyncSender};
+use std::thread::JoinHandle;
 
 use crate::error::{ErrorKind, Position, Result, TelemetryError};
 use mcap::records::{MessageHeader, Metadata, Record};
@@ -320,6 +322,7 @@ fn profile_encoding(name: &str, schema_encoding: &str, message_encoding: &str) -
     }
 }
 
+#[derive(Clone)]
 struct ChannelRec {
     topic: String,
     schema_id: u16,
@@ -351,8 +354,33 @@ struct Msg {
     values: Vec<f64>,
 }
 
-/// Streaming reader of `wip.telemetry` MCAP files.
-pub struct McapSource {
+/// What the [`Decoder`] found next: a message, or a definition the reader's state follows.
+enum Event {
+    Msg(Msg),
+    Schema(u16, (String, String)),
+    Channel(u16, ChannelRec),
+    /// The file's `wip.comments` metadata record.
+    Comments(Vec<String>),
+}
+
+/// An event or the error that ends the read (`Ok(None)`: the end of the file), and the file
+/// offset the decoder had read up to when it came out.
+type Step = (Result<Option<Event>>, u64);
+
+/// With [`BlockSource::set_decode_threads`] of 2 or more, the [`Decoder`] runs on a thread of
+/// its own and sends its steps in batches of about this many values (half a MiB of samples)...
+const BATCH_VALUES: usize = 1 << 16;
+/// ... or of this many steps, whichever comes first ...
+const BATCH_STEPS: usize = 1024;
+/// ... and at most this many batches wait for the caller (beside the one the decoder fills and
+/// the one the caller takes from): a few chunks' worth of messages decoded ahead.
+const AHEAD_BATCHES: usize = 4;
+
+/// Reads the records of a file, checks chunk CRCs, decompresses chunks and decodes messages:
+/// the part of [`McapSource`] that can run ahead of the caller. It keeps its own copy of the
+/// schemas and channels it decodes by, and sends every definition it reads on as an
+/// [`Event`], so the source's copy is the same at each event wherever the decoder runs.
+struct Decoder {
     path: PathBuf,
     file: BufReader<Box<dyn Read + Send>>,
     reader: LinearReader,
@@ -363,6 +391,126 @@ pub struct McapSource {
     /// the next record's start.
     record_at: u64,
     after_record: bool,
+    schemas: HashMap<u16, (String, String)>,
+    channels: HashMap<u16, ChannelRec>,
+    /// Channel ids whose messages are checked and counted, not decoded
+    /// ([`BlockSource::select`]).
+    count_only: HashSet<u16>,
+    eof: bool,
+}
+
+/// Where the [`Decoder`] runs.
+enum Decoding {
+    /// On the caller's thread.
+    Here(Box<Decoder>),
+    /// On a thread of its own.
+    Ahead(Ahead),
+    /// The thread has delivered its last step and is joined.
+    Ended,
+}
+
+/// The handle of a [`Decoder`] on a thread of its own: the batches of steps it sends, and the
+/// thread, joined when the source is dropped (the decoder stops at its next send once the
+/// receiver is gone).
+struct Ahead {
+    rx: Option<Receiver<Vec<Step>>>,
+    batch: std::vec::IntoIter<Step>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl Ahead {
+    /// Move `dec` onto a thread of its own; it comes back if no thread can be started.
+    fn spawn(dec: Box<Decoder>) -> std::result::Result<Self, Box<Decoder>> {
+        let (give, take) = mpsc::channel::<Box<Decoder>>();
+        let (tx, rx) = mpsc::sync_channel(AHEAD_BATCHES);
+        let thread = std::thread::Builder::new()
+            .name("wip-mcap-decode".into())
+            .spawn(move || {
+                if let Ok(dec) = take.recv() {
+                    decode_ahead(dec, tx);
+                }
+            });
+        let Ok(thread) = thread else {
+            return Err(dec);
+        };
+        if let Err(mpsc::SendError(dec)) = give.send(dec) {
+            return Err(dec);
+        }
+        Ok(Self {
+            rx: Some(rx),
+            batch: Vec::new().into_iter(),
+            thread: Some(thread),
+        })
+    }
+
+    /// The decoder's next step. A decoder that panicked panics here, on the caller's thread,
+    /// as it would have there.
+    fn next(&mut self, path: &Path) -> Step {
+        loop {
+            if let Some(step) = self.batch.next() {
+                return step;
+            }
+            let batch = self.rx.as_ref().map(|rx| rx.recv());
+            match batch {
+                Some(Ok(batch)) => self.batch = batch.into_iter(),
+                _ => {
+                    self.rx = None;
+                    if let Some(Err(panic)) = self.thread.take().map(JoinHandle::join) {
+                        std::panic::resume_unwind(panic);
+                    }
+                    let kind = ErrorKind::Mcap("the decoding thread stopped".into());
+                    return (Err(TelemetryError::new(path, Position::File, kind)), 0);
+                }
+            }
+        }
+    }
+}
+
+impl Drop for Ahead {
+    fn drop(&mut self) {
+        self.rx = None;
+        if let Some(thread) = self.thread.take() {
+            // Its panic, if any, is dropped with the source.
+            let _ = thread.join();
+        }
+    }
+}
+
+/// The decoding thread: steps in batches until the last one or until the source is dropped.
+fn decode_ahead(mut dec: Box<Decoder>, tx: SyncSender<Vec<Step>>) {
+    loop {
+        let mut batch = Vec::with_capacity(64);
+        let mut values = 0usize;
+        let last = loop {
+            let event = dec.next_event();
+            let last = !matches!(event, Ok(Some(_)));
+            if let Ok(Some(Event::Msg(m))) = &event {
+                values += m.values.len() + 1;
+            }
+            batch.push((event, dec.offset));
+            if last || values >= BATCH_VALUES || batch.len() >= BATCH_STEPS {
+                break last;
+            }
+        };
+        if tx.send(batch).is_err() || last {
+            return;
+        }
+    }
+}
+
+/// Streaming reader of `wip.telemetry` MCAP files.
+pub struct McapSource {
+    path: PathBuf,
+    decoding: Decoding,
+    /// Threads allowed ([`BlockSource::set_decode_threads`]): with 2 or more the decoder of a
+    /// regular file moves to a thread of its own at the next read.
+    decode_threads: usize,
+    /// The source is a regular file (a read never waits for a writer, so a dropped source's
+    /// decoding thread always comes to its next send and ends).
+    regular: bool,
+    /// File offset the decoder had read up to at the last event taken.
+    offset: u64,
+    /// The definitions as of the last event taken.
     schemas: HashMap<u16, (String, String)>,
     channels: HashMap<u16, ChannelRec>,
     order: HashMap<u16, usize>,
@@ -404,7 +552,9 @@ impl McapSource {
             data.seek(SeekFrom::Start(start))
                 .map_err(|e| TelemetryError::io(path, "seek failed", e))?;
         }
+        let regular = data.metadata().is_ok_and(|m| m.is_file());
         let mut src = Self::new(path, Box::new(data), start > 0, (from_ns, to_ns));
+        src.regular = regular;
         // Schemas and channels from the summary: a read that starts mid-file needs them, and
         // they name every channel, also one whose first message comes late.
         if let Some(sum) = summary {
@@ -412,7 +562,10 @@ impl McapSource {
         }
         if start > 0 {
             src.offset = start;
-            src.record_at = start;
+            if let Decoding::Here(dec) = &mut src.decoding {
+                dec.offset = start;
+                dec.record_at = start;
+            }
         }
         src.discover()?;
         src.aligner.report.notes.extend(note);
@@ -420,7 +573,7 @@ impl McapSource {
     }
 
     /// Read a stream that is not a seekable file (a pipe, a file being written): from its
-    /// start, without a time range (there is no summary to seek by).
+    /// start, without a time range (there is no summary to seek by), on the caller's thread.
     pub fn from_reader(reader: Box<dyn Read + Send>, path: &Path) -> Result<Self> {
         let mut src = Self::new(path, reader, false, (None, None));
         src.discover()?;
@@ -437,13 +590,24 @@ impl McapSource {
             .with_prevalidate_chunk_crcs(true)
             .with_record_length_limit(RECORD_LIMIT)
             .with_skip_start_magic(skip_magic);
-        Self {
+        let dec = Decoder {
             path: path.to_path_buf(),
             file: BufReader::with_capacity(1 << 20, reader),
             reader: LinearReader::new_with_options(opts),
             offset: 0,
             record_at: 0,
             after_record: true,
+            schemas: HashMap::new(),
+            channels: HashMap::new(),
+            count_only: HashSet::new(),
+            eof: false,
+        };
+        Self {
+            path: path.to_path_buf(),
+            decoding: Decoding::Here(Box::new(dec)),
+            decode_threads: 1,
+            regular: false,
+            offset: 0,
             schemas: HashMap::new(),
             channels: HashMap::new(),
             order: HashMap::new(),
@@ -465,17 +629,71 @@ impl McapSource {
         }
     }
 
-    /// An error in the record being read.
-    fn err(&self, kind: ErrorKind) -> TelemetryError {
-        self.err_at(self.record_at, kind)
-    }
-
     fn err_at(&self, at: u64, kind: ErrorKind) -> TelemetryError {
         TelemetryError::new(&self.path, Position::Byte(at), kind)
     }
 
-    /// Pull records until the next message (or the end); defines schemas and channels on the way.
+    /// The decoder's next event, from this thread or from its own; the source's definitions
+    /// and read offset follow it.
+    fn next_event(&mut self) -> Result<Option<Event>> {
+        if self.decode_threads >= 2 && self.regular {
+            if let Decoding::Here(_) = self.decoding {
+                if let Decoding::Here(dec) = std::mem::replace(&mut self.decoding, Decoding::Ended)
+                {
+                    self.decoding = match Ahead::spawn(dec) {
+                        Ok(ahead) => Decoding::Ahead(ahead),
+                        Err(dec) => Decoding::Here(dec),
+                    };
+                }
+            }
+        }
+        let (event, offset) = match &mut self.decoding {
+            Decoding::Here(dec) => {
+                let event = dec.next_event();
+                (event, dec.offset)
+            }
+            Decoding::Ahead(ahead) => ahead.next(&self.path),
+            Decoding::Ended => return Ok(None),
+        };
+        self.offset = offset;
+        match &event {
+            Ok(Some(Event::Schema(id, s))) => {
+                self.schemas.insert(*id, s.clone());
+            }
+            Ok(Some(Event::Channel(id, c))) => {
+                self.channels.insert(*id, c.clone());
+            }
+            Ok(Some(Event::Comments(c))) => self.header.comments = c.clone(),
+            Ok(Some(Event::Msg(_))) => {}
+            Ok(None) | Err(_) => {
+                if let Decoding::Ahead(_) = self.decoding {
+                    self.decoding = Decoding::Ended;
+                }
+            }
+        }
+        event
+    }
+
+    /// Take events until the next message (or the end).
     fn next_msg(&mut self) -> Result<Option<Msg>> {
+        loop {
+            match self.next_event()? {
+                Some(Event::Msg(m)) => return Ok(Some(m)),
+                Some(_) => {}
+                None => return Ok(None),
+            }
+        }
+    }
+}
+
+impl Decoder {
+    /// An error in the record being read.
+    fn err(&self, kind: ErrorKind) -> TelemetryError {
+        TelemetryError::new(&self.path, Position::Byte(self.record_at), kind)
+    }
+
+    /// Pull records until the next message or definition (or the end).
+    fn next_event(&mut self) -> Result<Option<Event>> {
         loop {
             if self.eof {
                 return Ok(None);
@@ -532,18 +750,21 @@ impl McapSource {
                             ));
                         }
                         Record::Schema { header, .. } => {
-                            self.schemas
-                                .insert(header.id, (header.name, header.encoding));
+                            let s = (header.name, header.encoding);
+                            self.schemas.insert(header.id, s.clone());
+                            return Ok(Some(Event::Schema(header.id, s)));
                         }
                         Record::Channel(c) => {
-                            self.channels.insert(c.id, c.into());
+                            let (id, c) = (c.id, ChannelRec::from(c));
+                            self.channels.insert(id, c.clone());
+                            return Ok(Some(Event::Channel(id, c)));
                         }
                         Record::Metadata(m) if m.name == COMMENTS => {
-                            self.header.comments = m.metadata.into_values().collect();
+                            return Ok(Some(Event::Comments(m.metadata.into_values().collect())));
                         }
                         Record::Message { header, data } => {
                             let msg = self.decode(&header, &data)?;
-                            return Ok(Some(msg));
+                            return Ok(Some(Event::Msg(msg)));
                         }
                         _ => {}
                     }
@@ -586,10 +807,7 @@ impl McapSource {
             })
         };
         // A channel not selected: the message is checked and its values counted, not read.
-        let count_only = self
-            .order
-            .get(&h.channel_id)
-            .is_some_and(|&c| self.counted.get(c) == Some(&true));
+        let count_only = self.count_only.contains(&h.channel_id);
         let m: SampleBlockMsg<(usize, Vec<f64>)> = match encoding {
             Encoding::Json if count_only => {
                 let m: SampleBlockMsg<Count> =
@@ -663,7 +881,9 @@ impl McapSource {
             values: m.values.1,
         })
     }
+}
 
+impl McapSource {
     /// Read ahead until every channel has shown itself (a second message of some channel, and
     /// more than [`DISCOVER_SPAN_S`] of messages), then fix the header, channels in id order: those with messages so far and every other channel
     /// of the profile's schema defined so far (the summary defines all of a file's), which are
@@ -922,14 +1142,19 @@ impl McapSource {
             * 1e-9
     }
 
-    /// Define schemas and channels (from the summary section).
+    /// Define schemas and channels (from the summary section), before the first read.
     fn define(&mut self, recs: Vec<Rec>) {
+        let Decoding::Here(dec) = &mut self.decoding else {
+            return;
+        };
         for rec in recs {
             match rec {
                 Rec::Schema(id, name, enc) => {
+                    dec.schemas.insert(id, (name.clone(), enc.clone()));
                     self.schemas.insert(id, (name, enc));
                 }
                 Rec::Channel(id, c) => {
+                    dec.channels.insert(id, c.clone());
                     self.channels.insert(id, c);
                 }
             }
@@ -1082,10 +1307,28 @@ impl BlockSource for McapSource {
         if !keep.contains(&true) {
             return true;
         }
+        // The decoder counts instead of decoding: not once it runs on a thread of its own
+        // (then the blocks are cut down after the read, [`crate::select`]).
+        let Decoding::Here(dec) = &mut self.decoding else {
+            return false;
+        };
         self.counted = (0..self.header.channels.len())
             .map(|c| keep.get(c) != Some(&true))
             .collect();
+        dec.count_only = (self.order.iter())
+            .filter(|&(_, &c)| self.counted.get(c) == Some(&true))
+            .map(|(&id, _)| id)
+            .collect();
         true
+    }
+
+    /// With 2 or more threads, the records of a regular file are read, their chunks checked
+    /// and decompressed and their messages decoded on one thread of the source's own, up to
+    /// [`AHEAD_BATCHES`] batches ahead of the caller, who aligns them into blocks. One thread
+    /// of decoding keeps ahead of the aligning (which takes less time than the decoding) and
+    /// of the analysis on a machine of a few cores; more are not started.
+    fn set_decode_threads(&mut self, threads: usize) {
+        self.decode_threads = threads;
     }
 
     fn next_block(&mut self) -> Result<Option<Block>> {
