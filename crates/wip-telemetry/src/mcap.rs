@@ -443,23 +443,21 @@ impl Ahead {
         })
     }
 
-    /// The decoder's next step. A decoder that panicked panics here, on the caller's thread,
-    /// as it would have there.
-    fn next(&mut self, path: &Path) -> Step {
+    /// The decoder's next step; `None` if its thread ended without a last one. A decoder
+    /// that panicked panics here, on the caller's thread, as it would have there.
+    fn next(&mut self) -> Option<Step> {
         loop {
             if let Some(step) = self.batch.next() {
-                return step;
+                return Some(step);
             }
-            let batch = self.rx.as_ref().map(|rx| rx.recv());
-            match batch {
+            match self.rx.as_ref().map(Receiver::recv) {
                 Some(Ok(batch)) => self.batch = batch.into_iter(),
                 _ => {
                     self.rx = None;
                     if let Some(Err(panic)) = self.thread.take().map(JoinHandle::join) {
                         std::panic::resume_unwind(panic);
                     }
-                    let kind = ErrorKind::Mcap("the decoding thread stopped".into());
-                    return (Err(TelemetryError::new(path, Position::File, kind)), 0);
+                    return None;
                 }
             }
         }
@@ -652,7 +650,11 @@ impl McapSource {
                 let event = dec.next_event();
                 (event, dec.offset)
             }
-            Decoding::Ahead(ahead) => ahead.next(&self.path),
+            Decoding::Ahead(ahead) => ahead.next().unwrap_or_else(|| {
+                let kind = ErrorKind::Mcap("the decoding thread stopped".into());
+                let e = TelemetryError::new(&self.path, Position::File, kind);
+                (Err(e), self.offset)
+            }),
             Decoding::Ended => return Ok(None),
         };
         self.offset = offset;
@@ -1384,6 +1386,10 @@ impl McapSource {
                 return Ok(Some(b));
             }
             self.done = true;
+            if let Decoding::Ahead(_) = self.decoding {
+                // A time range ends before the file: stop the decoding thread.
+                self.decoding = Decoding::Ended;
+            }
             return match self.error.take() {
                 Some(e) => Err(e),
                 None => Ok(None),

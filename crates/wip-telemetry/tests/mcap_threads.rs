@@ -12,31 +12,34 @@ use wip_telemetry::{BlockSource, Header, Position, ReadReport};
 const PERIOD_NS: u64 = 20_000;
 const BLOCK: usize = 1000;
 
-/// A test file: channels (topic, first block), blocks per channel, chunk size, message
+/// A test file: channels (topic, first block, end block), blocks, chunk size, message
 /// encoding, and whether the summary (definitions and chunk index) is written.
 struct Spec {
-    topics: Vec<(&'static str, usize)>,
+    topics: Vec<(&'static str, usize, usize)>,
     blocks: usize,
     chunk_size: u64,
     encoding: Encoding,
     summary: bool,
     /// (channel, block) of a message whose data is not a `wip.SampleBlock`.
     bad_message: Option<(usize, usize)>,
+    /// (channel, block) of a message of one value more than a message may hold.
+    long_message: Option<(usize, usize)>,
 }
 
 impl Spec {
     fn new(encoding: Encoding) -> Self {
         Self {
             topics: vec![
-                ("/wip/vent_pressure", 0),
-                ("/wip/hammer_pressure", 0),
-                ("/wip/load_cell", 0),
+                ("/wip/vent_pressure", 0, usize::MAX),
+                ("/wip/hammer_pressure", 0, usize::MAX),
+                ("/wip/load_cell", 0, usize::MAX),
             ],
             blocks: 120,
             chunk_size: 1 << 16,
             encoding,
             summary: true,
             bad_message: None,
+            long_message: None,
         }
     }
 }
@@ -91,14 +94,19 @@ fn write(path: &Path, spec: &Spec) {
     // Each channel is defined just before its first message.
     let mut ids = vec![0u16; spec.topics.len()];
     for k in 0..spec.blocks {
-        for (c, &(topic, first)) in spec.topics.iter().enumerate() {
-            if k < first {
+        for (c, &(topic, first, end)) in spec.topics.iter().enumerate() {
+            if k < first || k >= end {
                 continue;
             }
             if k == first {
                 ids[c] = (w.add_channel(schema, topic, spec.encoding.as_str(), &meta)).unwrap();
             }
-            let values: Vec<f64> = (k * BLOCK..(k + 1) * BLOCK).map(|i| value(c, i)).collect();
+            let n = if spec.long_message == Some((c, k)) {
+                wip_telemetry::mcap::MESSAGE_VALUES_LIMIT + 1
+            } else {
+                BLOCK
+            };
+            let values: Vec<f64> = (k * BLOCK..k * BLOCK + n).map(|i| value(c, i)).collect();
             let t_ns = (k * BLOCK) as u64 * PERIOD_NS;
             let mut data = Vec::new();
             match spec.encoding {
@@ -139,15 +147,18 @@ fn write(path: &Path, spec: &Spec) {
     w.finish().unwrap();
 }
 
-/// The chunk index of a file written with a summary: (first message time, offset, length),
-/// in file order.
-fn chunks(path: &Path) -> Vec<(u64, u64, u64)> {
+/// The chunk index of a file written with a summary: (first and last message time, offset,
+/// length), in file order.
+fn chunks(path: &Path) -> Vec<(u64, u64, u64, u64)> {
     let bytes = std::fs::read(path).unwrap();
     let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
-    let mut c: Vec<(u64, u64, u64)> = (summary.chunk_indexes.iter())
-        .map(|c| (c.message_start_time, c.chunk_start_offset, c.chunk_length))
+    let mut c: Vec<(u64, u64, u64, u64)> = (summary.chunk_indexes.iter())
+        .map(|c| {
+            let times = (c.message_start_time, c.message_end_time);
+            (times.0, times.1, c.chunk_start_offset, c.chunk_length)
+        })
         .collect();
-    c.sort_by_key(|c| c.1);
+    c.sort_by_key(|c| c.2);
     c
 }
 
@@ -248,8 +259,8 @@ fn json_and_protobuf_files_read_the_same_on_1_2_and_3_threads() {
             let want: Vec<f64> = (0..120 * BLOCK).map(|i| value(c, i)).collect();
             let got = r.samples(c);
             assert!(
-                (got.iter().zip(&want)).all(|(a, b)| a.to_bits() == b.to_bits()
-                    || a.is_nan() && b.is_nan()),
+                (got.iter().zip(&want))
+                    .all(|(a, b)| a.to_bits() == b.to_bits() || a.is_nan() && b.is_nan()),
                 "channel {c}"
             );
         }
@@ -265,7 +276,7 @@ fn json_and_protobuf_files_read_the_same_on_1_2_and_3_threads() {
 fn a_truncated_last_chunk_ends_the_read_at_that_chunk_on_any_thread_count() {
     let d = tempfile::tempdir().unwrap();
     let full = file(&d, "full.mcap", &Spec::new(Encoding::Protobuf));
-    let &(t_last, offset, length) = chunks(&full).last().unwrap();
+    let &(t_last, _, offset, length) = chunks(&full).last().unwrap();
     let bytes = std::fs::read(&full).unwrap();
     let p = d.path().join("cut.mcap");
     std::fs::write(&p, &bytes[..(offset + length / 2) as usize]).unwrap();
@@ -289,7 +300,7 @@ fn a_chunk_with_a_bad_crc_in_the_middle_ends_the_read_there_on_any_thread_count(
     let d = tempfile::tempdir().unwrap();
     let p = file(&d, "crc.mcap", &Spec::new(Encoding::Json));
     let c = chunks(&p);
-    let (t_bad, offset, _) = c[c.len() / 2];
+    let (t_bad, _, offset, _) = c[c.len() / 2];
     let mut bytes = std::fs::read(&p).unwrap();
     // The chunk's uncompressed CRC: after opcode, length, start and end time and size.
     let crc_at = offset as usize + 1 + 8 + 8 + 8 + 8;
@@ -314,25 +325,36 @@ fn a_chunk_with_a_bad_crc_in_the_middle_ends_the_read_there_on_any_thread_count(
 #[test]
 fn a_message_that_fails_to_decode_in_the_middle_ends_the_read_there_on_any_thread_count() {
     let d = tempfile::tempdir().unwrap();
-    for encoding in [Encoding::Protobuf, Encoding::Json] {
+    for (encoding, long) in [
+        (Encoding::Protobuf, false),
+        (Encoding::Json, false),
+        (Encoding::Protobuf, true),
+        (Encoding::Json, true),
+    ] {
         let mut spec = Spec::new(encoding);
-        spec.bad_message = Some((1, 70));
+        if long {
+            spec.long_message = Some((1, 70));
+        } else {
+            spec.bad_message = Some((1, 70));
+        }
         let p = file(&d, "bad.mcap", &spec);
         let t_bad = (70 * BLOCK) as u64 * PERIOD_NS;
-        let &(_, offset, _) = (chunks(&p).iter())
-            .rev()
-            .find(|c| c.0 <= t_bad)
+        // The first chunk with messages at the bad one's time holds it (channel 1 comes
+        // before channel 2 there).
+        let &(_, _, offset, _) = (chunks(&p).iter())
+            .find(|c| c.0 <= t_bad && t_bad <= c.1)
             .unwrap();
         let r = same_on_any_threads(&p, (None, None), &[]);
-        let detail = match encoding {
-            Encoding::Protobuf => "wire type 7 (groups are not supported) at byte 3",
-            Encoding::Json => "expected value at line 1 column 1",
+        let detail = match (encoding, long) {
+            (_, true) => "more than 1048576 values (the profile's blocks hold about 1000): write shorter blocks",
+            (Encoding::Protobuf, false) => "not a wip.SampleBlock: wire type 7 (groups are not supported) at byte 3",
+            (Encoding::Json, false) => "not a wip.SampleBlock: expected value at line 1 column 1",
         };
         assert_eq!(
             r.error,
             Some((
                 format!(
-                    "{} (byte {offset}): channel `/wip/hammer_pressure` message 70: not a wip.SampleBlock: {detail}",
+                    "{} (byte {offset}): channel `/wip/hammer_pressure` message 70: {detail}",
                     p.display()
                 ),
                 Position::Byte(offset)
@@ -444,4 +466,56 @@ fn a_stream_reads_on_the_callers_thread_alike() {
     assert_eq!(one.error, None);
     assert_eq!(stream(2), one);
     assert_eq!(read(&p, (None, None), &[], 2), one);
+}
+
+#[test]
+fn a_time_range_in_a_file_whose_chunk_index_is_wrong_reads_the_same_on_any_thread_count() {
+    let d = tempfile::tempdir().unwrap();
+    let p = file(&d, "index.mcap", &Spec::new(Encoding::Protobuf));
+    let mut bytes = std::fs::read(&p).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let ci = &summary.chunk_indexes[2];
+    // The chunk index record: opcode, length, start and end time, then the chunk's offset.
+    let at = (0..bytes.len() - 33)
+        .find(|&i| {
+            bytes[i] == 0x08
+                && bytes[i + 9..i + 17] == ci.message_start_time.to_le_bytes()
+                && bytes[i + 25..i + 33] == ci.chunk_start_offset.to_le_bytes()
+        })
+        .unwrap()
+        + 25;
+    let absurd = u64::MAX - 3;
+    bytes[at..at + 8].copy_from_slice(&absurd.to_le_bytes());
+    std::fs::write(&p, &bytes).unwrap();
+    let r = same_on_any_threads(&p, (Some(0.5), Some(1.5)), &[]);
+    assert_eq!(r.error, None);
+    assert_eq!(r.len(), 50_001);
+    assert_eq!(
+        r.report.notes,
+        [format!(
+            "the chunk index does not match the file (entry 2: chunk at byte {absurd}, {} bytes: outside the data section): read from the start",
+            ci.chunk_length
+        )]
+    );
+}
+
+#[test]
+fn a_channel_that_stops_is_waited_for_alike_on_any_thread_count() {
+    let d = tempfile::tempdir().unwrap();
+    // The hammer channel stops at 1.2 s; the file goes on for 8 s, past the wait for it.
+    let mut spec = Spec::new(Encoding::Protobuf);
+    spec.topics[1].2 = 60;
+    spec.blocks = 400;
+    let p = file(&d, "stop.mcap", &spec);
+    let r = same_on_any_threads(&p, (None, None), &[]);
+    assert_eq!(r.error, None);
+    assert_eq!(r.len(), 400 * BLOCK);
+    assert!(r.samples(1)[60 * BLOCK..].iter().all(|x| x.is_nan()));
+    assert_eq!(
+        r.report.notes,
+        [format!(
+            "channel `/wip/hammer_pressure` has no data from t = {} s while the others go on: after waiting 5 s of samples for it, its samples are dropouts",
+            1_200_000_000.0 * 1e-9
+        )]
+    );
 }
