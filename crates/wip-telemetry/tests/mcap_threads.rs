@@ -24,6 +24,10 @@ struct Spec {
     bad_message: Option<(usize, usize)>,
     /// (channel, block) of a message of one value more than a message may hold.
     long_message: Option<(usize, usize)>,
+    zstd: bool,
+    /// Chunk CRCs written (without, damage inside a chunk reaches the record and message
+    /// checks).
+    crcs: bool,
 }
 
 impl Spec {
@@ -40,6 +44,8 @@ impl Spec {
             summary: true,
             bad_message: None,
             long_message: None,
+            zstd: true,
+            crcs: true,
         }
     }
 }
@@ -64,8 +70,9 @@ fn write(path: &Path, spec: &Spec) {
     let f = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
     let mut opts = mcap::WriteOptions::new()
         .profile("wip.telemetry")
-        .compression(Some(mcap::Compression::Zstd))
-        .chunk_size(Some(spec.chunk_size));
+        .compression(spec.zstd.then_some(mcap::Compression::Zstd))
+        .chunk_size(Some(spec.chunk_size))
+        .calculate_chunk_crcs(spec.crcs);
     if !spec.summary {
         opts = opts
             .emit_summary_records(false)
@@ -518,4 +525,54 @@ fn a_channel_that_stops_is_waited_for_alike_on_any_thread_count() {
             1_200_000_000.0 * 1e-9
         )]
     );
+}
+
+#[test]
+fn damaged_files_read_the_same_on_1_and_2_threads() {
+    let d = tempfile::tempdir().unwrap();
+    let mut rng: u64 = 0x9e37_79b9_7f4a_7c15;
+    let mut next = move |n: usize| {
+        rng ^= rng << 13;
+        rng ^= rng >> 7;
+        rng ^= rng << 17;
+        (rng % n as u64) as usize
+    };
+    let mut errors = std::collections::BTreeSet::new();
+    for (encoding, zstd) in [
+        (Encoding::Protobuf, true),
+        (Encoding::Protobuf, false),
+        (Encoding::Json, false),
+    ] {
+        let mut spec = Spec::new(encoding);
+        spec.blocks = 40;
+        spec.chunk_size = 1 << 14;
+        spec.zstd = zstd;
+        spec.crcs = zstd;
+        let p = file(&d, "whole.mcap", &spec);
+        let whole = std::fs::read(&p).unwrap();
+        let q = d.path().join("damaged.mcap");
+        for case in 0..80 {
+            let mut bytes = whole.clone();
+            let at = next(bytes.len());
+            match case % 4 {
+                0 => bytes[at] ^= 1 << next(8),
+                1 => bytes.truncate(at),
+                2 => bytes[at..(at + 8).min(whole.len())].fill(0xff),
+                _ => drop(bytes.drain(at..(at + 1 + next(64)).min(whole.len()))),
+            }
+            std::fs::write(&q, &bytes).unwrap();
+            let Ok(src) = McapSource::open(&q, (None, None)) else {
+                continue;
+            };
+            let one = read_source(Box::new(src), 1);
+            let two = read(&q, (None, None), &[], 2);
+            assert_eq!(two, one, "case {case}");
+            if let Some((text, _)) = &one.error {
+                let kind = text.split(": ").nth(1).unwrap_or("");
+                errors.insert(kind.split(' ').take(3).collect::<Vec<_>>().join(" "));
+            }
+        }
+    }
+    // The damage reaches the CRC, decompression, record, message and truncation checks.
+    assert!(errors.len() >= 6, "{errors:?}");
 }
