@@ -15,6 +15,10 @@
 //!   yields its complete prefix, then an error naming the byte offset.
 //! * Time-range selection reads the summary's chunk indexes and starts at the first chunk that
 //!   can hold the range.
+//! * With [`BlockSource::set_decode_threads`] of 2 or more, the records of a file are read,
+//!   its chunks checked and decompressed and its messages decoded on a thread of the reader's
+//!   own, at most [`DECODE_AHEAD_BATCHES`] batches ahead of the caller, who aligns them: the
+//!   same blocks, report and errors as on one thread.
 
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::fs::File;
@@ -367,14 +371,14 @@ enum Event {
 /// offset the decoder had read up to when it came out.
 type Step = (Result<Option<Event>>, u64);
 
-/// With [`BlockSource::set_decode_threads`] of 2 or more, the [`Decoder`] runs on a thread of
-/// its own and sends its steps in batches of about this many values (half a MiB of samples)...
-const BATCH_VALUES: usize = 1 << 16;
-/// ... or of this many steps, whichever comes first ...
+/// With [`BlockSource::set_decode_threads`] of 2 or more, the reader's decoding thread sends
+/// its messages in batches of about this many values (half a MiB of samples; one message more
+/// at most), or of [`BATCH_STEPS`] messages and definitions, whichever comes first...
+pub const DECODE_BATCH_VALUES: usize = 1 << 16;
 const BATCH_STEPS: usize = 1024;
-/// ... and at most this many batches wait for the caller (beside the one the decoder fills and
-/// the one the caller takes from): a few chunks' worth of messages decoded ahead.
-const AHEAD_BATCHES: usize = 4;
+/// ... and at most this many batches wait for the caller, beside the one the thread fills and
+/// the one the caller takes from: a few chunks' worth of samples decoded ahead.
+pub const DECODE_AHEAD_BATCHES: usize = 4;
 
 /// Reads the records of a file, checks chunk CRCs, decompresses chunks and decodes messages:
 /// the part of [`McapSource`] that can run ahead of the caller. It keeps its own copy of the
@@ -422,7 +426,7 @@ impl Ahead {
     /// Move `dec` onto a thread of its own; it comes back if no thread can be started.
     fn spawn(dec: Box<Decoder>) -> std::result::Result<Self, Box<Decoder>> {
         let (give, take) = mpsc::channel::<Box<Decoder>>();
-        let (tx, rx) = mpsc::sync_channel(AHEAD_BATCHES);
+        let (tx, rx) = mpsc::sync_channel(DECODE_AHEAD_BATCHES);
         let thread = std::thread::Builder::new()
             .name("wip-mcap-decode".into())
             .spawn(move || {
@@ -486,7 +490,7 @@ fn decode_ahead(mut dec: Box<Decoder>, tx: SyncSender<Vec<Step>>) {
                 values += m.values.len() + 1;
             }
             batch.push((event, dec.offset));
-            if last || values >= BATCH_VALUES || batch.len() >= BATCH_STEPS {
+            if last || values >= DECODE_BATCH_VALUES || batch.len() >= BATCH_STEPS {
                 break last;
             }
         };
@@ -1324,11 +1328,12 @@ impl BlockSource for McapSource {
         true
     }
 
-    /// With 2 or more threads, the records of a regular file are read, their chunks checked
-    /// and decompressed and their messages decoded on one thread of the source's own, up to
-    /// [`AHEAD_BATCHES`] batches ahead of the caller, who aligns them into blocks. One thread
-    /// of decoding keeps ahead of the aligning (which takes less time than the decoding) and
-    /// of the analysis on a machine of a few cores; more are not started.
+    /// With 2 or more threads, the records of a regular file (opened by path, with or without
+    /// a time range) are read, their chunks checked and decompressed and their messages
+    /// decoded on one thread of the source's own, up to [`DECODE_AHEAD_BATCHES`] batches ahead
+    /// of the caller, who aligns them into blocks. One thread only: in `wip analyze` it is busy
+    /// for less time than the caller's thread, so more would not shorten the read. A stream
+    /// ([`McapSource::from_reader`]) is always read on the caller's thread.
     fn set_decode_threads(&mut self, threads: usize) {
         self.decode_threads = threads;
     }
