@@ -409,7 +409,7 @@ enum Decoding {
     Here(Box<Decoder>),
     /// On a thread of its own.
     Ahead(Ahead),
-    /// The thread has delivered its last step and is joined.
+    /// The thread has delivered its last step, or the read is over: it is joined.
     Ended,
 }
 
