@@ -30,8 +30,9 @@ m10=$(gen lc_10min lc 970 50000 mcap)
 runs=("$c60" "$m10")
 if [[ ${LONG:-0} == 1 ]]; then
   long=()
+  # 3150 cycles of the rock scenario (1.75 strikes/s) are 1804 s: 90 M samples per file.
   for part in 1 2 3 4; do
-    long+=("$(gen "rock50k_2h_part$part" rock 1800 50000 mcap)")
+    long+=("$(gen "rock50k_30min_part$part" rock 3150 50000 mcap)")
   done
   runs+=("${long[*]}")
 fi

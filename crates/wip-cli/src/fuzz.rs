@@ -342,6 +342,41 @@ fn read_all(path: &Path) -> String {
     format!("{sig} {}", ranged.iter().collect::<String>())
 }
 
+/// A digest of everything an MCAP read on `threads` gives: the header, each block's time,
+/// length, values (FNV-1a of their bits, running) and the read offset after it, the error that
+/// ended the read with its position, the report, the warnings and the final read offset.
+fn mcap_read_on(path: &Path, range_s: (Option<f64>, Option<f64>), threads: usize) -> String {
+    use std::fmt::Write as _;
+    use wip_telemetry::BlockSource as _;
+    let mut src = match wip_telemetry::mcap::McapSource::open(path, range_s) {
+        Ok(s) => s,
+        Err(e) => return format!("open: {e} {:?}", e.at),
+    };
+    src.set_decode_threads(threads);
+    let mut out = format!("{:?}\n", src.header());
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let end = loop {
+        match src.next_block() {
+            Ok(Some(b)) => {
+                for x in b.values.iter().flatten() {
+                    h = (h ^ x.to_bits()).wrapping_mul(0x0100_0000_01b3);
+                }
+                let _ = writeln!(out, "{} {} {h:x} {}", b.t0_ns, b.len(), src.bytes_read());
+            }
+            Ok(None) => break "end".to_string(),
+            Err(e) => break format!("{e} {:?}", e.at),
+        }
+    };
+    let _ = writeln!(
+        out,
+        "{end}\n{:?}\n{:?} {}",
+        src.report(),
+        src.describe(),
+        src.bytes_read()
+    );
+    out
+}
+
 /// A CSV file read by the fast path (on 1 and 2 threads, in 1 MiB and in 61-byte chunks, so
 /// that a small input crosses many chunk boundaries) gives exactly the row-by-row reader's
 /// blocks, report and error.
@@ -610,9 +645,17 @@ mod tests {
         });
     }
 
+    /// The MCAP reader, with the decoding thread (2 threads) checked against 1 thread on the
+    /// full read and on a range.
     #[test]
     fn fuzz_mcap_reader() {
-        fuzz("mcap", "mcap", false, read_all);
+        fuzz("mcap", "mcap", false, |p| {
+            for range in [(None, None), (Some(0.01), Some(1.0))] {
+                let one = mcap_read_on(p, range, 1);
+                assert_eq!(mcap_read_on(p, range, 2), one, "range {range:?}");
+            }
+            read_all(p)
+        });
     }
 
     #[test]
