@@ -97,6 +97,9 @@ pub enum AnalyzeError {
     Model(#[source] wip_model::ParamError),
     #[error("hammer integration")]
     Integrator(#[source] wip_model::rk45::IntegratorError),
+    /// The abnormal strikes' windows kept in a temporary file could not be read back.
+    #[error("the abnormal strikes' windows could not be read back from their temporary file: {0}")]
+    Spill(String),
 }
 
 /// A file that could not be analysed, or not to its end: where, and why.

@@ -324,10 +324,173 @@ pub struct AbnormalWindow {
     /// Index of the strike in its file's records.
     pub record: usize,
     pub dt_s: f64,
-    pub ph_pa: Vec<f64>,
+    /// The samples, in memory or in the file's spill file ([`WINDOWS_IN_MEMORY_BYTES`]).
+    pub ph: PhWindow,
     /// The hammer's position at `t0` where it is known ([`Kinematics::Tracking`]); `None` with
     /// the shooting, which cannot place an abnormal strike's hammer.
     pub y0_m: Option<f64>,
+}
+
+/// Bytes of abnormal-strike windows a file's [`Strikes`] holds in memory; the later ones go to
+/// an unnamed temporary file and are read back for the `E|L_int` bound, so memory stays bounded
+/// however many abnormal strikes a long 50 kHz log has (72 kB each). Where no temporary file
+/// can be made, or off Unix, they stay in memory.
+pub const WINDOWS_IN_MEMORY_BYTES: usize = 16 << 20;
+
+/// An abnormal strike's `p_h` samples: in memory, or at a place in a spill file.
+#[derive(Debug, Clone)]
+pub enum PhWindow {
+    Memory(Vec<f64>),
+    Spilled {
+        file: std::sync::Arc<std::fs::File>,
+        offset: u64,
+        len: usize,
+    },
+}
+
+impl PhWindow {
+    /// The samples (read back from the spill file if they were spilled).
+    pub fn samples(&self) -> Result<std::borrow::Cow<'_, [f64]>, AnalyzeError> {
+        match self {
+            PhWindow::Memory(v) => Ok(std::borrow::Cow::Borrowed(v)),
+            PhWindow::Spilled { file, offset, len } => {
+                let mut bytes = vec![0u8; len * 8];
+                read_exact_at(file, &mut bytes, *offset).map_err(|e| {
+                    AnalyzeError::Spill(format!("reading {} bytes at {offset}: {e}", len * 8))
+                })?;
+                Ok(std::borrow::Cow::Owned(
+                    bytes
+                        .chunks_exact(8)
+                        .map(|b| f64::from_le_bytes(b.try_into().unwrap_or([0; 8])))
+                        .collect(),
+                ))
+            }
+        }
+    }
+}
+
+impl PartialEq for PhWindow {
+    /// The same samples, bit for bit, wherever they are kept.
+    fn eq(&self, other: &Self) -> bool {
+        match (self.samples(), other.samples()) {
+            (Ok(a), Ok(b)) => {
+                a.len() == b.len()
+                    && a.iter()
+                        .zip(b.iter())
+                        .all(|(x, y)| x.to_bits() == y.to_bits())
+            }
+            _ => false,
+        }
+    }
+}
+
+#[cfg(unix)]
+fn read_exact_at(f: &std::fs::File, buf: &mut [u8], at: u64) -> std::io::Result<()> {
+    std::os::unix::fs::FileExt::read_exact_at(f, buf, at)
+}
+
+#[cfg(not(unix))]
+fn read_exact_at(_: &std::fs::File, _: &mut [u8], _: u64) -> std::io::Result<()> {
+    Err(std::io::Error::other("no spill files on this platform"))
+}
+
+/// Where a file's abnormal windows beyond the memory budget go.
+#[derive(Debug)]
+struct Spill {
+    /// Bytes that may stay in memory ([`WINDOWS_IN_MEMORY_BYTES`]).
+    budget: usize,
+    in_memory_bytes: usize,
+    /// The spill file and its length, once made; `None` inside after a failure to make one.
+    file: Option<Option<(std::sync::Arc<std::fs::File>, u64)>>,
+}
+
+impl Default for Spill {
+    fn default() -> Self {
+        Spill {
+            budget: WINDOWS_IN_MEMORY_BYTES,
+            in_memory_bytes: 0,
+            file: None,
+        }
+    }
+}
+
+impl Clone for Spill {
+    /// A copy writes its later windows to a file of its own (the windows already spilled are
+    /// read from the shared one).
+    fn clone(&self) -> Self {
+        Spill {
+            budget: self.budget,
+            in_memory_bytes: self.in_memory_bytes,
+            file: None,
+        }
+    }
+}
+
+impl PartialEq for Spill {
+    /// Where the windows are kept is not part of the strikes.
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+impl Spill {
+    /// `ph` kept in memory within the budget, else appended to the spill file (made on first
+    /// use, removed from its directory at once so that nothing is left behind).
+    fn keep(&mut self, ph: Vec<f64>) -> PhWindow {
+        let bytes = ph.len() * 8;
+        if self.in_memory_bytes + bytes <= self.budget {
+            self.in_memory_bytes += bytes;
+            return PhWindow::Memory(ph);
+        }
+        let file = self.file.get_or_insert_with(spill_file);
+        #[cfg(unix)]
+        if let Some((f, end)) = file {
+            let data: Vec<u8> = ph.iter().flat_map(|v| v.to_le_bytes()).collect();
+            if std::os::unix::fs::FileExt::write_all_at(&**f, &data, *end).is_ok() {
+                let w = PhWindow::Spilled {
+                    file: f.clone(),
+                    offset: *end,
+                    len: ph.len(),
+                };
+                *end += data.len() as u64;
+                return w;
+            }
+        }
+        let _ = file;
+        self.in_memory_bytes += bytes;
+        PhWindow::Memory(ph)
+    }
+}
+
+/// A new unnamed temporary file (made under the temporary directory and removed from it).
+fn spill_file() -> Option<(std::sync::Arc<std::fs::File>, u64)> {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static COUNT: AtomicU64 = AtomicU64::new(0);
+    if !cfg!(unix) {
+        return None;
+    }
+    let dir = std::env::temp_dir();
+    for _ in 0..8 {
+        let nanos = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.subsec_nanos());
+        let name = format!(
+            ".wip-windows-{}-{}-{nanos}",
+            std::process::id(),
+            COUNT.fetch_add(1, Ordering::Relaxed)
+        );
+        let path = dir.join(name);
+        if let Ok(f) = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create_new(true)
+            .open(&path)
+        {
+            let _ = std::fs::remove_file(&path);
+            return Some((std::sync::Arc::new(f), 0));
+        }
+    }
+    None
 }
 
 /// The strikes of one file, in order: rule (5) of [`crate::detect`] applied and the strikes numbered
@@ -335,7 +498,8 @@ pub struct AbnormalWindow {
 /// `L_int`: [`fill_lint_bounds`]).
 ///
 /// Memory: the abnormal strikes' hammer-pressure windows, 8 bytes per sample of the 0.18 s
-/// window (1.4 kB at 1 kHz, 72 kB at 50 kHz per abnormal strike).
+/// window (1.4 kB at 1 kHz, 72 kB at 50 kHz per abnormal strike), up to
+/// [`WINDOWS_IN_MEMORY_BYTES`]; the rest wait in a temporary file.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Strikes {
     pub records: Vec<StrikeRecord>,
@@ -348,6 +512,7 @@ pub struct Strikes {
     /// Sum and count of the normal strikes' `L_int`, forgotten ones included.
     l_int_sum_m: f64,
     l_int_n: usize,
+    spill: Spill,
 }
 
 impl Strikes {
@@ -372,7 +537,7 @@ impl Strikes {
                 self.windows.push(AbnormalWindow {
                     record: self.records.len(),
                     dt_s: det.dt_s,
-                    ph_pa: w,
+                    ph: self.spill.keep(w),
                     y0_m: rec.y0_m,
                 });
             }
@@ -394,6 +559,7 @@ impl Strikes {
         self.forgotten += self.records.len();
         self.records.clear();
         self.windows.clear();
+        self.spill.in_memory_bytes = 0;
     }
 
     /// The mean `L_int` of every normal strike accepted so far, forgotten ones included (the
@@ -428,7 +594,8 @@ pub fn lint_bound_j(
     if m <= 0.0 {
         return Ok(0.0);
     }
-    Ok(energy_at_travel(hammer, &w.ph_pa, w.dt_s, hammer.l_max_m - m, m)?.unwrap_or(0.0))
+    let ph_pa = w.ph.samples()?;
+    Ok(energy_at_travel(hammer, &ph_pa, w.dt_s, hammer.l_max_m - m, m)?.unwrap_or(0.0))
 }
 
 /// The abnormal `E|L_int` bound of a file's strikes, given the run's mean `L_int` (without a
@@ -623,5 +790,43 @@ impl ScaleScan {
             self.merge(&s);
         }
         Ok(self.scales)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn windows_beyond_the_budget_are_spilled_and_read_back_bit_for_bit() {
+        let mut spill = Spill {
+            budget: 3 * 8,
+            ..Spill::default()
+        };
+        let windows: Vec<Vec<f64>> = vec![
+            vec![1.5, -0.0, 2.25],
+            vec![f64::NAN, f64::INFINITY, -1e300, 5e-324],
+            (0..9000).map(|i| i as f64 * 0.1 - 17.0).collect(),
+            vec![],
+            vec![42.0],
+        ];
+        let kept: Vec<PhWindow> = windows.iter().map(|w| spill.keep(w.clone())).collect();
+        assert!(matches!(kept[0], PhWindow::Memory(_)), "within the budget");
+        for (k, w) in kept.iter().zip(&windows).skip(1) {
+            if cfg!(unix) && !w.is_empty() {
+                assert!(matches!(k, PhWindow::Spilled { .. }), "beyond the budget");
+            }
+            let back = k.samples().unwrap();
+            assert_eq!(back.len(), w.len());
+            assert!(back.iter().zip(w).all(|(a, b)| a.to_bits() == b.to_bits()));
+            assert_eq!(k, &PhWindow::Memory(w.clone()));
+        }
+        // A copy writes to a file of its own; both read their windows back.
+        let mut copy = spill.clone();
+        let a = spill.keep(vec![7.0; 10]);
+        let b = copy.keep(vec![8.0; 10]);
+        assert_eq!(a.samples().unwrap().as_ref(), &[7.0; 10]);
+        assert_eq!(b.samples().unwrap().as_ref(), &[8.0; 10]);
+        assert_eq!(kept[2].samples().unwrap().len(), 9000);
     }
 }
