@@ -389,6 +389,16 @@ fn read_exact_at(f: &std::fs::File, buf: &mut [u8], at: u64) -> std::io::Result<
     std::os::unix::fs::FileExt::read_exact_at(f, buf, at)
 }
 
+#[cfg(unix)]
+fn write_all_at(f: &std::fs::File, buf: &[u8], at: u64) -> std::io::Result<()> {
+    std::os::unix::fs::FileExt::write_all_at(f, buf, at)
+}
+
+#[cfg(not(unix))]
+fn write_all_at(_: &std::fs::File, _: &[u8], _: u64) -> std::io::Result<()> {
+    Err(std::io::Error::other("no spill files on this platform"))
+}
+
 #[cfg(not(unix))]
 fn read_exact_at(_: &std::fs::File, _: &mut [u8], _: u64) -> std::io::Result<()> {
     Err(std::io::Error::other("no spill files on this platform"))
@@ -442,11 +452,9 @@ impl Spill {
             self.in_memory_bytes += bytes;
             return PhWindow::Memory(ph);
         }
-        let file = self.file.get_or_insert_with(spill_file);
-        #[cfg(unix)]
-        if let Some((f, end)) = file {
+        if let Some((f, end)) = self.file.get_or_insert_with(spill_file) {
             let data: Vec<u8> = ph.iter().flat_map(|v| v.to_le_bytes()).collect();
-            if std::os::unix::fs::FileExt::write_all_at(&**f, &data, *end).is_ok() {
+            if write_all_at(f, &data, *end).is_ok() {
                 let w = PhWindow::Spilled {
                     file: f.clone(),
                     offset: *end,
@@ -456,7 +464,6 @@ impl Spill {
                 return w;
             }
         }
-        let _ = file;
         self.in_memory_bytes += bytes;
         PhWindow::Memory(ph)
     }

@@ -419,64 +419,59 @@ const POW10: [f64; 23] = [
     1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
 ];
 
+/// A `-` or `+` at `b[*i]`, stepped over: whether it was `-`.
+#[inline]
+fn sign(b: &[u8], i: &mut usize) -> bool {
+    match b.get(*i) {
+        Some(&c @ (b'-' | b'+')) => {
+            *i += 1;
+            c == b'-'
+        }
+        _ => false,
+    }
+}
+
+/// The decimal digit at `b[i]`, if there is one.
+#[inline]
+fn digit(b: &[u8], i: usize) -> Option<u8> {
+    b.get(i).map(|c| c.wrapping_sub(b'0')).filter(|d| *d < 10)
+}
+
 /// The decimal starting at `b[i]`, if it is a whole cell (followed by the separator, a line end
 /// or the end of `b`) that the exact fast path takes: its value and end. `None` means "ask
 /// [`parse_number`]", never "not a number".
 #[inline]
 fn fast_number(b: &[u8], mut i: usize, sep: u8) -> Option<(f64, usize)> {
-    let neg = match b.get(i) {
-        Some(b'-') => {
-            i += 1;
-            true
-        }
-        Some(b'+') => {
-            i += 1;
-            false
-        }
-        _ => false,
-    };
+    let neg = sign(b, &mut i);
     let mut m: u64 = 0;
     let mut digits = 0u32;
-    while let Some(d) = b.get(i).map(|c| c.wrapping_sub(b'0')).filter(|d| *d < 10) {
-        if digits == 19 {
-            return None;
-        }
-        m = m * 10 + d as u64;
-        digits += 1;
-        i += 1;
-    }
+    // The exponent of ten of the mantissa's last digit.
     let mut e: i32 = 0;
-    if b.get(i) == Some(&b'.') {
-        i += 1;
-        while let Some(d) = b.get(i).map(|c| c.wrapping_sub(b'0')).filter(|d| *d < 10) {
+    let mut fraction = false;
+    loop {
+        if let Some(d) = digit(b, i) {
             if digits == 19 {
                 return None;
             }
             m = m * 10 + d as u64;
             digits += 1;
-            e -= 1;
-            i += 1;
+            e -= i32::from(fraction);
+        } else if b.get(i) == Some(&b'.') && !fraction {
+            fraction = true;
+        } else {
+            break;
         }
+        i += 1;
     }
     if digits == 0 {
         return None;
     }
     if matches!(b.get(i), Some(b'e' | b'E')) {
         i += 1;
-        let eneg = match b.get(i) {
-            Some(b'-') => {
-                i += 1;
-                true
-            }
-            Some(b'+') => {
-                i += 1;
-                false
-            }
-            _ => false,
-        };
+        let eneg = sign(b, &mut i);
         let mut x: i32 = 0;
         let mut n = 0;
-        while let Some(d) = b.get(i).map(|c| c.wrapping_sub(b'0')).filter(|d| *d < 10) {
+        while let Some(d) = digit(b, i) {
             if n == 4 {
                 return None;
             }
