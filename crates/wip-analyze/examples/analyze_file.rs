@@ -23,7 +23,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let hammer = Hammer::paper(1.75)?;
     let info = RunInfo::named(&path.file_stem().unwrap_or_default().to_string_lossy());
     let pool = rayon::ThreadPoolBuilder::new().build()?;
-    // Open, condition and analyse (both passes, pieces on the pool); `()` observes nothing.
+    // Open, condition and analyse (one pass, pieces on the pool; a first pass only if the single
+    // pass cannot settle the normalisation); `()` observes nothing.
     let file = wip_analyze::analyze_file(
         &path,
         &Channels::default(),
@@ -35,6 +36,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if let Some(e) = &file.error {
         eprintln!("{e} (the samples before it are analysed)");
     }
+    let reads = file.reads;
     // Merge the run's files (one here): the abnormal strikes' E|L_int bound, totals, summary.
     let run = RunPartial::from(file).finish(&info, &hammer)?;
     let columns = STRIKE_COLUMNS.map(|(name, _)| name);
@@ -44,7 +46,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     table.into_inner()?.flush()?;
     eprintln!(
-        "{} strikes, E|L_int total {:.1} J",
+        "{} strikes, E|L_int total {:.1} J; the file was read {reads} time(s)",
         run.summary.n_total, run.summary.sum_all_lint_j
     );
     Ok(())

@@ -289,6 +289,17 @@ impl Scales {
         }
     }
 
+    /// Magnitudes known only as the whole log's largest ([`Self::global`]): those of a single
+    /// pass ([`crate::driver::Driver::seen_magnitudes`]), for [`Norm::Global`].
+    pub fn from_global(magnitudes: (f64, f64)) -> Self {
+        Self {
+            block: 1,
+            first: 0,
+            d1: [magnitudes.0].into(),
+            d2: [magnitudes.1].into(),
+        }
+    }
+
     /// Merge another set of maxima (from another part of the same log).
     pub fn merge(&mut self, other: &Scales) {
         for (i, (&a, &b)) in other.d1.iter().zip(&other.d2).enumerate() {
@@ -346,6 +357,126 @@ pub struct Detector {
     norm_blocks: usize,
     scales: Scales,
     global: Option<(f64, f64)>,
+    /// [`Norm::Global`] without a first pass: the largest magnitudes seen elsewhere in the log
+    /// so far ([`Self::speculate`]).
+    hint: Option<(f64, f64)>,
+    /// What the last [`Self::candidates`] call speculated.
+    speculation: Option<Speculation>,
+}
+
+/// A part's detection under [`Norm::Global`] without a first pass ([`Detector::speculate`]):
+/// normalised by the largest magnitudes known when it was analysed (those of the log so far,
+/// its own included), with what it needs to tell whether the whole log's magnitudes give the
+/// same candidates.
+///
+/// The argument: the whole log's magnitudes `G` are at least the ones `used`, so every
+/// threshold under `G` (`mt2thr * G.0`, `mt3thr * G.1`, the follow-up's
+/// `FOLLOW_UP_FRAC * mt2thr * G.0`; each a product that rounds monotonically) is at least the
+/// one used, and the peaks kept under `G` are a subset of those kept. A candidate is built on
+/// the closest kept `-dp_v/dt` peak before its `p_h` peak: while that one is kept, removing
+/// other peaks does not change the choice. A `p_h` peak without a candidate stays without one:
+/// its closest `-dp_v/dt` peak can only move earlier, further from it and closer to the `p_h`
+/// peak before it. The candidate's `t0` comes from the closest kept `-d2p_v/dt2` peak before
+/// that, within `tthr`; [`Onset`] lists the others, so that the `t0` a higher threshold gives
+/// is known. A sample the follow-up search passed over stays below its higher threshold. So the
+/// candidates are the same if the `-dp_v/dt` peaks chosen and the follow-up crossings clear the
+/// higher thresholds and every `t0` is the one chosen again ([`Self::holds`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Speculation {
+    /// The largest finite `|dp_v/dt|`, `|d2p_v/dt2|` over the part's exact samples (what the
+    /// first pass would fold in from them).
+    pub own: (f64, f64),
+    /// The magnitudes the thresholds used.
+    pub used: (f64, f64),
+    /// Smallest prominence of the `-dp_v/dt` peaks the candidates were built on, infinite if
+    /// none.
+    pub min_dpv_prominence: f64,
+    /// How each candidate's `t0` was chosen.
+    pub onsets: Vec<Onset>,
+    /// Smallest `-dp_v/dt` at a follow-up vent drop's crossing, infinite if none.
+    pub min_follow_up: f64,
+    /// No `p_h` peak lies in the part's owned range: it has no candidates under any magnitude.
+    pub scale_free: bool,
+}
+
+impl Speculation {
+    /// Whether the whole log's magnitudes `global` give the candidates found under [`Self::used`].
+    pub fn holds(&self, cfg: &AnalysisConfig, global: (f64, f64)) -> bool {
+        if self.scale_free || self.used == global {
+            return true;
+        }
+        let (t1, t2) = (cfg.min_dpv_prominence, cfg.min_d2pv_prominence);
+        // Under a zero magnitude no peak was kept at all: not monotone.
+        self.used.0 > 0.0
+            && self.used.1 > 0.0
+            && self.used.0 <= global.0
+            && self.used.1 <= global.1
+            && self.min_dpv_prominence >= t1 * global.0
+            && self.min_follow_up >= FOLLOW_UP_FRAC * t1 * global.0
+            && self.onsets.iter().all(|o| o.holds(t2 * global.1))
+    }
+
+    /// About the largest magnitudes under which the part's candidates stay the same (to within
+    /// rounding; [`Self::holds`] is the exact test): how far the speculation can be off.
+    pub fn bounds(&self, cfg: &AnalysisConfig) -> (f64, f64) {
+        if self.scale_free {
+            return (f64::INFINITY, f64::INFINITY);
+        }
+        let (t1, t2) = (cfg.min_dpv_prominence, cfg.min_d2pv_prominence);
+        let b1 = (self.min_dpv_prominence / t1).min(self.min_follow_up / (FOLLOW_UP_FRAC * t1));
+        let b2 = self
+            .onsets
+            .iter()
+            .map(Onset::bound)
+            .fold(f64::INFINITY, f64::min);
+        (b1, b2 / t2)
+    }
+}
+
+/// The `-d2p_v/dt2` peaks a [`Speculation`] lists per candidate.
+pub const ONSET_OPTIONS: usize = 16;
+
+/// How a speculating candidate's `t0` was chosen (rule 4), to tell whether a higher
+/// `-d2p_v/dt2` threshold would choose another: the closest `-d2p_v/dt2` peak within `tthr`
+/// at or before the `-dp_v/dt` peak that clears the threshold, moved to the leading edge.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Onset {
+    /// The kept peaks within `tthr`, closest first (at most [`ONSET_OPTIONS`]): prominence,
+    /// and the `t0` (log index) the leading-edge rule gives from it.
+    pub options: Vec<(f64, usize)>,
+    /// There are more such peaks than listed.
+    pub more: bool,
+    /// The `t0` from the `-dp_v/dt` peak itself (no `-d2p_v/dt2` peak within `tthr`).
+    pub fallback: usize,
+    pub chosen: usize,
+}
+
+impl Onset {
+    /// The largest threshold (from the one used on) that chooses the same `t0`: a peak is
+    /// chosen under `thr` when it clears `thr` and none closer does, so once `thr` is above the
+    /// closer ones' prominences; the fallback once it is above all.
+    fn bound(&self) -> f64 {
+        let mut closer = 0.0f64;
+        for &(prominence, i0) in &self.options {
+            if i0 != self.chosen && prominence > closer {
+                return closer;
+            }
+            closer = closer.max(prominence);
+        }
+        if self.more || self.fallback != self.chosen {
+            closer
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// Whether the threshold `thr` (at least the one used) chooses the same `t0`.
+    pub fn holds(&self, thr: f64) -> bool {
+        match self.options.iter().find(|o| o.0 >= thr) {
+            Some(&(_, i0)) => i0 == self.chosen,
+            None => !self.more && self.fallback == self.chosen,
+        }
+    }
 }
 
 impl Detector {
@@ -387,6 +518,8 @@ impl Detector {
             norm_blocks,
             scales: Scales::new(block),
             global: None,
+            hint: None,
+            speculation: None,
         })
     }
 
@@ -446,6 +579,19 @@ impl Detector {
         self.global = Some(scales.global());
     }
 
+    /// Normalise [`Norm::Global`] speculatively, without a first pass: each part by the larger of
+    /// `seen` (the largest magnitudes known from the rest of the log, 0 if none) and its own,
+    /// reporting what it assumed ([`Self::speculation`]). Ignored once [`Self::set_global`] is.
+    pub fn speculate(&mut self, seen: (f64, f64)) {
+        self.hint = Some(seen);
+    }
+
+    /// What the last [`Self::candidates`] call assumed, when speculating ([`Self::speculate`]),
+    /// taken out.
+    pub fn take_speculation(&mut self) -> Option<Speculation> {
+        self.speculation.take()
+    }
+
     /// Preload the per-block magnitudes (from a first pass) for [`Norm::Trailing`].
     pub fn set_scales(&mut self, scales: Scales) {
         self.scales = scales;
@@ -495,10 +641,34 @@ impl Detector {
         own: Range<usize>,
     ) -> Result<Vec<Candidate>, AnalyzeError> {
         part.check()?;
-        if part.pv.len() < 5 || own.is_empty() {
+        let speculating = self.cfg.norm == Norm::Global && self.global.is_none();
+        let hint = self.hint.filter(|_| speculating);
+        // A part of fewer than 5 samples has neither derivatives nor candidates (nor anything
+        // for the first pass).
+        self.speculation = None;
+        // A speculating part still reports its own magnitudes, as the first pass would.
+        if part.pv.len() < 5 || (own.is_empty() && hint.is_none()) {
             return Ok(vec![]);
         }
         let (mut d1, mut d2) = self.derivs(part)?;
+        let mut spec = None;
+        if let Some(h) = hint {
+            let valid = self.valid(part);
+            let v = valid.start - part.g0..valid.end - part.g0;
+            let mine = (finite_abs_max(&d1[v.clone()]), finite_abs_max(&d2[v]));
+            spec = Some(Speculation {
+                own: mine,
+                used: (h.0.max(mine.0), h.1.max(mine.1)),
+                min_dpv_prominence: f64::INFINITY,
+                onsets: Vec::new(),
+                min_follow_up: f64::INFINITY,
+                scale_free: true,
+            });
+            if own.is_empty() {
+                self.speculation = spec;
+                return Ok(vec![]);
+            }
+        }
         // Only the trailing window reads the per-block magnitudes; the global one was fixed by
         // the first pass.
         if matches!(self.cfg.norm, Norm::Trailing { .. }) {
@@ -510,9 +680,12 @@ impl Detector {
         }
         let (n1, n2) = (d1, d2);
         let global = match self.cfg.norm {
-            Norm::Global => Some(self.global.ok_or(AnalyzeError::Misuse(
-                "global normalisation needs the first pass (Detector::set_global)",
-            ))?),
+            Norm::Global => Some(self.global.or(spec.as_ref().map(|s| s.used)).ok_or(
+                AnalyzeError::Misuse(
+                    "global normalisation needs the first pass (Detector::set_global) or \
+                     speculation (Detector::speculate)",
+                ),
+            )?),
             Norm::Trailing { .. } => None,
         };
         let g0 = part.g0;
@@ -546,6 +719,9 @@ impl Detector {
         let (t1, t2) = (self.cfg.min_dpv_prominence, self.cfg.min_d2pv_prominence);
         let p1 = above(find_peaks(&n1, &opts(t1, |s| s.0))?, t1, |s| s.0);
         let p2 = above(find_peaks(&n2, &opts(t2, |s| s.1))?, t2, |s| s.1);
+        if let Some(s) = spec.as_mut() {
+            s.scale_free = !ph.iter().any(|p| own.contains(&(g0 + p.index)));
+        }
         let mut out = Vec::new();
         for (q, pk) in ph.iter().enumerate() {
             let k = pk.index;
@@ -558,6 +734,7 @@ impl Detector {
                 continue;
             }
             let dpv = p1[j - 1].index;
+            let dpv_prominence = p1[j - 1].prominence;
             // Within tthr, and the first p_h peak paired with that -dp_v/dt peak.
             if k + self.slack < dpv
                 || k > dpv + self.max_gap
@@ -574,14 +751,42 @@ impl Detector {
             };
             // Leading edge: back while the drop rate is still a fraction of its peak.
             let edge = self.cfg.leading_edge_frac * n1[dpv];
-            while i0 > lim && n1[i0 - 1] > edge {
-                i0 -= 1;
+            let leading_edge = |mut i: usize| {
+                while i > lim && n1[i - 1] > edge {
+                    i -= 1;
+                }
+                i
+            };
+            i0 = leading_edge(i0);
+            if let Some(s) = spec.as_mut() {
+                s.min_dpv_prominence = s.min_dpv_prominence.min(dpv_prominence);
+                // The t0 each -d2p_v/dt2 peak within tthr would give, closest first.
+                let within = p2[..m].iter().rev().take_while(|p| p.index >= lim);
+                let options: Vec<(f64, usize)> = within
+                    .clone()
+                    .take(ONSET_OPTIONS)
+                    .map(|p| (p.prominence, g0 + leading_edge(p.index)))
+                    .collect();
+                s.onsets.push(Onset {
+                    more: within.count() > options.len(),
+                    options,
+                    fallback: g0 + leading_edge(dpv),
+                    chosen: g0 + i0,
+                });
             }
             let full = i0 + self.window;
             let i_se = match self.cfg.overlap {
                 Overlap::Split => {
                     let thr = |i: usize| FOLLOW_UP_FRAC * t1 * scale_at(i).0;
-                    self.follow_up(&n1, k, dpv, full, thr).unwrap_or(full)
+                    match self.follow_up(&n1, k, dpv, full, thr) {
+                        Some((e, crossing)) => {
+                            if let Some(s) = spec.as_mut() {
+                                s.min_follow_up = s.min_follow_up.min(n1[crossing]);
+                            }
+                            e
+                        }
+                        None => full,
+                    }
                 }
                 Overlap::Drop => full,
             };
@@ -592,6 +797,7 @@ impl Detector {
                 i_se: g0 + i_se,
             });
         }
+        self.speculation = spec;
         Ok(out)
     }
 
@@ -599,8 +805,8 @@ impl Detector {
     /// (`-dp_v/dt`): after the strike's `p_h` peak `k`, once its own drop has slowed below the
     /// leading-edge fraction of its peak rate at `dpv`, the first sample where `-dp_v/dt` reaches
     /// `thr`, moved back along the leading edge like `t0` (rule 4, from the steepest point of the
-    /// new drop found within `tthr`); `None` if no drop starts before `full`. Reads `n1` up to
-    /// `full + tthr`, inside the part's look-ahead.
+    /// new drop found within `tthr`), with that first sample; `None` if no drop starts before
+    /// `full`. Reads `n1` up to `full + tthr`, inside the part's look-ahead.
     fn follow_up(
         &self,
         n1: &[f64],
@@ -608,7 +814,7 @@ impl Detector {
         dpv: usize,
         full: usize,
         thr: impl Fn(usize) -> f64,
-    ) -> Option<usize> {
+    ) -> Option<(usize, usize)> {
         let end = full.min(n1.len());
         let slowed = self.cfg.leading_edge_frac * n1[dpv];
         let mut j = k + 1;
@@ -630,7 +836,7 @@ impl Detector {
         while e > k + 1 && n1[e - 1] > edge {
             e -= 1;
         }
-        Some(e)
+        Some((e, j))
     }
 
     /// Whether `c` may follow the candidate `prev` just before it under [`Overlap::Split`]: its

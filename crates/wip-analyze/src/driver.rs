@@ -23,7 +23,7 @@ use wip_telemetry::Channels;
 
 use crate::condition::{Conditioned, Conditioner};
 use crate::config::{AnalysisConfig, Norm};
-use crate::detect::{Detector, Held, Scales};
+use crate::detect::{Detector, Held, Scales, Speculation};
 use crate::record::{analyse_part, Analysed, ScaleScan, ScanPart, StrikeRecord, Strikes};
 use crate::run::FilePartial;
 use crate::shoot::Hammer;
@@ -48,6 +48,8 @@ pub enum Exec<'p> {
 pub trait Observer: Sync {
     /// Bytes of a file read.
     fn bytes(&self, _n: u64) {}
+    /// `n` more bytes are to be read than announced: a pass had to be repeated.
+    fn more(&self, _n: u64) {}
     /// Samples analysed.
     fn samples(&self, _n: u64) {}
 }
@@ -78,7 +80,9 @@ struct Piece {
     own: std::ops::Range<usize>,
 }
 
-type PieceResult = (usize, Result<Vec<Analysed>, AnalyzeError>);
+/// A piece's strikes, and what its detector speculated ([`Detector::speculation`]).
+type PieceOut = (Result<Vec<Analysed>, AnalyzeError>, Option<Speculation>);
+type PieceResult = (usize, PieceOut);
 
 /// The current segment: its samples not yet handed out, and its detector.
 struct Segment {
@@ -95,7 +99,7 @@ struct InFlight<'p> {
     tx: mpsc::Sender<PieceResult>,
     rx: mpsc::Receiver<PieceResult>,
     /// Finished pieces not yet taken, with their segment.
-    done: BTreeMap<usize, Result<Vec<Analysed>, AnalyzeError>>,
+    done: BTreeMap<usize, PieceOut>,
     segment_of: BTreeMap<usize, usize>,
     count: usize,
     max: usize,
@@ -125,11 +129,36 @@ pub struct Driver<'p> {
     first_err: Option<AnalyzeError>,
     samples: u64,
     keep: bool,
+    /// [`Norm::Global`] without a first pass: the largest magnitudes of the pieces taken so
+    /// far, and what each piece speculated.
+    speculative: bool,
+    seen: (f64, f64),
+    speculations: Vec<Speculation>,
+    /// The smallest [`Speculation::bounds`] of the pieces taken.
+    bounds: (f64, f64),
+    /// The single pass gave up ([`FRAGILE_MARGIN`]).
+    gave_up: bool,
 }
+
+/// A single pass gives up as soon as a piece's detections would change under magnitudes less
+/// than this fraction above those it used, or the magnitudes seen already change an earlier
+/// piece's: on such a log, the whole log's magnitudes are likely to change some piece, and the
+/// first pass is cheaper than a pass wasted to the end. (Where the vent derivative's peaks sit
+/// well clear of the thresholds, as at 1 kHz with a stepped vent gauge, the pass settles; where
+/// some sit within a few percent, as in noisy 50 kHz logs, it gives up within the first pieces.)
+pub const FRAGILE_MARGIN: f64 = 0.1;
 
 impl<'p> Driver<'p> {
     /// A driver for samples every `dt_s`. `scales`: the first pass's magnitudes per segment
-    /// ([`ScaleScan`]), required for [`Norm::Global`] and for [`Exec::Pool`].
+    /// ([`ScaleScan`]), required for [`Norm::Trailing`] on [`Exec::Pool`].
+    ///
+    /// [`Norm::Global`] without `scales` is a single pass: each piece is normalised by the
+    /// largest magnitudes of the pieces before it and its own ([`Detector::speculate`]), and
+    /// [`Self::finish`] checks every piece against the whole log's magnitudes (the first pass's
+    /// scales exactly, since the pieces cover every sample). If one piece's candidates could
+    /// differ, `finish` fails with [`AnalyzeError::Unsettled`], which carries those magnitudes:
+    /// the caller analyses the log again with them ([`analyze_file`] does). Strikes read before
+    /// `finish` are provisional until it succeeds.
     pub fn new(
         dt_s: f64,
         cfg: &AnalysisConfig,
@@ -143,10 +172,11 @@ impl<'p> Driver<'p> {
                 "streaming needs a bounded prominence search (prominence_half_window_s)",
             ));
         }
-        let needs_scales = cfg.norm == Norm::Global || matches!(exec, Exec::Pool(_));
-        if needs_scales && scales.is_none() {
+        let speculative = cfg.norm == Norm::Global && scales.is_none();
+        let trailing = matches!(cfg.norm, Norm::Trailing { .. });
+        if trailing && matches!(exec, Exec::Pool(_)) && scales.is_none() {
             return Err(AnalyzeError::Misuse(
-                "global normalisation and the thread pool need the first pass's scales",
+                "the trailing normalisation on a thread pool needs the first pass's scales",
             ));
         }
         let rules = Detector::new(dt_s, cfg)?;
@@ -195,6 +225,11 @@ impl<'p> Driver<'p> {
             first_err: None,
             samples: 0,
             keep: true,
+            speculative,
+            seen: (0.0, 0.0),
+            speculations: Vec::new(),
+            bounds: (f64::INFINITY, f64::INFINITY),
+            gave_up: false,
         })
     }
 
@@ -211,7 +246,20 @@ impl<'p> Driver<'p> {
             } => self.push_samples(&pv_psig, &ph_psig, f_lc_n.as_deref())?,
         }
         self.error()?;
+        self.given_up()?;
         Ok(self.strikes.records.len() - before)
+    }
+
+    /// The single pass's [`AnalyzeError::Unsettled`] once it has given up ([`FRAGILE_MARGIN`]).
+    fn given_up(&self) -> Result<(), AnalyzeError> {
+        if self.gave_up {
+            return Err(AnalyzeError::Unsettled {
+                pieces: 1,
+                of: self.speculations.len(),
+                magnitudes: None,
+            });
+        }
+        Ok(())
     }
 
     /// Start a new segment at `t_start_s` (the first samples need one too).
@@ -265,7 +313,7 @@ impl<'p> Driver<'p> {
         while let Some(p) = self.cut(false) {
             self.dispatch(p);
         }
-        Ok(())
+        self.given_up()
     }
 
     /// The next piece of the current segment if enough samples have arrived (or all that remain
@@ -310,10 +358,14 @@ impl<'p> Driver<'p> {
         };
         match self.pool.as_mut() {
             None => {
+                if self.speculative {
+                    seg.det.speculate(self.seen);
+                }
                 let part = p.data.part(p.data.end(), p.at_end);
                 let res = analyse_part(&mut seg.det, &self.hammer, &part, p.own, p.t_start_s);
                 seg.det.forget_before(seg.held.g0);
-                self.take(p.seq, p.segment, res);
+                let spec = seg.det.take_speculation();
+                self.take(p.seq, p.segment, (res, spec));
             }
             Some(fl) => {
                 while fl.count >= fl.max {
@@ -329,11 +381,14 @@ impl<'p> Driver<'p> {
                 fl.segment_of.insert(p.seq, p.segment);
                 let tx = fl.tx.clone();
                 let mut det = seg.det.clone();
+                if self.speculative {
+                    det.speculate(self.seen);
+                }
                 let hammer = self.hammer;
                 fl.pool.spawn(move || {
                     let part = p.data.part(p.data.end(), p.at_end);
                     let res = analyse_part(&mut det, &hammer, &part, p.own, p.t_start_s);
-                    let _ = tx.send((p.seq, res));
+                    let _ = tx.send((p.seq, (res, det.take_speculation())));
                 });
                 self.drain(false);
             }
@@ -370,8 +425,22 @@ impl<'p> Driver<'p> {
     }
 
     /// The analysed strikes of piece `seq`, in order: the non-overlap rule and the numbering.
-    fn take(&mut self, seq: usize, segment: usize, res: Result<Vec<Analysed>, AnalyzeError>) {
+    fn take(&mut self, seq: usize, segment: usize, (res, spec): PieceOut) {
         debug_assert_eq!(seq, self.next_take);
+        if let Some(s) = spec {
+            self.seen = (self.seen.0.max(s.own.0), self.seen.1.max(s.own.1));
+            let b = s.bounds(&self.cfg);
+            self.bounds = (self.bounds.0.min(b.0), self.bounds.1.min(b.1));
+            let m = 1.0 + FRAGILE_MARGIN;
+            if b.0 < m * s.used.0
+                || b.1 < m * s.used.1
+                || self.seen.0 > self.bounds.0
+                || self.seen.1 > self.bounds.1
+            {
+                self.gave_up = true;
+            }
+            self.speculations.push(s);
+        }
         self.next_take = seq + 1;
         if self.last_segment_taken.is_some_and(|s| s != segment) {
             self.strikes.next_segment();
@@ -433,7 +502,42 @@ impl<'p> Driver<'p> {
         self.close_segment();
         self.drain(true);
         self.error()?;
+        if self.speculative {
+            if std::env::var_os("WIP_DEBUG_SPEC").is_some() {
+                for s in &self.speculations {
+                    eprintln!(
+                        "G {:?} used {:?} dpv {} fu {} onsets {} holds {}",
+                        self.seen,
+                        s.used,
+                        s.min_dpv_prominence,
+                        s.min_follow_up,
+                        s.onsets
+                            .iter()
+                            .all(|o| o.holds(self.cfg.min_d2pv_prominence * self.seen.1)),
+                        s.holds(&self.cfg, self.seen)
+                    );
+                }
+            }
+            let unsettled = self
+                .speculations
+                .iter()
+                .filter(|s| !s.holds(&self.cfg, self.seen))
+                .count();
+            if unsettled > 0 {
+                return Err(AnalyzeError::Unsettled {
+                    pieces: unsettled,
+                    of: self.speculations.len(),
+                    magnitudes: Some(self.seen),
+                });
+            }
+        }
         Ok(std::mem::take(&mut self.strikes))
+    }
+
+    /// The largest magnitudes of the vent derivatives over the samples so far, when
+    /// speculating: at the end, the first pass's ([`Scales::global`]) exactly.
+    pub fn seen_magnitudes(&self) -> Option<(f64, f64)> {
+        self.speculative.then_some(self.seen)
     }
 }
 
@@ -596,17 +700,17 @@ impl<'p> ScanParts<'p> {
     }
 }
 
-/// Analyse one telemetry file: conditioning, then the detector. With [`Norm::Global`] or a
-/// pool, the file is read twice (the first pass finds the normalisation); otherwise once. A read
-/// error after some samples is kept in the result ([`FilePartial::error`]): everything before it
-/// is analysed.
+/// Analyse one telemetry file: conditioning, then the detector. A read error after some samples
+/// is kept in the result ([`FilePartial::error`]): everything before it is analysed.
 ///
-/// The first pass reads the vent channel alone. Its vent samples are those of the full read, so
-/// its scales are too, wherever both reads end alike (at the end, or at the same read error).
-/// When the second pass ends otherwise (an error in another channel, which the first pass did
-/// not decode) or fails, or the first pass fails, the file is analysed again with a first pass
-/// over every channel: the result is always that of two full reads. Passes repeated after a
-/// second pass are not shown to `observer`.
+/// Under [`Norm::Global`] (the paper's normalisation by the whole log's largest vent
+/// derivatives) the file is read once, normalised speculatively ([`Driver::new`] without
+/// scales). Only when that leaves a piece unsettled ([`AnalyzeError::Unsettled`]) is it read
+/// again, normalised by the whole log's magnitudes the first read found; if the single pass gave
+/// up early ([`FRAGILE_MARGIN`]), the file is analysed with a first pass. Either way the result
+/// is the one of a first pass and a second ([`analyze_file_with_first_pass`]): the reads end
+/// alike (at the end, or at the same read error), so the magnitudes are the first pass's. [`Norm::Trailing`] needs no first pass serially; on a pool its
+/// pieces need the first pass's per-block magnitudes, so the file is read twice.
 pub fn analyze_file(
     path: &Path,
     channels: &Channels,
@@ -615,22 +719,73 @@ pub fn analyze_file(
     exec: Exec<'_>,
     observer: &dyn Observer,
 ) -> Result<FilePartial, FileError> {
-    let two_pass = cfg.norm == Norm::Global || matches!(exec, Exec::Pool(_));
-    if !two_pass {
-        return second_pass(path, channels, cfg, hammer, exec, observer, None);
+    match (cfg.norm, exec) {
+        (Norm::Global, _) => {
+            let magnitudes = match second_pass(path, channels, cfg, hammer, exec, observer, None) {
+                Err(FileError::Analysis {
+                    error: AnalyzeError::Unsettled { magnitudes, .. },
+                    ..
+                }) => magnitudes,
+                once => return once,
+            };
+            let size = std::fs::metadata(path).map_or(0, |m| m.len());
+            let Some(magnitudes) = magnitudes else {
+                observer.more(2 * size);
+                let p = analyze_file_with_first_pass(path, channels, cfg, hammer, exec, observer)?;
+                return Ok(FilePartial {
+                    reads: p.reads + 1,
+                    ..p
+                });
+            };
+            observer.more(size);
+            let scales = vec![Scales::from_global(magnitudes)];
+            let p = second_pass(path, channels, cfg, hammer, exec, observer, Some(scales))?;
+            Ok(FilePartial { reads: 2, ..p })
+        }
+        (Norm::Trailing { .. }, Exec::Pool(_)) => {
+            analyze_file_with_first_pass(path, channels, cfg, hammer, exec, observer)
+        }
+        (Norm::Trailing { .. }, _) => {
+            second_pass(path, channels, cfg, hammer, exec, observer, None)
+        }
     }
+}
+
+/// A first pass for the magnitudes, then the analysing pass: what [`analyze_file`] does when a
+/// single pass cannot settle the normalisation, and its reference in the tests.
+///
+/// The first pass reads the vent channel alone. Its vent samples are those of the full read, so
+/// its scales are too, wherever both reads end alike (at the end, or at the same read error).
+/// When the second pass ends otherwise (an error in another channel, which the first pass did
+/// not decode) or fails, or the first pass fails, the file is analysed again with a first pass
+/// over every channel: the result is always that of two full reads. Passes repeated after a
+/// second pass are not shown to `observer`.
+pub fn analyze_file_with_first_pass(
+    path: &Path,
+    channels: &Channels,
+    cfg: &AnalysisConfig,
+    hammer: &Hammer,
+    exec: Exec<'_>,
+    observer: &dyn Observer,
+) -> Result<FilePartial, FileError> {
     let mut quiet: &dyn Observer = observer;
+    let mut reads = 1;
     if let Ok((scales, end)) = scan(path, channels, cfg, observer, true, exec) {
+        reads += 1;
         let partial = second_pass(path, channels, cfg, hammer, exec, observer, Some(scales));
-        if let Ok(p) = &partial {
+        if let Ok(p) = partial {
             if p.error.as_ref().map(|e| e.to_string()) == end {
-                return partial;
+                return Ok(FilePartial { reads, ..p });
             }
         }
         quiet = &();
     }
     let (scales, _) = scan(path, channels, cfg, quiet, false, exec)?;
-    second_pass(path, channels, cfg, hammer, exec, quiet, Some(scales))
+    let p = second_pass(path, channels, cfg, hammer, exec, quiet, Some(scales))?;
+    Ok(FilePartial {
+        reads: reads + 2,
+        ..p
+    })
 }
 
 /// Threads a reader may decode ahead on: those of the pool, or none of its own.
@@ -736,6 +891,7 @@ pub fn drive(
         read: c.read_report().clone(),
         conditioning: c.report(),
         error: read_error,
+        reads: 1,
     })
 }
 

@@ -97,6 +97,19 @@ pub enum AnalyzeError {
     Model(#[source] wip_model::ParamError),
     #[error("hammer integration")]
     Integrator(#[source] wip_model::rk45::IntegratorError),
+    /// A single pass under [`config::Norm::Global`] ([`driver::Driver::new`] without scales)
+    /// normalised some pieces by magnitudes below the whole log's, and the whole log's could
+    /// change their detections. At the end of the log, `magnitudes` are the whole log's (what
+    /// a first pass would give, [`detect::Scales::from_global`]): the log is to be analysed
+    /// again with them. Before the end (`None`) the pass gave up early, as a piece's detections
+    /// were too close to its thresholds to last ([`driver::Driver::new`]): the log needs a
+    /// first pass.
+    #[error("{pieces} of {of} pieces were normalised by magnitudes that the whole log's could change: the log is to be analysed again")]
+    Unsettled {
+        pieces: usize,
+        of: usize,
+        magnitudes: Option<(f64, f64)>,
+    },
     /// The abnormal strikes' windows kept in a temporary file could not be read back.
     #[error("the abnormal strikes' windows could not be read back from their temporary file: {0}")]
     Spill(String),

@@ -44,6 +44,9 @@ pub struct FilePartial {
     pub conditioning: ConditionReport,
     /// Reading stopped here; everything before it was analysed.
     pub error: Option<FileError>,
+    /// Times the file was read: 1 for a single pass, 2 with a first pass, more when a pass had
+    /// to be repeated ([`crate::analyze_file`]).
+    pub reads: u32,
 }
 
 /// What describes a run beyond its logs (from a manifest or the command line).

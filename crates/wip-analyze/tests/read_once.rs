@@ -1,7 +1,7 @@
-//! The first pass of `analyze_file` reads the vent channel alone ([`Conditioner::open_vent`]):
-//! its conditioned vent samples are the full read's, bit for bit, and where the full read meets
-//! an error the vent read does not, the analysis is the one of two full reads (the prefix
-//! before the error).
+//! The first pass of `analyze_file_with_first_pass` reads the vent channel alone
+//! ([`Conditioner::open_vent`]): its conditioned vent samples are the full read's, bit for bit,
+//! and where the full read meets an error the vent read does not, the analysis is the one of two
+//! full reads (the prefix before the error), as is `analyze_file`'s single pass.
 
 mod common;
 
@@ -10,6 +10,7 @@ use std::path::{Path, PathBuf};
 use wip_analyze::analyze_file;
 use wip_analyze::condition::{Conditioned, Conditioner};
 use wip_analyze::config::{AnalysisConfig, Norm};
+use wip_analyze::driver::analyze_file_with_first_pass;
 use wip_analyze::driver::Exec;
 use wip_analyze::shoot::Hammer;
 use wip_telemetry::Channels;
@@ -145,9 +146,19 @@ fn an_error_only_the_full_read_meets_leaves_the_analysis_of_its_prefix() {
         ..AnalysisConfig::default()
     };
     for exec in [Exec::Serial, Exec::Pool(&pool)] {
-        let run =
-            |p: &Path| analyze_file(p, &Channels::default(), &cfg, &hammer, exec, &()).unwrap();
+        let run = |p: &Path| {
+            analyze_file_with_first_pass(p, &Channels::default(), &cfg, &hammer, exec, &()).unwrap()
+        };
         let (b, c) = (run(&bad), run(&cut));
+        // The vent-only first pass went to the end, so the file was read again with a full one.
+        assert_eq!((b.reads, c.reads), (4, 2));
+        let once = analyze_file(&bad, &Channels::default(), &cfg, &hammer, exec, &()).unwrap();
+        assert_eq!(once.reads, 1);
+        assert_eq!(once.strikes, b.strikes);
+        assert_eq!(
+            once.error.map(|e| e.to_string()),
+            b.error.as_ref().map(|e| e.to_string())
+        );
         assert_eq!(
             b.error.map(|e| e.to_string()),
             Some(format!(

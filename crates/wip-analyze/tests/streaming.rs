@@ -7,12 +7,13 @@ mod common;
 use common::read_log;
 use proptest::prelude::*;
 use wip_analyze::config::{AnalysisConfig, Norm};
-use wip_analyze::detect::{detect_strikes, Detector, Part};
+use wip_analyze::detect::{detect_strikes, Detector, Part, Scales};
 use wip_analyze::driver::{Driver, Exec};
 use wip_analyze::record::{
     analyze_log, fill_lint_bounds, mean_l_int_m, Class, ScaleScan, StrikeRecord, Strikes, Totals,
 };
 use wip_analyze::shoot::Hammer;
+use wip_analyze::AnalyzeError;
 use wip_model::{LcCase, Preset};
 
 fn hammer() -> Hammer {
@@ -154,6 +155,48 @@ fn pooled(log: &Log, cfg: &AnalysisConfig, threads: usize) -> (Vec<StrikeRecord>
     finish(d.finish().unwrap())
 }
 
+/// The single pass ([`Norm::Global`] without a first pass) in blocks cycling through `sizes`:
+/// its records when it settles (`true`), else (`false`) those of the log analysed again under
+/// the magnitudes it reports, which are the whole log's.
+fn single(
+    log: &Log,
+    cfg: &AnalysisConfig,
+    exec: Exec<'_>,
+    sizes: &[usize],
+) -> ((Vec<StrikeRecord>, Totals), bool) {
+    let run = |scales: Option<Vec<Scales>>| -> Result<Strikes, AnalyzeError> {
+        let mut d = Driver::new(log.dt, cfg, &hammer(), log.lc.is_some(), exec, scales)?;
+        d.start_segment(0.0)?;
+        let mut i = 0;
+        for &s in sizes.iter().cycle() {
+            if i >= log.pv.len() {
+                break;
+            }
+            let j = (i + s).min(log.pv.len());
+            let lc = log.lc.as_ref().map(|l| &l[i..j]);
+            d.push_samples(&log.pv[i..j], &log.ph[i..j], lc)?;
+            i = j;
+        }
+        d.finish()
+    };
+    let det = Detector::new(log.dt, cfg).unwrap();
+    let mut whole = det.new_scales();
+    det.scan(&Part::whole(&log.pv, &log.ph, None), &mut whole)
+        .unwrap();
+    match run(None) {
+        Ok(s) => (finish(s), true),
+        Err(AnalyzeError::Unsettled { magnitudes, .. }) => {
+            // At the end, the whole log's magnitudes; if it gave up early, none.
+            if let Some(m) = magnitudes {
+                assert_eq!(m, whole.global());
+            }
+            let again = run(Some(vec![Scales::from_global(whole.global())])).unwrap();
+            (finish(again), false)
+        }
+        Err(e) => panic!("{e}"),
+    }
+}
+
 fn check_all_sizes(name: &str, with_lc: bool, cfg: &AnalysisConfig) {
     let l = log(name, with_lc);
     let whole = analyze_log(&l.pv, &l.ph, l.lc.as_deref(), l.dt, 0.0, &hammer(), cfg).unwrap();
@@ -174,6 +217,25 @@ fn check_all_sizes(name: &str, with_lc: bool, cfg: &AnalysisConfig) {
         assert_eq!(p.0, whole.0, "{name} pool of {threads}");
         assert_eq!(p.1, whole.1, "{name} pool of {threads}");
     }
+    if cfg.norm != Norm::Global {
+        return;
+    }
+    let mut settled = Vec::new();
+    for sizes in [&[1000usize][..], &[l.pv.len()], &[3, 1, 4096, 59]] {
+        let (s, ok) = single(&l, cfg, Exec::Serial, sizes);
+        assert_eq!(s, whole, "{name} single pass, blocks {sizes:?}");
+        settled.push(ok);
+    }
+    for threads in [1, 2, 3] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let (s, ok) = single(&l, cfg, Exec::Pool(&pool), &[777]);
+        assert_eq!(s, whole, "{name} single pass, pool of {threads}");
+        settled.push(ok);
+    }
+    eprintln!("{name}: single pass settled {settled:?}");
 }
 
 #[test]

@@ -627,7 +627,7 @@ mod tests {
             .unwrap();
         let hammer = analysis_hammer(1.75).unwrap();
         let cfg = wip_analyze::config::AnalysisConfig::default();
-        let progress = crate::cmd::analyze::progress::Progress::new(0, true);
+        let progress = crate::cmd::analyze::progress::Progress::new(0, 1, true);
         fuzz("csv", "csv", true, |p| {
             csv_paths_agree(p);
             let sig = read_all(p);

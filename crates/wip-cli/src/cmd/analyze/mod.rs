@@ -417,7 +417,13 @@ pub fn run(a: Args) -> Result<ExitCode> {
         .flat_map(|r| &r.files)
         .map(|p| std::fs::metadata(p).map_or(0, |m| m.len()))
         .sum();
-    let progress = Progress::new(total_bytes, a.quiet);
+    // The paper's global normalisation is a single pass; the trailing one on the pool has a
+    // first pass for its per-block magnitudes (see `wip_analyze::analyze_file`).
+    let passes = match cfg.norm {
+        wip_analyze::config::Norm::Global => 1,
+        wip_analyze::config::Norm::Trailing { .. } => 2,
+    };
+    let progress = Progress::new(total_bytes, passes, a.quiet);
     let outs = analyse_all(&runs, &cfg, &hammer, threads, &progress)?;
     let mut failed = false;
     let mut results = Vec::new();

@@ -1,4 +1,4 @@
-//! The progress bar of `wip analyze` (indicatif, on stderr): bytes read over both passes, samples
+//! The progress bar of `wip analyze` (indicatif, on stderr): bytes read over the passes, samples
 //! and strikes so far, ETA. Hidden when stderr is not a terminal or with `--quiet`.
 
 use std::io::IsTerminal;
@@ -13,17 +13,21 @@ pub struct Progress {
 }
 
 impl Progress {
-    /// `total_bytes`: the files' sizes; each is read twice.
-    pub fn new(total_bytes: u64, quiet: bool) -> Self {
+    /// `total_bytes`: the files' sizes; each is read `passes` times (a pass repeated because a
+    /// single pass could not settle the normalisation is not counted).
+    pub fn new(total_bytes: u64, passes: u64, quiet: bool) -> Self {
         let bar = (!quiet && std::io::stderr().is_terminal()).then(|| {
             let b = ProgressBar::with_draw_target(
-                Some(2 * total_bytes),
+                Some(passes * total_bytes),
                 ProgressDrawTarget::stderr_with_hz(4),
             );
+            let template = if passes == 1 {
+                "{elapsed_precise} [{bar:30}] {binary_bytes}/{binary_total_bytes} read, {msg}, ETA {eta}".to_string()
+            } else {
+                format!("{{elapsed_precise}} [{{bar:30}}] {{binary_bytes}}/{{binary_total_bytes}} read ({passes} passes), {{msg}}, ETA {{eta}}")
+            };
             b.set_style(
-                ProgressStyle::with_template(
-                    "{elapsed_precise} [{bar:30}] {binary_bytes}/{binary_total_bytes} read (2 passes), {msg}, ETA {eta}",
-                )
+                ProgressStyle::with_template(&template)
                 .unwrap_or_else(|_| ProgressStyle::default_bar())
                 .progress_chars("=> "),
             );

@@ -1,0 +1,219 @@
+//! `analyze_file` reads a file once under the global normalisation (each piece normalised by
+//! the largest magnitudes seen so far, checked at the end), and its result is exactly the one
+//! with a first pass (`analyze_file_with_first_pass`): on the committed logs, on a hostile one,
+//! serially and on pools; and where the single pass cannot settle (a late vent spike larger
+//! than everything before it), the file is read again with the first pass, to the same result.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+
+use wip_analyze::condition::{Conditioned, Conditioner};
+use wip_analyze::config::{AnalysisConfig, Norm};
+use wip_analyze::driver::{analyze_file_with_first_pass, drive, Driver, Exec};
+use wip_analyze::record::ScaleScan;
+use wip_analyze::run::FilePartial;
+use wip_analyze::shoot::Hammer;
+use wip_analyze::{analyze_file, AnalyzeError, FileError};
+use wip_telemetry::Channels;
+
+fn hammer() -> Hammer {
+    Hammer::paper(1.75).unwrap()
+}
+
+fn pool(n: usize) -> rayon::ThreadPool {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(n)
+        .build()
+        .unwrap()
+}
+
+/// rock1k.csv with its data rows changed by `edit` (row index, cells), written to `dir`.
+fn edited(dir: &Path, name: &str, edit: impl Fn(usize, &mut Vec<String>) -> bool) -> PathBuf {
+    repeated(dir, name, 1, edit)
+}
+
+/// rock1k.csv's data rows `copies` times one after the other (55.12 s each, the time carried
+/// on), changed by `edit` (row index over all copies, cells), written to `dir`.
+fn repeated(
+    dir: &Path,
+    name: &str,
+    copies: usize,
+    edit: impl Fn(usize, &mut Vec<String>) -> bool,
+) -> PathBuf {
+    let text = std::fs::read_to_string(common::testdata().join("rock1k.csv")).unwrap();
+    let (header, rows): (Vec<&str>, Vec<&str>) = text
+        .lines()
+        .partition(|l| l.starts_with('#') || l.starts_with("t_s"));
+    let mut out = header.join("\n") + "\n";
+    for (row, line) in (0..copies).flat_map(|_| &rows).enumerate() {
+        let mut cells: Vec<String> = line.split(',').map(str::to_string).collect();
+        cells[0] = format!("{}", row as f64 / 1000.0);
+        if edit(row, &mut cells) {
+            out += &cells.join(",");
+            out.push('\n');
+        }
+    }
+    let p = dir.join(name);
+    std::fs::write(&p, out).unwrap();
+    p
+}
+
+/// Everything of a file's result but how often it was read.
+fn same(a: &FilePartial, b: &FilePartial, what: &str) {
+    assert_eq!(a.strikes, b.strikes, "{what}");
+    assert_eq!(a.samples, b.samples, "{what}");
+    assert_eq!(a.span_s.to_bits(), b.span_s.to_bits(), "{what}");
+    assert_eq!(a.read, b.read, "{what}");
+    assert_eq!(a.conditioning, b.conditioning, "{what}");
+    assert_eq!(
+        a.error.as_ref().map(ToString::to_string),
+        b.error.as_ref().map(ToString::to_string),
+        "{what}"
+    );
+}
+
+#[test]
+fn one_read_gives_the_result_of_two() {
+    let d = tempfile::tempdir().unwrap();
+    // Dropouts, implausible values, a filled gap, a 12 s gap (a new segment) and, a third of
+    // the way in, a bad hammer cell that ends the read.
+    let hostile = edited(d.path(), "hostile.csv", |i, c| {
+        match i {
+            2000 | 2001 | 7000..=7004 => c[1].clear(),
+            3000 | 9000..=9002 => c[2].clear(),
+            4000 => c[1] = "1e9".into(),
+            6000 => c[3].clear(),
+            40_000 => c[2] = "x".into(),
+            _ => {}
+        }
+        !(8000..8003).contains(&i) && !(20_000..32_000).contains(&i)
+    });
+    let ch = Channels::default();
+    let cfg = AnalysisConfig::default();
+    assert_eq!(cfg.norm, Norm::Global);
+    let (p1, p2, p3) = (pool(1), pool(2), pool(3));
+    let mut reads = Vec::new();
+    for path in [
+        common::testdata().join("rock1k.csv"),
+        common::testdata().join("rock1k.mcap"),
+        common::testdata().join("lc50k.mcap"),
+        hostile,
+    ] {
+        let reference =
+            analyze_file_with_first_pass(&path, &ch, &cfg, &hammer(), Exec::Serial, &()).unwrap();
+        // Two reads, or four for the hostile file, whose vent-only first pass reads past the
+        // bad hammer cell.
+        assert!(reference.reads == 2 || reference.reads == 4);
+        assert!(reference.strikes.records.len() >= 6, "{}", path.display());
+        for (exec, name) in [
+            (Exec::Serial, "serial"),
+            (Exec::Pool(&p1), "pool of 1"),
+            (Exec::Pool(&p2), "pool of 2"),
+            (Exec::Pool(&p3), "pool of 3"),
+        ] {
+            let what = format!("{}, {name}", path.display());
+            let once = analyze_file(&path, &ch, &cfg, &hammer(), exec, &()).unwrap();
+            eprintln!("{what}: read {} time(s)", once.reads);
+            reads.push(once.reads);
+            same(&once, &reference, &what);
+        }
+    }
+    // rock1k settles in one read, serially and as one pool piece; lc50k's small serial pieces
+    // have detections within FRAGILE_MARGIN of their thresholds, so the single pass gives up
+    // there and the file is analysed with a first pass (the pools' larger pieces vary with
+    // what is known when they start).
+    assert_eq!(reads[..8], [1; 8]);
+    assert_eq!(reads[8], 3);
+    assert!(reads.iter().all(|r| (1..=3).contains(r)), "{reads:?}");
+}
+
+#[test]
+fn a_late_larger_vent_drop_needs_the_first_pass() {
+    let d = tempfile::tempdir().unwrap();
+    // Six copies of rock1k (330 s, three pool pieces at 1 kHz) and near the end a vent spike to
+    // 3000 psig: its derivatives are far larger than the strikes', so under the whole log's
+    // magnitudes the earlier pieces lose their vent peaks.
+    let spiked = repeated(d.path(), "spiked.csv", 6, |i, c| {
+        if i == 300_000 {
+            c[1] = "3000".into();
+        }
+        true
+    });
+    let ch = Channels::default();
+    let cfg = AnalysisConfig::default();
+    let reference =
+        analyze_file_with_first_pass(&spiked, &ch, &cfg, &hammer(), Exec::Serial, &()).unwrap();
+    let plain = analyze_file(
+        &repeated(d.path(), "plain.csv", 6, |_, _| true),
+        &ch,
+        &cfg,
+        &hammer(),
+        Exec::Serial,
+        &(),
+    )
+    .unwrap();
+    assert!(
+        reference.strikes.records.len() < plain.strikes.records.len(),
+        "the spike changes the detections: {} against {}",
+        reference.strikes.records.len(),
+        plain.strikes.records.len()
+    );
+    let p2 = pool(2);
+    for exec in [Exec::Serial, Exec::Pool(&p2)] {
+        let once = analyze_file(&spiked, &ch, &cfg, &hammer(), exec, &()).unwrap();
+        // One speculative read, then one normalised by the magnitudes it found, or (if it gave
+        // up early) a first pass and a second.
+        assert!(once.reads == 2 || once.reads == 3, "{}", once.reads);
+        same(&once, &reference, "spiked");
+    }
+    // The driver on its own says why, with the first pass's magnitudes (one segment here).
+    let mut c = Conditioner::open(&spiked, &ch).unwrap();
+    let mut scan = ScaleScan::new(c.dt_s(), &cfg).unwrap();
+    while let Some(item) = c.next().unwrap() {
+        if let Conditioned::Samples { pv_psig, .. } = item {
+            scan.push(&pv_psig).unwrap();
+        }
+    }
+    let first_pass = scan.finish().unwrap().global();
+    let c = Conditioner::open(&spiked, &ch).unwrap();
+    let lc = c.has_load_cell();
+    let drv = Driver::new(c.dt_s(), &cfg, &hammer(), lc, Exec::Serial, None).unwrap();
+    match drive(c, drv, &(), |_, _, _| {}) {
+        Err(FileError::Analysis {
+            error:
+                AnalyzeError::Unsettled {
+                    pieces,
+                    of,
+                    magnitudes,
+                },
+            ..
+        }) => {
+            assert!(pieces >= 1 && pieces <= of, "{pieces} of {of}");
+            // The whole log's magnitudes, unless the pass gave up before the end.
+            if let Some(m) = magnitudes {
+                assert_eq!(m, first_pass);
+            }
+        }
+        other => panic!(
+            "expected an unsettled single pass, got {:?}",
+            other.map(|p| p.reads)
+        ),
+    }
+}
+
+/// The trailing normalisation on a pool keeps its first pass; serially it reads once.
+#[test]
+fn the_trailing_window_on_a_pool_reads_twice() {
+    let cfg = AnalysisConfig {
+        norm: Norm::Trailing { window_s: 30.0 },
+        ..AnalysisConfig::default()
+    };
+    let path = common::testdata().join("rock1k.csv");
+    let ch = Channels::default();
+    let p2 = pool(2);
+    let serial = analyze_file(&path, &ch, &cfg, &hammer(), Exec::Serial, &()).unwrap();
+    let pooled = analyze_file(&path, &ch, &cfg, &hammer(), Exec::Pool(&p2), &()).unwrap();
+    assert_eq!((serial.reads, pooled.reads), (1, 2));
+    same(&serial, &pooled, "trailing");
+}
