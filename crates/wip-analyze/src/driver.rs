@@ -503,21 +503,6 @@ impl<'p> Driver<'p> {
         self.drain(true);
         self.error()?;
         if self.speculative {
-            if std::env::var_os("WIP_DEBUG_SPEC").is_some() {
-                for s in &self.speculations {
-                    eprintln!(
-                        "G {:?} used {:?} dpv {} fu {} onsets {} holds {}",
-                        self.seen,
-                        s.used,
-                        s.min_dpv_prominence,
-                        s.min_follow_up,
-                        s.onsets
-                            .iter()
-                            .all(|o| o.holds(self.cfg.min_d2pv_prominence * self.seen.1)),
-                        s.holds(&self.cfg, self.seen)
-                    );
-                }
-            }
             let unsettled = self
                 .speculations
                 .iter()

@@ -89,4 +89,10 @@ impl wip_analyze::driver::Observer for Progress {
     fn samples(&self, n: u64) {
         Progress::samples(self, n);
     }
+
+    fn more(&self, n: u64) {
+        if let Some(b) = &self.bar {
+            b.inc_length(n);
+        }
+    }
 }
