@@ -366,21 +366,28 @@ pub struct Detector {
 
 /// A part's detection under [`Norm::Global`] without a first pass ([`Detector::speculate`]):
 /// normalised by the largest magnitudes known when it was analysed (those of the log so far,
-/// its own included), with what it needs to tell whether the whole log's magnitudes give the
-/// same candidates.
+/// its own included), with what it needs to tell, per candidate, what the whole log's
+/// magnitudes make of it ([`Self::verdicts`]).
 ///
 /// The argument: the whole log's magnitudes `G` are at least the ones `used`, so every
 /// threshold under `G` (`mt2thr * G.0`, `mt3thr * G.1`, the follow-up's
-/// `FOLLOW_UP_FRAC * mt2thr * G.0`; each a product that rounds monotonically) is at least the
-/// one used, and the peaks kept under `G` are a subset of those kept. A candidate is built on
-/// the closest kept `-dp_v/dt` peak before its `p_h` peak: while that one is kept, removing
-/// other peaks does not change the choice. A `p_h` peak without a candidate stays without one:
-/// its closest `-dp_v/dt` peak can only move earlier, further from it and closer to the `p_h`
-/// peak before it. The candidate's `t0` comes from the closest kept `-d2p_v/dt2` peak before
-/// that, within `tthr`; [`Onset`] lists the others, so that the `t0` a higher threshold gives
-/// is known. A sample the follow-up search passed over stays below its higher threshold. So the
-/// candidates are the same if the `-dp_v/dt` peaks chosen and the follow-up crossings clear the
-/// higher thresholds and every `t0` is the one chosen again ([`Self::holds`]).
+/// `FOLLOW_UP_FRAC * mt2thr * G.0`; each a product of positive numbers, which rounds
+/// monotonically) is at least the one used, and the peaks kept under `G` are a subset of those
+/// kept.
+/// * A candidate is built on the closest kept `-dp_v/dt` peak before its `p_h` peak: while that
+///   one is kept, removing other peaks does not change the choice. Without it, the `p_h` peak
+///   pairs with an earlier one or none; if the next earlier kept one makes no candidate (too far
+///   before the `p_h` peak, or not after the `p_h` peak before), no earlier one does, and the
+///   candidate is gone ([`CandidateCheck::vanishes`]).
+/// * A `p_h` peak without a candidate stays without one, by the same argument.
+/// * The candidate's `t0` comes from the closest kept `-d2p_v/dt2` peak before that, within
+///   `tthr`; [`Onset`] lists the others, so that the `t0` a higher threshold gives is known.
+/// * A sample the follow-up search passed over stays below its higher threshold; the crossing
+///   it stopped at must clear it.
+///
+/// So under `G` each candidate is the same, gone, replaced by its worked-out alternative (a
+/// weak vent peak's, [`CandidateCheck::alternative`]), or changed; only the last needs the
+/// samples again.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Speculation {
     /// The largest finite `|dp_v/dt|`, `|d2p_v/dt2|` over the part's exact samples (what the
@@ -388,48 +395,141 @@ pub struct Speculation {
     pub own: (f64, f64),
     /// The magnitudes the thresholds used.
     pub used: (f64, f64),
-    /// Smallest prominence of the `-dp_v/dt` peaks the candidates were built on, infinite if
-    /// none.
-    pub min_dpv_prominence: f64,
-    /// How each candidate's `t0` was chosen.
-    pub onsets: Vec<Onset>,
-    /// Smallest `-dp_v/dt` at a follow-up vent drop's crossing, infinite if none.
-    pub min_follow_up: f64,
+    /// One per candidate, in the candidates' order.
+    pub checks: Vec<CandidateCheck>,
     /// No `p_h` peak lies in the part's owned range: it has no candidates under any magnitude.
     pub scale_free: bool,
 }
 
-impl Speculation {
-    /// Whether the whole log's magnitudes `global` give the candidates found under [`Self::used`].
-    pub fn holds(&self, cfg: &AnalysisConfig, global: (f64, f64)) -> bool {
-        if self.scale_free || self.used == global {
-            return true;
-        }
+/// What one speculating candidate rests on ([`Speculation`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct CandidateCheck {
+    /// Prominence of the `-dp_v/dt` peak it paired.
+    pub dpv_prominence: f64,
+    /// Without that peak, the `p_h` peak would make no candidate.
+    pub vanishes: bool,
+    pub onset: Onset,
+    /// `-dp_v/dt` at the follow-up vent drop's crossing, if one cut the window.
+    pub follow_up: Option<f64>,
+    /// When the `-dp_v/dt` peak is weak (below [`ALTERNATIVE_BELOW`] times the threshold used)
+    /// and the candidate would not vanish without it: the candidate the next earlier kept peak
+    /// makes instead, with what that one rests on (its own alternative is not sought).
+    pub alternative: Option<Box<(Candidate, CandidateCheck)>>,
+}
+
+/// A speculating candidate whose `-dp_v/dt` peak has less than this many times the prominence
+/// threshold it was found under has its alternative worked out ([`CandidateCheck::alternative`]).
+pub const ALTERNATIVE_BELOW: f64 = 1.5;
+
+/// What the whole log's magnitudes make of a speculating candidate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Verdict {
+    Same,
+    Gone,
+    /// Its alternative ([`CandidateCheck::alternative`]), which is the same under them.
+    Alternative,
+    Changed,
+}
+
+impl CandidateCheck {
+    /// The candidate under the magnitudes `global` (at least those used).
+    pub fn under(&self, cfg: &AnalysisConfig, global: (f64, f64)) -> Verdict {
         let (t1, t2) = (cfg.min_dpv_prominence, cfg.min_d2pv_prominence);
-        // Under a zero magnitude no peak was kept at all: not monotone.
-        self.used.0 > 0.0
-            && self.used.1 > 0.0
-            && self.used.0 <= global.0
-            && self.used.1 <= global.1
-            && self.min_dpv_prominence >= t1 * global.0
-            && self.min_follow_up >= FOLLOW_UP_FRAC * t1 * global.0
-            && self.onsets.iter().all(|o| o.holds(t2 * global.1))
+        // A kept peak's prominence is a number (it cleared a threshold).
+        if self.dpv_prominence < t1 * global.0 {
+            if self.vanishes {
+                return Verdict::Gone;
+            }
+            return match self
+                .alternative
+                .as_deref()
+                .map(|(_, c)| c.under(cfg, global))
+            {
+                Some(Verdict::Same) => Verdict::Alternative,
+                Some(Verdict::Gone) => Verdict::Gone,
+                _ => Verdict::Changed,
+            };
+        }
+        let follow_up = self
+            .follow_up
+            .is_none_or(|v| v >= FOLLOW_UP_FRAC * t1 * global.0);
+        if follow_up && self.onset.holds(t2 * global.1) {
+            Verdict::Same
+        } else {
+            Verdict::Changed
+        }
     }
 
-    /// About the largest magnitudes under which the part's candidates stay the same (to within
-    /// rounding; [`Self::holds`] is the exact test): how far the speculation can be off.
+    /// About the largest magnitudes under which the candidate does not change, or is replaced by
+    /// what is known (to within rounding; [`Self::under`] is the exact test).
+    fn bounds(&self, cfg: &AnalysisConfig) -> (f64, f64) {
+        let (t1, t2) = (cfg.min_dpv_prominence, cfg.min_d2pv_prominence);
+        let fu = self
+            .follow_up
+            .map_or(f64::INFINITY, |v| v / (FOLLOW_UP_FRAC * t1));
+        let own = (fu, self.onset.bound() / t2);
+        let dpv = self.dpv_prominence / t1;
+        if self.vanishes {
+            return own;
+        }
+        match self.alternative.as_deref() {
+            // Beyond `dpv` the alternative's bounds take over.
+            Some((_, alt)) => {
+                let b = alt.bounds(cfg);
+                (own.0.min(b.0.max(dpv)), own.1.min(b.1))
+            }
+            None => (own.0.min(dpv), own.1),
+        }
+    }
+}
+
+/// What becomes of one speculating candidate under the whole log's magnitudes
+/// ([`Speculation::verdicts`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Settled {
+    Keep,
+    Drop,
+    UseAlternative,
+}
+
+impl Speculation {
+    /// Per candidate, what the whole log's magnitudes `global` make of it; `None` if one would
+    /// change beyond what is known.
+    pub fn verdicts(&self, cfg: &AnalysisConfig, global: (f64, f64)) -> Option<Vec<Settled>> {
+        if self.scale_free || self.used == global {
+            return Some(vec![Settled::Keep; self.checks.len()]);
+        }
+        // Under a zero magnitude no peak was kept at all: not monotone.
+        if !(self.used.0 > 0.0
+            && self.used.1 > 0.0
+            && self.used.0 <= global.0
+            && self.used.1 <= global.1)
+        {
+            return None;
+        }
+        self.checks
+            .iter()
+            .map(|c| match c.under(cfg, global) {
+                Verdict::Same => Some(Settled::Keep),
+                Verdict::Gone => Some(Settled::Drop),
+                Verdict::Alternative => Some(Settled::UseAlternative),
+                Verdict::Changed => None,
+            })
+            .collect()
+    }
+
+    /// About the largest magnitudes under which no candidate changes beyond what is known (to
+    /// within rounding; [`Self::verdicts`] is the exact test).
     pub fn bounds(&self, cfg: &AnalysisConfig) -> (f64, f64) {
         if self.scale_free {
             return (f64::INFINITY, f64::INFINITY);
         }
-        let (t1, t2) = (cfg.min_dpv_prominence, cfg.min_d2pv_prominence);
-        let b1 = (self.min_dpv_prominence / t1).min(self.min_follow_up / (FOLLOW_UP_FRAC * t1));
-        let b2 = self
-            .onsets
+        self.checks
             .iter()
-            .map(Onset::bound)
-            .fold(f64::INFINITY, f64::min);
-        (b1, b2 / t2)
+            .map(|c| c.bounds(cfg))
+            .fold((f64::INFINITY, f64::INFINITY), |a, b| {
+                (a.0.min(b.0), a.1.min(b.1))
+            })
     }
 }
 
@@ -455,7 +555,7 @@ impl Onset {
     /// The largest threshold (from the one used on) that chooses the same `t0`: a peak is
     /// chosen under `thr` when it clears `thr` and none closer does, so once `thr` is above the
     /// closer ones' prominences; the fallback once it is above all.
-    fn bound(&self) -> f64 {
+    pub fn bound(&self) -> f64 {
         let mut closer = 0.0f64;
         for &(prominence, i0) in &self.options {
             if i0 != self.chosen && prominence > closer {
@@ -586,8 +686,12 @@ impl Detector {
         self.hint = Some(seen);
     }
 
-    /// What the last [`Self::candidates`] call assumed, when speculating ([`Self::speculate`]),
-    /// taken out.
+    /// What the last [`Self::candidates`] call assumed, when speculating ([`Self::speculate`]).
+    pub fn speculation(&self) -> Option<&Speculation> {
+        self.speculation.as_ref()
+    }
+
+    /// [`Self::speculation`], taken out.
     pub fn take_speculation(&mut self) -> Option<Speculation> {
         self.speculation.take()
     }
@@ -659,9 +763,7 @@ impl Detector {
             spec = Some(Speculation {
                 own: mine,
                 used: (h.0.max(mine.0), h.1.max(mine.1)),
-                min_dpv_prominence: f64::INFINITY,
-                onsets: Vec::new(),
-                min_follow_up: f64::INFINITY,
+                checks: Vec::new(),
                 scale_free: true,
             });
             if own.is_empty() {
@@ -722,30 +824,23 @@ impl Detector {
         if let Some(s) = spec.as_mut() {
             s.scale_free = !ph.iter().any(|p| own.contains(&(g0 + p.index)));
         }
-        let mut out = Vec::new();
-        for (q, pk) in ph.iter().enumerate() {
-            let k = pk.index;
-            if !own.contains(&(g0 + k)) {
-                continue;
-            }
-            // Closest -dp_v/dt peak before the p_h peak (or at most `slack` after it).
-            let j = p1.partition_point(|p| p.index <= k + self.slack);
-            if j == 0 {
-                continue;
-            }
-            let dpv = p1[j - 1].index;
-            let dpv_prominence = p1[j - 1].prominence;
+        let speculating = spec.is_some();
+        // The candidate of `p_h` peak `q` paired with the `-dp_v/dt` peak `p1[jd]`, if they make
+        // one, and (when speculating) what it rests on.
+        let build = |q: usize, jd: usize| -> Option<(Candidate, Option<CandidateCheck>)> {
+            let k = ph[q].index;
+            let dpv = p1[jd].index;
             // Within tthr, and the first p_h peak paired with that -dp_v/dt peak.
             if k + self.slack < dpv
                 || k > dpv + self.max_gap
                 || (q > 0 && ph[q - 1].index + self.slack >= dpv)
             {
-                continue;
+                return None;
             }
             let lim = dpv.saturating_sub(self.max_gap);
             // Closest -d2p_v/dt2 peak at or before it, within tthr, else the -dp_v/dt peak.
             let m = p2.partition_point(|p| p.index <= dpv);
-            let mut i0 = match m.checked_sub(1).map(|m| p2[m].index) {
+            let i0 = match m.checked_sub(1).map(|m| p2[m].index) {
                 Some(i) if i >= lim => i,
                 _ => dpv,
             };
@@ -757,32 +852,15 @@ impl Detector {
                 }
                 i
             };
-            i0 = leading_edge(i0);
-            if let Some(s) = spec.as_mut() {
-                s.min_dpv_prominence = s.min_dpv_prominence.min(dpv_prominence);
-                // The t0 each -d2p_v/dt2 peak within tthr would give, closest first.
-                let within = p2[..m].iter().rev().take_while(|p| p.index >= lim);
-                let options: Vec<(f64, usize)> = within
-                    .clone()
-                    .take(ONSET_OPTIONS)
-                    .map(|p| (p.prominence, g0 + leading_edge(p.index)))
-                    .collect();
-                s.onsets.push(Onset {
-                    more: within.count() > options.len(),
-                    options,
-                    fallback: g0 + leading_edge(dpv),
-                    chosen: g0 + i0,
-                });
-            }
+            let i0 = leading_edge(i0);
             let full = i0 + self.window;
+            let mut crossing = None;
             let i_se = match self.cfg.overlap {
                 Overlap::Split => {
                     let thr = |i: usize| FOLLOW_UP_FRAC * t1 * scale_at(i).0;
                     match self.follow_up(&n1, k, dpv, full, thr) {
-                        Some((e, crossing)) => {
-                            if let Some(s) = spec.as_mut() {
-                                s.min_follow_up = s.min_follow_up.min(n1[crossing]);
-                            }
+                        Some((e, c)) => {
+                            crossing = Some(n1[c]);
                             e
                         }
                         None => full,
@@ -790,12 +868,65 @@ impl Detector {
                 }
                 Overlap::Drop => full,
             };
-            out.push(Candidate {
+            let cand = Candidate {
                 i0: g0 + i0,
                 i_dpv: g0 + dpv,
                 i_ph: g0 + k,
                 i_se: g0 + i_se,
+            };
+            let check = speculating.then(|| {
+                // Without its -dp_v/dt peak, the p_h peak pairs with the next earlier one (or
+                // an earlier still): none makes a candidate if that one does not.
+                let vanishes = jd == 0 || {
+                    let before = p1[jd - 1].index;
+                    k > before + self.max_gap || (q > 0 && ph[q - 1].index + self.slack >= before)
+                };
+                // The t0 each -d2p_v/dt2 peak within tthr would give, closest first.
+                let within = p2[..m].iter().rev().take_while(|p| p.index >= lim);
+                let options: Vec<(f64, usize)> = within
+                    .clone()
+                    .take(ONSET_OPTIONS)
+                    .map(|p| (p.prominence, g0 + leading_edge(p.index)))
+                    .collect();
+                CandidateCheck {
+                    dpv_prominence: p1[jd].prominence,
+                    vanishes,
+                    onset: Onset {
+                        more: within.count() > options.len(),
+                        options,
+                        fallback: g0 + leading_edge(dpv),
+                        chosen: cand.i0,
+                    },
+                    follow_up: crossing,
+                    alternative: None,
+                }
             });
+            Some((cand, check))
+        };
+        let mut out = Vec::new();
+        for (q, pk) in ph.iter().enumerate() {
+            if !own.contains(&(g0 + pk.index)) {
+                continue;
+            }
+            // Closest -dp_v/dt peak before the p_h peak (or at most `slack` after it).
+            let j = p1.partition_point(|p| p.index <= pk.index + self.slack);
+            if j == 0 {
+                continue;
+            }
+            let Some((cand, check)) = build(q, j - 1) else {
+                continue;
+            };
+            if let (Some(s), Some(mut check)) = (spec.as_mut(), check) {
+                // A weak -dp_v/dt peak that a higher threshold could remove: the candidate the
+                // next earlier one makes instead (it makes one, as the candidate does not vanish).
+                if !check.vanishes && check.dpv_prominence < ALTERNATIVE_BELOW * t1 * s.used.0 {
+                    if let Some((alt, Some(alt_check))) = build(q, j - 2) {
+                        check.alternative = Some(Box::new((alt, alt_check)));
+                    }
+                }
+                s.checks.push(check);
+            }
+            out.push(cand);
         }
         self.speculation = spec;
         Ok(out)
@@ -947,6 +1078,125 @@ mod tests {
         assert_eq!(h.split(3, 2), want);
         assert_eq!(h, copy);
         assert_eq!((h.g0, h.pv.as_slice()), (2, &[7.0, 8.0, 9.0][..]));
+    }
+
+    fn onset(options: &[(f64, usize)], fallback: usize) -> Onset {
+        Onset {
+            options: options.to_vec(),
+            more: false,
+            fallback,
+            chosen: options.first().map_or(fallback, |o| o.1),
+        }
+    }
+
+    /// The `t0` choice under a higher `-d2p_v/dt2` threshold: the closest option that clears
+    /// it, else the fallback; the bound is where the choice first changes.
+    #[test]
+    fn onset_choice_under_higher_thresholds() {
+        // Closest first: prominence 5 gives t0 100, 9 gives 100 too, 20 gives 90.
+        let o = onset(&[(5.0, 100), (9.0, 100), (20.0, 90)], 100);
+        assert!(o.holds(5.0) && o.holds(9.0));
+        assert!(!o.holds(9.5), "20 is chosen: t0 90");
+        assert!(o.holds(25.0), "none clears: the fallback, 100");
+        assert_eq!(o.bound(), 9.0);
+        // All choices give the same t0, and so does the fallback: no threshold changes it.
+        let same = onset(&[(5.0, 100), (8.0, 100)], 100);
+        assert!(same.holds(1e9));
+        assert_eq!(same.bound(), f64::INFINITY);
+        // A fallback elsewhere: changed once the threshold passes every option.
+        let fb = onset(&[(5.0, 100), (8.0, 100)], 104);
+        assert!(fb.holds(8.0) && !fb.holds(8.5));
+        assert_eq!(fb.bound(), 8.0);
+        // More options than listed: unknown past the listed ones.
+        let more = Onset { more: true, ..same };
+        assert!(!more.holds(9.0));
+    }
+
+    /// A candidate under the whole log's magnitudes: the same, gone, its alternative or
+    /// changed; and a piece's verdicts.
+    #[test]
+    fn candidate_verdicts() {
+        let cfg = AnalysisConfig::default();
+        let (t1, t2) = (cfg.min_dpv_prominence, cfg.min_d2pv_prominence);
+        let check = |dpv: f64, vanishes: bool| CandidateCheck {
+            dpv_prominence: dpv,
+            vanishes,
+            onset: onset(&[(t2 * 100.0, 7)], 8),
+            follow_up: Some(FOLLOW_UP_FRAC * t1 * 100.0),
+            alternative: None,
+        };
+        // Found under magnitudes (50, 50): the dpv peak at 1.2 times the threshold then.
+        let c = check(1.2 * t1 * 50.0, false);
+        assert_eq!(c.under(&cfg, (50.0, 50.0)), Verdict::Same);
+        assert_eq!(c.under(&cfg, (59.0, 50.0)), Verdict::Same);
+        assert_eq!(c.under(&cfg, (61.0, 50.0)), Verdict::Changed);
+        assert_eq!(
+            check(1.2 * t1 * 50.0, true).under(&cfg, (61.0, 50.0)),
+            Verdict::Gone
+        );
+        let alt = CandidateCheck {
+            alternative: Some(Box::new((
+                Candidate {
+                    i0: 1,
+                    i_dpv: 2,
+                    i_ph: 3,
+                    i_se: 4,
+                },
+                check(2.0 * t1 * 50.0, true),
+            ))),
+            ..c.clone()
+        };
+        assert_eq!(alt.under(&cfg, (61.0, 50.0)), Verdict::Alternative);
+        // The alternative's own peak goes too, and without it nothing is left.
+        assert_eq!(alt.under(&cfg, (101.0, 50.0)), Verdict::Gone);
+        // The onset's -d2p_v/dt2 peak clears the threshold of magnitude 100, not beyond (the
+        // fallback gives another t0); the follow-up crossing likewise for the vent magnitude.
+        assert_eq!(c.under(&cfg, (50.0, 100.0)), Verdict::Same);
+        assert_eq!(c.under(&cfg, (50.0, 101.0)), Verdict::Changed);
+        let strong = CandidateCheck {
+            dpv_prominence: 1e9,
+            ..c.clone()
+        };
+        assert_eq!(strong.under(&cfg, (100.0, 50.0)), Verdict::Same);
+        assert_eq!(strong.under(&cfg, (101.0, 50.0)), Verdict::Changed);
+        let no_fu = CandidateCheck {
+            follow_up: None,
+            ..check(1e9, false)
+        };
+        assert_eq!(no_fu.under(&cfg, (51.0, 50.0)), Verdict::Same);
+        let bounds = c.bounds(&cfg);
+        assert!((bounds.0 - 60.0).abs() < 1e-9 && (bounds.1 - 100.0).abs() < 1e-9);
+        let spec = |used: (f64, f64), checks: Vec<CandidateCheck>| Speculation {
+            own: used,
+            used,
+            checks,
+            scale_free: false,
+        };
+        let s = spec(
+            (50.0, 50.0),
+            vec![c.clone(), check(1.2 * t1 * 50.0, true), alt],
+        );
+        assert_eq!(
+            s.verdicts(&cfg, (50.0, 50.0)),
+            Some(vec![Settled::Keep; 3]),
+            "under the magnitudes used"
+        );
+        let higher = (55.0, 50.0);
+        assert_eq!(s.verdicts(&cfg, higher), Some(vec![Settled::Keep; 3]));
+        let higher = (61.0, 50.0);
+        assert_eq!(s.verdicts(&cfg, higher), None, "the first one changes");
+        let s2 = spec((50.0, 50.0), s.checks[1..].to_vec());
+        assert_eq!(
+            s2.verdicts(&cfg, higher),
+            Some(vec![Settled::Drop, Settled::UseAlternative])
+        );
+        // A zero magnitude kept no peak: nothing can be said under a larger one.
+        assert_eq!(spec((0.0, 50.0), vec![]).verdicts(&cfg, higher), None);
+        let free = Speculation {
+            scale_free: true,
+            ..spec((0.0, 0.0), vec![])
+        };
+        assert_eq!(free.verdicts(&cfg, higher), Some(vec![]));
     }
 
     #[test]

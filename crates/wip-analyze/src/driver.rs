@@ -23,8 +23,8 @@ use wip_telemetry::Channels;
 
 use crate::condition::{Conditioned, Conditioner};
 use crate::config::{AnalysisConfig, Norm};
-use crate::detect::{Detector, Held, Scales, Speculation};
-use crate::record::{analyse_part, Analysed, ScaleScan, ScanPart, StrikeRecord, Strikes};
+use crate::detect::{Detector, Held, Scales, Settled, Speculation};
+use crate::record::{analyse_part, Analysed, Pending, ScaleScan, ScanPart, StrikeRecord, Strikes};
 use crate::run::FilePartial;
 use crate::shoot::Hammer;
 use crate::{AnalyzeError, FileError};
@@ -133,20 +133,15 @@ pub struct Driver<'p> {
     /// far, and what each piece speculated.
     speculative: bool,
     seen: (f64, f64),
-    speculations: Vec<Speculation>,
+    /// Per piece taken, in order: its segment, its strikes (windows kept) and what it
+    /// speculated; accepted at [`Self::finish`].
+    pending: Vec<(usize, Vec<Pending>, Option<Speculation>)>,
     /// The smallest [`Speculation::bounds`] of the pieces taken.
     bounds: (f64, f64),
-    /// The single pass gave up ([`FRAGILE_MARGIN`]).
+    /// The single pass gave up ([`Self::give_up_early`]).
     gave_up: bool,
+    give_up_early: bool,
 }
-
-/// A single pass gives up as soon as a piece's detections would change under magnitudes less
-/// than this fraction above those it used, or the magnitudes seen already change an earlier
-/// piece's: on such a log, the whole log's magnitudes are likely to change some piece, and the
-/// first pass is cheaper than a pass wasted to the end. (Where the vent derivative's peaks sit
-/// well clear of the thresholds, as at 1 kHz with a stepped vent gauge, the pass settles; where
-/// some sit within a few percent, as in noisy 50 kHz logs, it gives up within the first pieces.)
-pub const FRAGILE_MARGIN: f64 = 0.1;
 
 impl<'p> Driver<'p> {
     /// A driver for samples every `dt_s`. `scales`: the first pass's magnitudes per segment
@@ -157,8 +152,10 @@ impl<'p> Driver<'p> {
     /// [`Self::finish`] checks every piece against the whole log's magnitudes (the first pass's
     /// scales exactly, since the pieces cover every sample). If one piece's candidates could
     /// differ, `finish` fails with [`AnalyzeError::Unsettled`], which carries those magnitudes:
-    /// the caller analyses the log again with them ([`analyze_file`] does). Strikes read before
-    /// `finish` are provisional until it succeeds.
+    /// the caller analyses the log again with them ([`analyze_file`] does). The pieces' strikes
+    /// are accepted (rule 5, numbering) at `finish`, once settled: a candidate that the whole
+    /// log's magnitudes remove is dropped then ([`crate::detect::Verdict::Gone`]). So
+    /// [`Self::records`] stays empty until then.
     pub fn new(
         dt_s: f64,
         cfg: &AnalysisConfig,
@@ -227,9 +224,10 @@ impl<'p> Driver<'p> {
             keep: true,
             speculative,
             seen: (0.0, 0.0),
-            speculations: Vec::new(),
+            pending: Vec::new(),
             bounds: (f64::INFINITY, f64::INFINITY),
             gave_up: false,
+            give_up_early: true,
         })
     }
 
@@ -250,12 +248,12 @@ impl<'p> Driver<'p> {
         Ok(self.strikes.records.len() - before)
     }
 
-    /// The single pass's [`AnalyzeError::Unsettled`] once it has given up ([`FRAGILE_MARGIN`]).
+    /// The single pass's [`AnalyzeError::Unsettled`] once it has given up ([`Self::give_up_early`]).
     fn given_up(&self) -> Result<(), AnalyzeError> {
         if self.gave_up {
             return Err(AnalyzeError::Unsettled {
                 pieces: 1,
-                of: self.speculations.len(),
+                of: self.pending.len(),
                 magnitudes: None,
             });
         }
@@ -427,33 +425,38 @@ impl<'p> Driver<'p> {
     /// The analysed strikes of piece `seq`, in order: the non-overlap rule and the numbering.
     fn take(&mut self, seq: usize, segment: usize, (res, spec): PieceOut) {
         debug_assert_eq!(seq, self.next_take);
-        if let Some(s) = spec {
+        if let Some(s) = &spec {
             self.seen = (self.seen.0.max(s.own.0), self.seen.1.max(s.own.1));
             let b = s.bounds(&self.cfg);
             self.bounds = (self.bounds.0.min(b.0), self.bounds.1.min(b.1));
-            let m = 1.0 + FRAGILE_MARGIN;
-            if b.0 < m * s.used.0
-                || b.1 < m * s.used.1
-                || self.seen.0 > self.bounds.0
-                || self.seen.1 > self.bounds.1
-            {
+            if self.give_up_early && (self.seen.0 > self.bounds.0 || self.seen.1 > self.bounds.1) {
                 self.gave_up = true;
             }
-            self.speculations.push(s);
         }
         self.next_take = seq + 1;
+        let a = match res {
+            Ok(a) => a,
+            Err(e) => {
+                self.first_err.get_or_insert(e);
+                return;
+            }
+        };
+        let held = self.strikes.hold(a);
+        if self.speculative {
+            // Accepted at the end, once the whole log's magnitudes have settled the candidates.
+            self.pending.push((segment, held, spec));
+            return;
+        }
+        self.accept(segment, held);
+    }
+
+    /// The non-overlap rule and the numbering for a piece's strikes, in order.
+    fn accept(&mut self, segment: usize, held: Vec<Pending>) {
         if self.last_segment_taken.is_some_and(|s| s != segment) {
             self.strikes.next_segment();
         }
         self.last_segment_taken = Some(segment);
-        match res {
-            Ok(a) => {
-                self.strikes.accept(&self.rules, a);
-            }
-            Err(e) => {
-                self.first_err.get_or_insert(e);
-            }
-        }
+        self.strikes.accept_held(&self.rules, held);
     }
 
     fn close_segment(&mut self) {
@@ -492,6 +495,14 @@ impl<'p> Driver<'p> {
         self.keep = keep;
     }
 
+    /// Whether a single pass gives up as soon as the magnitudes seen change a piece taken
+    /// earlier beyond what it knows (the default): the whole log's magnitudes, at least as
+    /// large, would too, and the first pass is cheaper than a pass that cannot settle. Without,
+    /// it runs to the end (and [`Self::finish`] says whether it settled).
+    pub fn give_up_early(&mut self, yes: bool) {
+        self.give_up_early = yes;
+    }
+
     /// Samples held now (the bounded state of the serial driver).
     pub fn buffered(&self) -> usize {
         self.segment.as_ref().map_or(0, |s| s.held.pv.len())
@@ -503,26 +514,44 @@ impl<'p> Driver<'p> {
         self.drain(true);
         self.error()?;
         if self.speculative {
-            let unsettled = self
-                .speculations
-                .iter()
-                .filter(|s| !s.holds(&self.cfg, self.seen))
-                .count();
+            let pending = std::mem::take(&mut self.pending);
+            let of = pending.len();
+            let mut settled = Vec::with_capacity(of);
+            let mut unsettled = 0;
+            for (segment, held, spec) in pending {
+                let verdicts = match &spec {
+                    Some(s) => s.verdicts(&self.cfg, self.seen),
+                    None => Some(vec![Settled::Keep; held.len()]),
+                };
+                let kept: Option<Vec<Pending>> = match verdicts {
+                    Some(v) if v.len() == held.len() => held
+                        .into_iter()
+                        .zip(v)
+                        .filter_map(|(p, v)| match v {
+                            Settled::Keep => Some(Some(p)),
+                            Settled::Drop => None,
+                            Settled::UseAlternative => Some(p.alternative.map(|a| *a)),
+                        })
+                        .collect(),
+                    _ => None,
+                };
+                match kept {
+                    Some(kept) => settled.push((segment, kept)),
+                    None => unsettled += 1,
+                }
+            }
             if unsettled > 0 {
                 return Err(AnalyzeError::Unsettled {
                     pieces: unsettled,
-                    of: self.speculations.len(),
+                    of,
                     magnitudes: Some(self.seen),
                 });
             }
+            for (segment, held) in settled {
+                self.accept(segment, held);
+            }
         }
         Ok(std::mem::take(&mut self.strikes))
-    }
-
-    /// The largest magnitudes of the vent derivatives over the samples so far, when
-    /// speculating: at the end, the first pass's ([`Scales::global`]) exactly.
-    pub fn seen_magnitudes(&self) -> Option<(f64, f64)> {
-        self.speculative.then_some(self.seen)
     }
 }
 
@@ -692,7 +721,8 @@ impl<'p> ScanParts<'p> {
 /// derivatives) the file is read once, normalised speculatively ([`Driver::new`] without
 /// scales). Only when that leaves a piece unsettled ([`AnalyzeError::Unsettled`]) is it read
 /// again, normalised by the whole log's magnitudes the first read found; if the single pass gave
-/// up early ([`FRAGILE_MARGIN`]), the file is analysed with a first pass. Either way the result
+/// up early ([`Driver::give_up_early`]), the file is analysed with a first pass. Either way the
+/// result
 /// is the one of a first pass and a second ([`analyze_file_with_first_pass`]): the reads end
 /// alike (at the end, or at the same read error), so the magnitudes are the first pass's. [`Norm::Trailing`] needs no first pass serially; on a pool its
 /// pieces need the first pass's per-block magnitudes, so the file is read twice.

@@ -101,9 +101,8 @@ pub enum AnalyzeError {
     /// normalised some pieces by magnitudes below the whole log's, and the whole log's could
     /// change their detections. At the end of the log, `magnitudes` are the whole log's (what
     /// a first pass would give, [`detect::Scales::from_global`]): the log is to be analysed
-    /// again with them. Before the end (`None`) the pass gave up early, as a piece's detections
-    /// were too close to its thresholds to last ([`driver::Driver::new`]): the log needs a
-    /// first pass.
+    /// again with them. Before the end (`None`) the pass gave up early, as the magnitudes seen
+    /// already changed a piece ([`driver::Driver::give_up_early`]): the log needs a first pass.
     #[error("{pieces} of {of} pieces were normalised by magnitudes that the whole log's could change: the log is to be analysed again")]
     Unsettled {
         pieces: usize,

@@ -148,6 +148,9 @@ pub struct Analysed {
     pub record: Option<StrikeRecord>,
     /// An abnormal strike's hammer pressure from `t0` to `t_se`, gauge Pa, for `E|L_int`.
     pub ph_window_pa: Option<Vec<f64>>,
+    /// When speculating, the strike its alternative candidate makes
+    /// ([`crate::detect::CandidateCheck::alternative`]).
+    pub alternative: Option<Box<Analysed>>,
 }
 
 /// Analyse candidate `c` over its window `c.i0 ..= c.i_se` (capped at the part's end).
@@ -167,6 +170,7 @@ fn analyse_one(
         cand: *c,
         record: None,
         ph_window_pa: None,
+        alternative: None,
     };
     // A dropout, or a value that is not finite once in pascals (1e308 psi), in the window.
     if ph[a..=b].iter().any(|v| !(v * PA_PER_PSI).is_finite()) {
@@ -299,6 +303,7 @@ fn analyse_one(
         cand: *c,
         record: Some(rec),
         ph_window_pa: window,
+        alternative: None,
     })
 }
 
@@ -311,9 +316,25 @@ pub fn analyse_part(
     own: std::ops::Range<usize>,
     t_start_s: f64,
 ) -> Result<Vec<Analysed>, AnalyzeError> {
-    det.candidates(part, own)?
+    let cands = det.candidates(part, own)?;
+    let alternatives: Vec<Option<Candidate>> = match det.speculation() {
+        Some(s) => s
+            .checks
+            .iter()
+            .map(|c| c.alternative.as_deref().map(|a| a.0))
+            .collect(),
+        None => vec![None; cands.len()],
+    };
+    cands
         .iter()
-        .map(|c| analyse_one(det, hammer, part, c, t_start_s))
+        .zip(alternatives)
+        .map(|(c, alt)| {
+            let mut a = analyse_one(det, hammer, part, c, t_start_s)?;
+            if let Some(alt) = alt {
+                a.alternative = Some(Box::new(analyse_one(det, hammer, part, &alt, t_start_s)?));
+            }
+            Ok(a)
+        })
         .collect()
 }
 
@@ -522,12 +543,44 @@ pub struct Strikes {
     spill: Spill,
 }
 
+/// An analysed strike waiting to be accepted, its window already kept within the strikes'
+/// memory budget ([`Strikes::hold`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Pending {
+    pub cand: Candidate,
+    pub record: Option<StrikeRecord>,
+    pub window: Option<PhWindow>,
+    /// [`Analysed::alternative`], held too.
+    pub alternative: Option<Box<Pending>>,
+}
+
 impl Strikes {
     /// Take the analysed strikes of the next part of the file, in order; returns how many were
     /// kept.
     pub fn accept(&mut self, det: &Detector, analysed: Vec<Analysed>) -> usize {
+        let pending = self.hold(analysed);
+        self.accept_held(det, pending)
+    }
+
+    /// Keep analysed strikes' windows (in memory within the budget, else in the temporary file)
+    /// for a later [`Self::accept_held`].
+    pub fn hold(&mut self, analysed: Vec<Analysed>) -> Vec<Pending> {
+        analysed.into_iter().map(|a| self.hold_one(a)).collect()
+    }
+
+    fn hold_one(&mut self, a: Analysed) -> Pending {
+        Pending {
+            cand: a.cand,
+            record: a.record,
+            window: a.ph_window_pa.map(|w| self.spill.keep(w)),
+            alternative: a.alternative.map(|b| Box::new(self.hold_one(*b))),
+        }
+    }
+
+    /// [`Self::accept`] of strikes held already.
+    pub fn accept_held(&mut self, det: &Detector, pending: Vec<Pending>) -> usize {
         let before = self.records.len();
-        for a in analysed {
+        for a in pending {
             if !det.accept(&a.cand, &mut self.state) {
                 continue;
             }
@@ -540,11 +593,11 @@ impl Strikes {
                 self.l_int_sum_m += l;
                 self.l_int_n += 1;
             }
-            if let Some(w) = a.ph_window_pa {
+            if let Some(ph) = a.window {
                 self.windows.push(AbnormalWindow {
                     record: self.records.len(),
                     dt_s: det.dt_s,
-                    ph: self.spill.keep(w),
+                    ph,
                     y0_m: rec.y0_m,
                 });
             }

@@ -8,13 +8,12 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use wip_analyze::condition::{Conditioned, Conditioner};
+use wip_analyze::analyze_file;
+use wip_analyze::condition::Conditioner;
 use wip_analyze::config::{AnalysisConfig, Norm};
-use wip_analyze::driver::{analyze_file_with_first_pass, drive, Driver, Exec};
-use wip_analyze::record::ScaleScan;
+use wip_analyze::driver::{analyze_file_with_first_pass, Driver, Exec};
 use wip_analyze::run::FilePartial;
 use wip_analyze::shoot::Hammer;
-use wip_analyze::{analyze_file, AnalyzeError, FileError};
 use wip_telemetry::Channels;
 
 fn hammer() -> Hammer {
@@ -119,21 +118,17 @@ fn one_read_gives_the_result_of_two() {
             same(&once, &reference, &what);
         }
     }
-    // rock1k settles in one read, serially and as one pool piece; lc50k's small serial pieces
-    // have detections within FRAGILE_MARGIN of their thresholds, so the single pass gives up
-    // there and the file is analysed with a first pass (the pools' larger pieces vary with
-    // what is known when they start).
-    assert_eq!(reads[..8], [1; 8]);
-    assert_eq!(reads[8], 3);
-    assert!(reads.iter().all(|r| (1..=3).contains(r)), "{reads:?}");
+    // Every one settles in one read.
+    assert_eq!(reads, [1; 16]);
 }
 
 #[test]
-fn a_late_larger_vent_drop_needs_the_first_pass() {
+fn a_late_larger_vent_drop_removes_earlier_detections_at_the_end() {
     let d = tempfile::tempdir().unwrap();
     // Six copies of rock1k (330 s, three pool pieces at 1 kHz) and near the end a vent spike to
     // 3000 psig: its derivatives are far larger than the strikes', so under the whole log's
-    // magnitudes the earlier pieces lose their vent peaks.
+    // magnitudes the earlier pieces lose their vent peaks, and their strikes, which the pieces
+    // normalised by the magnitudes seen so far had found.
     let spiked = repeated(d.path(), "spiked.csv", 6, |i, c| {
         if i == 300_000 {
             c[1] = "3000".into();
@@ -154,52 +149,26 @@ fn a_late_larger_vent_drop_needs_the_first_pass() {
     )
     .unwrap();
     assert!(
-        reference.strikes.records.len() < plain.strikes.records.len(),
-        "the spike changes the detections: {} against {}",
+        reference.strikes.records.len() * 2 < plain.strikes.records.len(),
+        "the spike removes detections: {} against {}",
         reference.strikes.records.len(),
         plain.strikes.records.len()
     );
     let p2 = pool(2);
     for exec in [Exec::Serial, Exec::Pool(&p2)] {
         let once = analyze_file(&spiked, &ch, &cfg, &hammer(), exec, &()).unwrap();
-        // One speculative read, then one normalised by the magnitudes it found, or (if it gave
-        // up early) a first pass and a second.
-        assert!(once.reads == 2 || once.reads == 3, "{}", once.reads);
+        assert_eq!(once.reads, 1);
         same(&once, &reference, "spiked");
     }
-    // The driver on its own says why, with the first pass's magnitudes (one segment here).
+    // The bare driver, fed by hand: nothing is accepted before the end.
     let mut c = Conditioner::open(&spiked, &ch).unwrap();
-    let mut scan = ScaleScan::new(c.dt_s(), &cfg).unwrap();
-    while let Some(item) = c.next().unwrap() {
-        if let Conditioned::Samples { pv_psig, .. } = item {
-            scan.push(&pv_psig).unwrap();
-        }
-    }
-    let first_pass = scan.finish().unwrap().global();
-    let c = Conditioner::open(&spiked, &ch).unwrap();
     let lc = c.has_load_cell();
-    let drv = Driver::new(c.dt_s(), &cfg, &hammer(), lc, Exec::Serial, None).unwrap();
-    match drive(c, drv, &(), |_, _, _| {}) {
-        Err(FileError::Analysis {
-            error:
-                AnalyzeError::Unsettled {
-                    pieces,
-                    of,
-                    magnitudes,
-                },
-            ..
-        }) => {
-            assert!(pieces >= 1 && pieces <= of, "{pieces} of {of}");
-            // The whole log's magnitudes, unless the pass gave up before the end.
-            if let Some(m) = magnitudes {
-                assert_eq!(m, first_pass);
-            }
-        }
-        other => panic!(
-            "expected an unsettled single pass, got {:?}",
-            other.map(|p| p.reads)
-        ),
+    let mut drv = Driver::new(c.dt_s(), &cfg, &hammer(), lc, Exec::Serial, None).unwrap();
+    while let Some(item) = c.next().unwrap() {
+        drv.push(item).unwrap();
     }
+    assert!(drv.records().is_empty(), "accepted only at the end");
+    assert_eq!(drv.finish().unwrap(), reference.strikes);
 }
 
 /// The trailing normalisation on a pool keeps its first pass; serially it reads once.

@@ -166,6 +166,8 @@ fn single(
 ) -> ((Vec<StrikeRecord>, Totals), bool) {
     let run = |scales: Option<Vec<Scales>>| -> Result<Strikes, AnalyzeError> {
         let mut d = Driver::new(log.dt, cfg, &hammer(), log.lc.is_some(), exec, scales)?;
+        // To the end: whether the magnitudes seen settle every piece.
+        d.give_up_early(false);
         d.start_segment(0.0)?;
         let mut i = 0;
         for &s in sizes.iter().cycle() {
@@ -186,10 +188,8 @@ fn single(
     match run(None) {
         Ok(s) => (finish(s), true),
         Err(AnalyzeError::Unsettled { magnitudes, .. }) => {
-            // At the end, the whole log's magnitudes; if it gave up early, none.
-            if let Some(m) = magnitudes {
-                assert_eq!(m, whole.global());
-            }
+            // At the end: the whole log's magnitudes.
+            assert_eq!(magnitudes, Some(whole.global()));
             let again = run(Some(vec![Scales::from_global(whole.global())])).unwrap();
             (finish(again), false)
         }
