@@ -614,12 +614,14 @@ fn analyze_case(root: &Path, log: &[u8], data: &[u8]) -> String {
 mod tests {
     use super::*;
 
-    /// The CSV reader, and for inputs it reads, the whole `wip analyze` file path (both passes,
-    /// the pieces, the detector on whatever samples come out).
+    /// The CSV reader, and for inputs it reads, the whole `wip analyze` file path (the single
+    /// pass, the pieces, the detector on whatever samples come out), checked against the
+    /// analysis with a first pass.
     #[test]
     fn fuzz_csv_reader_and_analysis() {
         use crate::cmd::analyze::analysis_hammer;
-        use wip_analyze::{analyze_file, driver::Exec};
+        use wip_analyze::analyze_file;
+        use wip_analyze::driver::{analyze_file_with_first_pass, Exec};
         use wip_telemetry::Channels;
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(1)
@@ -633,12 +635,28 @@ mod tests {
             let sig = read_all(p);
             if sig.starts_with("ok") {
                 let ch = Channels::default();
-                match analyze_file(p, &ch, &cfg, &hammer, Exec::Pool(&pool), &progress) {
-                    Ok(out) => {
+                let once = analyze_file(p, &ch, &cfg, &hammer, Exec::Pool(&pool), &progress);
+                let twice =
+                    analyze_file_with_first_pass(p, &ch, &cfg, &hammer, Exec::Pool(&pool), &());
+                match (once, twice) {
+                    (Ok(out), Ok(reference)) => {
+                        assert_eq!(out.strikes, reference.strikes, "single pass");
+                        assert_eq!(
+                            out.error.map(|e| e.to_string()),
+                            reference.error.map(|e| e.to_string())
+                        );
                         let n = out.strikes.records.len();
-                        return format!("{sig} strikes {n}");
+                        return format!("{sig} strikes {n} reads {}", out.reads);
                     }
-                    Err(e) => return format!("{sig} analysis {}", signature(&e.into())),
+                    (Err(e), Err(r)) => {
+                        assert_eq!(e.to_string(), r.to_string(), "single pass");
+                        return format!("{sig} analysis {}", signature(&e.into()));
+                    }
+                    (a, b) => panic!(
+                        "single pass {:?} against first pass {:?}",
+                        a.map(|p| p.reads),
+                        b.map(|p| p.reads)
+                    ),
                 }
             }
             sig
