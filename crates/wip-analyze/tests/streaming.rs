@@ -185,8 +185,15 @@ fn single(
     let mut whole = det.new_scales();
     det.scan(&Part::whole(&log.pv, &log.ph, None), &mut whole)
         .unwrap();
+    // What a pass that does not settle falls back to: the log again, normalised by the
+    // magnitudes found.
+    let fallback = finish(run(Some(vec![Scales::from_global(whole.global())])).unwrap());
     match run(None) {
-        Ok(s) => (finish(s), true),
+        Ok(s) => {
+            let s = finish(s);
+            assert_eq!(s, fallback, "the single pass and its fallback");
+            (s, true)
+        }
         Err(AnalyzeError::Unsettled { magnitudes, .. }) => {
             // At the end: the whole log's magnitudes.
             assert_eq!(magnitudes, Some(whole.global()));
