@@ -5,7 +5,8 @@
 ///.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Norm {
-    /// By the largest magnitude over the whole log (the paper; two passes when streaming).
+    /// By the largest magnitude over the whole log (the paper; streaming, one pass settled at
+    /// the end, or two: [`crate::analyze_file`]).
     Global,
     /// By the largest magnitude over the trailing `window_s` (single pass, for live use): the
     /// blocks of [`crate::detect::NORM_BLOCK_S`] from `window_s` before the peak's block up to

@@ -13,7 +13,8 @@
 //! magnitudes ([`Driver::new`]'s `scales`). Both give exactly [`crate::record::analyze_log`]'s
 //! records (tested), and the same records for any number of threads.
 //!
-//! [`analyze_file`] runs a file through both passes.
+//! [`analyze_file`] runs a file through the driver: once under the global normalisation where
+//! that settles, else with a first pass.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -722,10 +723,10 @@ impl<'p> ScanParts<'p> {
 /// scales). Only when that leaves a piece unsettled ([`AnalyzeError::Unsettled`]) is it read
 /// again, normalised by the whole log's magnitudes the first read found; if the single pass gave
 /// up early ([`Driver::give_up_early`]), the file is analysed with a first pass. Either way the
-/// result
-/// is the one of a first pass and a second ([`analyze_file_with_first_pass`]): the reads end
-/// alike (at the end, or at the same read error), so the magnitudes are the first pass's. [`Norm::Trailing`] needs no first pass serially; on a pool its
-/// pieces need the first pass's per-block magnitudes, so the file is read twice.
+/// result is the one of a first pass and a second ([`analyze_file_with_first_pass`]): the reads
+/// end alike (at the end, or at the same read error), so the magnitudes are the first pass's.
+/// [`Norm::Trailing`] needs no first pass serially; on a pool its pieces need the first pass's
+/// per-block magnitudes, so the file is read twice.
 pub fn analyze_file(
     path: &Path,
     channels: &Channels,

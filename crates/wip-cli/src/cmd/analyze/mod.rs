@@ -1,11 +1,12 @@
 //! `wip analyze`: the main job. Telemetry files (or a campaign manifest) in; per-strike tables
 //! and per-run summaries out. A thin shell over `wip_analyze`:
 //!
-//! * Each file goes through `wip_analyze::analyze_file` on the thread pool: read twice,
-//!   streaming (the first pass finds the vent derivatives' magnitudes for the normalisation, the
-//!   second cuts the samples into pieces analysed in parallel). Memory is bounded by the pieces in
-//!   flight, not by the log's length (plus 8 bytes per window sample of each abnormal strike,
-//!   kept for the run's `E|L_int` bound).
+//! * Each file goes through `wip_analyze::analyze_file` on the thread pool: read streaming, once
+//!   where the normalisation settles (pieces analysed in parallel, each normalised by the vent
+//!   derivatives' magnitudes seen so far and settled at the end), else again with the magnitudes
+//!   found or after a first pass. Memory is bounded by the pieces in flight, not by the log's
+//!   length (plus 8 bytes per window sample of each abnormal strike, kept for the run's
+//!   `E|L_int` bound, and a few hundred bytes per strike held until the end).
 //! * Files are analysed concurrently (up to `--threads` at once), pieces on a pool of
 //!   `--threads` workers; results are merged in file and piece order, so every output is
 //!   byte-identical for any `--threads` (tested).
