@@ -58,25 +58,7 @@ fn stream(mut c: Conditioner) -> Stream {
 
 /// rock1k.csv with its data rows changed by `edit` (row index, cells), written to `dir`.
 fn edited(dir: &Path, name: &str, edit: impl Fn(usize, &mut Vec<String>) -> bool) -> PathBuf {
-    let text = std::fs::read_to_string(common::testdata().join("rock1k.csv")).unwrap();
-    let mut out = String::new();
-    let mut row = 0usize;
-    for line in text.lines() {
-        if line.starts_with('#') || line.starts_with("t_s") {
-            out += line;
-            out.push('\n');
-            continue;
-        }
-        let mut cells: Vec<String> = line.split(',').map(str::to_string).collect();
-        if edit(row, &mut cells) {
-            out += &cells.join(",");
-            out.push('\n');
-        }
-        row += 1;
-    }
-    let p = dir.join(name);
-    std::fs::write(&p, out).unwrap();
-    p
+    common::edited_rock1k(dir, name, 1, edit)
 }
 
 #[test]

@@ -27,35 +27,17 @@ fn pool(n: usize) -> rayon::ThreadPool {
         .unwrap()
 }
 
-/// rock1k.csv with its data rows changed by `edit` (row index, cells), written to `dir`.
 fn edited(dir: &Path, name: &str, edit: impl Fn(usize, &mut Vec<String>) -> bool) -> PathBuf {
-    repeated(dir, name, 1, edit)
+    common::edited_rock1k(dir, name, 1, edit)
 }
 
-/// rock1k.csv's data rows `copies` times one after the other (55.12 s each, the time carried
-/// on), changed by `edit` (row index over all copies, cells), written to `dir`.
 fn repeated(
     dir: &Path,
     name: &str,
     copies: usize,
     edit: impl Fn(usize, &mut Vec<String>) -> bool,
 ) -> PathBuf {
-    let text = std::fs::read_to_string(common::testdata().join("rock1k.csv")).unwrap();
-    let (header, rows): (Vec<&str>, Vec<&str>) = text
-        .lines()
-        .partition(|l| l.starts_with('#') || l.starts_with("t_s"));
-    let mut out = header.join("\n") + "\n";
-    for (row, line) in (0..copies).flat_map(|_| &rows).enumerate() {
-        let mut cells: Vec<String> = line.split(',').map(str::to_string).collect();
-        cells[0] = format!("{}", row as f64 / 1000.0);
-        if edit(row, &mut cells) {
-            out += &cells.join(",");
-            out.push('\n');
-        }
-    }
-    let p = dir.join(name);
-    std::fs::write(&p, out).unwrap();
-    p
+    common::edited_rock1k(dir, name, copies, edit)
 }
 
 /// Everything of a file's result but how often it was read.

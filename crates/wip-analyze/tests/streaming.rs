@@ -37,19 +37,26 @@ fn log(name: &str, with_lc: bool) -> Log {
     }
 }
 
+/// The blocks of a log of `n` samples whose sizes cycle through `sizes`, as index ranges.
+fn blocks(n: usize, sizes: &[usize]) -> impl Iterator<Item = std::ops::Range<usize>> + '_ {
+    let mut i = 0;
+    sizes.iter().cycle().map_while(move |&s| {
+        (i < n).then(|| {
+            let j = (i + s).min(n);
+            let r = i..j;
+            i = j;
+            r
+        })
+    })
+}
+
 /// Stream `log` in blocks whose sizes cycle through `sizes`; also checks every record emitted
 /// early is the final one (except the abnormal `E|L_int`, which needs the run's mean).
 fn stream(log: &Log, cfg: &AnalysisConfig, sizes: &[usize]) -> (Vec<StrikeRecord>, Totals) {
     let scales = (cfg.norm == Norm::Global).then(|| {
         let mut scan = ScaleScan::new(log.dt, cfg).unwrap();
-        let mut i = 0;
-        for &s in sizes.iter().cycle() {
-            if i >= log.pv.len() {
-                break;
-            }
-            let j = (i + s).min(log.pv.len());
-            scan.push(&log.pv[i..j]).unwrap();
-            i = j;
+        for r in blocks(log.pv.len(), sizes) {
+            scan.push(&log.pv[r]).unwrap();
         }
         let streamed = scan.finish().unwrap();
         // The first pass's magnitudes equal the whole log's, bit for bit.
@@ -72,18 +79,12 @@ fn stream(log: &Log, cfg: &AnalysisConfig, sizes: &[usize]) -> (Vec<StrikeRecord
     st.start_segment(0.0).unwrap();
     let mut early = Vec::new();
     let mut max_buffered = 0;
-    let mut i = 0;
-    for &s in sizes.iter().cycle() {
-        if i >= log.pv.len() {
-            break;
-        }
-        let j = (i + s).min(log.pv.len());
-        let lc = log.lc.as_ref().map(|l| &l[i..j]);
+    for r in blocks(log.pv.len(), sizes) {
+        let lc = log.lc.as_ref().map(|l| &l[r.clone()]);
         let before = st.records().len();
-        st.push_samples(&log.pv[i..j], &log.ph[i..j], lc).unwrap();
+        st.push_samples(&log.pv[r.clone()], &log.ph[r], lc).unwrap();
         early.extend_from_slice(&st.records()[before..]);
         max_buffered = max_buffered.max(st.buffered());
-        i = j;
     }
     let (recs, totals) = finish(st.finish().unwrap());
     // Early emission needs a log of several pieces (the tracking's look-back makes them longer
@@ -169,15 +170,9 @@ fn single(
         // To the end: whether the magnitudes seen settle every piece.
         d.give_up_early(false);
         d.start_segment(0.0)?;
-        let mut i = 0;
-        for &s in sizes.iter().cycle() {
-            if i >= log.pv.len() {
-                break;
-            }
-            let j = (i + s).min(log.pv.len());
-            let lc = log.lc.as_ref().map(|l| &l[i..j]);
-            d.push_samples(&log.pv[i..j], &log.ph[i..j], lc)?;
-            i = j;
+        for r in blocks(log.pv.len(), sizes) {
+            let lc = log.lc.as_ref().map(|l| &l[r.clone()]);
+            d.push_samples(&log.pv[r.clone()], &log.ph[r], lc)?;
         }
         d.finish()
     };

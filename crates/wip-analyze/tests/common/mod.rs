@@ -17,6 +17,36 @@ pub fn testdata() -> PathBuf {
     }
 }
 
+/// rock1k.csv's data rows `copies` times one after the other (the copies after the first
+/// carry the time on, 55.12 s each), changed by `edit` (row index over all copies, cells; `false`
+/// drops the row), written to `dir`.
+#[allow(dead_code)] // not every test binary edits a log
+pub fn edited_rock1k(
+    dir: &Path,
+    name: &str,
+    copies: usize,
+    edit: impl Fn(usize, &mut Vec<String>) -> bool,
+) -> PathBuf {
+    let text = std::fs::read_to_string(testdata().join("rock1k.csv")).unwrap();
+    let (header, rows): (Vec<&str>, Vec<&str>) = text
+        .lines()
+        .partition(|l| l.starts_with('#') || l.starts_with("t_s"));
+    let mut out = header.join("\n") + "\n";
+    for (row, line) in (0..copies).flat_map(|_| &rows).enumerate() {
+        let mut cells: Vec<String> = line.split(',').map(str::to_string).collect();
+        if row >= rows.len() {
+            cells[0] = format!("{}", row as f64 / 1000.0);
+        }
+        if edit(row, &mut cells) {
+            out += &cells.join(",");
+            out.push('\n');
+        }
+    }
+    let p = dir.join(name);
+    std::fs::write(&p, out).unwrap();
+    p
+}
+
 /// A log's sample period and its vent, hammer and load-cell channels.
 #[allow(dead_code)] // not every test binary reads a log
 pub fn read_log(name: &str) -> (f64, Vec<f64>, Vec<f64>, Vec<f64>) {
