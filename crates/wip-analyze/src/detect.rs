@@ -499,9 +499,14 @@ impl Speculation {
         if self.scale_free || self.used == global {
             return Some(vec![Settled::Keep; self.checks.len()]);
         }
-        // Under a zero magnitude no peak was kept at all: not monotone.
+        // Under a zero magnitude no peak was kept at all, and the follow-up search takes no
+        // crossing under a threshold that rounds to zero: neither is monotone. Nor is anything
+        // under a negative threshold.
+        let (t1, t2) = (cfg.min_dpv_prominence, cfg.min_d2pv_prominence);
         if !(self.used.0 > 0.0
             && self.used.1 > 0.0
+            && FOLLOW_UP_FRAC * t1 * self.used.0 > 0.0
+            && t2 >= 0.0
             && self.used.0 <= global.0
             && self.used.1 <= global.1)
         {
@@ -1192,6 +1197,14 @@ mod tests {
         );
         // A zero magnitude kept no peak: nothing can be said under a larger one.
         assert_eq!(spec((0.0, 50.0), vec![]).verdicts(&cfg, higher), None);
+        // Nor under a magnitude whose follow-up threshold rounds to zero (a denormal): the
+        // search took no crossing there, and would under a larger one.
+        let tiny = 8.0 * f64::from_bits(1);
+        assert_eq!(FOLLOW_UP_FRAC * t1 * tiny, 0.0);
+        assert_eq!(
+            spec((tiny, 50.0), vec![]).verdicts(&cfg, (2.0 * tiny, 50.0)),
+            None
+        );
         let free = Speculation {
             scale_free: true,
             ..spec((0.0, 0.0), vec![])

@@ -142,6 +142,8 @@ pub struct Driver<'p> {
     /// The single pass gave up ([`Self::give_up_early`]).
     gave_up: bool,
     give_up_early: bool,
+    /// The magnitudes seen when the pending pieces were last checked exactly.
+    checked: Option<(f64, f64)>,
 }
 
 impl<'p> Driver<'p> {
@@ -229,6 +231,7 @@ impl<'p> Driver<'p> {
             bounds: (f64::INFINITY, f64::INFINITY),
             gave_up: false,
             give_up_early: true,
+            checked: None,
         })
     }
 
@@ -430,9 +433,6 @@ impl<'p> Driver<'p> {
             self.seen = (self.seen.0.max(s.own.0), self.seen.1.max(s.own.1));
             let b = s.bounds(&self.cfg);
             self.bounds = (self.bounds.0.min(b.0), self.bounds.1.min(b.1));
-            if self.give_up_early && (self.seen.0 > self.bounds.0 || self.seen.1 > self.bounds.1) {
-                self.gave_up = true;
-            }
         }
         self.next_take = seq + 1;
         let a = match res {
@@ -442,22 +442,37 @@ impl<'p> Driver<'p> {
                 return;
             }
         };
-        let held = self.strikes.hold(a);
-        if self.speculative {
-            // Accepted at the end, once the whole log's magnitudes have settled the candidates.
-            self.pending.push((segment, held, spec));
+        if !self.speculative {
+            self.segment_taken(segment);
+            self.strikes.accept(&self.rules, a);
             return;
         }
-        self.accept(segment, held);
+        // Accepted at the end, once the whole log's magnitudes have settled the candidates.
+        let held = self.strikes.hold(a);
+        self.pending.push((segment, held, spec));
+        // The bounds are about right; when the magnitudes seen pass them, the exact verdicts
+        // under those magnitudes decide (once per new magnitude).
+        let seen = self.seen;
+        if self.give_up_early
+            && (seen.0 > self.bounds.0 || seen.1 > self.bounds.1)
+            && self.checked != Some(seen)
+        {
+            self.checked = Some(seen);
+            let cfg = self.cfg;
+            self.gave_up = self
+                .pending
+                .iter()
+                .filter_map(|(_, _, s)| s.as_ref())
+                .any(|s| s.verdicts(&cfg, seen).is_none());
+        }
     }
 
-    /// The non-overlap rule and the numbering for a piece's strikes, in order.
-    fn accept(&mut self, segment: usize, held: Vec<Pending>) {
+    /// Piece order crossed into `segment`: the non-overlap rule starts afresh at a new one.
+    fn segment_taken(&mut self, segment: usize) {
         if self.last_segment_taken.is_some_and(|s| s != segment) {
             self.strikes.next_segment();
         }
         self.last_segment_taken = Some(segment);
-        self.strikes.accept_held(&self.rules, held);
     }
 
     fn close_segment(&mut self) {
@@ -498,8 +513,8 @@ impl<'p> Driver<'p> {
 
     /// Whether a single pass gives up as soon as the magnitudes seen change a piece taken
     /// earlier beyond what it knows (the default): the whole log's magnitudes, at least as
-    /// large, would too, and the first pass is cheaper than a pass that cannot settle. Without,
-    /// it runs to the end (and [`Self::finish`] says whether it settled).
+    /// large, are likely to as well, and the first pass is cheaper than a pass that cannot
+    /// settle. Without, it runs to the end (and [`Self::finish`] says whether it settled).
     pub fn give_up_early(&mut self, yes: bool) {
         self.give_up_early = yes;
     }
@@ -549,7 +564,8 @@ impl<'p> Driver<'p> {
                 });
             }
             for (segment, held) in settled {
-                self.accept(segment, held);
+                self.segment_taken(segment);
+                self.strikes.accept_held(&self.rules, held);
             }
         }
         Ok(std::mem::take(&mut self.strikes))
