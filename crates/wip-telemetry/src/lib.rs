@@ -151,9 +151,9 @@ pub(crate) fn range_ns(
 /// Open a telemetry file of any format, keeping the samples with `from <= t <= to` (seconds
 /// on the file's clock; `None` for an open end).
 ///
-/// A log is read twice by the analysis (and a time range seeks in it), so it must be a file: a
-/// named pipe, socket or terminal (`<(cat f.csv)`, `/dev/stdin`) is refused before anything is
-/// read from it. Live input goes through [`follow::open`].
+/// The analysis may read a log more than once (and a time range seeks in it), so it must be a
+/// file: a named pipe, socket or terminal (`<(cat f.csv)`, `/dev/stdin`) is refused before
+/// anything is read from it. Live input goes through [`follow::open`].
 pub fn open(path: &Path, range_s: (Option<f64>, Option<f64>)) -> Result<Box<dyn BlockSource>> {
     refuse_stream(path)?;
     Ok(match Format::sniff(path)? {
