@@ -554,12 +554,22 @@ pub struct Pending {
     pub alternative: Option<Box<Pending>>,
 }
 
+/// An abnormal strike's window as it comes to [`Strikes::accept_each`]: as analysed, or kept
+/// already ([`Strikes::hold`]).
+enum Window {
+    Raw(Vec<f64>),
+    Kept(PhWindow),
+}
+
 impl Strikes {
     /// Take the analysed strikes of the next part of the file, in order; returns how many were
     /// kept.
     pub fn accept(&mut self, det: &Detector, analysed: Vec<Analysed>) -> usize {
-        let pending = self.hold(analysed);
-        self.accept_held(det, pending)
+        // A window is kept only for a strike the non-overlap rule accepts.
+        let items = analysed
+            .into_iter()
+            .map(|a| (a.cand, a.record, a.ph_window_pa.map(Window::Raw)));
+        self.accept_each(det, items)
     }
 
     /// Keep analysed strikes' windows (in memory within the budget, else in the temporary file)
@@ -579,12 +589,24 @@ impl Strikes {
 
     /// [`Self::accept`] of strikes held already.
     pub fn accept_held(&mut self, det: &Detector, pending: Vec<Pending>) -> usize {
+        let items = pending
+            .into_iter()
+            .map(|p| (p.cand, p.record, p.window.map(Window::Kept)));
+        self.accept_each(det, items)
+    }
+
+    /// The non-overlap rule, the numbering and the running `L_int` over strikes in order.
+    fn accept_each(
+        &mut self,
+        det: &Detector,
+        items: impl Iterator<Item = (Candidate, Option<StrikeRecord>, Option<Window>)>,
+    ) -> usize {
         let before = self.records.len();
-        for a in pending {
-            if !det.accept(&a.cand, &mut self.state) {
+        for (cand, record, window) in items {
+            if !det.accept(&cand, &mut self.state) {
                 continue;
             }
-            let Some(mut rec) = a.record else {
+            let Some(mut rec) = record else {
                 self.n_missed += 1;
                 continue;
             };
@@ -593,7 +615,11 @@ impl Strikes {
                 self.l_int_sum_m += l;
                 self.l_int_n += 1;
             }
-            if let Some(ph) = a.window {
+            if let Some(w) = window {
+                let ph = match w {
+                    Window::Raw(ph) => self.spill.keep(ph),
+                    Window::Kept(ph) => ph,
+                };
                 self.windows.push(AbnormalWindow {
                     record: self.records.len(),
                     dt_s: det.dt_s,

@@ -6,8 +6,6 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
-
 use wip_analyze::analyze_file;
 use wip_analyze::condition::Conditioner;
 use wip_analyze::config::{AnalysisConfig, Norm};
@@ -25,19 +23,6 @@ fn pool(n: usize) -> rayon::ThreadPool {
         .num_threads(n)
         .build()
         .unwrap()
-}
-
-fn edited(dir: &Path, name: &str, edit: impl Fn(usize, &mut Vec<String>) -> bool) -> PathBuf {
-    common::edited_rock1k(dir, name, 1, edit)
-}
-
-fn repeated(
-    dir: &Path,
-    name: &str,
-    copies: usize,
-    edit: impl Fn(usize, &mut Vec<String>) -> bool,
-) -> PathBuf {
-    common::edited_rock1k(dir, name, copies, edit)
 }
 
 /// Everything of a file's result but how often it was read.
@@ -59,7 +44,7 @@ fn one_read_gives_the_result_of_two() {
     let d = tempfile::tempdir().unwrap();
     // Dropouts, implausible values, a filled gap, a 12 s gap (a new segment) and, a third of
     // the way in, a bad hammer cell that ends the read.
-    let hostile = edited(d.path(), "hostile.csv", |i, c| {
+    let hostile = common::edited_rock1k(d.path(), "hostile.csv", 1, |i, c| {
         match i {
             2000 | 2001 | 7000..=7004 => c[1].clear(),
             3000 | 9000..=9002 => c[2].clear(),
@@ -111,7 +96,7 @@ fn a_late_larger_vent_drop_removes_earlier_detections_at_the_end() {
     // 3000 psig: its derivatives are far larger than the strikes', so under the whole log's
     // magnitudes the earlier pieces lose their vent peaks, and their strikes, which the pieces
     // normalised by the magnitudes seen so far had found.
-    let spiked = repeated(d.path(), "spiked.csv", 6, |i, c| {
+    let spiked = common::edited_rock1k(d.path(), "spiked.csv", 6, |i, c| {
         if i == 300_000 {
             c[1] = "3000".into();
         }
@@ -122,7 +107,7 @@ fn a_late_larger_vent_drop_removes_earlier_detections_at_the_end() {
     let reference =
         analyze_file_with_first_pass(&spiked, &ch, &cfg, &hammer(), Exec::Serial, &()).unwrap();
     let plain = analyze_file(
-        &repeated(d.path(), "plain.csv", 6, |_, _| true),
+        &common::edited_rock1k(d.path(), "plain.csv", 6, |_, _| true),
         &ch,
         &cfg,
         &hammer(),
