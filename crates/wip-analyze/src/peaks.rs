@@ -177,6 +177,9 @@ fn loose_walk(x: &[f64], p: usize, limit: usize, forward: bool) -> usize {
     }
 }
 
+/// Blocks past a candidate's own that the pre-filter's block test looks at on each side.
+const BLOCK_STEPS: usize = 4;
+
 /// Visits of the pre-filter's first, short walk on each side of a candidate.
 const SHORT_WALK: usize = 8;
 
@@ -186,32 +189,85 @@ const SHORT_WALK: usize = 8;
 /// sine without noise).
 const WALK_BUDGET_PER_SAMPLE: usize = 16;
 
-/// Per block of [`BLOCK`] samples of a stretch: its minimum, the first and last index where
-/// it occurs, and its maximum, for walks that skip whole blocks.
+/// Per block of [`BLOCK`] samples of a stretch: its minimum and maximum, for walks that skip
+/// whole blocks and for ruling out a block's candidates at once.
 struct Blocks {
-    mins: Vec<(f64, usize, usize)>,
+    mins: Vec<f64>,
     maxs: Vec<f64>,
 }
 
 const BLOCK: usize = 64;
 
+/// The minimum and maximum of a non-empty NaN-free slice, by four running pairs (branch-free, so
+/// the compiler can keep them in vector registers).
+fn min_max(c: &[f64]) -> (f64, f64) {
+    let (mut lo, mut hi) = ([c[0]; 4], [c[0]; 4]);
+    let mut chunks = c.chunks_exact(4);
+    for q in &mut chunks {
+        for k in 0..4 {
+            lo[k] = if q[k] < lo[k] { q[k] } else { lo[k] };
+            hi[k] = if q[k] > hi[k] { q[k] } else { hi[k] };
+        }
+    }
+    for (k, &u) in chunks.remainder().iter().enumerate() {
+        lo[k] = if u < lo[k] { u } else { lo[k] };
+        hi[k] = if u > hi[k] { u } else { hi[k] };
+    }
+    let pick = |a: f64, b: f64, lower: bool| if (b < a) == lower { b } else { a };
+    (
+        pick(pick(lo[0], lo[1], true), pick(lo[2], lo[3], true), true),
+        pick(pick(hi[0], hi[1], false), pick(hi[2], hi[3], false), false),
+    )
+}
+
 impl Blocks {
     fn new(x: &[f64]) -> Self {
-        let (mut mins, mut maxs) = (Vec::new(), Vec::new());
-        for (b, c) in x.chunks(BLOCK).enumerate() {
-            let (mut m, mut first, mut last, mut hi) = (c[0], 0, 0, c[0]);
-            for (i, &v) in c.iter().enumerate().skip(1) {
-                if v < m {
-                    (m, first, last) = (v, i, i);
-                } else if v == m {
-                    last = i;
-                }
-                hi = hi.max(v);
-            }
-            mins.push((m, b * BLOCK + first, b * BLOCK + last));
-            maxs.push(hi);
-        }
+        let (mins, maxs) = x.chunks(BLOCK).map(min_max).unzip();
         Self { mins, maxs }
+    }
+
+    /// Whether, judged from the block minima and maxima alone, the base region of candidate `p`
+    /// towards `limit` (inclusive; up to the first sample strictly higher than `x[p]`, or
+    /// `limit`) holds only samples less than `thr` below `x[p]`: `p`'s block and the blocks
+    /// after it in that direction all have their minima less than `thr` below it, until one
+    /// whose maximum is higher than `x[p]` or that reaches `limit`. `false` means not shown
+    /// within `steps` blocks past `p`'s own.
+    fn shallow(
+        &self,
+        x: &[f64],
+        p: usize,
+        limit: usize,
+        forward: bool,
+        thr: f64,
+        steps: usize,
+    ) -> bool {
+        let v = x[p];
+        // Not `>=`: with infinite samples the difference may be NaN, which shows nothing.
+        let shallow_block = |b: usize| v - self.mins[b] < thr;
+        let mut b = p / BLOCK;
+        if !shallow_block(b) {
+            return false;
+        }
+        for _ in 0..steps {
+            if forward {
+                if limit < (b + 1) * BLOCK {
+                    return true;
+                }
+                b += 1;
+            } else {
+                if limit >= b * BLOCK {
+                    return true;
+                }
+                b -= 1;
+            }
+            if !shallow_block(b) {
+                return false;
+            }
+            if self.maxs[b] > v {
+                return true;
+            }
+        }
+        false
     }
 
     /// From candidate `p` towards `limit` (inclusive): the minimum of the samples before the
@@ -233,7 +289,9 @@ impl Blocks {
         let v = x[p];
         let stops = |u: f64| if strict { u > v } else { u >= v };
         let deep = |u: f64| depth.is_some_and(|d| v - u >= d);
+        // The minimum so far: at a sample, or in a skipped block (its index found at the end).
         let (mut best, mut at, mut k, mut visits) = (v, p, p, 0);
+        let mut in_block = None;
         while k != limit {
             if visits == max_visits {
                 return None;
@@ -254,10 +312,10 @@ impl Blocks {
                 )
             };
             if let Some(b) = block {
-                if !stops(self.maxs[b]) && !deep(self.mins[b].0) {
-                    let (m, first, last) = self.mins[b];
+                if !stops(self.maxs[b]) && !deep(self.mins[b]) {
+                    let m = self.mins[b];
                     if m < best {
-                        (best, at) = (m, if forward { first } else { last });
+                        (best, in_block) = (m, Some(b));
                     }
                     k = if forward {
                         next + BLOCK - 1
@@ -272,11 +330,21 @@ impl Blocks {
                 break;
             }
             if x[k] < best {
-                (best, at) = (x[k], k);
+                (best, at, in_block) = (x[k], k, None);
             }
             if deep(x[k]) {
                 break;
             }
+        }
+        if let Some(b) = in_block {
+            // The block's sample equal to its minimum that is nearest to `p`.
+            let block = &x[b * BLOCK..(b + 1) * BLOCK];
+            let i = if forward {
+                block.iter().position(|&u| u == best)
+            } else {
+                block.iter().rposition(|&u| u == best)
+            };
+            at = b * BLOCK + i.expect("a block holds its minimum");
         }
         Some((best, at, visits))
     }
@@ -312,19 +380,28 @@ fn near_higher_no_dip(x: &[f64], p: usize, lo: usize, hi: usize, thr: f64, w: us
 }
 
 /// With a prominence threshold, the peaks of a stretch by direct walks that skip whole blocks.
+///
 /// A candidate is ruled out as soon as one side's base region (up to the first sample strictly
-/// higher, or the window's edge) ends with every sample in it less than the threshold below the
-/// peak: the higher of the two sides' minima is then less than the threshold below the peak. On
-/// a noisy signal (a local maximum every few samples, a higher sample a few samples away) most
-/// candidates are ruled out by [`near_higher_no_dip`] over [`NEAR`] and then 8 [`NEAR`] samples
-/// either side, and most others by a few steps of the walks. The few that remain get the full walks for their
-/// prominence and saddles. The same peaks, figures and order as the monotone stacks (the
+/// higher, or the window's edge) is found to hold only samples less than the threshold below
+/// the peak: the higher of the two sides' minima is then less than the threshold below the peak.
+/// On a noisy signal (a local maximum every few samples, a higher sample a few samples away):
+/// - A candidate below its block's maximum and less than the threshold above its block's
+///   minimum is ruled out at once: the side towards the block's maximum reaches a higher
+///   sample (or the window's edge) without leaving the block. So in a block whose range is
+///   below the threshold only the samples equal to its maximum are looked at.
+/// - A side can be shown shallow from the block minima and maxima alone ([`Blocks::shallow`]);
+///   that rules out most blocks' maxima.
+/// - Most of the rest are ruled out by [`near_higher_no_dip`] over [`NEAR`] and then 8 [`NEAR`]
+///   samples either side, and most others by a few steps of the walks.
+/// - The few that remain get the full walks for their prominence and saddles.
+///
+/// The same peaks, figures and order as the monotone stacks over [`candidates`] (the
 /// definitions are the same); `None` (use the stacks) when the threshold is not positive or
 /// when the walks would visit more than `n` samples and blocks in all.
-fn prefiltered(x: &[f64], cands: &[usize], offset: usize, opts: &PeakOptions) -> Option<Vec<Peak>> {
+fn prefiltered(x: &[f64], offset: usize, opts: &PeakOptions) -> Option<Vec<Peak>> {
     let n = x.len();
     let thr = opts.min_prominence;
-    if thr.is_nan() || thr <= 0.0 {
+    if thr.is_nan() || thr <= 0.0 || n < 3 {
         return None;
     }
     let bounds = |p: usize| match opts.half_window {
@@ -338,84 +415,130 @@ fn prefiltered(x: &[f64], cands: &[usize], offset: usize, opts: &PeakOptions) ->
         Some(())
     };
     let mut out = Vec::new();
-    for &p in cands {
-        let (lo, hi) = bounds(p);
-        let v = x[p];
-        if near_higher_no_dip(x, p, lo, hi, thr, NEAR)
-            || near_higher_no_dip(x, p, lo, hi, thr, 8 * NEAR)
-        {
-            continue;
+    let mut cands = Vec::with_capacity(BLOCK / 2 + 1);
+    for (b, (&lowest, &highest)) in blocks.mins.iter().zip(&blocks.maxs).enumerate() {
+        // Candidates lie in 1 .. n - 1.
+        let (from, to) = ((b * BLOCK).max(1), ((b + 1) * BLOCK).min(n - 1));
+        cands.clear();
+        if highest - lowest < thr {
+            // Only the samples equal to the maximum can pass (see above).
+            for i in from..to {
+                if x[i] == highest && is_candidate(x, i) {
+                    cands.push(i);
+                }
+            }
+        } else {
+            candidates_in(x, from, to, &mut cands);
         }
-        // Whether one side is shallower than the threshold (which rules the candidate out), or
-        // `None` if its walk has not ended within `max_visits`.
-        let mut shallow =
-            |limit: usize, forward: bool, max_visits: usize| -> Option<Option<bool>> {
-                let r = blocks.walk(x, p, limit, forward, true, Some(thr), max_visits);
-                spend(r.map_or(max_visits, |r| r.2))?;
-                Some(r.map(|(m, _, _)| v - m < thr))
+        for &p in &cands {
+            let (lo, hi) = bounds(p);
+            let v = x[p];
+            if v < highest && v - lowest < thr
+                || blocks.shallow(x, p, lo, false, thr, BLOCK_STEPS)
+                || blocks.shallow(x, p, hi, true, thr, BLOCK_STEPS)
+                || near_higher_no_dip(x, p, lo, hi, thr, NEAR)
+                || near_higher_no_dip(x, p, lo, hi, thr, 8 * NEAR)
+            {
+                continue;
+            }
+            // Whether one side is shallower than the threshold (which rules the candidate out),
+            // or `None` if its walk has not ended within `max_visits`.
+            let mut shallow =
+                |limit: usize, forward: bool, max_visits: usize| -> Option<Option<bool>> {
+                    let r = blocks.walk(x, p, limit, forward, true, Some(thr), max_visits);
+                    spend(r.map_or(max_visits, |r| r.2))?;
+                    Some(r.map(|(m, _, _)| v - m < thr))
+                };
+            // Each side first gets a short walk (the nearer higher sample is usually a few
+            // samples away on one side, while the other side may run far along a slope), then
+            // an unlimited one.
+            let left = shallow(lo, false, SHORT_WALK)?;
+            if left == Some(true) {
+                continue;
+            }
+            let right = shallow(hi, true, SHORT_WALK)?;
+            if right == Some(true) {
+                continue;
+            }
+            let quick = [left, right];
+            if quick[0].is_none() && shallow(lo, false, usize::MAX)? == Some(true)
+                || quick[1].is_none() && shallow(hi, true, usize::MAX)? == Some(true)
+            {
+                continue;
+            }
+            let mut full = |limit: usize, forward: bool, strict: bool| -> Option<(f64, usize)> {
+                let (m, at, visits) = blocks
+                    .walk(x, p, limit, forward, strict, None, usize::MAX)
+                    .unwrap_or((v, p, 0));
+                spend(visits)?;
+                Some((m, at))
             };
-        // Each side first gets a short walk (the nearer higher sample is usually a few samples
-        // away on one side, while the other side may run far along a slope), then an unlimited
-        // one.
-        let left = shallow(lo, false, SHORT_WALK)?;
-        if left == Some(true) {
-            continue;
-        }
-        let right = shallow(hi, true, SHORT_WALK)?;
-        if right == Some(true) {
-            continue;
-        }
-        let quick = [left, right];
-        if quick[0].is_none() && shallow(lo, false, usize::MAX)? == Some(true)
-            || quick[1].is_none() && shallow(hi, true, usize::MAX)? == Some(true)
-        {
-            continue;
-        }
-        let mut full = |limit: usize, forward: bool, strict: bool| -> Option<(f64, usize)> {
-            let (m, at, visits) = blocks
-                .walk(x, p, limit, forward, strict, None, usize::MAX)
-                .unwrap_or((v, p, 0));
-            spend(visits)?;
-            Some((m, at))
-        };
-        let (lmin, rmin) = (full(lo, false, true)?.0, full(hi, true, true)?.0);
-        let prominence = v - lmin.max(rmin);
-        if prominence >= thr {
-            let (lb, rb) = (full(lo, false, false)?.1, full(hi, true, false)?.1);
-            out.push(with_width(x, p, prominence, lb, rb, offset));
+            let (lmin, rmin) = (full(lo, false, true)?.0, full(hi, true, true)?.0);
+            let prominence = v - lmin.max(rmin);
+            if prominence >= thr {
+                let (lb, rb) = (full(lo, false, false)?.1, full(hi, true, false)?.1);
+                out.push(with_width(x, p, prominence, lb, rb, offset));
+            }
         }
     }
     Some(out)
 }
 
 fn peaks_in_stretch(x: &[f64], offset: usize, opts: &PeakOptions, out: &mut Vec<Peak>) {
-    let n = x.len();
-    if n < 3 {
+    if x.len() < 3 {
+        return;
+    }
+    if let Some(peaks) = prefiltered(x, offset, opts) {
+        out.extend(peaks);
         return;
     }
     let cands = candidates(x);
-    if cands.is_empty() {
-        return;
-    }
-    match prefiltered(x, &cands, offset, opts) {
-        Some(peaks) => out.extend(peaks),
-        None => stacked(x, &cands, offset, opts, out),
+    if !cands.is_empty() {
+        stacked(x, &cands, offset, opts, out);
     }
 }
 
+/// Whether `1 <= i < n - 1` is a candidate peak: higher than the sample before it and than the
+/// one after, or the start of a plateau that ends with a drop.
+fn is_candidate(x: &[f64], i: usize) -> bool {
+    let v = x[i];
+    if v <= x[i - 1] {
+        return false;
+    }
+    let mut j = i;
+    while j + 1 < x.len() && x[j + 1] == v {
+        j += 1;
+    }
+    j + 1 < x.len() && x[j + 1] < v
+}
+
 /// Candidate peaks of a stretch of 3 samples or more (plateaus at their first sample).
+fn candidates(x: &[f64]) -> Vec<usize> {
+    let mut cands = Vec::with_capacity(x.len() / 2 + 1);
+    candidates_in(x, 1, x.len() - 1, &mut cands);
+    cands
+}
+
+/// Appends the candidate peaks `from <= i < to` of a stretch (`1 <= from`, `to <= n - 1`) to
+/// `out`, ascending.
 ///
 /// A sample higher than both neighbours is written at the next place and kept by advancing
 /// the count by the comparison's outcome, without a branch (on a noisy signal a branch on it
 /// is mispredicted about every other sample); only the start of a plateau, a sample higher
-/// than the one before and equal to the one after, is followed to the plateau's end. Two
-/// candidates are at least two samples apart, so `n / 2 + 1` places hold them all.
-fn candidates(x: &[f64]) -> Vec<usize> {
+/// than the one before and equal to the one after, is followed to the plateau's end (the
+/// samples inside a plateau are not candidates). Two candidates are at least two samples
+/// apart, so `(to - from) / 2 + 1` places hold them all.
+fn candidates_in(x: &[f64], from: usize, to: usize, out: &mut Vec<usize>) {
     let n = x.len();
-    let mut cands = vec![0usize; n / 2 + 1];
+    if from >= to {
+        return;
+    }
+    let start = out.len();
+    out.resize(start + (to - from) / 2 + 1, 0);
+    let cands = &mut out[start..];
     let mut k = 0;
-    let mut i = 1;
-    while i < n - 1 {
+    let mut i = from;
+    while i < to {
         let (a, b, c) = (x[i - 1], x[i], x[i + 1]);
         if b > a && b == c {
             let mut j = i + 1;
@@ -433,8 +556,7 @@ fn candidates(x: &[f64]) -> Vec<usize> {
         k += usize::from(b > a && b > c);
         i += 1;
     }
-    cands.truncate(k);
-    cands
+    out.truncate(start + k);
 }
 
 /// The peaks among the candidates `cands` of a stretch by monotone stacks over all its samples.
@@ -586,14 +708,24 @@ fn stretches(x: &[f64]) -> impl Iterator<Item = (usize, usize)> + '_ {
         if start == x.len() {
             return None;
         }
-        let end = x[start..]
-            .iter()
-            .position(|v| v.is_nan())
-            .map_or(x.len(), |k| start + k);
+        let end = first_nan(&x[start..]).map_or(x.len(), |k| start + k);
         let s = (start, end);
         start = end;
         Some(s)
     })
+}
+
+/// The index of the first NaN of `x`: blocks of 64 tested without a branch per sample (so the
+/// test can run in vector registers), then the block holding one searched.
+fn first_nan(x: &[f64]) -> Option<usize> {
+    let mut base = 0;
+    for c in x.chunks(64) {
+        if c.iter().fold(false, |any, v| any | v.is_nan()) {
+            return c.iter().position(|v| v.is_nan()).map(|k| base + k);
+        }
+        base += c.len();
+    }
+    None
 }
 
 /// The highest peak of `x` with no selection: `find_peaks(x, &PeakOptions::default())`'s
@@ -864,6 +996,60 @@ mod tests {
         }
     }
 
+    proptest! {
+        /// A side the block test shows shallow holds, by brute force, only samples less than the
+        /// threshold below the candidate (up to the first strictly higher sample or the
+        /// window's edge); the block summaries are the slices' minima and maxima; the candidate
+        /// scan over consecutive ranges is the whole stretch's.
+        #[test]
+        fn block_test_and_ranges_agree_with_brute_force(
+            steps in proptest::collection::vec(-2i8..=2, 3..700),
+            thr in 0.5f64..6.0,
+            w in 1usize..700,
+            cut in 1usize..700,
+        ) {
+            // A random walk on a grid of 0.5: blocks of small range, plateaus and equal heights.
+            let x: Vec<f64> = steps
+                .iter()
+                .scan(0.0, |y, &d| {
+                    *y += 0.5 * f64::from(d);
+                    Some(*y)
+                })
+                .collect();
+            let n = x.len();
+            let blocks = Blocks::new(&x);
+            for (b, c) in x.chunks(BLOCK).enumerate() {
+                let lo = c.iter().copied().fold(f64::INFINITY, f64::min);
+                let hi = c.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                prop_assert_eq!((blocks.mins[b], blocks.maxs[b]), (lo, hi));
+            }
+            let cands = candidates(&x);
+            for &p in &cands {
+                let (lo, hi) = (p.saturating_sub(w), (p + w).min(n - 1));
+                for forward in [false, true] {
+                    if !blocks.shallow(&x, p, if forward { hi } else { lo }, forward, thr, BLOCK_STEPS) {
+                        continue;
+                    }
+                    let mut side_min = x[p];
+                    let mut i = p;
+                    while i != if forward { hi } else { lo } {
+                        i = if forward { i + 1 } else { i - 1 };
+                        if x[i] > x[p] {
+                            break;
+                        }
+                        side_min = side_min.min(x[i]);
+                    }
+                    prop_assert!(x[p] - side_min < thr, "p {} forward {} {:?}", p, forward, x);
+                }
+            }
+            let cut = cut.min(n - 1).max(1);
+            let mut split = Vec::new();
+            candidates_in(&x, 1, cut, &mut split);
+            candidates_in(&x, cut, n - 1, &mut split);
+            prop_assert_eq!(split, cands);
+        }
+    }
+
     /// The pre-filter's peaks, when it applies, and the stacks' (thresholded) on one stretch.
     fn both_paths(x: &[f64], opts: &PeakOptions) -> (Option<Vec<Peak>>, Vec<Peak>) {
         let cands = if x.len() < 3 { vec![] } else { candidates(x) };
@@ -872,7 +1058,7 @@ mod tests {
             stacked(x, &cands, 0, opts, &mut stacks);
         }
         stacks.retain(|p| p.prominence >= opts.min_prominence);
-        (prefiltered(x, &cands, 0, opts), stacks)
+        (prefiltered(x, 0, opts), stacks)
     }
 
     /// A noisy pressure-like signal: pulses on a slow baseline, noise quantised to 0.25 (ties).
