@@ -726,6 +726,7 @@ impl Detector {
         let smooth =
             zero_phase_mean_part(part.pv, self.n_filter, part.g0, part.at_start, part.at_end)?;
         let d1 = df5(&smooth, self.dt_s, Boundary::Corrected)?;
+        drop(smooth);
         let d2 = df5(&d1, self.dt_s, Boundary::Corrected)?;
         Ok((d1, d2))
     }

@@ -8,7 +8,7 @@
 //!
 //! [`Exec::Serial`] analyses each piece as soon as it is complete, on the caller's thread, with
 //! one detector that carries its trailing normalisation along (a live source needs nothing
-//! more). [`Exec::Pool`] sends the pieces to a thread pool, at most `threads + 1` in flight, and
+//! more). [`Exec::Pool`] sends the pieces to a thread pool, at most `threads` in flight, and
 //! takes the results back in piece order; every piece's detector then needs the first pass's
 //! magnitudes ([`Driver::new`]'s `scales`). Both give exactly [`crate::record::analyze_log`]'s
 //! records (tested), and the same records for any number of threads.
@@ -201,7 +201,10 @@ impl<'p> Driver<'p> {
                         done: BTreeMap::new(),
                         segment_of: BTreeMap::new(),
                         count: 0,
-                        max: pool.current_num_threads() + 1,
+                        // One per worker: the next piece, cut, waits in `dispatch` meanwhile,
+                        // so a worker that finishes gets one at once (a piece queued on the
+                        // pool as well would only cost its memory, some 10 MB at 50 kHz).
+                        max: pool.current_num_threads(),
                     }),
                 )
             }

@@ -356,7 +356,7 @@ pub struct AbnormalWindow {
 /// an unnamed temporary file and are read back for the `E|L_int` bound, so memory stays bounded
 /// however many abnormal strikes a long 50 kHz log has (72 kB each). Where no temporary file
 /// can be made, or off Unix, they stay in memory.
-pub const WINDOWS_IN_MEMORY_BYTES: usize = 16 << 20;
+pub const WINDOWS_IN_MEMORY_BYTES: usize = 4 << 20;
 
 /// An abnormal strike's `p_h` samples: in memory, or at a place in a spill file.
 #[derive(Debug, Clone)]
@@ -646,6 +646,21 @@ impl Strikes {
         self.records.clear();
         self.windows.clear();
         self.spill.in_memory_bytes = 0;
+    }
+
+    /// Move the abnormal windows held in memory to the spill file (where one can be made), and
+    /// the later ones with them: a finished file's windows then wait for the run's mean `L_int`
+    /// without holding memory, so a run of many files holds at most one file's budget.
+    pub fn spill_windows(&mut self) {
+        self.spill.budget = 0;
+        for w in &mut self.windows {
+            if let PhWindow::Memory(ph) = &mut w.ph {
+                let ph = std::mem::take(ph);
+                self.spill.in_memory_bytes =
+                    self.spill.in_memory_bytes.saturating_sub(ph.len() * 8);
+                w.ph = self.spill.keep(ph);
+            }
+        }
     }
 
     /// The mean `L_int` of every normal strike accepted so far, forgotten ones included (the

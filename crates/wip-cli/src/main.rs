@@ -47,6 +47,7 @@ enum Command {
 
 fn main() -> ExitCode {
     restore_sigpipe();
+    keep_freed_memory();
     let cli = Cli::parse();
     match run(cli) {
         Ok(code) => code,
@@ -82,6 +83,24 @@ fn restore_sigpipe() {
     // disposition for SIGPIPE.
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
+/// Buffers of a few MB (a piece's samples and its filtered signal and derivatives) are
+/// allocated and freed hundreds of times a file. By default glibc serves such blocks by `mmap`
+/// and returns them by `munmap` (its threshold adapts only up to 32 MiB) and trims a freed heap
+/// top beyond 128 kB, so every new buffer is fresh pages: at 50 kHz about 8 600 page faults per
+/// second of log, a fifth of the CPU time in the kernel. Blocks up to 256 MiB come from the heap
+/// here, and up to 32 MiB of freed memory at a heap's top stays for the next buffer (measured on
+/// the 2-hour 50 kHz bench: system time 12 s to 1.4 s; a larger retention raised the peak
+/// resident size without saving more).
+fn keep_freed_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: called first thing in `main`, before any other thread exists or allocates;
+    // `mallopt` only sets allocator parameters.
+    unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 256 << 20);
+        libc::mallopt(libc::M_TRIM_THRESHOLD, 32 << 20);
     }
 }
 

@@ -257,7 +257,7 @@ fn analyse_all(
     let slots: Vec<Mutex<Option<Result<FilePartial, FileError>>>> =
         jobs.iter().map(|_| Mutex::new(None)).collect();
     let next = AtomicUsize::new(0);
-    let readers = threads.min(jobs.len()).max(1);
+    let readers = threads.div_ceil(2).min(jobs.len()).max(1);
     std::thread::scope(|s| {
         for _ in 0..readers {
             s.spawn(|| loop {
@@ -265,10 +265,14 @@ fn analyse_all(
                 let Some(&(_, path, ch)) = jobs.get(k) else {
                     break;
                 };
-                let res =
+                let mut res =
                     wip_analyze::analyze_file(path, ch, cfg, hammer, Exec::Pool(&pool), progress);
-                if let Ok(out) = &res {
+                if let Ok(out) = &mut res {
                     progress.strikes(out.strikes.records.len() as u64);
+                    // The windows wait for the run's mean L_int on disk while later files run.
+                    if k + 1 < jobs.len() {
+                        out.strikes.spill_windows();
+                    }
                 }
                 if let Ok(mut slot) = slots[k].lock() {
                     *slot = Some(res);
