@@ -930,4 +930,46 @@ mod tests {
         assert_eq!(b.samples().unwrap().as_ref(), &[8.0; 10]);
         assert_eq!(kept[2].samples().unwrap().len(), 9000);
     }
+
+    #[test]
+    fn a_finished_files_windows_move_to_its_spill_file() {
+        let mut strikes = Strikes::default();
+        let windows: Vec<Vec<f64>> = vec![
+            (0..9000).map(|i| (i as f64).sin()).collect(),
+            vec![-0.0, f64::NAN, 3.5],
+        ];
+        for (k, w) in windows.iter().enumerate() {
+            let ph = strikes.spill.keep(w.clone());
+            assert!(matches!(ph, PhWindow::Memory(_)), "within the budget");
+            strikes.windows.push(AbnormalWindow {
+                record: k,
+                dt_s: 2e-5,
+                ph,
+                y0_m: None,
+            });
+        }
+        strikes.spill_windows();
+        let later = strikes.spill.keep(vec![1.0; 4]);
+        for (w, want) in strikes.windows.iter().zip(&windows) {
+            if cfg!(unix) {
+                assert!(matches!(w.ph, PhWindow::Spilled { .. }));
+            }
+            let back = w.ph.samples().unwrap();
+            assert!(
+                back.len() == want.len()
+                    && back
+                        .iter()
+                        .zip(want)
+                        .all(|(a, b)| a.to_bits() == b.to_bits())
+            );
+        }
+        if cfg!(unix) {
+            assert_eq!(strikes.spill.in_memory_bytes, 0);
+            assert!(
+                matches!(later, PhWindow::Spilled { .. }),
+                "later windows spill too"
+            );
+        }
+        assert_eq!(later.samples().unwrap().as_ref(), &[1.0; 4]);
+    }
 }
