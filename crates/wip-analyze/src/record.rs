@@ -700,18 +700,33 @@ pub fn lint_bound_j(
 }
 
 /// The abnormal `E|L_int` bound of a file's strikes, given the run's mean `L_int` (without a
-/// normal strike in the run it stays undefined).
+/// normal strike in the run it stays undefined). With a pool the bounds (one shooting each,
+/// independent of the others) are worked out on it; the records get the same values either
+/// way, and the first error in window order is returned.
 pub fn fill_lint_bounds(
     records: &mut [StrikeRecord],
     windows: &[AbnormalWindow],
     mean_l_int_m: Option<f64>,
     hammer: &Hammer,
+    pool: Option<&rayon::ThreadPool>,
 ) -> Result<(), AnalyzeError> {
     let Some(m) = mean_l_int_m else {
         return Ok(());
     };
-    for w in windows {
-        let e = lint_bound_j(hammer, w, m)?;
+    let bounds: Vec<Result<f64, AnalyzeError>> = match pool {
+        Some(pool) => {
+            use rayon::prelude::*;
+            pool.install(|| {
+                windows
+                    .par_iter()
+                    .map(|w| lint_bound_j(hammer, w, m))
+                    .collect()
+            })
+        }
+        None => windows.iter().map(|w| lint_bound_j(hammer, w, m)).collect(),
+    };
+    for (w, e) in windows.iter().zip(bounds) {
+        let e = e?;
         if let Some(r) = records.get_mut(w.record) {
             r.e_lint_j = Some(e);
         }
@@ -773,7 +788,7 @@ pub fn analyze_log(
         ..
     } = strikes;
     let mean = mean_l_int_m(&records);
-    fill_lint_bounds(&mut records, &windows, mean, hammer)?;
+    fill_lint_bounds(&mut records, &windows, mean, hammer, None)?;
     let totals = Totals::of(&records, n_missed);
     Ok((records, totals))
 }

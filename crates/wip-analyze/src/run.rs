@@ -108,10 +108,36 @@ impl RunPartial {
 
     /// The run-level steps: the abnormal `E|L_int` bounds, the totals and the summary.
     pub fn finish(self, info: &RunInfo, hammer: &Hammer) -> Result<Run, AnalyzeError> {
+        self.finish_with(info, hammer, None)
+    }
+
+    /// [`Self::finish`] with the abnormal `E|L_int` bounds worked out on `pool` (exactly the
+    /// same run; at 1 kHz with many abnormal strikes they are a tenth of the analysis).
+    pub fn finish_on(
+        self,
+        info: &RunInfo,
+        hammer: &Hammer,
+        pool: &rayon::ThreadPool,
+    ) -> Result<Run, AnalyzeError> {
+        self.finish_with(info, hammer, Some(pool))
+    }
+
+    fn finish_with(
+        self,
+        info: &RunInfo,
+        hammer: &Hammer,
+        pool: Option<&rayon::ThreadPool>,
+    ) -> Result<Run, AnalyzeError> {
         let mut files = self.files;
         let mean = mean_l_int_m(files.iter().flat_map(|f| &f.strikes.records));
         for f in &mut files {
-            fill_lint_bounds(&mut f.strikes.records, &f.strikes.windows, mean, hammer)?;
+            fill_lint_bounds(
+                &mut f.strikes.records,
+                &f.strikes.windows,
+                mean,
+                hammer,
+                pool,
+            )?;
         }
         let n_missed = files.iter().map(|f| f.strikes.n_missed).sum();
         let names: Vec<String> = files.iter().map(|f| f.path.display().to_string()).collect();

@@ -77,7 +77,7 @@ fn fuzz_streaming_detector() {
         let streamed = res.and_then(|_| st.finish()).and_then(|s| {
             let mut records = s.records;
             let mean = mean_l_int_m(&records);
-            fill_lint_bounds(&mut records, &s.windows, mean, &hammer)?;
+            fill_lint_bounds(&mut records, &s.windows, mean, &hammer, None)?;
             let totals = Totals::of(&records, s.n_missed);
             Ok((records, totals))
         });

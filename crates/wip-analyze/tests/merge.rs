@@ -56,6 +56,13 @@ fn check_three(info: &RunInfo, paths: &[PathBuf; 3], ch: &Channels) {
     let left = RunPartial::from(a).merge(b.into()).merge(c.into());
     let [a, b, c] = parts();
     let right = RunPartial::from(a).merge(RunPartial::from(b).merge(c.into()));
+    let [a, b, c] = parts();
+    let on_pool = RunPartial::from(a)
+        .merge(b.into())
+        .merge(c.into())
+        .finish_on(info, &hammer(), &p2)
+        .unwrap();
+    assert_eq!(on_pool, whole, "the E|L_int bounds on a pool");
     for merged in [left, right] {
         let run = merged.finish(info, &hammer()).unwrap();
         assert_eq!(run, whole);

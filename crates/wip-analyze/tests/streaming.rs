@@ -124,7 +124,7 @@ fn finish(s: Strikes) -> (Vec<StrikeRecord>, Totals) {
         ..
     } = s;
     let mean = mean_l_int_m(&records);
-    fill_lint_bounds(&mut records, &windows, mean, &hammer()).unwrap();
+    fill_lint_bounds(&mut records, &windows, mean, &hammer(), None).unwrap();
     let totals = Totals::of(&records, n_missed);
     (records, totals)
 }

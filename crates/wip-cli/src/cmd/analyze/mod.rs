@@ -232,19 +232,18 @@ fn dedupe_files(spec: &mut RunSpec) -> Vec<String> {
     warnings
 }
 
-/// Analyse every file of every run: up to `threads` files at once, their pieces on one pool of
-/// `threads` workers. Results come back in file order, whatever finished first.
+/// Analyse every file of every run: their pieces on the pool of `--threads` workers, with
+/// `ceil(threads / 2)` files read at once (each file's reading, conditioning and cutting takes
+/// a core of its own besides the workers, so more files at once would only add their pieces'
+/// memory). Results come back in file order, whatever finished first.
 fn analyse_all(
     runs: &[RunSpec],
     cfg: &AnalysisConfig,
     hammer: &Hammer,
-    threads: usize,
+    pool: &rayon::ThreadPool,
     progress: &Progress,
 ) -> Result<Vec<Vec<Result<FilePartial, FileError>>>> {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .context("cannot start the thread pool")?;
+    let threads = pool.current_num_threads();
     let jobs: Vec<(usize, &Path, &Channels)> = runs
         .iter()
         .enumerate()
@@ -266,7 +265,7 @@ fn analyse_all(
                     break;
                 };
                 let mut res =
-                    wip_analyze::analyze_file(path, ch, cfg, hammer, Exec::Pool(&pool), progress);
+                    wip_analyze::analyze_file(path, ch, cfg, hammer, Exec::Pool(pool), progress);
                 if let Ok(out) = &mut res {
                     progress.strikes(out.strikes.records.len() as u64);
                     // The windows wait for the run's mean L_int on disk while later files run.
@@ -295,6 +294,7 @@ fn finish_run(
     spec: &RunSpec,
     outs: Vec<Result<FilePartial, FileError>>,
     hammer: &Hammer,
+    pool: &rayon::ThreadPool,
     progress: &Progress,
     failed: &mut bool,
 ) -> Result<Run> {
@@ -349,7 +349,7 @@ fn finish_run(
             }
         }
     }
-    Ok(run.finish(&spec.info, hammer)?)
+    Ok(run.finish_on(&spec.info, hammer, pool)?)
 }
 
 /// What produced the outputs: the version, the runs and their files, the settings that change
@@ -429,11 +429,15 @@ pub fn run(a: Args) -> Result<ExitCode> {
         wip_analyze::config::Norm::Trailing { .. } => 2,
     };
     let progress = Progress::new(total_bytes, passes, a.quiet);
-    let outs = analyse_all(&runs, &cfg, &hammer, threads, &progress)?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .context("cannot start the thread pool")?;
+    let outs = analyse_all(&runs, &cfg, &hammer, &pool, &progress)?;
     let mut failed = false;
     let mut results = Vec::new();
     for (spec, o) in runs.iter().zip(outs) {
-        match finish_run(spec, o, &hammer, &progress, &mut failed) {
+        match finish_run(spec, o, &hammer, &pool, &progress, &mut failed) {
             Ok(r) => results.push(r),
             Err(e) => {
                 progress.println(&format!(
