@@ -43,16 +43,23 @@ pub fn write_outputs(dir: &Path, runs: &[Run], provenance: &serde_json::Value) -
         AtomicFile::remove_stale(&dir.join(name));
     }
     let meta = [("wip".to_string(), provenance.to_string())];
-    let mut staged = Vec::new();
-    for name in ["strikes.csv", "strikes.parquet"] {
+    let table = |name: &str| {
         let mut t = TableWriter::create(&dir.join(name), &STRIKE_COLUMNS, &[], &meta)?;
         for run in runs {
             for (f, r) in &run.records {
                 t.write_row(&strike_row(&run.info.id, &run.files[*f], r))?;
             }
         }
-        staged.push(t.finish_staged()?);
-    }
+        t.finish_staged()
+    };
+    // The two strike tables are written side by side (each formats every value; the files do
+    // not depend on the order).
+    let (csv, parquet) = std::thread::scope(|s| {
+        let parquet = s.spawn(|| table("strikes.parquet"));
+        (table("strikes.csv"), parquet.join())
+    });
+    let parquet = parquet.map_err(|_| anyhow::anyhow!("writing strikes.parquet failed"))?;
+    let mut staged = vec![csv?, parquet?];
     let summaries: Vec<RunSummary> = runs.iter().map(|r| r.summary.clone()).collect();
     staged.push(write_text(
         &dir.join("summary.json"),
