@@ -443,26 +443,30 @@ fn digit(b: &[u8], i: usize) -> Option<u8> {
 #[inline]
 fn fast_number(b: &[u8], mut i: usize, sep: u8) -> Option<(f64, usize)> {
     let neg = sign(b, &mut i);
+    // The digits before and after the point run into one mantissa (wrapping: more than 19
+    // digits are declined below, before the value is used).
     let mut m: u64 = 0;
-    let mut digits = 0u32;
-    // The exponent of ten of the mantissa's last digit.
-    let mut e: i32 = 0;
-    let mut fraction = false;
-    loop {
-        if let Some(d) = digit(b, i) {
-            if digits == 19 {
-                return None;
-            }
-            m = m * 10 + d as u64;
-            digits += 1;
-            e -= i32::from(fraction);
-        } else if b.get(i) == Some(&b'.') && !fraction {
-            fraction = true;
-        } else {
-            break;
+    let mut digits = |i: &mut usize| {
+        let start = *i;
+        while let Some(d) = digit(b, *i) {
+            m = m.wrapping_mul(10).wrapping_add(d as u64);
+            *i += 1;
         }
+        *i - start
+    };
+    let whole = digits(&mut i);
+    let fraction = if b.get(i) == Some(&b'.') {
         i += 1;
+        digits(&mut i)
+    } else {
+        0
+    };
+    let digits = whole + fraction;
+    if digits > 19 {
+        return None;
     }
+    // The exponent of ten of the mantissa's last digit.
+    let mut e: i32 = -(fraction as i32);
     if digits == 0 {
         return None;
     }
