@@ -7,9 +7,10 @@
 //!   found or after a first pass. Memory is bounded by the pieces in flight, not by the log's
 //!   length (plus 8 bytes per window sample of each abnormal strike, kept for the run's
 //!   `E|L_int` bound, and a few hundred bytes per strike held until the end).
-//! * Files are analysed concurrently (up to `--threads` at once), pieces on a pool of
-//!   `--threads` workers; results are merged in file and piece order, so every output is
-//!   byte-identical for any `--threads` (tested).
+//! * Files are analysed concurrently (`ceil(threads / 2)` at once), pieces on a pool of
+//!   `--threads` workers, which also work out the runs' abnormal `E|L_int` bounds; results are
+//!   merged in file and piece order, so every output is byte-identical for any `--threads`
+//!   (tested). A finished file's abnormal windows move to its spill file while later files run.
 //! * A file that cannot be read or analysed is reported and left out; the other files and runs
 //!   are complete; the exit code is then 1. Usage errors exit with 2.
 
