@@ -89,11 +89,12 @@ fn restore_sigpipe() {
 /// Buffers of a few MB (a piece's samples and its filtered signal and derivatives) are
 /// allocated and freed hundreds of times a file. By default glibc serves such blocks by `mmap`
 /// and returns them by `munmap` (its threshold adapts only up to 32 MiB) and trims a freed heap
-/// top beyond 128 kB, so every new buffer is fresh pages: at 50 kHz about 8 600 page faults per
-/// second of log, a fifth of the CPU time in the kernel. Blocks up to 256 MiB come from the heap
-/// here, and up to 32 MiB of freed memory at a heap's top stays for the next buffer (measured on
-/// the 2-hour 50 kHz bench: system time 12 s to 1.4 s; a larger retention raised the peak
-/// resident size without saving more).
+/// top beyond 128 kB, so every new buffer is fresh pages: about 3,000 page faults per piece at
+/// 50 kHz, a fifth of the CPU time in the kernel. Blocks up to 256 MiB come from the heap here,
+/// and up to 32 MiB of freed memory at a heap's top stays for the next buffer. On a 30-minute
+/// 50 kHz file (2 threads) the same binary's system time went from 1.2–1.8 s to 0.3 s with these
+/// settings (set by `GLIBC_TUNABLES`); keeping 256 MiB instead raised the peak resident size by
+/// 7-16 MB and saved nothing measurable.
 fn keep_freed_memory() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
     // SAFETY: called first thing in `main`, before any other thread exists or allocates;
