@@ -9,8 +9,9 @@
 #
 # Prints, for each log and for 1 and 2 threads, the best of 3 wall times of the whole `wip
 # analyze` process with its peak RSS (GNU time), samples/s of log, and the speed-up of 2 threads
-# over 1; for the CSV also polars' bare `read_csv` of the same file in-process (best of 3) and
-# the ratio. Each run's outputs stay in OUT_DIR/$RES/<file>.t<threads> (RES=res by default), for
+# over 1. Then the peer: polars' bare `read_csv` of the same CSV in-process against the whole
+# `wip analyze` process, interleaved (5 rounds of one polars read and one `wip` run on each
+# thread count, so both see the same state of a shared machine), best of 5 each, and the ratio. Each run's outputs stay in OUT_DIR/$RES/<file>.t<threads> (RES=res by default), for
 # comparing two binaries' strike tables with benches/compare_strikes.py.
 #   benches/analyze.sh [OUT_DIR]    (WIP=path/to/wip to choose the binary; default release)
 set -euo pipefail
@@ -38,14 +39,6 @@ if [[ ${LONG:-0} == 1 ]]; then
 fi
 
 echo "machine: $(nproc) cores, $(uname -m), $(date -u +%F); wip: $("$WIP" --version)"
-# The peer: polars' read_csv of the same CSV, in-process, best of 3.
-polars_s=$(python3 - "$c60" <<'PY'
-import sys, time
-import polars as pl
-best = min((lambda t0: (pl.read_csv(sys.argv[1], comment_prefix="#"), time.perf_counter() - t0)[1])(time.perf_counter()) for _ in range(3))
-print(f"{best:.3f}")
-PY
-)
 printf '%-28s %8s %7s %12s %8s %9s %14s %8s %11s\n' log MB threads samples strikes wall_s samples_per_s MB_per_s peak_RSS_MB
 declare -A best_wall
 for files in "${runs[@]}"; do
@@ -75,7 +68,23 @@ PY
   done
   python3 -c "print('  %s: 2 threads %.2fx faster than 1' % ('$name', float('${best_wall[$name.1]}') / float('${best_wall[$name.2]}')))"
 done
-c60name=$(basename "$c60")
-python3 -c "
-w = min(float('${best_wall[$c60name.1]}'), float('${best_wall[$c60name.2]}'))
-print('polars read_csv of $c60name: %.3f s (in-process, best of 3); wip analyze end to end %.2f s: %.1fx polars' % (float('$polars_s'), w, w / float('$polars_s')))"
+# The peer, interleaved with wip on the same CSV.
+python3 - "$c60" "$WIP" "$OUT/$RES/peer" <<'PY'
+import subprocess, sys, time
+import polars as pl
+csv, wip, out = sys.argv[1:]
+best = {"polars": float("inf"), 1: float("inf"), 2: float("inf")}
+for _ in range(5):
+    t0 = time.perf_counter()
+    pl.read_csv(csv, comment_prefix="#")
+    best["polars"] = min(best["polars"], time.perf_counter() - t0)
+    for t in (1, 2):
+        t0 = time.perf_counter()
+        subprocess.run([wip, "analyze", csv, "--run-id", "bench", "--out", out, "--threads", str(t), "--quiet"],
+                       stderr=subprocess.DEVNULL, check=True)
+        best[t] = min(best[t], time.perf_counter() - t0)
+w = min(best[1], best[2])
+name = csv.rsplit("/", 1)[-1]
+print("polars read_csv of %s: %.3f s (in-process); wip analyze end to end %.3f s (1 thread) / %.3f s (2): "
+      "%.2fx polars (best of 5 each, interleaved)" % (name, best["polars"], best[1], best[2], w / best["polars"]))
+PY
