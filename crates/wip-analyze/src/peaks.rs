@@ -501,15 +501,21 @@ fn peaks_in_stretch(x: &[f64], offset: usize, opts: &PeakOptions, out: &mut Vec<
 /// Whether `1 <= i < n - 1` is a candidate peak: higher than the sample before it and than the
 /// one after, or the start of a plateau that ends with a drop.
 fn is_candidate(x: &[f64], i: usize) -> bool {
-    let v = x[i];
-    if v <= x[i - 1] {
-        return false;
-    }
+    x[i] > x[i - 1] && drops_after(x, plateau_end(x, i))
+}
+
+/// The last sample of the run of samples equal to `x[i]` that starts at `i`.
+fn plateau_end(x: &[f64], i: usize) -> usize {
     let mut j = i;
-    while j + 1 < x.len() && x[j + 1] == v {
+    while j + 1 < x.len() && x[j + 1] == x[i] {
         j += 1;
     }
-    j + 1 < x.len() && x[j + 1] < v
+    j
+}
+
+/// Whether the sample after `j` is lower than `x[j]` (an end is not).
+fn drops_after(x: &[f64], j: usize) -> bool {
+    j + 1 < x.len() && x[j + 1] < x[j]
 }
 
 /// Candidate peaks of a stretch of 3 samples or more (plateaus at their first sample).
@@ -529,7 +535,6 @@ fn candidates(x: &[f64]) -> Vec<usize> {
 /// samples inside a plateau are not candidates). Two candidates are at least two samples
 /// apart, so `(to - from) / 2 + 1` places hold them all.
 fn candidates_in(x: &[f64], from: usize, to: usize, out: &mut Vec<usize>) {
-    let n = x.len();
     if from >= to {
         return;
     }
@@ -541,11 +546,8 @@ fn candidates_in(x: &[f64], from: usize, to: usize, out: &mut Vec<usize>) {
     while i < to {
         let (a, b, c) = (x[i - 1], x[i], x[i + 1]);
         if b > a && b == c {
-            let mut j = i + 1;
-            while j + 1 < n && x[j + 1] == b {
-                j += 1;
-            }
-            if j + 1 < n && x[j + 1] < b {
+            let j = plateau_end(x, i);
+            if drops_after(x, j) {
                 cands[k] = i;
                 k += 1;
             }
