@@ -111,8 +111,9 @@ impl RunPartial {
         self.finish_with(info, hammer, None)
     }
 
-    /// [`Self::finish`] with the abnormal `E|L_int` bounds worked out on `pool` (exactly the
-    /// same run; at 1 kHz with many abnormal strikes they are a tenth of the analysis).
+    /// [`Self::finish`] with the abnormal `E|L_int` bounds worked out on `pool`: exactly the
+    /// same run. The bounds are one shooting per abnormal strike (a third of the strikes of the
+    /// 1 kHz bench log), which would otherwise hold the end of a run on one thread.
     pub fn finish_on(
         self,
         info: &RunInfo,
