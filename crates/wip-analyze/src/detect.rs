@@ -483,21 +483,12 @@ impl CandidateCheck {
     }
 }
 
-/// What becomes of one speculating candidate under the whole log's magnitudes
-/// ([`Speculation::verdicts`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Settled {
-    Keep,
-    Drop,
-    UseAlternative,
-}
-
 impl Speculation {
     /// Per candidate, what the whole log's magnitudes `global` make of it; `None` if one would
-    /// change beyond what is known.
-    pub fn verdicts(&self, cfg: &AnalysisConfig, global: (f64, f64)) -> Option<Vec<Settled>> {
+    /// change beyond what is known ([`Verdict::Changed`], which is never in the list).
+    pub fn verdicts(&self, cfg: &AnalysisConfig, global: (f64, f64)) -> Option<Vec<Verdict>> {
         if self.scale_free || self.used == global {
-            return Some(vec![Settled::Keep; self.checks.len()]);
+            return Some(vec![Verdict::Same; self.checks.len()]);
         }
         // Under a zero magnitude no peak was kept at all, and the follow-up search takes no
         // crossing under a threshold that rounds to zero: neither is monotone. Nor is anything
@@ -514,12 +505,7 @@ impl Speculation {
         }
         self.checks
             .iter()
-            .map(|c| match c.under(cfg, global) {
-                Verdict::Same => Some(Settled::Keep),
-                Verdict::Gone => Some(Settled::Drop),
-                Verdict::Alternative => Some(Settled::UseAlternative),
-                Verdict::Changed => None,
-            })
+            .map(|c| Some(c.under(cfg, global)).filter(|v| *v != Verdict::Changed))
             .collect()
     }
 
@@ -1184,17 +1170,17 @@ mod tests {
         );
         assert_eq!(
             s.verdicts(&cfg, (50.0, 50.0)),
-            Some(vec![Settled::Keep; 3]),
+            Some(vec![Verdict::Same; 3]),
             "under the magnitudes used"
         );
         let higher = (55.0, 50.0);
-        assert_eq!(s.verdicts(&cfg, higher), Some(vec![Settled::Keep; 3]));
+        assert_eq!(s.verdicts(&cfg, higher), Some(vec![Verdict::Same; 3]));
         let higher = (61.0, 50.0);
         assert_eq!(s.verdicts(&cfg, higher), None, "the first one changes");
         let s2 = spec((50.0, 50.0), s.checks[1..].to_vec());
         assert_eq!(
             s2.verdicts(&cfg, higher),
-            Some(vec![Settled::Drop, Settled::UseAlternative])
+            Some(vec![Verdict::Gone, Verdict::Alternative])
         );
         // A zero magnitude kept no peak: nothing can be said under a larger one.
         assert_eq!(spec((0.0, 50.0), vec![]).verdicts(&cfg, higher), None);

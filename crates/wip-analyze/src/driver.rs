@@ -24,7 +24,7 @@ use wip_telemetry::Channels;
 
 use crate::condition::{Conditioned, Conditioner};
 use crate::config::{AnalysisConfig, Norm};
-use crate::detect::{Detector, Held, Scales, Settled, Speculation};
+use crate::detect::{Detector, Held, Scales, Speculation, Verdict};
 use crate::record::{analyse_part, Analysed, Pending, ScaleScan, ScanPart, StrikeRecord, Strikes};
 use crate::run::FilePartial;
 use crate::shoot::Hammer;
@@ -540,16 +540,18 @@ impl<'p> Driver<'p> {
             for (segment, held, spec) in pending {
                 let verdicts = match &spec {
                     Some(s) => s.verdicts(&self.cfg, self.seen),
-                    None => Some(vec![Settled::Keep; held.len()]),
+                    None => Some(vec![Verdict::Same; held.len()]),
                 };
                 let kept: Option<Vec<Pending>> = match verdicts {
                     Some(v) if v.len() == held.len() => held
                         .into_iter()
                         .zip(v)
                         .filter_map(|(p, v)| match v {
-                            Settled::Keep => Some(Some(p)),
-                            Settled::Drop => None,
-                            Settled::UseAlternative => Some(p.alternative.map(|a| *a)),
+                            Verdict::Same => Some(Some(p)),
+                            Verdict::Gone => None,
+                            Verdict::Alternative => Some(p.alternative.map(|a| *a)),
+                            // Not in a list of verdicts; the piece is unsettled.
+                            Verdict::Changed => Some(None),
                         })
                         .collect(),
                     _ => None,

@@ -5,7 +5,7 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use wip_analyze::analyze_file;
 use wip_analyze::condition::{Conditioned, Conditioner};
@@ -56,17 +56,12 @@ fn stream(mut c: Conditioner) -> Stream {
     }
 }
 
-/// rock1k.csv with its data rows changed by `edit` (row index, cells), written to `dir`.
-fn edited(dir: &Path, name: &str, edit: impl Fn(usize, &mut Vec<String>) -> bool) -> PathBuf {
-    common::edited_rock1k(dir, name, 1, edit)
-}
-
 #[test]
 fn the_vent_alone_is_conditioned_as_in_the_full_read() {
     let d = tempfile::tempdir().unwrap();
     // Dropouts in both pressures (bridged or not), implausible values, a short gap (filled)
     // and a 12 s gap (a new segment).
-    let hostile = edited(d.path(), "hostile.csv", |i, c| {
+    let hostile = common::edited_rock1k(d.path(), "hostile.csv", 1, |i, c| {
         match i {
             2000 | 2001 | 7000..=7004 => c[1].clear(),
             3000 | 9000..=9002 => c[2].clear(),
@@ -105,7 +100,7 @@ fn an_error_only_the_full_read_meets_leaves_the_analysis_of_its_prefix() {
     // cell, a vent spike the vent read meets: with its magnitude in the scales no strike would
     // be found.
     let bad_row = 18_000;
-    let bad = edited(d.path(), "bad_hammer.csv", |i, c| {
+    let bad = common::edited_rock1k(d.path(), "bad_hammer.csv", 1, |i, c| {
         if i == bad_row {
             c[2] = "x".into();
         }
@@ -114,7 +109,7 @@ fn an_error_only_the_full_read_meets_leaves_the_analysis_of_its_prefix() {
         }
         true
     });
-    let cut = edited(d.path(), "cut.csv", |i, _| i < bad_row);
+    let cut = common::edited_rock1k(d.path(), "cut.csv", 1, |i, _| i < bad_row);
     let line = 11 + bad_row;
     let vent = Conditioner::open_vent(&bad, &Channels::default()).unwrap();
     assert_eq!(stream(vent).end, None, "the vent read goes to the end");
