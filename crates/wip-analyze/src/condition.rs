@@ -319,6 +319,13 @@ impl Conditioner {
         self.src.set_decode_threads(threads);
     }
 
+    /// Let the reader cut blocks of up to `samples` samples
+    /// ([`wip_telemetry::BlockSource::set_block_len`]; the samples are the same for any length).
+    /// Call it before the first [`Conditioner::next`].
+    pub fn set_block_len(&mut self, samples: usize) {
+        self.src.set_block_len(samples);
+    }
+
     /// The file has a load-cell channel (read unless [`Conditioner::open_vent`]).
     pub fn has_load_cell(&self) -> bool {
         self.load_cell

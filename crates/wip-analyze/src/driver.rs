@@ -608,7 +608,7 @@ fn scan(
     } else {
         Conditioner::open(path, channels)?
     };
-    c.set_decode_threads(decode_threads(exec));
+    read_for(&mut c, exec);
     let mut parts = ScanParts::new(exec);
     let dt = c.dt_s();
     let analysis = |error| FileError::Analysis {
@@ -826,10 +826,21 @@ pub fn analyze_file_with_first_pass(
 }
 
 /// Threads a reader may decode ahead on: those of the pool, or none of its own.
-fn decode_threads(exec: Exec<'_>) -> usize {
+/// Samples per block the reader cuts for a pool ([`wip_telemetry::BlockSource::set_block_len`]):
+/// at 1 kHz the profile's 50-sample blocks cost more in hand-offs through the conditioning than
+/// the samples themselves (12 % of the CPU of a 1-hour CSV). The serial path keeps the
+/// profile's blocks, so the tests that hold the pool to the serial path also hold the results to
+/// the block length.
+const POOL_BLOCK_SAMPLES: usize = 4096;
+
+/// Set `c` reading for `exec`: decoding threads and block length.
+fn read_for(c: &mut Conditioner, exec: Exec<'_>) {
     match exec {
-        Exec::Pool(pool) => pool.current_num_threads(),
-        Exec::Serial | Exec::Live => 1,
+        Exec::Pool(pool) => {
+            c.set_decode_threads(pool.current_num_threads());
+            c.set_block_len(POOL_BLOCK_SAMPLES);
+        }
+        Exec::Serial | Exec::Live => c.set_decode_threads(1),
     }
 }
 
@@ -844,7 +855,7 @@ fn second_pass(
     scales: Option<Vec<Scales>>,
 ) -> Result<FilePartial, FileError> {
     let mut c = Conditioner::open(path, channels)?;
-    c.set_decode_threads(decode_threads(exec));
+    read_for(&mut c, exec);
     let d =
         Driver::new(c.dt_s(), cfg, hammer, c.has_load_cell(), exec, scales).map_err(|error| {
             FileError::Analysis {

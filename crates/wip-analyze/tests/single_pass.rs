@@ -12,7 +12,7 @@ use wip_analyze::config::{AnalysisConfig, Norm};
 use wip_analyze::driver::{analyze_file_with_first_pass, Driver, Exec};
 use wip_analyze::run::FilePartial;
 use wip_analyze::shoot::Hammer;
-use wip_telemetry::Channels;
+use wip_telemetry::{Channels, ReadReport};
 
 fn hammer() -> Hammer {
     Hammer::paper(1.75).unwrap()
@@ -25,12 +25,17 @@ fn pool(n: usize) -> rayon::ThreadPool {
         .unwrap()
 }
 
-/// Everything of a file's result but how often it was read.
+/// Everything of a file's result but how often it was read (and in how many blocks: a pool
+/// reads longer ones).
 fn same(a: &FilePartial, b: &FilePartial, what: &str) {
     assert_eq!(a.strikes, b.strikes, "{what}");
     assert_eq!(a.samples, b.samples, "{what}");
     assert_eq!(a.span_s.to_bits(), b.span_s.to_bits(), "{what}");
-    assert_eq!(a.read, b.read, "{what}");
+    let read = |p: &FilePartial| ReadReport {
+        blocks: 0,
+        ..p.read.clone()
+    };
+    assert_eq!(read(a), read(b), "{what}");
     assert_eq!(a.conditioning, b.conditioning, "{what}");
     assert_eq!(
         a.error.as_ref().map(ToString::to_string),

@@ -262,6 +262,8 @@ pub struct Resync {
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct ReadReport {
     pub samples: u64,
+    /// Blocks delivered: the file's messages (MCAP), else as many as the block length the
+    /// reader was given ([`BlockSource::set_block_len`]) cuts.
     pub blocks: u64,
     pub dropouts: u64,
     pub gaps: Vec<Gap>,
@@ -333,6 +335,13 @@ pub trait BlockSource {
     /// the default). Called before the first block; a reader that has nothing to decode in
     /// parallel ignores it. The blocks, the report and every error are the same for any number.
     fn set_decode_threads(&mut self, _threads: usize) {}
+    /// Cut blocks of up to `samples` samples (at least 1) instead of the `wip.telemetry`
+    /// profile's [`block_len`], where the reader cuts the blocks itself (CSV, LVM, TDMS); a
+    /// reader whose blocks are the file's own messages (MCAP) ignores it. Called before the first
+    /// block. A block still ends at every gap and grid restart: the samples, their times, the
+    /// report (but for its count of blocks) and every error are the same for any length. Batch
+    /// analysis asks for long blocks: fewer hand-offs per sample at low rates.
+    fn set_block_len(&mut self, _samples: usize) {}
 }
 
 /// `src` delivering only the channels `c` with `keep[c]` ([`BlockSource::select`]): natively
@@ -388,6 +397,10 @@ impl BlockSource for Dropping {
 
     fn set_decode_threads(&mut self, threads: usize) {
         self.src.set_decode_threads(threads);
+    }
+
+    fn set_block_len(&mut self, samples: usize) {
+        self.src.set_block_len(samples);
     }
 }
 

@@ -234,6 +234,8 @@ pub(crate) struct RowBlocks {
     path: PathBuf,
     pub(crate) period_ns: u64,
     pub(crate) block_len: usize,
+    /// The block length asked for ([`BlockSource::set_block_len`]), else the profile's.
+    len_asked: Option<usize>,
     pub(crate) report: ReadReport,
     /// The row read ahead (the first of the next block).
     pub(crate) ahead: Option<Row>,
@@ -259,6 +261,7 @@ impl RowBlocks {
             path: path.to_path_buf(),
             period_ns: 0,
             block_len: 1000,
+            len_asked: None,
             report: ReadReport::default(),
             ahead: None,
             queue: VecDeque::new(),
@@ -273,7 +276,13 @@ impl RowBlocks {
 
     pub(crate) fn set_period(&mut self, period_ns: u64) {
         self.period_ns = period_ns;
-        self.block_len = block_len(period_ns);
+        self.block_len = self.len_asked.unwrap_or(block_len(period_ns));
+    }
+
+    /// Blocks of up to `samples` samples from the next one on ([`BlockSource::set_block_len`]).
+    pub(crate) fn set_block_len(&mut self, samples: usize) {
+        self.len_asked = Some(samples.max(1));
+        self.block_len = samples.max(1);
     }
 
     /// Read the first rows (after `read`, rows already read) up to [`PERIOD_ROWS`] and fix the
@@ -1247,6 +1256,10 @@ impl BlockSource for CsvSource {
         if let Fast::Ready(t) = &mut self.rows.fast {
             *t = threads.max(1);
         }
+    }
+
+    fn set_block_len(&mut self, samples: usize) {
+        self.blocks.set_block_len(samples);
     }
 
     fn next_block(&mut self) -> Result<Option<Block>> {

@@ -785,6 +785,10 @@ impl BlockSource for LvmSource {
         d
     }
 
+    fn set_block_len(&mut self, samples: usize) {
+        self.blocks.set_block_len(samples);
+    }
+
     fn next_block(&mut self) -> Result<Option<Block>> {
         let rows = &mut self.rows;
         self.blocks.next_block(&mut || rows.read_row())

@@ -471,6 +471,8 @@ pub struct TdmsSource {
     staged: Vec<(Slot, Vec<f64>)>,
     aligner: Aligner,
     block_len: usize,
+    /// The block length asked for ([`BlockSource::set_block_len`]), else the profile's.
+    len_asked: Option<usize>,
     lag_limit: u64,
     from_ns: Option<i64>,
     to_ns: Option<i64>,
@@ -529,6 +531,7 @@ impl TdmsSource {
             staged: vec![],
             aligner: Aligner::new(0, 1),
             block_len: 1000,
+            len_asked: None,
             lag_limit: LAG_LIMIT,
             from_ns,
             to_ns,
@@ -1225,7 +1228,7 @@ impl TdmsSource {
 
     fn start_aligner(&mut self) {
         let p = self.header.period_ns;
-        self.block_len = block_len(p);
+        self.block_len = self.len_asked.unwrap_or(block_len(p));
         self.aligner = Aligner::new(self.header.channels.len(), p);
     }
 
@@ -1646,6 +1649,11 @@ impl BlockSource for TdmsSource {
         )];
         v.extend(self.describe.iter().cloned());
         v
+    }
+
+    fn set_block_len(&mut self, samples: usize) {
+        self.len_asked = Some(samples.max(1));
+        self.block_len = samples.max(1);
     }
 
     fn next_block(&mut self) -> Result<Option<Block>> {

@@ -91,7 +91,47 @@ fn same_reads(path: &Path, keep: Option<&[bool]>) -> Read {
             "{threads} threads: blocks differ"
         );
     }
+    // Longer (and shorter) blocks than the profile's: the same stretches of samples, report
+    // and error.
+    let period_ns = CsvSource::open_range(path, (None, None))
+        .unwrap()
+        .header()
+        .period_ns;
+    for (threads, len) in [(1, 4096), (2, 4096), (2, 7)] {
+        let mut src = CsvSource::open_range(path, (None, None)).unwrap();
+        src.set_decode_threads(threads);
+        src.set_block_len(len);
+        let read = drain(src, keep);
+        assert_eq!(read.error, reference.error, "{len}-sample blocks: {path:?}");
+        let blocks = |r: &Read| ReadReport {
+            blocks: 0,
+            ..r.report.clone()
+        };
+        assert_eq!(blocks(&read), blocks(&reference), "{len}-sample blocks");
+        assert!(read.blocks.iter().all(|b| b.1[0].len() <= len));
+        assert!(
+            stretches(&read, period_ns) == stretches(&reference, period_ns),
+            "{len}-sample blocks: {path:?}"
+        );
+    }
     reference
+}
+
+/// The blocks of `r` joined where one continues the previous on the grid: (start, samples per
+/// channel) of each stretch.
+fn stretches(r: &Read, period_ns: u64) -> Vec<(i64, Vec<Vec<u64>>)> {
+    let mut out: Vec<(i64, Vec<Vec<u64>>)> = Vec::new();
+    for (t0, values) in &r.blocks {
+        match out.last_mut() {
+            Some((s0, v)) if *s0 + (v[0].len() as u64 * period_ns) as i64 == *t0 => {
+                for (a, b) in v.iter_mut().zip(values) {
+                    a.extend(b);
+                }
+            }
+            _ => out.push((*t0, values.clone())),
+        }
+    }
+    out
 }
 
 /// Rows of a 1 kHz log from 0 s, `t_s,p_vent_psig,p_hammer_psig,f_load_n`, about 30 bytes each;

@@ -294,8 +294,37 @@ pub fn read_all(mut src: Box<dyn BlockSource>) -> ReadAll {
     }
 }
 
+/// The whole file read in the profile's blocks; read again in blocks of 3 and of 4096 samples
+/// ([`BlockSource::set_block_len`]), which must give the same samples, report (but for the
+/// count of blocks), description and error.
 pub fn open_all(path: &Path) -> ReadAll {
-    read_all(wip_telemetry::open(path, (None, None)).unwrap())
+    let r = read_all(wip_telemetry::open(path, (None, None)).unwrap());
+    for len in [3, 4096] {
+        let mut src = wip_telemetry::open(path, (None, None)).unwrap();
+        src.set_block_len(len);
+        let o = read_all(src);
+        let err = |r: &ReadAll| r.error.as_ref().map(|e| e.to_string());
+        assert_eq!(err(&o), err(&r), "{len}-sample blocks");
+        assert_eq!(o.t0_ns, r.t0_ns, "{len}-sample blocks");
+        assert!(
+            o.values.len() == r.values.len()
+                && o.values.iter().zip(&r.values).all(|(a, b)| same(a, b)),
+            "{len}-sample blocks: other samples"
+        );
+        assert_eq!(
+            ReadReport {
+                blocks: 0,
+                ..o.report.clone()
+            },
+            ReadReport {
+                blocks: 0,
+                ..r.report.clone()
+            },
+            "{len}-sample blocks"
+        );
+        assert_eq!(o.describe, r.describe, "{len}-sample blocks");
+    }
+    r
 }
 
 /// Bitwise equality (NaN equals NaN).
