@@ -100,7 +100,8 @@ pub struct Shot {
 
 /// `exp(z)` of a 4×4 matrix: Taylor series of `z / 2^s` with `|z / 2^s|_1 <= 1/2`, summed until
 /// every term is below the rounding of its entry, then squared `s` times. NaN entries for a
-/// non-finite `z`.
+/// non-finite `z`. The reference [`Flow::new`] is held to, bit for bit.
+#[cfg(test)]
 fn expm(z: &Matrix4<f64>) -> Matrix4<f64> {
     let norm = z
         .column_iter()
@@ -146,21 +147,86 @@ struct Flow {
 }
 
 impl Flow {
+    /// Rows 0 and 1 of `exp(Z τ)`, `d/dt (s, v, F, F') = Z (s, v, F, F')`, by the scaling,
+    /// Taylor series and squaring of [`expm`] with the same floating-point operations on the
+    /// same values in the same order (so the same bits; tested), on half the rows. Rows 2 and 3
+    /// of `Z τ` are `(0, 0, 0, τ)` and zero, so from the second term on the series' rows 2 and 3
+    /// are zero, the sum's are `(0, 0, 1, w)` and `(0, 0, 0, 1)`, and each squaring doubles `w`.
+    /// Rows 0 and 1 of a product need only rows 0 and 1 of its left factor: the series and the
+    /// squarings run on those and on `w`. The products with the known zeros of rows 2 and 3 are
+    /// still formed, so that a zero keeps the sign the whole product gives it. Step
+    /// convergence is [`expm`]'s, rows 2 and 3 included: their one nonzero term entry is `τ`'s,
+    /// in the first term.
     fn new(h: &Hammer, tau_s: f64) -> Self {
         let (m, k, c) = (h.m_h_kg, h.k_n_m, h.c2_kg_s);
-        // d/dt (s, v, F, F') = Z (s, v, F, F').
+        // Z τ, formed entry by entry as `Matrix4 * f64` forms it.
         #[rustfmt::skip]
-        let z = Matrix4::new(
-            0.0, 1.0, 0.0, 0.0,
-            -k / m, -c / m, 1.0 / m, 0.0,
-            0.0, 0.0, 0.0, 1.0,
-            0.0, 0.0, 0.0, 0.0,
-        );
-        let e = expm(&(z * tau_s));
+        let z: [[f64; 4]; 4] = [
+            [0.0 * tau_s, 1.0 * tau_s, 0.0 * tau_s, 0.0 * tau_s],
+            [(-k / m) * tau_s, (-c / m) * tau_s, (1.0 / m) * tau_s, 0.0 * tau_s],
+            [0.0 * tau_s, 0.0 * tau_s, 0.0 * tau_s, 1.0 * tau_s],
+            [0.0 * tau_s; 4],
+        ];
+        let norm = (0..4)
+            .map(|j| (0..4).map(|i| z[i][j].abs()).sum::<f64>())
+            .fold(0.0, f64::max);
+        if !norm.is_finite() {
+            return Self {
+                phi: Matrix2::from_element(f64::NAN),
+                g0: Vector2::from_element(f64::NAN),
+                g1: Vector2::from_element(f64::NAN),
+            };
+        }
+        // 2^-1100 underflows every finite norm: the cap only bounds the loop.
+        let s = if norm > 0.5 {
+            ((norm / 0.5).log2().ceil() as i32).min(1100)
+        } else {
+            0
+        };
+        let scale = 0.5f64.powi(s);
+        let y = z.map(|row| row.map(|v| v * scale));
+        // Rows 0 and 1 of the term and of the sum (the identity to start).
+        let mut e = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]];
+        let mut term = e;
+        let mut w = 0.0 + y[2][3];
+        // |y|_1 <= 1/2: term j is below 2^-j / j!, under 1e-35 by j = 30.
+        for j in 1..=30 {
+            let d = j as f64;
+            term = term.map(|t| {
+                std::array::from_fn(|col| {
+                    (((t[0] * y[0][col] + t[1] * y[1][col]) + t[2] * y[2][col]) + t[3] * y[3][col])
+                        / d
+                })
+            });
+            for (er, tr) in e.iter_mut().zip(&term) {
+                for (v, t) in er.iter_mut().zip(tr) {
+                    *v += *t;
+                }
+            }
+            let rows23 = j > 1 || y[2][3].abs() <= f64::EPSILON * w.abs();
+            if rows23
+                && term
+                    .iter()
+                    .flatten()
+                    .zip(e.iter().flatten())
+                    .all(|(t, v)| t.abs() <= f64::EPSILON * v.abs())
+            {
+                break;
+            }
+        }
+        for _ in 0..s {
+            let (a, r2, r3) = (e, [0.0, 0.0, 1.0, w], [0.0, 0.0, 0.0, 1.0]);
+            e = a.map(|r| {
+                std::array::from_fn(|col| {
+                    ((r[0] * a[0][col] + r[1] * a[1][col]) + r[2] * r2[col]) + r[3] * r3[col]
+                })
+            });
+            w = ((0.0 * a[0][3] + 0.0 * a[1][3]) + 1.0 * w) + w * 1.0;
+        }
         Self {
-            phi: e.fixed_view::<2, 2>(0, 0).into_owned(),
-            g0: e.fixed_view::<2, 1>(0, 2).into_owned(),
-            g1: e.fixed_view::<2, 1>(0, 3).into_owned(),
+            phi: Matrix2::new(e[0][0], e[0][1], e[1][0], e[1][1]),
+            g0: Vector2::new(e[0][2], e[1][2]),
+            g1: Vector2::new(e[0][3], e[1][3]),
         }
     }
 
@@ -606,6 +672,78 @@ mod tests {
             shoot(&h, &ph, 2e-5, 1.0).is_err(),
             "t_hp beyond the samples"
         );
+    }
+
+    /// [`Flow::new`] gives the bits of the general 4×4 [`expm`] for 20,000 random hammers and
+    /// times: masses 0.02–2 kg, springs and friction zero or up to 2e4, critically damped,
+    /// times from 1e-9 to 30 s (no squaring to 40 squarings), zero, negative and non-finite
+    /// inputs; NaN equals NaN.
+    #[test]
+    fn flow_has_the_bits_of_the_full_exponential() {
+        let bits = |f: &Flow| -> Vec<u64> {
+            f.phi
+                .iter()
+                .chain(f.g0.iter())
+                .chain(f.g1.iter())
+                .map(|v| if v.is_nan() { u64::MAX } else { v.to_bits() })
+                .collect()
+        };
+        let by_expm = |h: &Hammer, tau: f64| {
+            let (m, k, c) = (h.m_h_kg, h.k_n_m, h.c2_kg_s);
+            #[rustfmt::skip]
+            let z = Matrix4::new(
+                0.0, 1.0, 0.0, 0.0,
+                -k / m, -c / m, 1.0 / m, 0.0,
+                0.0, 0.0, 0.0, 1.0,
+                0.0, 0.0, 0.0, 0.0,
+            );
+            let e = expm(&(z * tau));
+            Flow {
+                phi: e.fixed_view::<2, 2>(0, 0).into_owned(),
+                g0: e.fixed_view::<2, 1>(0, 2).into_owned(),
+                g1: e.fixed_view::<2, 1>(0, 3).into_owned(),
+            }
+        };
+        let mut rng = wip_model::rng::Rng::new(11);
+        let mut squarings = 0;
+        for case in 0..20_000 {
+            let mut u = || rng.uniform();
+            let m = match case % 97 {
+                0 => 0.0,
+                1 => f64::NAN,
+                _ => 0.02 * 100f64.powf(u()),
+            };
+            let k = match case % 5 {
+                0 => 0.0,
+                1 if case % 89 == 1 => f64::INFINITY,
+                _ => 2e4 * u() * u(),
+            };
+            let c = match case % 3 {
+                0 => 0.0,
+                1 => 2.0 * (k * m).sqrt(),
+                _ => 2e4 * u() * u(),
+            };
+            let tau = match case % 11 {
+                0 => 0.0,
+                1 => -1e-12 * u(),
+                2 => -0.0,
+                _ => 1e-9 * 3e10f64.powf(u()),
+            };
+            let h = Hammer {
+                m_h_kg: m,
+                k_n_m: k,
+                c2_kg_s: c,
+                ..hammer()
+            };
+            let (fast, full) = (Flow::new(&h, tau), by_expm(&h, tau));
+            assert_eq!(
+                bits(&fast),
+                bits(&full),
+                "case {case}: m {m} k {k} c {c} tau {tau}: {fast:?} vs {full:?}"
+            );
+            squarings += (fast.phi[(0, 0)].is_finite() && (k / m + c / m) * tau > 1.0) as u32;
+        }
+        assert!(squarings > 5000, "{squarings} cases with squarings");
     }
 
     /// The exponential against the closed form of an undamped oscillator (`k = 1e4`, `M = 0.1`,
