@@ -41,7 +41,8 @@ pub enum Exec<'p> {
     /// look-back and look-ahead, so this costs more computation than [`Exec::Serial`]; for a
     /// live source that is a few percent of one core.
     Live,
-    /// On a thread pool, pieces of about 2^17 samples.
+    /// On a thread pool, pieces of about 2^17 samples. A pool of one thread analyses them on
+    /// the caller's thread, between reads: one thread at work, as `--threads 1` asks.
     Pool(&'p rayon::ThreadPool),
 }
 
@@ -390,11 +391,17 @@ impl<'p> Driver<'p> {
                     det.speculate(self.seen);
                 }
                 let hammer = self.hammer;
-                fl.pool.spawn(move || {
+                let job = move || {
                     let part = p.data.part(p.data.end(), p.at_end);
                     let res = analyse_part(&mut det, &hammer, &part, p.own, p.t_start_s);
                     let _ = tx.send((p.seq, (res, det.take_speculation())));
-                });
+                };
+                // A pool of one analyses on this thread: the same pieces, one thread at work.
+                if fl.pool.current_num_threads() == 1 {
+                    job();
+                } else {
+                    fl.pool.spawn(job);
+                }
                 self.drain(false);
             }
         }

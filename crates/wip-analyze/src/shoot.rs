@@ -33,7 +33,9 @@
 
 use std::cell::Cell;
 
-use nalgebra::{Matrix2, Matrix4, Vector2};
+#[cfg(test)]
+use nalgebra::Matrix4;
+use nalgebra::{Matrix2, Vector2};
 use wip_model::{Drill, Params};
 
 use crate::AnalyzeError;

@@ -158,3 +158,36 @@ fn the_trailing_window_on_a_pool_reads_twice() {
     assert_eq!((serial.reads, pooled.reads), (1, 2));
     same(&serial, &pooled, "trailing");
 }
+
+/// A pool of one analyses on the caller's thread: with the pool's only worker held busy until
+/// the analysis returns, the file is still analysed (on a pool it would wait for that worker),
+/// to the serial result.
+#[test]
+fn a_pool_of_one_analyses_on_the_callers_thread() {
+    let path = common::testdata().join("lc50k.mcap");
+    let (ch, cfg) = (Channels::default(), AnalysisConfig::default());
+    let reference = analyze_file(&path, &ch, &cfg, &hammer(), Exec::Serial, &()).unwrap();
+    let p1 = pool(1);
+    let (release, held) = std::sync::mpsc::channel::<()>();
+    let (busy, started) = std::sync::mpsc::channel();
+    p1.spawn(move || {
+        busy.send(()).unwrap();
+        let _ = held.recv();
+    });
+    started.recv().unwrap();
+    let (done, result) = std::sync::mpsc::channel();
+    std::thread::scope(|s| {
+        s.spawn(|| {
+            let r = analyze_file(&path, &ch, &cfg, &hammer(), Exec::Pool(&p1), &());
+            let _ = done.send(r);
+        });
+        // Generous: the analysis takes well under a second; a wait for the held worker would
+        // never end.
+        let r = result.recv_timeout(std::time::Duration::from_secs(120));
+        release.send(()).unwrap();
+        let once = r
+            .expect("the analysis waited for the pool's worker")
+            .unwrap();
+        same(&once, &reference, "pool of one");
+    });
+}

@@ -438,7 +438,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
             "runs": [{"run_id": id, "files": [file_name]}],
             "settings": {"method": a.method.as_str(), "norm": super::analyze::norm_text(&cfg.norm), "c2_kg_s": a.c2},
         });
-        crate::out::write_outputs(out, std::slice::from_ref(&run), &provenance)
+        crate::out::write_outputs(out, std::slice::from_ref(&run), &provenance, true)
             .with_context(|| format!("{}: writing the outputs", out.display()))?;
         eprintln!("wip watch: outputs -> {}", out.display());
     }

@@ -36,8 +36,14 @@ fn write_text(path: &Path, text: &str) -> Result<Staged> {
 /// outputs; no file is ever half-written. (A kill between two of the five renames, a window of
 /// microseconds, would leave some files from each run.) Stale temporary files of a killed run
 /// are removed first. `provenance` (version, inputs, settings) goes into `summary.json` and the
-/// Parquet file's key-value metadata (key `wip`).
-pub fn write_outputs(dir: &Path, runs: &[Run], provenance: &serde_json::Value) -> Result<()> {
+/// Parquet file's key-value metadata (key `wip`). With `side_by_side` the two strike tables are
+/// written on two threads (each formats every value; the files do not depend on the order).
+pub fn write_outputs(
+    dir: &Path,
+    runs: &[Run],
+    provenance: &serde_json::Value,
+    side_by_side: bool,
+) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
     for name in OUTPUTS {
         AtomicFile::remove_stale(&dir.join(name));
@@ -52,13 +58,16 @@ pub fn write_outputs(dir: &Path, runs: &[Run], provenance: &serde_json::Value) -
         }
         t.finish_staged()
     };
-    // The two strike tables are written side by side (each formats every value; the files do
-    // not depend on the order).
-    let (csv, parquet) = std::thread::scope(|s| {
-        let parquet = s.spawn(|| table("strikes.parquet"));
-        (table("strikes.csv"), parquet.join())
-    });
-    let parquet = parquet.map_err(|_| anyhow::anyhow!("writing strikes.parquet failed"))?;
+    let (csv, parquet) = if side_by_side {
+        let (csv, parquet) = std::thread::scope(|s| {
+            let parquet = s.spawn(|| table("strikes.parquet"));
+            (table("strikes.csv"), parquet.join())
+        });
+        let parquet = parquet.map_err(|_| anyhow::anyhow!("writing strikes.parquet failed"))?;
+        (csv, parquet)
+    } else {
+        (table("strikes.csv"), table("strikes.parquet"))
+    };
     let mut staged = vec![csv?, parquet?];
     let summaries: Vec<RunSummary> = runs.iter().map(|r| r.summary.clone()).collect();
     staged.push(write_text(

@@ -8,7 +8,9 @@
 //!   length (plus 8 bytes per window sample of each abnormal strike, kept for the run's
 //!   `E|L_int` bound, and a few hundred bytes per strike held until the end).
 //! * Files are analysed concurrently (`ceil(threads / 2)` at once), pieces on a pool of
-//!   `--threads` workers, which also work out the runs' abnormal `E|L_int` bounds; results are
+//!   `--threads` workers, which also work out the runs' abnormal `E|L_int` bounds (with one
+//!   thread, everything runs on one thread at a time: the file's reader analyses its pieces
+//!   between reads, and the strike tables are written one after the other); results are
 //!   merged in file and piece order, so every output is byte-identical for any `--threads`
 //!   (tested). A finished file's abnormal windows move to its spill file while later files run.
 //! * A file that cannot be read or analysed is reported and left out; the other files and runs
@@ -61,7 +63,9 @@ pub struct Args {
     /// Target valve-opening pressure p_o of the run, psig (recorded in the summary).
     #[arg(long, value_name = "PSIG", value_parser = parse_po_psig)]
     po: Option<f64>,
-    /// Analysis threads (default: the machine's cores). Outputs do not depend on it.
+    /// Threads (default: the machine's cores). With 1, reading, decoding, analysis and output
+    /// share one thread; with more, that many analyse while each file's reader (and MCAP
+    /// decoder) runs beside them. Outputs do not depend on it.
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..))]
     threads: Option<u16>,
     /// Normalisation of the vent derivatives: `global` (whole log, the paper) or
@@ -451,7 +455,12 @@ pub fn run(a: Args) -> Result<ExitCode> {
         }
     }
     progress.finish();
-    write_outputs(&a.out, &results, &provenance(&runs, &cfg, a.method, a.c2))?;
+    write_outputs(
+        &a.out,
+        &results,
+        &provenance(&runs, &cfg, a.method, a.c2),
+        pool.current_num_threads() > 1,
+    )?;
     if a.plots {
         let specs = runs.clone();
         let files = crate::plot::analysis::plot_runs(&a.out, &results, &|id| {
