@@ -366,8 +366,8 @@ impl Conditioner {
             .collect()
     }
 
-    /// The next conditioned item; `Ok(None)` at the end. The last [`BRIDGE_MAX`] samples of each
-    /// block are held back until the next one shows what follows them.
+    /// The next conditioned item; `Ok(None)` at the end. A block's trailing run of at most
+    /// [`BRIDGE_MAX`] dropouts is held back until the next one shows what follows it.
     #[allow(clippy::should_implement_trait)] // fallible, and the error ends the stream
     pub fn next(&mut self) -> Result<Option<Conditioned>, FileError> {
         let out = self.next_bridged()?;
@@ -397,24 +397,48 @@ impl Conditioner {
                     f_lc_n,
                 }) => {
                     let h = &mut self.held;
-                    h[0].extend(pv_psig);
-                    h[1].extend(ph_psig);
-                    if let Some(l) = f_lc_n {
-                        h[2].extend(l);
-                    }
-                    let n = h[0].len();
-                    if n <= BRIDGE_MAX {
-                        continue;
+                    for (k, v) in [Some(pv_psig), Some(ph_psig), f_lc_n]
+                        .into_iter()
+                        .enumerate()
+                    {
+                        match v {
+                            // Nothing held: the block's own buffer, not a copy.
+                            Some(v) if h[k].is_empty() => h[k] = v,
+                            Some(v) => h[k].extend(v),
+                            None => {}
+                        }
                     }
                     for (ch, last) in h.iter_mut().zip(self.last_valid.iter()) {
                         if !ch.is_empty() {
                             self.report.bridged += bridge(ch, last);
                         }
                     }
-                    let keep = n - BRIDGE_MAX;
+                    // Held back: a trailing dropout run short enough to be bridged once the
+                    // next sample shows whether it is valid (the longest such run of the
+                    // channels, so that they stay aligned).
+                    let n = h[0].len();
+                    let hold = h
+                        .iter()
+                        .filter(|ch| !ch.is_empty())
+                        .map(|ch| match ch.iter().rev().position(|v| !v.is_nan()) {
+                            Some(run) if run <= BRIDGE_MAX => run,
+                            Some(_) => 0,
+                            None if n <= BRIDGE_MAX => n,
+                            None => 0,
+                        })
+                        .max()
+                        .unwrap_or(0);
+                    if hold == n {
+                        continue;
+                    }
+                    let keep = n - hold;
                     let mut take = |k: usize| -> Vec<f64> {
-                        let rest = self.held[k].split_off(keep.min(self.held[k].len()));
-                        let out = std::mem::replace(&mut self.held[k], rest);
+                        let out = if hold == 0 {
+                            std::mem::take(&mut self.held[k])
+                        } else {
+                            let rest = self.held[k].split_off(keep.min(self.held[k].len()));
+                            std::mem::replace(&mut self.held[k], rest)
+                        };
                         if let Some(&v) = out.last() {
                             self.last_valid[k] = v.is_finite().then_some(v);
                         }

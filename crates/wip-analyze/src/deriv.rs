@@ -30,54 +30,125 @@ pub fn df5_into(
     boundary: Boundary,
     out: &mut [f64],
 ) -> Result<(), AnalyzeError> {
+    let k = check(f.len(), h)?;
     let n = f.len();
-    if n < 5 {
-        return Err(AnalyzeError::TooShort { needed: 5, got: n });
-    }
-    if !(h.is_finite() && h > 0.0) {
-        return Err(AnalyzeError::BadSpacing { h });
-    }
     if out.len() != n {
         return Err(AnalyzeError::LengthMismatch {
             expected: n,
             got: out.len(),
         });
     }
-    let k = 1.0 / (12.0 * h);
-    for i in 2..n - 2 {
-        out[i] = (f[i - 2] - 8.0 * f[i - 1] + 8.0 * f[i + 1] - f[i + 2]) * k;
+    for (o, w) in out[2..n - 2].iter_mut().zip(f.windows(5)) {
+        *o = interior(w, k);
     }
-    out[0] = (-25.0 * f[0] + 48.0 * f[1] - 36.0 * f[2] + 16.0 * f[3] - 3.0 * f[4]) * k;
-    out[n - 1] = (25.0 * f[n - 1] - 48.0 * f[n - 2] + 36.0 * f[n - 3] - 16.0 * f[n - 4]
-        + 3.0 * f[n - 5])
-        * k;
-    match boundary {
-        Boundary::Corrected => {
-            out[1] = (-3.0 * f[0] - 10.0 * f[1] + 18.0 * f[2] - 6.0 * f[3] + f[4]) * k;
-            out[n - 2] = (3.0 * f[n - 1] + 10.0 * f[n - 2] - 18.0 * f[n - 3] + 6.0 * f[n - 4]
-                - f[n - 5])
-                * k;
-        }
-        Boundary::AsPrinted => {
-            out[1] = (-3.0 * f[0] + 10.0 * f[1] - 18.0 * f[2] + 6.0 * f[3] - f[4]) * k;
-            out[n - 2] = (3.0 * f[n - 1] - 10.0 * f[n - 2] + 18.0 * f[n - 3] - 6.0 * f[n - 4]
-                + f[n - 5])
-                * k;
-        }
-    }
+    let (first, last) = ends(f, k, boundary);
+    out[..2].copy_from_slice(&first);
+    out[n - 2..].copy_from_slice(&last);
     Ok(())
 }
 
-/// [`df5_into`] into a new vector.
+/// [`df5_into`] into a new vector (built in order, never zeroed first).
 pub fn df5(f: &[f64], h: f64, boundary: Boundary) -> Result<Vec<f64>, AnalyzeError> {
-    let mut out = vec![0.0; f.len()];
-    df5_into(f, h, boundary, &mut out)?;
+    let k = check(f.len(), h)?;
+    let (first, last) = ends(f, k, boundary);
+    let mut out = Vec::with_capacity(f.len());
+    out.extend_from_slice(&first);
+    out.extend(f.windows(5).map(|w| interior(w, k)));
+    out.extend_from_slice(&last);
     Ok(out)
+}
+
+/// `1 / 12h` for `n` samples at spacing `h`, or why there is no derivative.
+fn check(n: usize, h: f64) -> Result<f64, AnalyzeError> {
+    if n < 5 {
+        return Err(AnalyzeError::TooShort { needed: 5, got: n });
+    }
+    if !(h.is_finite() && h > 0.0) {
+        return Err(AnalyzeError::BadSpacing { h });
+    }
+    Ok(1.0 / (12.0 * h))
+}
+
+/// The interior stencil on the five samples around one.
+#[inline]
+fn interior(w: &[f64], k: f64) -> f64 {
+    (w[0] - 8.0 * w[1] + 8.0 * w[3] - w[4]) * k
+}
+
+/// The derivatives at samples 0, 1 and n-2, n-1.
+fn ends(f: &[f64], k: f64, boundary: Boundary) -> ([f64; 2], [f64; 2]) {
+    let n = f.len();
+    let d0 = (-25.0 * f[0] + 48.0 * f[1] - 36.0 * f[2] + 16.0 * f[3] - 3.0 * f[4]) * k;
+    let d_last = (25.0 * f[n - 1] - 48.0 * f[n - 2] + 36.0 * f[n - 3] - 16.0 * f[n - 4]
+        + 3.0 * f[n - 5])
+        * k;
+    let (d1, d_before) = match boundary {
+        Boundary::Corrected => (
+            (-3.0 * f[0] - 10.0 * f[1] + 18.0 * f[2] - 6.0 * f[3] + f[4]) * k,
+            (3.0 * f[n - 1] + 10.0 * f[n - 2] - 18.0 * f[n - 3] + 6.0 * f[n - 4] - f[n - 5]) * k,
+        ),
+        Boundary::AsPrinted => (
+            (-3.0 * f[0] + 10.0 * f[1] - 18.0 * f[2] + 6.0 * f[3] - f[4]) * k,
+            (3.0 * f[n - 1] - 10.0 * f[n - 2] + 18.0 * f[n - 3] - 6.0 * f[n - 4] + f[n - 5]) * k,
+        ),
+    };
+    ([d0, d1], [d_before, d_last])
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `df5` and `df5_into` give, bit for bit, the stencils written out sample by sample, on
+    /// random signals with NaNs, both boundaries, lengths 5 to 60.
+    #[test]
+    fn both_forms_are_the_stencils_sample_by_sample() {
+        let mut rng = wip_model::rng::Rng::new(3);
+        for n in 5..60 {
+            let f: Vec<f64> = (0..n)
+                .map(|_| {
+                    let u = rng.uniform();
+                    if u < 0.03 {
+                        f64::NAN
+                    } else {
+                        1e3 * (u - 0.5)
+                    }
+                })
+                .collect();
+            let h = 1e-3 * (1.0 + rng.uniform());
+            for b in [Boundary::Corrected, Boundary::AsPrinted] {
+                let k = 1.0 / (12.0 * h);
+                let s = if b == Boundary::Corrected { 1.0 } else { -1.0 };
+                let mut want = vec![0.0; n];
+                for i in 2..n - 2 {
+                    want[i] = (f[i - 2] - 8.0 * f[i - 1] + 8.0 * f[i + 1] - f[i + 2]) * k;
+                }
+                want[0] = (-25.0 * f[0] + 48.0 * f[1] - 36.0 * f[2] + 16.0 * f[3] - 3.0 * f[4]) * k;
+                want[n - 1] = (25.0 * f[n - 1] - 48.0 * f[n - 2] + 36.0 * f[n - 3]
+                    - 16.0 * f[n - 4]
+                    + 3.0 * f[n - 5])
+                    * k;
+                want[1] = if s > 0.0 {
+                    (-3.0 * f[0] - 10.0 * f[1] + 18.0 * f[2] - 6.0 * f[3] + f[4]) * k
+                } else {
+                    (-3.0 * f[0] + 10.0 * f[1] - 18.0 * f[2] + 6.0 * f[3] - f[4]) * k
+                };
+                want[n - 2] = if s > 0.0 {
+                    (3.0 * f[n - 1] + 10.0 * f[n - 2] - 18.0 * f[n - 3] + 6.0 * f[n - 4] - f[n - 5])
+                        * k
+                } else {
+                    (3.0 * f[n - 1] - 10.0 * f[n - 2] + 18.0 * f[n - 3] - 6.0 * f[n - 4] + f[n - 5])
+                        * k
+                };
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                let got = df5(&f, h, b).unwrap();
+                let mut into = vec![7.0; n];
+                df5_into(&f, h, b, &mut into).unwrap();
+                assert_eq!(bits(&got), bits(&want), "n {n} {b:?}");
+                assert_eq!(bits(&into), bits(&want), "n {n} {b:?}");
+            }
+        }
+    }
 
     /// Every stencil is exact (to rounding) for polynomials up to degree 4.
     #[test]

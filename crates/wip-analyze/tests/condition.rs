@@ -18,7 +18,7 @@ fn write(dir: &Path, name: &str, header: &str, rows: &[(f64, &str, &str)]) -> st
     p
 }
 
-fn drain(mut c: Conditioner) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+fn drain(c: &mut Conditioner) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
     let (mut starts, mut pv, mut ph) = (Vec::new(), Vec::new(), Vec::new());
     while let Some(item) = c.next().unwrap() {
         match item {
@@ -68,11 +68,11 @@ fn each_step_in_order_with_its_count() {
         }),
         ..Default::default()
     };
-    let c = Conditioner::open(&p, &ch).unwrap();
+    let mut c = Conditioner::open(&p, &ch).unwrap();
     assert_eq!(c.rate_hz(), 1000.0);
     assert!(!c.has_load_cell());
     let mut c2 = Conditioner::open(&p, &ch).unwrap();
-    let (starts, pv, ph) = drain(c);
+    let (starts, pv, ph) = drain(&mut c);
     assert_eq!(starts.len(), 2, "{starts:?}");
     assert!((starts[1] - 20.084).abs() < 1e-9, "{starts:?}");
     assert_eq!(pv.len(), 100 + 4, "the 4 missing samples are filled");
@@ -156,4 +156,64 @@ fn saturation_rate_change_and_bad_channels() {
         e.ends_with("ch.csv: hammer-pressure channel `f_n` has unit `N`, not a pressure"),
         "{e}"
     );
+}
+
+/// The conditioned samples, segments and counts do not depend on where the reader cuts its
+/// blocks: dropout runs of 1 to 4 samples in both channels at every offset, a short gap and a
+/// new segment, read in blocks of 1 to 9 samples, of 50 (the 1 kHz profile's) and of 4096.
+#[test]
+fn conditioning_is_the_same_for_any_block_length() {
+    let d = tempfile::tempdir().unwrap();
+    let mut rng = wip_model::rng::Rng::new(17);
+    let mut rows: Vec<(f64, String, String)> = (0..3000)
+        .map(|i| {
+            let t = i as f64 * 1e-3
+                + if i >= 1500 { 0.004 } else { 0.0 }
+                + if i >= 2500 { 30.0 } else { 0.0 };
+            (
+                t,
+                format!("{}", 50 + i % 37),
+                format!("{}", (i % 11) as f64 * 0.5),
+            )
+        })
+        .collect();
+    let mut i = 0;
+    while i < rows.len() {
+        let run = 1 + (rng.uniform() * 4.0) as usize;
+        let channel = (rng.uniform() * 3.0) as usize;
+        for r in rows.iter_mut().skip(i).take(run) {
+            if channel != 1 {
+                r.1.clear();
+            }
+            if channel != 0 {
+                r.2.clear();
+            }
+        }
+        i += run + 1 + (rng.uniform() * 12.0) as usize;
+    }
+    let text: Vec<(f64, &str, &str)> = rows
+        .iter()
+        .map(|(t, v, h)| (*t, v.as_str(), h.as_str()))
+        .collect();
+    let p = write(
+        d.path(),
+        "drops.csv",
+        "t_s,p_vent_psig,p_hammer_psig",
+        &text,
+    );
+    let read = |len: Option<usize>| {
+        let mut c = Conditioner::open(&p, &Channels::default()).unwrap();
+        if let Some(len) = len {
+            c.set_block_len(len);
+        }
+        let (starts, pv, ph) = drain(&mut c);
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        (starts, bits(&pv), bits(&ph), c.report())
+    };
+    let reference = read(None);
+    assert!(reference.3.bridged > 300, "{:?}", reference.3);
+    assert_eq!(reference.0.len(), 2, "two segments");
+    for len in (1..10).chain([50, 4096]) {
+        assert!(read(Some(len)) == reference, "{len}-sample blocks");
+    }
 }
