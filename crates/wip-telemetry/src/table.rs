@@ -37,29 +37,45 @@ pub enum Cell {
     OptS(Option<String>),
 }
 
-/// Shortest text that parses back to the same f64 (std's `Debug`: `0.00002`, `2.1e-15`,
+/// Shortest text that parses back to the same f64 (std's `Debug`: `2e-5`, `2.1e-15`,
 /// `300.0`), so CSV round trips are bit-exact.
 pub fn fmt_f64(x: f64) -> String {
-    if x.is_finite() {
-        format!("{x:?}")
-    } else if x.is_nan() {
-        "NaN".into()
-    } else if x > 0.0 {
-        "inf".into()
+    let mut out = String::new();
+    push_f64(&mut out, x);
+    out
+}
+
+/// [`fmt_f64`] appended to `out`.
+pub fn push_f64(out: &mut String, x: f64) {
+    use std::fmt::Write as _;
+    if x.is_nan() {
+        out.push_str("NaN");
+    } else if x.is_infinite() {
+        out.push_str(if x > 0.0 { "inf" } else { "-inf" });
     } else {
-        "-inf".into()
+        let _ = write!(out, "{x:?}");
     }
 }
 
 impl Cell {
     /// The CSV text of the cell (before quoting): floats by [`fmt_f64`], a missing value empty.
     pub fn text(&self) -> String {
+        let mut out = String::new();
+        self.push_text(&mut out);
+        out
+    }
+
+    /// [`Cell::text`] appended to `out`.
+    pub fn push_text(&self, out: &mut String) {
+        use std::fmt::Write as _;
         match self {
-            Cell::F(x) | Cell::OptF(Some(x)) => fmt_f64(*x),
-            Cell::I(i) | Cell::OptI(Some(i)) => i.to_string(),
-            Cell::OptF(None) | Cell::OptI(None) | Cell::OptS(None) => String::new(),
-            Cell::B(b) => b.to_string(),
-            Cell::S(t) | Cell::OptS(Some(t)) => t.clone(),
+            Cell::F(x) | Cell::OptF(Some(x)) => push_f64(out, *x),
+            Cell::I(i) | Cell::OptI(Some(i)) => {
+                let _ = write!(out, "{i}");
+            }
+            Cell::OptF(None) | Cell::OptI(None) | Cell::OptS(None) => {}
+            Cell::B(b) => out.push_str(if *b { "true" } else { "false" }),
+            Cell::S(t) | Cell::OptS(Some(t)) => out.push_str(t),
         }
     }
 }
@@ -71,6 +87,9 @@ pub struct CsvTableWriter<W: std::io::Write = BufWriter<File>> {
     target: PathBuf,
     w: csv::Writer<W>,
     columns: usize,
+    /// A row's cell texts, back to back, and where each ends.
+    text: String,
+    ends: Vec<usize>,
 }
 
 impl CsvTableWriter {
@@ -120,6 +139,8 @@ impl<W: std::io::Write> CsvTableWriter<W> {
             target,
             w,
             columns: columns.len(),
+            text: String::new(),
+            ends: Vec::new(),
         })
     }
 
@@ -135,8 +156,17 @@ impl<W: std::io::Write> CsvTableWriter<W> {
                 )),
             ));
         }
+        // Every cell's text in one buffer, then the record from slices of it.
+        self.text.clear();
+        self.ends.clear();
+        for c in row {
+            c.push_text(&mut self.text);
+            self.ends.push(self.text.len());
+        }
+        let text = self.text.as_bytes();
+        let starts = std::iter::once(0).chain(self.ends.iter().copied());
         self.w
-            .write_record(row.iter().map(Cell::text))
+            .write_record(starts.zip(&self.ends).map(|(a, &b)| &text[a..b]))
             .map_err(|e| write_error(&self.target, e))
     }
 
@@ -262,8 +292,6 @@ impl CsvTable {
 mod tests {
     use super::*;
 
-    /// Floats parse back bit for bit; missing values are empty cells; the header is the first
-    /// line; the reader finds columns by name.
     #[test]
     fn csv_round_trip_is_bit_exact() {
         let dir = tempfile::tempdir().unwrap();
