@@ -9,7 +9,7 @@
 #
 # Prints, for each log and for 1 and 2 threads, the best of 3 wall times of the whole `wip
 # analyze` process with its peak RSS (GNU time), samples/s of log, and the speed-up of 2 threads
-# over 1. Then the peer: polars' bare `read_csv` of the same CSV in-process against the whole
+# over 1 (the runs on 1 and 2 threads interleaved, 3 rounds). Then the peer: polars' bare `read_csv` of the same CSV in-process against the whole
 # `wip analyze` process, interleaved (5 rounds of one polars read and one `wip` run on each
 # thread count, so both see the same state of a shared machine), best of 5 each, and the ratio. Each run's outputs stay in OUT_DIR/$RES/<file>.t<threads> (RES=res by default), for
 # comparing two binaries' strike tables with benches/compare_strikes.py.
@@ -40,24 +40,28 @@ fi
 
 echo "machine: $(nproc) cores, $(uname -m), $(date -u +%F); wip: $("$WIP" --version)"
 printf '%-28s %8s %7s %12s %8s %9s %14s %8s %11s\n' log MB threads samples strikes wall_s samples_per_s MB_per_s peak_RSS_MB
-declare -A best_wall
+declare -A best_wall best_rss
 for files in "${runs[@]}"; do
   read -r -a fs <<< "$files"
   name=$(basename "${fs[0]}")
   [[ ${#fs[@]} -gt 1 ]] && name="$name+$(( ${#fs[@]} - 1 )) more"
-  for t in 1 2; do
-    res="$OUT/$RES/$(basename "${fs[0]}").t$t"
-    best="" best_rss=""
-    for rep in 1 2 3; do
+  # Three rounds of one run on each thread count, so that both see the same state of the machine.
+  for rep in 1 2 3; do
+    for t in 1 2; do
+      res="$OUT/$RES/$(basename "${fs[0]}").t$t"
       rm -rf "$res"
       /usr/bin/time -f '%e %M' -o "$OUT/time.txt" "$WIP" analyze "${fs[@]}" --run-id bench --out "$res" --threads "$t" --quiet 2>/dev/null
       read -r wall rss_kb < "$OUT/time.txt"
+      best=${best_wall[$name.$t]:-}
       if [[ -z $best ]] || python3 -c "import sys; sys.exit(not float('$wall') < float('$best'))"; then
-        best=$wall best_rss=$rss_kb
+        best_wall[$name.$t]=$wall
+        best_rss[$name.$t]=$rss_kb
       fi
     done
-    best_wall["$name.$t"]=$best
-    python3 - "$name" "$t" "$best" "$best_rss" "$res/summary.json" "${fs[@]}" <<'PY'
+  done
+  for t in 1 2; do
+    res="$OUT/$RES/$(basename "${fs[0]}").t$t"
+    python3 - "$name" "$t" "${best_wall[$name.$t]}" "${best_rss[$name.$t]}" "$res/summary.json" "${fs[@]}" <<'PY'
 import json, os, sys
 name, t, wall, rss, summ, *files = sys.argv[1:]
 r = json.load(open(summ))["runs"][0]
