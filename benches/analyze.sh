@@ -9,10 +9,12 @@
 #
 # Prints, for each log and for 1 and 2 threads, the best of 3 wall times of the whole `wip
 # analyze` process with its peak RSS (GNU time), samples/s of log, and the speed-up of 2 threads
-# over 1 (the runs on 1 and 2 threads interleaved, 3 rounds). Then the peer: polars' bare `read_csv` of the same CSV in-process against the whole
-# `wip analyze` process, interleaved (5 rounds of one polars read and one `wip` run on each
-# thread count, so both see the same state of a shared machine), best of 5 each, and the ratio. Each run's outputs stay in OUT_DIR/$RES/<file>.t<threads> (RES=res by default), for
-# comparing two binaries' strike tables with benches/compare_strikes.py.
+# over 1 (the runs on 1 and 2 threads interleaved, 3 rounds). Then the peer: polars' bare
+# `read_csv` of the same CSV in-process against the whole `wip analyze` process, interleaved
+# (5 rounds of one polars read and one `wip` run on each thread count, so both see the same
+# state of a shared machine), best of 5 each, and the ratio. Each run's outputs stay in
+# OUT_DIR/$RES/<file>.t<threads> (RES=res by default), for comparing two binaries' strike
+# tables with benches/compare_strikes.py.
 #   benches/analyze.sh [OUT_DIR]    (WIP=path/to/wip to choose the binary; default release)
 set -euo pipefail
 cd "$(dirname "$0")/.."

@@ -46,6 +46,11 @@ pub const IMPLAUSIBLE: f64 = 1e7;
 /// This many gaps in a row, each after at most two samples, are a change of the sample rate.
 pub const RATE_CHANGE_GAPS: usize = 8;
 
+/// The shortest block the conditioning asks its reader for: one longer than the stretches the
+/// rate-change rule counts, so that it sees each such stretch whole in one block (readers end a
+/// block at every gap). The profile's 50 ms blocks are 1 or 2 samples below 60 Hz.
+const MIN_BLOCK: usize = 3;
+
 /// What the conditioning hands to the detector.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Conditioned {
@@ -276,6 +281,9 @@ impl Conditioner {
             }
             src = wip_telemetry::select(src, &keep);
         }
+        // Blocks of at least 3 samples, so that a block of at most two after a gap is the
+        // whole stretch before the next gap (the rate-change rule below).
+        src.set_block_len(wip_telemetry::block_len(period_ns.max(1) as u64).max(MIN_BLOCK));
         Ok(Self {
             path,
             src,
@@ -319,11 +327,12 @@ impl Conditioner {
         self.src.set_decode_threads(threads);
     }
 
-    /// Let the reader cut blocks of up to `samples` samples
-    /// ([`wip_telemetry::BlockSource::set_block_len`]; the samples are the same for any length).
-    /// Call it before the first [`Conditioner::next`].
+    /// Let the reader cut blocks of up to `samples` samples, at least 3
+    /// ([`wip_telemetry::BlockSource::set_block_len`]): the conditioned samples, segments,
+    /// counts and errors are the same for any length. Call it before the first
+    /// [`Conditioner::next`].
     pub fn set_block_len(&mut self, samples: usize) {
-        self.src.set_block_len(samples);
+        self.src.set_block_len(samples.max(MIN_BLOCK));
     }
 
     /// The file has a load-cell channel (read unless [`Conditioner::open_vent`]).

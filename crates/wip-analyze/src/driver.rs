@@ -677,8 +677,9 @@ struct ScanParts<'p> {
 impl<'p> ScanParts<'p> {
     fn new(exec: Exec<'p>) -> Self {
         let pool = match exec {
-            Exec::Pool(pool) => Some(pool),
-            Exec::Serial | Exec::Live => None,
+            // A pool of one scans on the caller's thread, as it analyses.
+            Exec::Pool(pool) if pool.current_num_threads() > 1 => Some(pool),
+            Exec::Pool(_) | Exec::Serial | Exec::Live => None,
         };
         let (tx, rx) = mpsc::channel();
         Self {
@@ -832,12 +833,11 @@ pub fn analyze_file_with_first_pass(
     })
 }
 
-/// Threads a reader may decode ahead on: those of the pool, or none of its own.
 /// Samples per block the reader cuts for a pool ([`wip_telemetry::BlockSource::set_block_len`]):
-/// at 1 kHz the profile's 50-sample blocks cost more in hand-offs through the conditioning than
-/// the samples themselves (12 % of the CPU of a 1-hour CSV). The serial path keeps the
-/// profile's blocks, so the tests that hold the pool to the serial path also hold the results to
-/// the block length.
+/// at 1 kHz the profile's 50-sample blocks cost about a tenth of the CPU time of a 1-hour CSV in
+/// hand-offs through the conditioning. The serial path keeps the profile's blocks (at least 3
+/// samples), so the tests that hold the pool to the serial path also hold the results to the
+/// block length. (An MCAP file's blocks are cut at the profile's length either way.)
 const POOL_BLOCK_SAMPLES: usize = 4096;
 
 /// Set `c` reading for `exec`: decoding threads and block length.

@@ -151,7 +151,10 @@ struct Flow {
 impl Flow {
     /// Rows 0 and 1 of `exp(Z τ)`, `d/dt (s, v, F, F') = Z (s, v, F, F')`, by the scaling,
     /// Taylor series and squaring of [`expm`] with the same floating-point operations on the
-    /// same values in the same order (so the same bits; tested), on half the rows. Rows 2 and 3
+    /// same values in the same order, on half the rows: the same bits (tested) as long as the
+    /// result is finite (once a squaring overflows, the full product's rows 2 and 3 take NaN
+    /// where these keep their 0 and 1, and the two can differ in which entries are infinite
+    /// and which NaN; the drill's hammer over a sample is far from that). Rows 2 and 3
     /// of `Z τ` are `(0, 0, 0, τ)` and zero, so from the second term on the series' rows 2 and 3
     /// are zero, the sum's are `(0, 0, 1, w)` and `(0, 0, 0, 1)`, and each squaring doubles `w`.
     /// Rows 0 and 1 of a product need only rows 0 and 1 of its left factor: the series and the

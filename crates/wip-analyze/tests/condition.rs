@@ -217,3 +217,71 @@ fn conditioning_is_the_same_for_any_block_length() {
         assert!(read(Some(len)) == reference, "{len}-sample blocks");
     }
 }
+
+/// At 20 Hz (where the profile's 50 ms blocks are one sample), eight gaps far apart are gaps,
+/// not a rate change, for any block length; a gap after every other sample still is one.
+#[test]
+fn the_rate_change_rule_counts_stretches_not_blocks() {
+    let d = tempfile::tempdir().unwrap();
+    let rows: Vec<(f64, String, String)> = (0..2000)
+        .map(|i| {
+            (
+                i as f64 * 0.05 + (i / 200) as f64 * 0.5,
+                "50".to_string(),
+                "1".to_string(),
+            )
+        })
+        .collect();
+    let text: Vec<(f64, &str, &str)> = rows
+        .iter()
+        .map(|(t, v, h)| (*t, v.as_str(), h.as_str()))
+        .collect();
+    let p = write(d.path(), "slow.csv", "t_s,p_vent_psig,p_hammer_psig", &text);
+    for len in [None, Some(1), Some(3), Some(4096)] {
+        let mut c = Conditioner::open(&p, &Channels::default()).unwrap();
+        assert_eq!(c.rate_hz(), 20.0);
+        if let Some(len) = len {
+            c.set_block_len(len);
+        }
+        let (starts, pv, _) = drain(&mut c);
+        assert_eq!(starts.len(), 1, "{len:?}: one segment");
+        assert_eq!(
+            pv.len(),
+            2000 + 9 * 10,
+            "{len:?}: 9 gaps of 10 samples filled"
+        );
+    }
+    let rows: Vec<(f64, String, String)> = (0..400)
+        .map(|i| {
+            (
+                i as f64 * 0.05 * if i >= 100 { 2.0 } else { 1.0 },
+                "50".to_string(),
+                "1".to_string(),
+            )
+        })
+        .collect();
+    let text: Vec<(f64, &str, &str)> = rows
+        .iter()
+        .map(|(t, v, h)| (*t, v.as_str(), h.as_str()))
+        .collect();
+    let p = write(
+        d.path(),
+        "halved.csv",
+        "t_s,p_vent_psig,p_hammer_psig",
+        &text,
+    );
+    for len in [None, Some(3), Some(4096)] {
+        let mut c = Conditioner::open(&p, &Channels::default()).unwrap();
+        if let Some(len) = len {
+            c.set_block_len(len);
+        }
+        let e = loop {
+            match c.next() {
+                Ok(Some(_)) => {}
+                Ok(None) => panic!("{len:?}: no rate change found"),
+                Err(e) => break e,
+            }
+        };
+        assert!(matches!(e, FileError::RateChange { .. }), "{len:?}: {e}");
+    }
+}

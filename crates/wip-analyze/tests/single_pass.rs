@@ -159,35 +159,46 @@ fn the_trailing_window_on_a_pool_reads_twice() {
     same(&serial, &pooled, "trailing");
 }
 
-/// A pool of one analyses on the caller's thread: with the pool's only worker held busy until
-/// the analysis returns, the file is still analysed (on a pool it would wait for that worker),
-/// to the serial result.
+/// A pool of one analyses on the caller's thread, first pass included: with the pool's only
+/// worker held busy until the analysis returns, the file is still analysed (on a pool it would
+/// wait for that worker), to the serial result; under the global normalisation (one read) and
+/// the trailing window (a first pass on a pool).
 #[test]
 fn a_pool_of_one_analyses_on_the_callers_thread() {
-    let path = common::testdata().join("lc50k.mcap");
-    let (ch, cfg) = (Channels::default(), AnalysisConfig::default());
-    let reference = analyze_file(&path, &ch, &cfg, &hammer(), Exec::Serial, &()).unwrap();
-    let p1 = pool(1);
-    let (release, held) = std::sync::mpsc::channel::<()>();
-    let (busy, started) = std::sync::mpsc::channel();
-    p1.spawn(move || {
-        busy.send(()).unwrap();
-        let _ = held.recv();
-    });
-    started.recv().unwrap();
-    let (done, result) = std::sync::mpsc::channel();
-    std::thread::scope(|s| {
-        s.spawn(|| {
-            let r = analyze_file(&path, &ch, &cfg, &hammer(), Exec::Pool(&p1), &());
-            let _ = done.send(r);
+    let trailing = AnalysisConfig {
+        norm: Norm::Trailing { window_s: 30.0 },
+        ..AnalysisConfig::default()
+    };
+    for (file, cfg, reads) in [
+        ("lc50k.mcap", AnalysisConfig::default(), 1),
+        ("rock1k.csv", trailing, 2),
+    ] {
+        let path = common::testdata().join(file);
+        let ch = Channels::default();
+        let reference = analyze_file(&path, &ch, &cfg, &hammer(), Exec::Serial, &()).unwrap();
+        let p1 = pool(1);
+        let (release, held) = std::sync::mpsc::channel::<()>();
+        let (busy, started) = std::sync::mpsc::channel();
+        p1.spawn(move || {
+            busy.send(()).unwrap();
+            let _ = held.recv();
         });
-        // Generous: the analysis takes well under a second; a wait for the held worker would
-        // never end.
-        let r = result.recv_timeout(std::time::Duration::from_secs(120));
-        release.send(()).unwrap();
-        let once = r
-            .expect("the analysis waited for the pool's worker")
-            .unwrap();
-        same(&once, &reference, "pool of one");
-    });
+        started.recv().unwrap();
+        let (done, result) = std::sync::mpsc::channel();
+        std::thread::scope(|s| {
+            s.spawn(|| {
+                let r = analyze_file(&path, &ch, &cfg, &hammer(), Exec::Pool(&p1), &());
+                let _ = done.send(r);
+            });
+            // Generous: the analysis takes well under a second; a wait for the held worker
+            // would never end.
+            let r = result.recv_timeout(std::time::Duration::from_secs(120));
+            release.send(()).unwrap();
+            let once = r
+                .expect("the analysis waited for the pool's worker")
+                .unwrap();
+            assert_eq!(once.reads, reads, "{file}");
+            same(&once, &reference, file);
+        });
+    }
 }

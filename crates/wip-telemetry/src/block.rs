@@ -262,8 +262,8 @@ pub struct Resync {
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct ReadReport {
     pub samples: u64,
-    /// Blocks delivered: the file's messages (MCAP), else as many as the block length the
-    /// reader was given ([`BlockSource::set_block_len`]) cuts.
+    /// Blocks delivered: as many as the block length cuts (the profile's, or the one the
+    /// reader was given: [`BlockSource::set_block_len`]).
     pub blocks: u64,
     pub dropouts: u64,
     pub gaps: Vec<Gap>,
@@ -336,9 +336,10 @@ pub trait BlockSource {
     /// parallel ignores it. The blocks, the report and every error are the same for any number.
     fn set_decode_threads(&mut self, _threads: usize) {}
     /// Cut blocks of up to `samples` samples (at least 1) instead of the `wip.telemetry`
-    /// profile's [`block_len`], where the reader cuts the blocks itself (CSV, LVM, TDMS); a
-    /// reader whose blocks are the file's own messages (MCAP) ignores it. Called before the first
-    /// block. A block still ends at every gap and grid restart: the samples, their times, the
+    /// profile's [`block_len`], where the reader cuts rows or whole channels into blocks (CSV,
+    /// LVM, TDMS). The MCAP reader ignores it and keeps the profile's length: its aligner turns
+    /// a hole that every channel shares into a gap or into dropouts depending on how much it
+    /// cuts at once. Called before the first block. A block still ends at every gap and grid restart: the samples, their times, the
     /// report (but for its count of blocks) and every error are the same for any length. Batch
     /// analysis asks for long blocks: fewer hand-offs per sample at low rates.
     fn set_block_len(&mut self, _samples: usize) {}

@@ -292,6 +292,8 @@ impl CsvTable {
 mod tests {
     use super::*;
 
+    /// Floats parse back bit for bit; missing values are empty cells; the header is the first
+    /// line; the reader finds columns by name.
     #[test]
     fn csv_round_trip_is_bit_exact() {
         let dir = tempfile::tempdir().unwrap();
