@@ -66,17 +66,17 @@ impl Grid {
     }
 }
 
-/// Causal N-tap mean of `y`, appended to `out`, starting from the steady state of input
+/// Causal N-tap mean of `y` into `out` (same length), starting from the steady state of input
 /// `y[0]` (as if the input had been `y[0]` forever). A running sum, re-summed exactly (oldest
 /// input first) where `grid` (the log index of `y[0]`, stepped forward) is on the grid and
 /// wherever it stops being finite, which bounds rounding and, because the grid is tied to the
 /// sample's index in the log, makes each output a function of the log alone, not of where this
 /// stretch of it began.
-fn causal_mean_forward(y: &[f64], out: &mut Vec<f64>, n: usize, mut grid: Grid) {
+fn causal_mean_forward(y: &[f64], out: &mut [f64], n: usize, mut grid: Grid) {
     let x0 = y[0];
     let mut sum = x0 * n as f64;
     let inv = 1.0 / n as f64;
-    out.extend(y.iter().enumerate().map(|(i, &yi)| {
+    for (i, (&yi, o)) in y.iter().zip(out.iter_mut()).enumerate() {
         let old = if i >= n { y[i - n] } else { x0 };
         sum += yi - old;
         if grid.on() || !sum.is_finite() {
@@ -88,9 +88,9 @@ fn causal_mean_forward(y: &[f64], out: &mut Vec<f64>, n: usize, mut grid: Grid) 
                     .sum()
             };
         }
+        *o = sum * inv;
         grid.next();
-        sum * inv
-    }));
+    }
 }
 
 /// The same causal mean run over `f` from its last sample to sample `from` (the time-reversed
@@ -165,7 +165,7 @@ pub fn zero_phase_mean_part(
     let total = y.len();
     let period = resync_period(n) as i64;
     let first = g0 as i64 - pl as i64;
-    let mut forward = Vec::with_capacity(total);
+    let mut forward = vec![0.0; total];
     causal_mean_forward(&y, &mut forward, n, Grid::at(first, period));
     // The backward pass, from the end to the first sample of the stretch, into `y` (no longer
     // needed) at the stretch's indices.
