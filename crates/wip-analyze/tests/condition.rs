@@ -124,13 +124,7 @@ fn saturation_rate_change_and_bad_channels() {
         .collect();
     let p = write(d.path(), "rate.csv", "t_s,p_vent_psig,p_hammer_psig", &rows);
     let mut c = Conditioner::open(&p, &Channels::default()).unwrap();
-    let e = loop {
-        match c.next() {
-            Ok(Some(_)) => continue,
-            Ok(None) => panic!("no rate change found"),
-            Err(e) => break e,
-        }
-    };
+    let e = first_error(&mut c);
     assert!(matches!(e, FileError::RateChange { .. }), "{e}");
     // A missing channel and a force where a pressure belongs.
     let p = write(
@@ -223,20 +217,12 @@ fn conditioning_is_the_same_for_any_block_length() {
 #[test]
 fn the_rate_change_rule_counts_stretches_not_blocks() {
     let d = tempfile::tempdir().unwrap();
-    let rows: Vec<(f64, String, String)> = (0..2000)
-        .map(|i| {
-            (
-                i as f64 * 0.05 + (i / 200) as f64 * 0.5,
-                "50".to_string(),
-                "1".to_string(),
-            )
-        })
+    let header = "t_s,p_vent_psig,p_hammer_psig";
+    // Nine 0.5 s gaps (10 samples each), 200 samples apart.
+    let rows: Vec<(f64, &str, &str)> = (0..2000)
+        .map(|i| (i as f64 * 0.05 + (i / 200) as f64 * 0.5, "50", "1"))
         .collect();
-    let text: Vec<(f64, &str, &str)> = rows
-        .iter()
-        .map(|(t, v, h)| (*t, v.as_str(), h.as_str()))
-        .collect();
-    let p = write(d.path(), "slow.csv", "t_s,p_vent_psig,p_hammer_psig", &text);
+    let p = write(d.path(), "slow.csv", header, &rows);
     for len in [None, Some(1), Some(3), Some(4096)] {
         let mut c = Conditioner::open(&p, &Channels::default()).unwrap();
         assert_eq!(c.rate_hz(), 20.0);
@@ -245,43 +231,36 @@ fn the_rate_change_rule_counts_stretches_not_blocks() {
         }
         let (starts, pv, _) = drain(&mut c);
         assert_eq!(starts.len(), 1, "{len:?}: one segment");
-        assert_eq!(
-            pv.len(),
-            2000 + 9 * 10,
-            "{len:?}: 9 gaps of 10 samples filled"
-        );
+        assert_eq!(pv.len(), 2000 + 9 * 10, "{len:?}: the gaps filled");
     }
-    let rows: Vec<(f64, String, String)> = (0..400)
+    // From sample 100 on, every other sample missing.
+    let rows: Vec<(f64, &str, &str)> = (0..400)
         .map(|i| {
             (
                 i as f64 * 0.05 * if i >= 100 { 2.0 } else { 1.0 },
-                "50".to_string(),
-                "1".to_string(),
+                "50",
+                "1",
             )
         })
         .collect();
-    let text: Vec<(f64, &str, &str)> = rows
-        .iter()
-        .map(|(t, v, h)| (*t, v.as_str(), h.as_str()))
-        .collect();
-    let p = write(
-        d.path(),
-        "halved.csv",
-        "t_s,p_vent_psig,p_hammer_psig",
-        &text,
-    );
+    let p = write(d.path(), "halved.csv", header, &rows);
     for len in [None, Some(3), Some(4096)] {
         let mut c = Conditioner::open(&p, &Channels::default()).unwrap();
         if let Some(len) = len {
             c.set_block_len(len);
         }
-        let e = loop {
-            match c.next() {
-                Ok(Some(_)) => {}
-                Ok(None) => panic!("{len:?}: no rate change found"),
-                Err(e) => break e,
-            }
-        };
+        let e = first_error(&mut c);
         assert!(matches!(e, FileError::RateChange { .. }), "{len:?}: {e}");
+    }
+}
+
+/// The error that ends the conditioned stream (a panic if it ends without one).
+fn first_error(c: &mut Conditioner) -> FileError {
+    loop {
+        match c.next() {
+            Ok(Some(_)) => {}
+            Ok(None) => panic!("the stream ended without an error"),
+            Err(e) => return e,
+        }
     }
 }
