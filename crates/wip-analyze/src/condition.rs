@@ -442,12 +442,10 @@ impl Conditioner {
                     }
                     let keep = n - hold;
                     let mut take = |k: usize| -> Vec<f64> {
-                        let out = if hold == 0 {
-                            std::mem::take(&mut self.held[k])
-                        } else {
-                            let rest = self.held[k].split_off(keep.min(self.held[k].len()));
-                            std::mem::replace(&mut self.held[k], rest)
-                        };
+                        // With nothing held back the rest is empty and the buffer goes on
+                        // whole, uncopied.
+                        let rest = self.held[k].split_off(keep.min(self.held[k].len()));
+                        let out = std::mem::replace(&mut self.held[k], rest);
                         if let Some(&v) = out.last() {
                             self.last_valid[k] = v.is_finite().then_some(v);
                         }

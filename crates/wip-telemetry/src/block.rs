@@ -339,9 +339,10 @@ pub trait BlockSource {
     /// profile's [`block_len`], where the reader cuts rows or whole channels into blocks (CSV,
     /// LVM, TDMS). The MCAP reader ignores it and keeps the profile's length: its aligner turns
     /// a hole that every channel shares into a gap or into dropouts depending on how much it
-    /// cuts at once. Called before the first block. A block still ends at every gap and grid restart: the samples, their times, the
-    /// report (but for its count of blocks) and every error are the same for any length. Batch
-    /// analysis asks for long blocks: fewer hand-offs per sample at low rates.
+    /// cuts at once. Called before the first block. A block still ends at every gap and grid
+    /// restart: the samples, their times, the report (but for its count of blocks) and every
+    /// error are the same for any length. Batch analysis asks for long blocks: fewer hand-offs
+    /// per sample at low rates.
     fn set_block_len(&mut self, _samples: usize) {}
 }
 

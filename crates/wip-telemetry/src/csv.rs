@@ -233,8 +233,7 @@ enum Follows {
 pub(crate) struct RowBlocks {
     path: PathBuf,
     pub(crate) period_ns: u64,
-    pub(crate) block_len: usize,
-    /// The block length asked for ([`BlockSource::set_block_len`]), else the profile's.
+    /// The block length asked for ([`BlockSource::set_block_len`]); else the profile's.
     len_asked: Option<usize>,
     pub(crate) report: ReadReport,
     /// The row read ahead (the first of the next block).
@@ -260,7 +259,6 @@ impl RowBlocks {
         Self {
             path: path.to_path_buf(),
             period_ns: 0,
-            block_len: 1000,
             len_asked: None,
             report: ReadReport::default(),
             ahead: None,
@@ -276,13 +274,16 @@ impl RowBlocks {
 
     pub(crate) fn set_period(&mut self, period_ns: u64) {
         self.period_ns = period_ns;
-        self.block_len = self.len_asked.unwrap_or(block_len(period_ns));
     }
 
     /// Blocks of up to `samples` samples from the next one on ([`BlockSource::set_block_len`]).
     pub(crate) fn set_block_len(&mut self, samples: usize) {
         self.len_asked = Some(samples.max(1));
-        self.block_len = samples.max(1);
+    }
+
+    /// Samples per block: the length asked for, else the profile's for the period.
+    fn block_len(&self) -> usize {
+        self.len_asked.unwrap_or_else(|| block_len(self.period_ns))
     }
 
     /// Read the first rows (after `read`, rows already read) up to [`PERIOD_ROWS`] and fix the
@@ -357,7 +358,7 @@ impl RowBlocks {
         let p128 = p as i128;
         let tolerance = GRID_TOLERANCE * p as f64;
         let start = run.pos;
-        let end = run.len().min(start + self.block_len.saturating_sub(*n));
+        let end = run.len().min(start + self.block_len().saturating_sub(*n));
         let (mut i, mut prev, mut max_off) = (start, *last_t, 0u64);
         while i < end {
             let t = run.t_ns[i];
@@ -416,7 +417,7 @@ impl RowBlocks {
         let mut values: Vec<Vec<f64>> = first
             .iter()
             .map(|x| {
-                let mut v = Vec::with_capacity(self.block_len);
+                let mut v = Vec::with_capacity(self.block_len());
                 v.push(*x);
                 v
             })
@@ -495,7 +496,7 @@ impl RowBlocks {
                     }
                     self.report.max_grid_offset_s =
                         self.report.max_grid_offset_s.max(off_abs * 1e-9);
-                    if n == self.block_len {
+                    if n == self.block_len() {
                         self.grid_next = Some(on_grid);
                         self.ahead = Some(row);
                         break;

@@ -470,8 +470,7 @@ pub struct TdmsSource {
     /// Runs read while opening (to find the period from a time channel), fed first.
     staged: Vec<(Slot, Vec<f64>)>,
     aligner: Aligner,
-    block_len: usize,
-    /// The block length asked for ([`BlockSource::set_block_len`]), else the profile's.
+    /// The block length asked for ([`BlockSource::set_block_len`]); else the profile's.
     len_asked: Option<usize>,
     lag_limit: u64,
     from_ns: Option<i64>,
@@ -530,7 +529,6 @@ impl TdmsSource {
             time: None,
             staged: vec![],
             aligner: Aligner::new(0, 1),
-            block_len: 1000,
             len_asked: None,
             lag_limit: LAG_LIMIT,
             from_ns,
@@ -1228,7 +1226,6 @@ impl TdmsSource {
 
     fn start_aligner(&mut self) {
         let p = self.header.period_ns;
-        self.block_len = self.len_asked.unwrap_or(block_len(p));
         self.aligner = Aligner::new(self.header.channels.len(), p);
     }
 
@@ -1653,17 +1650,19 @@ impl BlockSource for TdmsSource {
 
     fn set_block_len(&mut self, samples: usize) {
         self.len_asked = Some(samples.max(1));
-        self.block_len = samples.max(1);
     }
 
     fn next_block(&mut self) -> Result<Option<Block>> {
         if self.done {
             return Ok(None);
         }
+        let len = self
+            .len_asked
+            .unwrap_or_else(|| block_len(self.header.period_ns));
         loop {
             // Whole blocks while reading (pieces and segments need not end on a block).
-            if self.aligner.ready() >= self.block_len {
-                if let Some(b) = self.aligner.pop(self.block_len, false) {
+            if self.aligner.ready() >= len {
+                if let Some(b) = self.aligner.pop(len, false) {
                     return Ok(Some(b));
                 }
             }
@@ -1686,10 +1685,10 @@ impl BlockSource for TdmsSource {
             }
             // The end: at a clean end, channels that stop early are padded with dropouts; after
             // an error only the samples every channel has come out (the complete prefix).
-            if let Some(b) = self.aligner.pop(self.block_len, false) {
+            if let Some(b) = self.aligner.pop(len, false) {
                 return Ok(Some(b));
             }
-            if let Some(b) = self.aligner.pop(self.block_len, self.error.is_none()) {
+            if let Some(b) = self.aligner.pop(len, self.error.is_none()) {
                 return Ok(Some(b));
             }
             self.done = true;
