@@ -10,17 +10,19 @@
 //!   a conversion back restores it). Free-text comments are one metadata record `wip.comments`
 //!   (keys `0000`, `0001`, ...).
 //! * Writing: zstd chunks of about 1 MiB, all indexes and CRCs, `finish()` called explicitly.
-//! * Reading streams with bounded memory (one chunk) and validates every chunk's CRC before
-//!   using its messages. Records longer than [`RECORD_LIMIT`] are refused. A file cut short
-//!   yields its complete prefix, then an error naming the byte offset.
+//! * Reading streams with bounded memory (a few chunks) and validates every chunk's CRC before
+//!   using its messages. Records longer than [`RECORD_LIMIT`] are refused, a chunk's record
+//!   too (its compressed and its decompressed data each within the limit is not enough). A
+//!   file cut short yields its complete prefix, then an error naming the byte offset.
 //! * Time-range selection reads the summary's chunk indexes and starts at the first chunk that
 //!   can hold the range.
-//! * With [`BlockSource::set_decode_threads`] of 2 or more, the records of a file are read,
-//!   its chunks checked and decompressed and its messages decoded on a thread of the reader's
-//!   own, at most [`DECODE_AHEAD_BATCHES`] batches ahead of the caller, who aligns them: the
-//!   same blocks, report and errors as on one thread.
+//! * With [`BlockSource::set_decode_threads`] of N ≥ 2, the records of a file are read and its
+//!   messages decoded on a thread of the reader's own, at most [`DECODE_AHEAD_BATCHES`]
+//!   batches ahead of the caller, who aligns them, and its chunks are checked and
+//!   decompressed on N workers beside it, up to [`CHUNKS_AHEAD`] each ahead of the chunk
+//!   whose messages are being decoded: the same blocks, report and errors as on one thread.
 
-use std::collections::{BTreeMap, HashMap, HashSet};
+use std::collections::{BTreeMap, HashMap, HashSet, VecDeque};
 use std::fs::File;
 use std::io::{BufReader, BufWriter, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
@@ -33,9 +35,12 @@ use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use serde::Deserialize;
 
 use crate::atomic::AtomicFile;
+
+mod chunks;
 use crate::block::{
     block_len, with_place, Aligner, Block, BlockSource, Channel, Header, ReadReport, Role,
 };
+use chunks::{Opened, Openers};
 
 pub const PROFILE: &str = "wip.telemetry";
 /// Sample periods a reader accepts, ns: 1 MHz to 10 Hz, the rates the analysis accepts. A
@@ -384,23 +389,66 @@ pub const DECODE_AHEAD_BATCHES: usize = 4;
 /// the part of [`McapSource`] that can run ahead of the caller. It keeps its own copy of the
 /// schemas and channels it decodes by, and sends every definition it reads on as an
 /// [`Event`], so the source's copy is the same at each event wherever the decoder runs.
+///
+/// The file's records are read with chunks whole; each chunk is opened ([`chunks::open`]:
+/// decompressed, checked, cut into records) on the decoder's thread or, with chunk workers
+/// ([`Decoder::chunk_threads`]), on those, up to [`CHUNKS_AHEAD`] per worker ahead of the one
+/// whose records are being taken. Records are taken in file order either way.
 struct Decoder {
     path: PathBuf,
     file: BufReader<Box<dyn Read + Send>>,
     reader: LinearReader,
     /// Bytes handed to the reader so far (file offset of the read position).
-    offset: u64,
-    /// File offset of the record being read (of the chunk, for the records in a chunk): the
-    /// reader is given exactly the bytes it asks for, so the first request after a record is
-    /// the next record's start.
-    record_at: u64,
+    read_at: u64,
+    /// File offset of the record the reader is reading: it is given exactly the bytes it
+    /// asks for, so the first request after a record is the next record's start.
+    reading_at: u64,
     after_record: bool,
+    /// The bytes read for the record being read (what the reader was given since its start).
+    record: Vec<u8>,
+    /// The reader has ended (the end of the file, or an error, which is in `ahead`).
+    read_done: bool,
+    /// Records read and not yet taken, in file order.
+    ahead: VecDeque<Item>,
+    /// Chunks among them.
+    chunks_ahead: usize,
+    /// The chunk whose records are being taken, and the next one's index.
+    open: Option<(Opened, usize)>,
+    /// Workers to open chunks on (none: on this thread), started at the first chunk.
+    chunk_threads: usize,
+    openers: Option<Openers>,
+    /// File offset of the record being taken (of its chunk, for the records in a chunk), and
+    /// of its end: where errors are placed and what the reader has read as of that record.
+    record_at: u64,
+    offset: u64,
     schemas: HashMap<u16, (String, String)>,
     channels: HashMap<u16, ChannelRec>,
     /// Channel ids whose messages are checked and counted, not decoded
     /// ([`BlockSource::select`]).
     count_only: HashSet<u16>,
     eof: bool,
+}
+
+/// With chunk workers, at most this many chunks per worker are read ahead of the one being
+/// taken (each about 1 MiB once decompressed, in files `wip` writes), and at most
+/// [`RECORDS_AHEAD`] records of any kind (a file whose messages are outside chunks).
+pub const CHUNKS_AHEAD: usize = 3;
+pub const RECORDS_AHEAD: usize = 256;
+
+/// A record of the file as read, not yet taken: where it starts and ends in the file.
+struct Item {
+    at: u64,
+    end: u64,
+    what: Found,
+}
+
+enum Found {
+    /// A record outside chunks: opcode and body.
+    Record(u8, Vec<u8>),
+    /// A chunk, opened already, or handed to the next chunk worker in turn.
+    Chunk(Option<Opened>),
+    /// The error that ended the reading.
+    Failed(TelemetryError),
 }
 
 /// Where the [`Decoder`] runs.
@@ -565,6 +613,8 @@ impl McapSource {
         if start > 0 {
             src.offset = start;
             if let Decoding::Here(dec) = &mut src.decoding {
+                dec.read_at = start;
+                dec.reading_at = start;
                 dec.offset = start;
                 dec.record_at = start;
             }
@@ -589,16 +639,25 @@ impl McapSource {
         (from_ns, to_ns): (Option<i64>, Option<i64>),
     ) -> Self {
         let opts = LinearReaderOptions::default()
-            .with_prevalidate_chunk_crcs(true)
+            .with_emit_chunks(true)
             .with_record_length_limit(RECORD_LIMIT)
             .with_skip_start_magic(skip_magic);
         let dec = Decoder {
             path: path.to_path_buf(),
             file: BufReader::with_capacity(1 << 20, reader),
             reader: LinearReader::new_with_options(opts),
-            offset: 0,
-            record_at: 0,
+            read_at: 0,
+            reading_at: 0,
             after_record: true,
+            record: Vec::new(),
+            read_done: false,
+            ahead: VecDeque::new(),
+            chunks_ahead: 0,
+            open: None,
+            chunk_threads: 0,
+            openers: None,
+            record_at: 0,
+            offset: 0,
             schemas: HashMap::new(),
             channels: HashMap::new(),
             count_only: HashSet::new(),
@@ -640,11 +699,16 @@ impl McapSource {
     fn next_event(&mut self) -> Result<Option<Event>> {
         if self.decode_threads >= 2 && self.regular {
             if let Decoding::Here(_) = self.decoding {
-                if let Decoding::Here(dec) = std::mem::replace(&mut self.decoding, Decoding::Ended)
+                if let Decoding::Here(mut dec) =
+                    std::mem::replace(&mut self.decoding, Decoding::Ended)
                 {
+                    dec.chunk_threads = self.decode_threads;
                     self.decoding = match Ahead::spawn(dec) {
                         Ok(ahead) => Decoding::Ahead(ahead),
-                        Err(dec) => Decoding::Here(dec),
+                        Err(mut dec) => {
+                            dec.chunk_threads = 0;
+                            Decoding::Here(dec)
+                        }
                     };
                 }
             }
@@ -692,90 +756,212 @@ impl McapSource {
     }
 }
 
+/// The reader's error as the kind of [`TelemetryError`] it is.
+fn mcap_kind(e: &mcap::McapError) -> ErrorKind {
+    match e {
+        mcap::McapError::UnexpectedEof | mcap::McapError::UnexpectedEoc => ErrorKind::Truncated,
+        other => ErrorKind::Mcap(other.to_string()),
+    }
+}
+
 impl Decoder {
-    /// An error in the record being read.
+    /// An error in the record being taken.
     fn err(&self, kind: ErrorKind) -> TelemetryError {
         TelemetryError::new(&self.path, Position::Byte(self.record_at), kind)
     }
 
-    /// Pull records until the next message or definition (or the end).
+    /// Take records until the next message or definition (or the end).
     fn next_event(&mut self) -> Result<Option<Event>> {
         loop {
             if self.eof {
                 return Ok(None);
             }
-            let Some(event) = self.reader.next_event() else {
+            if let Some((mut opened, k)) = self.open.take() {
+                if k < opened.record_count() {
+                    let (opcode, data) = opened.record(k);
+                    let event = self.take(opcode, data);
+                    self.open = Some((opened, k + 1));
+                    match event {
+                        Ok(None) => continue,
+                        other => {
+                            self.eof = other.is_err();
+                            return other;
+                        }
+                    }
+                }
+                if let Some(e) = opened.take_error() {
+                    self.eof = true;
+                    return Err(self.err(mcap_kind(&e)));
+                }
+                continue;
+            }
+            let workers = self.openers.as_ref().map_or(0, |_| self.chunk_threads);
+            while !self.read_done
+                && (self.ahead.is_empty()
+                    || (self.chunks_ahead < CHUNKS_AHEAD * workers
+                        && self.ahead.len() < RECORDS_AHEAD))
+            {
+                self.read_record();
+            }
+            let Some(item) = self.ahead.pop_front() else {
                 self.eof = true;
+                self.offset = self.read_at;
                 return Ok(None);
             };
+            self.record_at = item.at;
+            self.offset = item.end;
+            match item.what {
+                Found::Record(opcode, data) => match self.take(opcode, &data) {
+                    Ok(None) => {}
+                    other => {
+                        self.eof = other.is_err();
+                        return other;
+                    }
+                },
+                Found::Chunk(Some(opened)) => self.open = Some((opened, 0)),
+                Found::Chunk(None) => {
+                    self.chunks_ahead -= 1;
+                    match self.openers.as_mut().and_then(Openers::recv) {
+                        Some(opened) => self.open = Some((opened, 0)),
+                        None => {
+                            self.eof = true;
+                            let kind = ErrorKind::Mcap("a chunk decoding thread stopped".into());
+                            return Err(self.err(kind));
+                        }
+                    }
+                }
+                Found::Failed(e) => {
+                    self.eof = true;
+                    return Err(e);
+                }
+            }
+        }
+    }
+
+    /// Read the file's next record (a chunk whole, opened here or handed to a chunk worker)
+    /// into `ahead`, or the error that ends the reading. A chunk cut short by the end of the
+    /// file is opened as far as it goes: its records come out if its compressed data is whole,
+    /// as from a reader that reads into chunks.
+    fn read_record(&mut self) {
+        loop {
+            let Some(event) = self.reader.next_event() else {
+                self.read_done = true;
+                return;
+            };
+            let (at, end) = (self.reading_at, self.read_at);
             match event {
                 Err(e) => {
-                    let kind = match &e {
-                        mcap::McapError::UnexpectedEof | mcap::McapError::UnexpectedEoc => {
-                            ErrorKind::Truncated
-                        }
-                        other => ErrorKind::Mcap(other.to_string()),
+                    self.read_done = true;
+                    let cut_chunk = matches!(e, mcap::McapError::UnexpectedEof)
+                        && self.record.len() > 9
+                        && self.record[0] == mcap::records::op::CHUNK;
+                    let what = if cut_chunk {
+                        let record = std::mem::take(&mut self.record);
+                        self.chunk_found(record)
+                    } else {
+                        let kind = mcap_kind(&e);
+                        Found::Failed(TelemetryError::new(&self.path, Position::Byte(at), kind))
                     };
-                    self.eof = true;
-                    return Err(self.err(kind));
+                    self.ahead.push_back(Item { at, end, what });
+                    return;
                 }
                 Ok(LinearReadEvent::ReadRequest(n)) => {
                     if self.after_record {
-                        self.record_at = self.offset;
+                        self.reading_at = self.read_at;
                         self.after_record = false;
+                        self.record.clear();
                     }
-                    let buf = self.reader.insert(n);
+                    // The bytes go to the record kept here, then to the reader.
+                    let from = self.record.len();
+                    self.record.resize(from + n, 0);
                     let got = loop {
-                        match self.file.read(buf) {
+                        match self.file.read(&mut self.record[from..]) {
                             Ok(k) => break k,
                             Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
                             Err(e) => {
-                                self.eof = true;
-                                return Err(TelemetryError::io(&self.path, "read failed", e));
+                                let e = TelemetryError::io(&self.path, "read failed", e);
+                                let what = Found::Failed(e);
+                                self.ahead.push_back(Item { at, end, what });
+                                self.read_done = true;
+                                return;
                             }
                         }
                     };
-                    self.offset += got as u64;
+                    self.record.truncate(from + got);
+                    self.reader
+                        .insert(got)
+                        .copy_from_slice(&self.record[from..]);
+                    self.read_at += got as u64;
                     self.reader.notify_read(got);
                 }
                 Ok(LinearReadEvent::Record { data, opcode }) => {
                     self.after_record = true;
-                    let rec = match mcap::parse_record(opcode, data) {
-                        Ok(r) => r.into_owned(),
-                        Err(e) => return Err(self.err(ErrorKind::BadRecord(e.to_string()))),
+                    // What was read for it, less what came before it (the file's magic).
+                    let len = 9 + data.len();
+                    let mut record = std::mem::take(&mut self.record);
+                    record.drain(..record.len() - len);
+                    let what = if opcode == mcap::records::op::CHUNK {
+                        self.chunk_found(record)
+                    } else {
+                        record.drain(..9);
+                        Found::Record(opcode, record)
                     };
-                    match rec {
-                        Record::Header(h) if !h.profile.is_empty() && h.profile != PROFILE => {
-                            return Err(TelemetryError::new(
-                                &self.path,
-                                Position::File,
-                                ErrorKind::WrongProfile {
-                                    found: h.profile,
-                                    expected: PROFILE,
-                                },
-                            ));
-                        }
-                        Record::Schema { header, .. } => {
-                            let s = (header.name, header.encoding);
-                            self.schemas.insert(header.id, s.clone());
-                            return Ok(Some(Event::Schema(header.id, s)));
-                        }
-                        Record::Channel(c) => {
-                            let (id, c) = (c.id, ChannelRec::from(c));
-                            self.channels.insert(id, c.clone());
-                            return Ok(Some(Event::Channel(id, c)));
-                        }
-                        Record::Metadata(m) if m.name == COMMENTS => {
-                            return Ok(Some(Event::Comments(m.metadata.into_values().collect())));
-                        }
-                        Record::Message { header, data } => {
-                            let msg = self.decode(&header, &data)?;
-                            return Ok(Some(Event::Msg(msg)));
-                        }
-                        _ => {}
-                    }
+                    self.ahead.push_back(Item { at, end, what });
+                    return;
                 }
             }
+        }
+    }
+
+    /// A chunk's record, opened here or handed to the next chunk worker.
+    fn chunk_found(&mut self, record: Vec<u8>) -> Found {
+        if self.openers.is_none() && self.chunk_threads > 0 {
+            self.openers = Openers::start(self.chunk_threads);
+            if self.openers.is_none() {
+                self.chunk_threads = 0;
+            }
+        }
+        match &mut self.openers {
+            Some(o) => {
+                o.send(record);
+                self.chunks_ahead += 1;
+                Found::Chunk(None)
+            }
+            None => Found::Chunk(Some(chunks::open(&record))),
+        }
+    }
+
+    /// Take one record: a message or definition, or `None` for a record the reader passes
+    /// over.
+    fn take(&mut self, opcode: u8, data: &[u8]) -> Result<Option<Event>> {
+        let rec = mcap::parse_record(opcode, data)
+            .map_err(|e| self.err(ErrorKind::BadRecord(e.to_string())))?;
+        match rec {
+            Record::Header(h) if !h.profile.is_empty() && h.profile != PROFILE => {
+                Err(TelemetryError::new(
+                    &self.path,
+                    Position::File,
+                    ErrorKind::WrongProfile {
+                        found: h.profile,
+                        expected: PROFILE,
+                    },
+                ))
+            }
+            Record::Schema { header, .. } => {
+                let s = (header.name, header.encoding);
+                self.schemas.insert(header.id, s.clone());
+                Ok(Some(Event::Schema(header.id, s)))
+            }
+            Record::Channel(c) => {
+                let (id, c) = (c.id, ChannelRec::from(c));
+                self.channels.insert(id, c.clone());
+                Ok(Some(Event::Channel(id, c)))
+            }
+            Record::Metadata(m) if m.name == COMMENTS => {
+                Ok(Some(Event::Comments(m.metadata.into_values().collect())))
+            }
+            Record::Message { header, data } => Ok(Some(Event::Msg(self.decode(&header, &data)?))),
+            _ => Ok(None),
         }
     }
 
@@ -1328,12 +1514,12 @@ impl BlockSource for McapSource {
         true
     }
 
-    /// With 2 or more threads, the records of a regular file (opened by path, with or without
-    /// a time range) are read, their chunks checked and decompressed and their messages
-    /// decoded on one thread of the source's own, up to [`DECODE_AHEAD_BATCHES`] batches ahead
-    /// of the caller, who aligns them into blocks. One thread only: in `wip analyze` it is busy
-    /// for less time than the caller's thread, so more would not shorten the read. A stream
-    /// ([`McapSource::from_reader`]) is always read on the caller's thread.
+    /// With `threads` of 2 or more, the records of a regular file (opened by path, with or
+    /// without a time range) are read and their messages decoded on one thread of the source's
+    /// own, up to [`DECODE_AHEAD_BATCHES`] batches ahead of the caller, who aligns them into
+    /// blocks; the chunks are checked and decompressed (most of a read's work) on `threads`
+    /// workers beside it. A stream ([`McapSource::from_reader`]) is always read on the caller's
+    /// thread.
     fn set_decode_threads(&mut self, threads: usize) {
         self.decode_threads = threads;
     }

@@ -302,6 +302,59 @@ fn a_truncated_last_chunk_ends_the_read_at_that_chunk_on_any_thread_count() {
     assert_eq!(r.len() as u64, t_last / PERIOD_NS);
 }
 
+/// Where a zstd chunk's compressed data starts: after opcode, record length, start and end
+/// time, uncompressed size and CRC, the compression's name (`zstd`) and the compressed size.
+const ZSTD_DATA_AT: u64 = 1 + 8 + 8 + 8 + 8 + 4 + (4 + 4) + 8;
+
+#[test]
+fn a_chunk_whose_record_runs_past_the_end_gives_its_messages_then_the_cut() {
+    // The last chunk's record claims 100 bytes more than it holds and the file ends 50 bytes
+    // after it: its compressed data is whole, so its messages come out, as from a reader that
+    // reads into the chunk, before the cut is reported.
+    let d = tempfile::tempdir().unwrap();
+    let full = file(&d, "full.mcap", &Spec::new(Encoding::Protobuf));
+    let &(_, _, offset, length) = chunks(&full).last().unwrap();
+    let mut bytes = std::fs::read(&full).unwrap();
+    let at = offset as usize + 1;
+    let body = u64::from_le_bytes(bytes[at..at + 8].try_into().unwrap());
+    bytes[at..at + 8].copy_from_slice(&(body + 100).to_le_bytes());
+    bytes.truncate((offset + length + 50) as usize);
+    let p = d.path().join("long.mcap");
+    std::fs::write(&p, &bytes).unwrap();
+    let r = same_on_any_threads(&p, (None, None), &[]);
+    let cut = format!(
+        "{} (byte {offset}): the file ends in the middle of a record (truncated)",
+        p.display()
+    );
+    assert_eq!(r.error, Some((cut, Position::Byte(offset))));
+    assert_eq!(r.len(), 120 * BLOCK);
+}
+
+#[test]
+fn a_damaged_chunk_cut_short_is_reported_as_damaged_on_any_thread_count() {
+    // The last chunk's zstd frame is damaged at its start and the file ends in the middle of
+    // it: the damage is what is reported, as a reader that decompresses what it has finds it.
+    let d = tempfile::tempdir().unwrap();
+    let full = file(&d, "full.mcap", &Spec::new(Encoding::Protobuf));
+    let &(t_last, _, offset, length) = chunks(&full).last().unwrap();
+    let mut bytes = std::fs::read(&full).unwrap();
+    let frame = (offset + ZSTD_DATA_AT) as usize;
+    assert_eq!(
+        bytes[frame..frame + 4],
+        [0x28, 0xb5, 0x2f, 0xfd],
+        "a zstd frame"
+    );
+    bytes[frame..frame + 4].copy_from_slice(b"JUNK");
+    bytes.truncate((offset + length / 2) as usize);
+    let p = d.path().join("cut.mcap");
+    std::fs::write(&p, &bytes).unwrap();
+    let r = same_on_any_threads(&p, (None, None), &[]);
+    let (error, at) = r.error.clone().unwrap();
+    assert_eq!(at, Position::Byte(offset));
+    assert!(error.contains("Error during decompression"), "{error}");
+    assert_eq!(r.len() as u64, t_last / PERIOD_NS);
+}
+
 #[test]
 fn a_chunk_with_a_bad_crc_in_the_middle_ends_the_read_there_on_any_thread_count() {
     let d = tempfile::tempdir().unwrap();
