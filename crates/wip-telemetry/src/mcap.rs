@@ -27,6 +27,7 @@ use std::fs::File;
 use std::io::{BufReader, BufWriter, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 use std::sync::mpsc::{self, Receiver, SyncSender};
+use std::sync::Arc;
 use std::thread::JoinHandle;
 
 use crate::error::{ErrorKind, Position, Result, TelemetryError};
@@ -40,7 +41,7 @@ mod chunks;
 use crate::block::{
     block_len, with_place, Aligner, Block, BlockSource, Channel, Header, ReadReport, Role,
 };
-use chunks::{Opened, Openers};
+use chunks::{Opened, Opener, Openers, Spares};
 
 pub const PROFILE: &str = "wip.telemetry";
 /// Sample periods a reader accepts, ns: 1 MHz to 10 Hz, the rates the analysis accepts. A
@@ -390,7 +391,7 @@ pub const DECODE_AHEAD_BATCHES: usize = 4;
 /// schemas and channels it decodes by, and sends every definition it reads on as an
 /// [`Event`], so the source's copy is the same at each event wherever the decoder runs.
 ///
-/// The file's records are read with chunks whole; each chunk is opened ([`chunks::open`]:
+/// The file's records are read with chunks whole; each chunk is opened ([`Opener::open`]:
 /// decompressed, checked, cut into records) on the decoder's thread or, with chunk workers
 /// ([`Decoder::chunk_threads`]), on those, up to [`CHUNKS_AHEAD`] per worker ahead of the one
 /// whose records are being taken. Records are taken in file order either way.
@@ -417,6 +418,9 @@ struct Decoder {
     /// Workers to open chunks on (none: on this thread), started at the first chunk.
     chunk_threads: usize,
     openers: Option<Openers>,
+    /// Opens chunks on this thread.
+    opener: Opener,
+    spares: Arc<Spares>,
     /// File offset of the record being taken (of its chunk, for the records in a chunk), and
     /// of its end: where errors are placed and what the reader has read as of that record.
     record_at: u64,
@@ -432,7 +436,7 @@ struct Decoder {
 /// With chunk workers, at most this many chunks per worker are read ahead of the one being
 /// taken (each about 1 MiB once decompressed, in files `wip` writes), and at most
 /// [`RECORDS_AHEAD`] records of any kind (a file whose messages are outside chunks).
-pub const CHUNKS_AHEAD: usize = 3;
+pub const CHUNKS_AHEAD: usize = 2;
 pub const RECORDS_AHEAD: usize = 256;
 
 /// A record of the file as read, not yet taken: where it starts and ends in the file.
@@ -642,6 +646,7 @@ impl McapSource {
             .with_emit_chunks(true)
             .with_record_length_limit(RECORD_LIMIT)
             .with_skip_start_magic(skip_magic);
+        let spares = Arc::new(Spares::default());
         let dec = Decoder {
             path: path.to_path_buf(),
             file: BufReader::with_capacity(1 << 20, reader),
@@ -656,6 +661,8 @@ impl McapSource {
             open: None,
             chunk_threads: 0,
             openers: None,
+            opener: Opener::new(spares.clone()),
+            spares,
             record_at: 0,
             offset: 0,
             schemas: HashMap::new(),
@@ -793,6 +800,7 @@ impl Decoder {
                     self.eof = true;
                     return Err(self.err(mcap_kind(&e)));
                 }
+                self.spares.give_data(opened.into_data());
                 continue;
             }
             let workers = self.openers.as_ref().map_or(0, |_| self.chunk_threads);
@@ -856,7 +864,7 @@ impl Decoder {
                         && self.record.len() > 9
                         && self.record[0] == mcap::records::op::CHUNK;
                     let what = if cut_chunk {
-                        let record = std::mem::take(&mut self.record);
+                        let record = std::mem::replace(&mut self.record, self.spares.record());
                         self.chunk_found(record)
                     } else {
                         let kind = mcap_kind(&e);
@@ -898,13 +906,12 @@ impl Decoder {
                     self.after_record = true;
                     // What was read for it, less what came before it (the file's magic).
                     let len = 9 + data.len();
-                    let mut record = std::mem::take(&mut self.record);
-                    record.drain(..record.len() - len);
                     let what = if opcode == mcap::records::op::CHUNK {
+                        let mut record = std::mem::replace(&mut self.record, self.spares.record());
+                        record.drain(..record.len() - len);
                         self.chunk_found(record)
                     } else {
-                        record.drain(..9);
-                        Found::Record(opcode, record)
+                        Found::Record(opcode, data.to_vec())
                     };
                     self.ahead.push_back(Item { at, end, what });
                     return;
@@ -916,7 +923,7 @@ impl Decoder {
     /// A chunk's record, opened here or handed to the next chunk worker.
     fn chunk_found(&mut self, record: Vec<u8>) -> Found {
         if self.openers.is_none() && self.chunk_threads > 0 {
-            self.openers = Openers::start(self.chunk_threads);
+            self.openers = Openers::start(self.chunk_threads, &self.spares);
             if self.openers.is_none() {
                 self.chunk_threads = 0;
             }
@@ -927,7 +934,11 @@ impl Decoder {
                 self.chunks_ahead += 1;
                 Found::Chunk(None)
             }
-            None => Found::Chunk(Some(chunks::open(&record))),
+            None => {
+                let opened = self.opener.open(&record);
+                self.spares.give_record(record);
+                Found::Chunk(Some(opened))
+            }
         }
     }
 

@@ -8,10 +8,13 @@
 //! file order.
 
 use std::sync::mpsc::{self, Receiver, Sender};
+use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 
+use mcap::records::op;
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use mcap::McapError;
+use zstd::zstd_safe::{DCtx, ResetDirective};
 
 use super::RECORD_LIMIT;
 
@@ -19,22 +22,26 @@ use super::RECORD_LIMIT;
 /// comes before any record: the chunk is checked whole before it is cut).
 #[derive(Default)]
 pub(super) struct Opened {
-    /// The records' bytes, one after the other.
+    /// The records' bytes (with their opcode and length in front, or not).
     data: Vec<u8>,
-    /// Opcode and end in `data` of each record.
-    records: Vec<(u8, usize)>,
+    /// Opcode, start and end in `data` of each record's body.
+    records: Vec<(u8, usize, usize)>,
     error: Option<McapError>,
 }
 
 impl Opened {
+    /// Its buffer, for another chunk.
+    pub(super) fn into_data(self) -> Vec<u8> {
+        self.data
+    }
+
     pub(super) fn record_count(&self) -> usize {
         self.records.len()
     }
 
-    /// The `k`-th record, as (opcode, bytes).
+    /// The `k`-th record, as (opcode, body).
     pub(super) fn record(&self, k: usize) -> (u8, &[u8]) {
-        let start = if k == 0 { 0 } else { self.records[k - 1].1 };
-        let (op, end) = self.records[k];
+        let (op, start, end) = self.records[k];
         (op, &self.data[start..end])
     }
 
@@ -43,11 +50,147 @@ impl Opened {
     }
 }
 
-/// Open one chunk: `record` is its record as it stands in the file (opcode, length, body), or
-/// the part of it before the file ends: then the chunk gives what a reader of the whole file
-/// would have given before the end (records, if its compressed data is whole; a decompression
-/// or CRC error if that comes first), and then [`McapError::UnexpectedEof`].
-pub(super) fn open(record: &[u8]) -> Opened {
+/// Buffers handed back for reuse between the decoding thread and the chunk workers: chunk
+/// records (read by the one, done with once opened) and opened chunks' data (filled by the
+/// others, done with once their records are taken). A read in its steady state allocates no
+/// chunk-sized buffer, and none is freed on another thread than the one that allocated it.
+#[derive(Default)]
+pub(super) struct Spares {
+    records: Mutex<Vec<Vec<u8>>>,
+    data: Mutex<Vec<Vec<u8>>>,
+}
+
+/// At most this many buffers of each kind are kept (more than the chunks ever in flight).
+const SPARES_KEPT: usize = 32;
+
+impl Spares {
+    fn take(list: &Mutex<Vec<Vec<u8>>>) -> Vec<u8> {
+        list.lock()
+            .ok()
+            .and_then(|mut l| l.pop())
+            .unwrap_or_default()
+    }
+
+    fn give(list: &Mutex<Vec<Vec<u8>>>, mut buf: Vec<u8>) {
+        buf.clear();
+        if let Ok(mut l) = list.lock() {
+            if l.len() < SPARES_KEPT && buf.capacity() > 0 {
+                l.push(buf);
+            }
+        }
+    }
+
+    /// An empty buffer for a chunk's record.
+    pub(super) fn record(&self) -> Vec<u8> {
+        Self::take(&self.records)
+    }
+
+    pub(super) fn give_record(&self, buf: Vec<u8>) {
+        Self::give(&self.records, buf);
+    }
+
+    pub(super) fn give_data(&self, buf: Vec<u8>) {
+        Self::give(&self.data, buf);
+    }
+}
+
+/// Opens chunks, keeping a zstd context from one chunk to the next.
+pub(super) struct Opener {
+    zstd: Option<DCtx<'static>>,
+    spares: Arc<Spares>,
+}
+
+impl Opener {
+    /// Open one chunk: `record` is its record as it stands in the file (opcode, length, body),
+    /// or the part of it before the file ends: then the chunk gives what a reader of the whole
+    /// file would have given before the end (records, if its compressed data is whole; a
+    /// decompression or CRC error if that comes first), and then
+    /// [`McapError::UnexpectedEof`].
+    ///
+    /// A whole zstd chunk with a CRC, no padding and records that fill it exactly (what `wip`
+    /// and the mcap libraries write) is decompressed in one call straight into the records'
+    /// buffer. Anything else, and any chunk that fails a check on the way, is opened by the
+    /// mcap crate's reader, which says what is wrong. Both give the same records for a chunk
+    /// the first accepts: it accepts only a chunk whose every check the second passes too
+    /// (zstd's one-call decoding has no window-size limit, where the streaming one refuses a
+    /// frame that declares a window over 128 MiB: such a chunk, with a correct CRC, is read
+    /// here).
+    pub(super) fn open(&mut self, record: &[u8]) -> Opened {
+        let mut data = Spares::take(&self.spares.data);
+        match self.open_zstd(record, &mut data) {
+            Some(records) => Opened {
+                data,
+                records,
+                error: None,
+            },
+            None => {
+                data.clear();
+                open_linear(record, data)
+            }
+        }
+    }
+
+    pub(super) fn new(spares: Arc<Spares>) -> Self {
+        Self { zstd: None, spares }
+    }
+
+    /// The records of a whole zstd chunk, decompressed into `data`; `None` if the chunk is
+    /// anything else or fails a check.
+    fn open_zstd(&mut self, record: &[u8], data: &mut Vec<u8>) -> Option<Vec<(u8, usize, usize)>> {
+        let u64_at = |b: &[u8], at: usize| -> Option<u64> {
+            Some(u64::from_le_bytes(b.get(at..at + 8)?.try_into().ok()?))
+        };
+        let u32_at = |b: &[u8], at: usize| -> Option<u32> {
+            Some(u32::from_le_bytes(b.get(at..at + 4)?.try_into().ok()?))
+        };
+        let body = record.get(9..)?;
+        if record[0] != op::CHUNK || u64_at(record, 1)? != body.len() as u64 {
+            return None;
+        }
+        // Start and end time, uncompressed size and CRC, compression, compressed size.
+        let uncompressed = u64_at(body, 16)?;
+        let crc = u32_at(body, 24)?;
+        let name_len = u32_at(body, 28)? as usize;
+        let name = body.get(32..32usize.checked_add(name_len)?)?;
+        let compressed_len = u64_at(body, 32 + name_len)?;
+        let compressed = body.get(40 + name_len..)?;
+        let n = usize::try_from(uncompressed).ok()?;
+        if name != b"zstd" || crc == 0 || compressed.len() as u64 != compressed_len {
+            return None;
+        }
+        if n > RECORD_LIMIT || compressed.len() > RECORD_LIMIT {
+            return None;
+        }
+        // zstd writes into the spare capacity, and says how much it wrote: no more than `n` is
+        // accepted.
+        data.reserve(n);
+        let dctx = self.zstd.get_or_insert_with(DCtx::create);
+        let decompressed = dctx.decompress(data, compressed);
+        if decompressed.is_err() {
+            // Ready for the next chunk after an error.
+            let _ = dctx.reset(ResetDirective::SessionOnly);
+        }
+        if decompressed.ok()? != n || crc32fast::hash(data) != crc {
+            return None;
+        }
+        let mut records = Vec::new();
+        let mut at = 0usize;
+        while at < data.len() {
+            let len = usize::try_from(u64_at(data, at + 1)?).ok()?;
+            let end = (at + 9).checked_add(len)?;
+            if len > RECORD_LIMIT || end > data.len() {
+                return None;
+            }
+            records.push((data[at], at + 9, end));
+            at = end;
+        }
+        Some(records)
+    }
+}
+
+/// Open a chunk with the mcap crate's reader, given exactly the chunk's record; its records
+/// go to `data`.
+fn open_linear(record: &[u8], data: Vec<u8>) -> Opened {
     let opts = LinearReaderOptions::default()
         .with_skip_start_magic(true)
         .with_skip_end_magic(true)
@@ -56,7 +199,10 @@ pub(super) fn open(record: &[u8]) -> Opened {
     let mut reader = LinearReader::new_with_options(opts);
     reader.insert(record.len()).copy_from_slice(record);
     reader.notify_read(record.len());
-    let mut out = Opened::default();
+    let mut out = Opened {
+        data,
+        ..Opened::default()
+    };
     let mut fed_end = false;
     loop {
         match reader.next_event() {
@@ -66,8 +212,9 @@ pub(super) fn open(record: &[u8]) -> Opened {
                 return out;
             }
             Some(Ok(LinearReadEvent::Record { data, opcode })) => {
+                let start = out.data.len();
                 out.data.extend_from_slice(data);
-                out.records.push((opcode, out.data.len()));
+                out.records.push((opcode, start, out.data.len()));
             }
             // The reader wants what follows the chunk: tell it the input ends there. It ends
             // cleanly after a whole chunk; a chunk that wants more than its record holds is
@@ -95,7 +242,7 @@ pub(super) struct Openers {
 
 impl Openers {
     /// `threads` workers; `None` if not one thread can be started.
-    pub(super) fn start(threads: usize) -> Option<Self> {
+    pub(super) fn start(threads: usize, spares: &Arc<Spares>) -> Option<Self> {
         let mut o = Self {
             jobs: Vec::new(),
             results: Vec::new(),
@@ -106,11 +253,15 @@ impl Openers {
         for w in 0..threads {
             let (job_tx, job_rx) = mpsc::channel::<Vec<u8>>();
             let (res_tx, res_rx) = mpsc::channel::<Opened>();
+            let spares = spares.clone();
             let spawned = std::thread::Builder::new()
                 .name(format!("wip-mcap-chunk-{w}"))
                 .spawn(move || {
+                    let mut opener = Opener::new(spares.clone());
                     for record in job_rx {
-                        if res_tx.send(open(&record)).is_err() {
+                        let opened = opener.open(&record);
+                        spares.give_record(record);
+                        if res_tx.send(opened).is_err() {
                             return;
                         }
                     }
@@ -164,5 +315,166 @@ impl Drop for Openers {
             // A panic here is dropped with the reader.
             let _ = h.join();
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The chunk records of a file the mcap crate writes: three channels of protobuf blocks,
+    /// in chunks of `compression` (zstd, lz4 or none), with or without CRCs.
+    fn chunk_records(compression: Option<mcap::Compression>, crcs: bool) -> Vec<Vec<u8>> {
+        let mut out = std::io::Cursor::new(Vec::new());
+        let mut w = mcap::WriteOptions::new()
+            .compression(compression)
+            .chunk_size(Some(1 << 15))
+            .calculate_chunk_crcs(crcs)
+            .create(&mut out)
+            .unwrap();
+        let schema = w.add_schema("wip.SampleBlock", "protobuf", b"").unwrap();
+        let ids: Vec<u16> = (0..3)
+            .map(|c| {
+                let topic = format!("/wip/{c}");
+                w.add_channel(schema, &topic, "protobuf", &Default::default())
+                    .unwrap()
+            })
+            .collect();
+        for k in 0..40u64 {
+            for (c, &id) in ids.iter().enumerate() {
+                let values: Vec<f64> = (0..500)
+                    .map(|i| ((k * 500 + i) as f64 * 0.01 + c as f64).sin())
+                    .collect();
+                let mut data = Vec::new();
+                crate::proto::encode(&mut data, (k * 10_000_000) as i64, 20_000, &values);
+                let header = mcap::records::MessageHeader {
+                    channel_id: id,
+                    sequence: k as u32,
+                    log_time: k * 10_000_000,
+                    publish_time: k * 10_000_000,
+                };
+                w.write_to_known_channel(&header, &data).unwrap();
+            }
+        }
+        w.finish().unwrap();
+        drop(w);
+        let bytes = out.into_inner();
+        let mut records = Vec::new();
+        let mut at = 8;
+        while at + 9 <= bytes.len() {
+            let len = u64::from_le_bytes(bytes[at + 1..at + 9].try_into().unwrap()) as usize;
+            if bytes[at] == op::CHUNK {
+                records.push(bytes[at..at + 9 + len].to_vec());
+            }
+            at += 9 + len;
+        }
+        assert!(records.len() >= 4, "{} chunks", records.len());
+        records
+    }
+
+    /// What an opening gives, comparable: the records and the error's text.
+    fn outcome(o: &Opened) -> (Vec<(u8, Vec<u8>)>, Option<String>) {
+        let records = (0..o.record_count())
+            .map(|k| (o.record(k).0, o.record(k).1.to_vec()))
+            .collect();
+        (records, o.error.as_ref().map(|e| e.to_string()))
+    }
+
+    fn opener() -> Opener {
+        Opener::new(Arc::new(Spares::default()))
+    }
+
+    #[test]
+    fn a_whole_zstd_chunk_is_decompressed_in_one_call_to_the_readers_records() {
+        let mut o = opener();
+        for record in chunk_records(Some(mcap::Compression::Zstd), true) {
+            let mut data = Vec::new();
+            let fast = o.open_zstd(&record, &mut data);
+            assert!(fast.is_some(), "the one-call path takes a chunk as written");
+            let slow = open_linear(&record, Vec::new());
+            assert!(slow.error.is_none());
+            assert!(slow.record_count() > 0);
+            assert_eq!(outcome(&o.open(&record)), outcome(&slow));
+        }
+    }
+
+    #[test]
+    fn other_chunks_are_left_to_the_reader() {
+        let mut o = opener();
+        for (compression, crcs) in [
+            (Some(mcap::Compression::Zstd), false),
+            (Some(mcap::Compression::Lz4), true),
+            (None, true),
+        ] {
+            for record in chunk_records(compression, crcs) {
+                assert!(o.open_zstd(&record, &mut Vec::new()).is_none());
+                let opened = o.open(&record);
+                assert!(opened.error.is_none());
+                assert_eq!(outcome(&opened), outcome(&open_linear(&record, Vec::new())));
+            }
+        }
+    }
+
+    #[test]
+    fn damaged_chunks_open_as_the_reader_opens_them() {
+        // Bytes changed, removed and added anywhere in a chunk's record, the record cut short,
+        // its lengths and sizes made absurd, padding added; or the chunk as written or with
+        // other message times: the opening is the reader's, record for record and error for
+        // error, with the same opener (its zstd context) throughout.
+        let records = chunk_records(Some(mcap::Compression::Zstd), true);
+        let mut o = opener();
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = |n: usize| {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state % n.max(1) as u64) as usize
+        };
+        let (mut fast_taken, mut failed) = (0, 0);
+        for _ in 0..3000 {
+            let mut r = records[next(records.len())].clone();
+            match next(8) {
+                0 => {
+                    let i = next(r.len());
+                    r[i] ^= 1 << next(8);
+                }
+                1 => {
+                    let i = next(r.len());
+                    r.truncate(i.max(1));
+                }
+                2 => {
+                    let i = next(r.len());
+                    let n = next(64) + 1;
+                    r.drain(i..(i + n).min(r.len()));
+                }
+                3 => {
+                    let i = next(r.len());
+                    let junk: Vec<u8> = (0..next(16) + 1).map(|_| next(256) as u8).collect();
+                    r.splice(i..i, junk);
+                }
+                4 => {
+                    // A length or size field: record length, uncompressed size, compressed
+                    // size (after the 4-byte name `zstd`).
+                    let at = [1usize, 9 + 16, 9 + 40][next(3)];
+                    let v = [u64::MAX, 1 << 40, 0, next(1 << 20) as u64][next(4)];
+                    r[at..at + 8].copy_from_slice(&v.to_le_bytes());
+                }
+                5 => {
+                    // Padding after the compressed data, counted in the record's length.
+                    let len = u64::from_le_bytes(r[1..9].try_into().unwrap());
+                    r[1..9].copy_from_slice(&(len + 7).to_le_bytes());
+                    r.extend_from_slice(&[0; 7]);
+                }
+                // The chunk's message times, which its opening does not look at.
+                6 => r[9 + next(16)] ^= 1 << next(8),
+                _ => {}
+            }
+            fast_taken += o.open_zstd(&r, &mut Vec::new()).is_some() as u32;
+            let slow = open_linear(&r, Vec::new());
+            failed += slow.error.is_some() as u32;
+            assert_eq!(outcome(&o.open(&r)), outcome(&slow));
+        }
+        // Both kinds of outcome were reached.
+        assert!(fast_taken > 500 && failed > 1000, "{fast_taken} {failed}");
     }
 }
