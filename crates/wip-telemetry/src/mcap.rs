@@ -10,10 +10,12 @@
 //!   a conversion back restores it). Free-text comments are one metadata record `wip.comments`
 //!   (keys `0000`, `0001`, ...).
 //! * Writing: zstd chunks of about 1 MiB, all indexes and CRCs, `finish()` called explicitly.
-//! * Reading streams with bounded memory (a few chunks) and validates every chunk's CRC before
-//!   using its messages. Records longer than [`RECORD_LIMIT`] are refused, a chunk's record
-//!   too (its compressed and its decompressed data each within the limit is not enough). A
-//!   file cut short yields its complete prefix, then an error naming the byte offset.
+//! * Reading streams with bounded memory (a few chunks read ahead, [`AHEAD_BYTES`] at most
+//!   but for one) and validates every chunk's CRC before using its messages. Records longer
+//!   than [`RECORD_LIMIT`] are refused: a chunk's record too (its compressed and its
+//!   decompressed data each within the limit is not enough), and a compressed chunk that
+//!   declares more decompressed. A file cut short yields its complete prefix, then an error
+//!   naming the byte offset.
 //! * Time-range selection reads the summary's chunk indexes and starts at the first chunk that
 //!   can hold the range.
 //! * With [`BlockSource::set_decode_threads`] of N ≥ 2, the records of a file are read and its
@@ -386,7 +388,7 @@ const BATCH_STEPS: usize = 1024;
 /// the one the caller takes from: a few chunks' worth of samples decoded ahead.
 pub const DECODE_AHEAD_BATCHES: usize = 4;
 
-/// Reads the records of a file, checks chunk CRCs, decompresses chunks and decodes messages:
+/// Reads the records of a file, has its chunks checked and decompressed, and decodes messages:
 /// the part of [`McapSource`] that can run ahead of the caller. It keeps its own copy of the
 /// schemas and channels it decodes by, and sends every definition it reads on as an
 /// [`Event`], so the source's copy is the same at each event wherever the decoder runs.
@@ -411,8 +413,9 @@ struct Decoder {
     read_done: bool,
     /// Records read and not yet taken, in file order.
     ahead: VecDeque<Item>,
-    /// Chunks among them.
+    /// Chunks among them, and the memory they all hold ([`Item::bytes`]).
     chunks_ahead: usize,
+    ahead_bytes: usize,
     /// The chunk whose records are being taken, and the next one's index.
     open: Option<(Opened, usize)>,
     /// Workers to open chunks on (none: on this thread), started at the first chunk.
@@ -434,15 +437,20 @@ struct Decoder {
 }
 
 /// With chunk workers, at most this many chunks per worker are read ahead of the one being
-/// taken (each about 1 MiB once decompressed, in files `wip` writes), and at most
-/// [`RECORDS_AHEAD`] records of any kind (a file whose messages are outside chunks).
+/// taken (each about 1 MiB once decompressed, in files `wip` writes), at most
+/// [`RECORDS_AHEAD`] records of any kind (a file whose messages are outside chunks), and at
+/// most [`AHEAD_BYTES`] of them (a chunk counted with its declared decompressed size): always
+/// one, however large.
 pub const CHUNKS_AHEAD: usize = 2;
 pub const RECORDS_AHEAD: usize = 256;
+pub const AHEAD_BYTES: usize = 16 << 20;
 
-/// A record of the file as read, not yet taken: where it starts and ends in the file.
+/// A record of the file as read, not yet taken: where it starts and ends in the file, and the
+/// memory it holds ([`AHEAD_BYTES`]).
 struct Item {
     at: u64,
     end: u64,
+    bytes: usize,
     what: Found,
 }
 
@@ -658,6 +666,7 @@ impl McapSource {
             read_done: false,
             ahead: VecDeque::new(),
             chunks_ahead: 0,
+            ahead_bytes: 0,
             open: None,
             chunk_threads: 0,
             openers: None,
@@ -807,7 +816,8 @@ impl Decoder {
             while !self.read_done
                 && (self.ahead.is_empty()
                     || (self.chunks_ahead < CHUNKS_AHEAD * workers
-                        && self.ahead.len() < RECORDS_AHEAD))
+                        && self.ahead.len() < RECORDS_AHEAD
+                        && self.ahead_bytes < AHEAD_BYTES))
             {
                 self.read_record();
             }
@@ -816,6 +826,7 @@ impl Decoder {
                 self.offset = self.read_at;
                 return Ok(None);
             };
+            self.ahead_bytes -= item.bytes;
             self.record_at = item.at;
             self.offset = item.end;
             match item.what {
@@ -860,17 +871,24 @@ impl Decoder {
             match event {
                 Err(e) => {
                     self.read_done = true;
+                    // The first record comes after the file's magic.
+                    let magic = if at == 0 && self.record.starts_with(mcap::MAGIC) {
+                        mcap::MAGIC.len()
+                    } else {
+                        0
+                    };
                     let cut_chunk = matches!(e, mcap::McapError::UnexpectedEof)
-                        && self.record.len() > 9
-                        && self.record[0] == mcap::records::op::CHUNK;
-                    let what = if cut_chunk {
-                        let record = std::mem::replace(&mut self.record, self.spares.record());
-                        self.chunk_found(record)
+                        && self.record.len() > magic + 9
+                        && self.record[magic] == mcap::records::op::CHUNK;
+                    if cut_chunk {
+                        let mut record = std::mem::replace(&mut self.record, self.spares.record());
+                        record.drain(..magic);
+                        self.chunk_found(at, end, record);
                     } else {
                         let kind = mcap_kind(&e);
-                        Found::Failed(TelemetryError::new(&self.path, Position::Byte(at), kind))
-                    };
-                    self.ahead.push_back(Item { at, end, what });
+                        let e = TelemetryError::new(&self.path, Position::Byte(at), kind);
+                        self.push(at, end, 0, Found::Failed(e));
+                    }
                     return;
                 }
                 Ok(LinearReadEvent::ReadRequest(n)) => {
@@ -888,8 +906,7 @@ impl Decoder {
                             Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
                             Err(e) => {
                                 let e = TelemetryError::io(&self.path, "read failed", e);
-                                let what = Found::Failed(e);
-                                self.ahead.push_back(Item { at, end, what });
+                                self.push(at, end, 0, Found::Failed(e));
                                 self.read_done = true;
                                 return;
                             }
@@ -906,29 +923,38 @@ impl Decoder {
                     self.after_record = true;
                     // What was read for it, less what came before it (the file's magic).
                     let len = 9 + data.len();
-                    let what = if opcode == mcap::records::op::CHUNK {
+                    if opcode == mcap::records::op::CHUNK {
                         let mut record = std::mem::replace(&mut self.record, self.spares.record());
                         record.drain(..record.len() - len);
-                        self.chunk_found(record)
+                        self.chunk_found(at, end, record);
                     } else {
-                        Found::Record(opcode, data.to_vec())
-                    };
-                    self.ahead.push_back(Item { at, end, what });
+                        let found = Found::Record(opcode, data.to_vec());
+                        self.push(at, end, len, found);
+                    }
                     return;
                 }
             }
         }
     }
 
+    fn push(&mut self, at: u64, end: u64, bytes: usize, what: Found) {
+        self.ahead_bytes += bytes;
+        self.ahead.push_back(Item {
+            at,
+            end,
+            bytes,
+            what,
+        });
+    }
+
     /// A chunk's record, opened here or handed to the next chunk worker.
-    fn chunk_found(&mut self, record: Vec<u8>) -> Found {
+    fn chunk_found(&mut self, at: u64, end: u64, record: Vec<u8>) {
         if self.openers.is_none() && self.chunk_threads > 0 {
             self.openers = Openers::start(self.chunk_threads, &self.spares);
-            if self.openers.is_none() {
-                self.chunk_threads = 0;
-            }
+            self.chunk_threads = self.openers.as_ref().map_or(0, Openers::workers);
         }
-        match &mut self.openers {
+        let bytes = chunks::footprint(&record);
+        let found = match &mut self.openers {
             Some(o) => {
                 o.send(record);
                 self.chunks_ahead += 1;
@@ -939,7 +965,8 @@ impl Decoder {
                 self.spares.give_record(record);
                 Found::Chunk(Some(opened))
             }
-        }
+        };
+        self.push(at, end, bytes, found);
     }
 
     /// Take one record: a message or definition, or `None` for a record the reader passes

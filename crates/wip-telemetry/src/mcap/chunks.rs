@@ -1,11 +1,12 @@
 //! Opening MCAP chunks: decompressing a chunk record, checking its CRC and cutting it into the
 //! records it holds, on the caller's thread or on workers of the reader's own.
 //!
-//! A chunk is opened by a [`LinearReader`] of its own, given exactly the chunk's record: the
-//! same code, options and errors as a reader of the whole file that reads into its chunks, so
-//! what a chunk gives does not depend on where it was opened. The file's reader
-//! ([`super::Decoder`]) emits chunk records whole and puts what their openings give back in
-//! file order.
+//! A whole zstd chunk with a CRC is decompressed in one call; any other chunk, and one that
+//! fails a check on the way, is opened by a [`LinearReader`] of its own given exactly the
+//! chunk's record: the code, options and errors of a reader of the whole file that reads into
+//! its chunks ([`Opener::open`] names the two cases where `wip` refuses more). What a chunk
+//! gives does not depend on where it was opened. The file's reader ([`super::Decoder`]) emits
+//! chunk records whole and puts what their openings give back in file order.
 
 use std::sync::mpsc::{self, Receiver, Sender};
 use std::sync::{Arc, Mutex};
@@ -53,7 +54,7 @@ impl Opened {
 /// Buffers handed back for reuse between the decoding thread and the chunk workers: chunk
 /// records (read by the one, done with once opened) and opened chunks' data (filled by the
 /// others, done with once their records are taken). A read in its steady state allocates no
-/// chunk-sized buffer, and none is freed on another thread than the one that allocated it.
+/// chunk-sized buffer.
 #[derive(Default)]
 pub(super) struct Spares {
     records: Mutex<Vec<Vec<u8>>>,
@@ -115,7 +116,20 @@ impl Opener {
     /// (zstd's one-call decoding has no window-size limit, where the streaming one refuses a
     /// frame that declares a window over 128 MiB: such a chunk, with a correct CRC, is read
     /// here).
+    ///
+    /// Refused whole, before the mcap reader sees them: a compressed chunk that declares more
+    /// than [`RECORD_LIMIT`] bytes decompressed (`ChunkTooLarge`, as the reader says for a
+    /// chunk with a CRC; one without a CRC it would cut record by record, and its records are
+    /// kept here until taken), and an uncompressed chunk whose records do not end where its
+    /// data does (`UnexpectedEoc`; the reader's arithmetic overflows on the record that runs
+    /// past the end).
     pub(super) fn open(&mut self, record: &[u8]) -> Opened {
+        if let Some(error) = ChunkHead::parse(record).and_then(|h| h.refused()) {
+            return Opened {
+                error: Some(error),
+                ..Opened::default()
+            };
+        }
         let mut data = Spares::take(&self.spares.data);
         match self.open_zstd(record, &mut data) {
             Some(records) => Opened {
@@ -137,25 +151,10 @@ impl Opener {
     /// The records of a whole zstd chunk, decompressed into `data`; `None` if the chunk is
     /// anything else or fails a check.
     fn open_zstd(&mut self, record: &[u8], data: &mut Vec<u8>) -> Option<Vec<(u8, usize, usize)>> {
-        let u64_at = |b: &[u8], at: usize| -> Option<u64> {
-            Some(u64::from_le_bytes(b.get(at..at + 8)?.try_into().ok()?))
-        };
-        let u32_at = |b: &[u8], at: usize| -> Option<u32> {
-            Some(u32::from_le_bytes(b.get(at..at + 4)?.try_into().ok()?))
-        };
-        let body = record.get(9..)?;
-        if record[0] != op::CHUNK || u64_at(record, 1)? != body.len() as u64 {
-            return None;
-        }
-        // Start and end time, uncompressed size and CRC, compression, compressed size.
-        let uncompressed = u64_at(body, 16)?;
-        let crc = u32_at(body, 24)?;
-        let name_len = u32_at(body, 28)? as usize;
-        let name = body.get(32..32usize.checked_add(name_len)?)?;
-        let compressed_len = u64_at(body, 32 + name_len)?;
-        let compressed = body.get(40 + name_len..)?;
-        let n = usize::try_from(uncompressed).ok()?;
-        if name != b"zstd" || crc == 0 || compressed.len() as u64 != compressed_len {
+        let h = ChunkHead::parse(record)?;
+        let (compressed, crc) = (h.compressed, h.crc);
+        let n = usize::try_from(h.uncompressed).ok()?;
+        if h.compression != b"zstd" || crc == 0 || !h.whole || h.padding != 0 {
             return None;
         }
         if n > RECORD_LIMIT || compressed.len() > RECORD_LIMIT {
@@ -163,7 +162,7 @@ impl Opener {
         }
         // zstd writes into the spare capacity, and says how much it wrote: no more than `n` is
         // accepted.
-        data.reserve(n);
+        data.reserve_exact(n);
         let dctx = self.zstd.get_or_insert_with(DCtx::create);
         let decompressed = dctx.decompress(data, compressed);
         if decompressed.is_err() {
@@ -173,19 +172,126 @@ impl Opener {
         if decompressed.ok()? != n || crc32fast::hash(data) != crc {
             return None;
         }
-        let mut records = Vec::new();
-        let mut at = 0usize;
-        while at < data.len() {
-            let len = usize::try_from(u64_at(data, at + 1)?).ok()?;
-            let end = (at + 9).checked_add(len)?;
-            if len > RECORD_LIMIT || end > data.len() {
-                return None;
-            }
-            records.push((data[at], at + 9, end));
-            at = end;
-        }
-        Some(records)
+        tile(data)
     }
+}
+
+/// The records that tile `data` exactly, as (opcode, body start, body end), each of at most
+/// [`RECORD_LIMIT`] bytes; `None` if they do not.
+fn tile(data: &[u8]) -> Option<Vec<(u8, usize, usize)>> {
+    let mut records = Vec::new();
+    let mut at = 0usize;
+    while at < data.len() {
+        let len = u64::from_le_bytes(data.get(at + 1..at + 9)?.try_into().ok()?);
+        let len = usize::try_from(len).ok()?;
+        let end = (at + 9).checked_add(len)?;
+        if len > RECORD_LIMIT || end > data.len() {
+            return None;
+        }
+        records.push((data[at], at + 9, end));
+        at = end;
+    }
+    Some(records)
+}
+
+/// The memory a chunk's record and its opening take: the record and its declared decompressed
+/// size (at most [`RECORD_LIMIT`]).
+pub(super) fn footprint(record: &[u8]) -> usize {
+    let opened = ChunkHead::parse(record).map_or(0, |h| h.uncompressed.min(RECORD_LIMIT as u64));
+    record.len() + opened as usize
+}
+
+/// A chunk record's header as far as the record holds it.
+struct ChunkHead<'a> {
+    uncompressed: u64,
+    crc: u32,
+    compression: &'a [u8],
+    /// The compressed data (what of it the record holds), and its length.
+    compressed: &'a [u8],
+    compressed_len: u64,
+    /// Bytes after the compressed data (within the record's length).
+    padding: u64,
+    /// The record holds all of its length.
+    whole: bool,
+}
+
+impl<'a> ChunkHead<'a> {
+    fn parse(record: &'a [u8]) -> Option<Self> {
+        let u64_at = |at: usize| -> Option<u64> {
+            Some(u64::from_le_bytes(record.get(at..at + 8)?.try_into().ok()?))
+        };
+        let u32_at = |at: usize| -> Option<u32> {
+            Some(u32::from_le_bytes(record.get(at..at + 4)?.try_into().ok()?))
+        };
+        if *record.first()? != op::CHUNK {
+            return None;
+        }
+        let len = u64_at(1)?;
+        // Opcode and length; start and end time, uncompressed size and CRC, compression,
+        // compressed size.
+        let uncompressed = u64_at(9 + 16)?;
+        let crc = u32_at(9 + 24)?;
+        let name_len = u32_at(9 + 28)? as usize;
+        let name_at = 9usize + 32;
+        let compression = record.get(name_at..name_at.checked_add(name_len)?)?;
+        let compressed_len = u64_at(name_at + name_len)?;
+        let data_at = name_at + name_len + 8;
+        let body_end = 9u64.checked_add(len)?;
+        let data_end = (data_at as u64).checked_add(compressed_len)?;
+        if data_end > body_end {
+            return None;
+        }
+        let held = (record.len() as u64).min(data_end) as usize;
+        Some(Self {
+            uncompressed,
+            crc,
+            compression,
+            compressed: record.get(data_at..held)?,
+            compressed_len,
+            padding: body_end - data_end,
+            whole: record.len() as u64 == body_end,
+        })
+    }
+
+    /// Why `wip` refuses the chunk whole, if it does ([`Opener::open`]). Only where the mcap
+    /// reader would not stop on an earlier check of its own: a chunk with a CRC it checks
+    /// first, and a compression it does not know, a too long header or padding it reports.
+    fn refused(&self) -> Option<McapError> {
+        if self.padding > RECORD_LIMIT as u64 {
+            return None;
+        }
+        let known = matches!(self.compression, b"zstd" | b"lz4");
+        if known && self.crc == 0 && self.uncompressed > RECORD_LIMIT as u64 {
+            return Some(McapError::ChunkTooLarge(self.uncompressed));
+        }
+        let held = self.compressed.len() as u64 == self.compressed_len;
+        let checked = self.crc == 0 || crc32fast::hash(self.compressed) == self.crc;
+        if self.compression.is_empty() && held && checked && runs_past(self.compressed) {
+            return Some(McapError::UnexpectedEoc);
+        }
+        None
+    }
+}
+
+/// A record of the uncompressed chunk data `data` runs past its end (before any record longer
+/// than [`RECORD_LIMIT`], which the reader refuses as it comes to it).
+fn runs_past(data: &[u8]) -> bool {
+    let mut at = 0usize;
+    while at < data.len() {
+        let Some(len) = data.get(at + 1..at + 9) else {
+            return true;
+        };
+        let len = u64::from_le_bytes(len.try_into().unwrap_or_default());
+        if len > RECORD_LIMIT as u64 {
+            return false;
+        }
+        let end = at as u64 + 9 + len;
+        if end > data.len() as u64 {
+            return true;
+        }
+        at = end as usize;
+    }
+    false
 }
 
 /// Open a chunk with the mcap crate's reader, given exactly the chunk's record; its records
@@ -278,6 +384,11 @@ impl Openers {
         (!o.handles.is_empty()).then_some(o)
     }
 
+    /// How many workers were started.
+    pub(super) fn workers(&self) -> usize {
+        self.jobs.len()
+    }
+
     /// Hand a chunk record to the next worker in turn.
     pub(super) fn send(&mut self, record: Vec<u8>) {
         let w = self.next_job;
@@ -296,10 +407,14 @@ impl Openers {
         if opened.is_none() {
             self.jobs.clear();
             self.results.clear();
+            let mut panic = None;
             for h in self.handles.drain(..) {
-                if let Err(panic) = h.join() {
-                    std::panic::resume_unwind(panic);
+                if let Err(p) = h.join() {
+                    panic.get_or_insert(p);
                 }
+            }
+            if let Some(p) = panic {
+                std::panic::resume_unwind(p);
             }
         }
         opened
@@ -421,7 +536,9 @@ mod tests {
         // its lengths and sizes made absurd, padding added; or the chunk as written or with
         // other message times: the opening is the reader's, record for record and error for
         // error, with the same opener (its zstd context) throughout.
-        let records = chunk_records(Some(mcap::Compression::Zstd), true);
+        let mut records = chunk_records(Some(mcap::Compression::Zstd), true);
+        records.extend(chunk_records(None, true));
+        records.extend(chunk_records(Some(mcap::Compression::Zstd), false));
         let mut o = opener();
         let mut state = 0x9e37_79b9_7f4a_7c15u64;
         let mut next = |n: usize| {
@@ -470,11 +587,45 @@ mod tests {
                 _ => {}
             }
             fast_taken += o.open_zstd(&r, &mut Vec::new()).is_some() as u32;
-            let slow = open_linear(&r, Vec::new());
-            failed += slow.error.is_some() as u32;
-            assert_eq!(outcome(&o.open(&r)), outcome(&slow));
+            // The reader's opening, but for the chunks `wip` refuses before it.
+            let want = match ChunkHead::parse(&r).and_then(|h| h.refused()) {
+                Some(e) => (Vec::new(), Some(e.to_string())),
+                None => outcome(&open_linear(&r, Vec::new())),
+            };
+            failed += want.1.is_some() as u32;
+            assert_eq!(outcome(&o.open(&r)), want);
         }
         // Both kinds of outcome were reached.
-        assert!(fast_taken > 500 && failed > 1000, "{fast_taken} {failed}");
+        assert!(fast_taken > 150 && failed > 1000, "{fast_taken} {failed}");
+    }
+
+    #[test]
+    fn chunks_the_reader_cannot_bound_are_refused_whole() {
+        let mut o = opener();
+        // A zstd chunk without a CRC that declares more than a record may hold decompressed.
+        let mut r = chunk_records(Some(mcap::Compression::Zstd), false).remove(0);
+        r[9 + 16..9 + 24].copy_from_slice(&u64::MAX.to_le_bytes());
+        let opened = o.open(&r);
+        assert_eq!(opened.record_count(), 0);
+        let e = opened.error.map(|e| e.to_string());
+        assert_eq!(e, Some(McapError::ChunkTooLarge(u64::MAX).to_string()));
+        // An uncompressed chunk whose last record runs 4 bytes into padding (the record's
+        // length says 4 more bytes follow the compressed data, and they do).
+        let mut r = chunk_records(None, false).remove(0);
+        let len = u64::from_le_bytes(r[1..9].try_into().unwrap());
+        r[1..9].copy_from_slice(&(len + 4).to_le_bytes());
+        r.extend_from_slice(&[0; 4]);
+        let data = ChunkHead::parse(&r).unwrap().compressed.len();
+        let last = tile(&r[r.len() - 4 - data..r.len() - 4])
+            .unwrap()
+            .pop()
+            .unwrap();
+        let at = r.len() - 4 - data + last.1 - 8;
+        let body = u64::from_le_bytes(r[at..at + 8].try_into().unwrap());
+        r[at..at + 8].copy_from_slice(&(body + 4).to_le_bytes());
+        let opened = o.open(&r);
+        assert_eq!(opened.record_count(), 0);
+        let e = opened.error.map(|e| e.to_string());
+        assert_eq!(e, Some(McapError::UnexpectedEoc.to_string()));
     }
 }
