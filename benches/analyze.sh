@@ -12,7 +12,8 @@
 # over 1 (the runs on 1 and 2 threads interleaved, 3 rounds). Then the peer: polars' bare
 # `read_csv` of the same CSV in-process against the whole `wip analyze` process, interleaved
 # (5 rounds of one polars read and one `wip` run on each thread count, so both see the same
-# state of a shared machine), best of 5 each, and the ratio. Each run's outputs stay in
+# state of a shared machine), best of 5 each, and the ratio. Last, the machine's own scaling (two
+# independent 1-thread runs at once against one alone). Each run's outputs stay in
 # OUT_DIR/$RES/<file>.t<threads> (RES=res by default), for comparing two binaries' strike
 # tables with benches/compare_strikes.py.
 #   benches/analyze.sh [OUT_DIR]    (WIP=path/to/wip to choose the binary; default release)
@@ -93,4 +94,19 @@ w = min(best[1], best[2])
 name = csv.rsplit("/", 1)[-1]
 print("polars read_csv of %s: %.3f s (in-process); wip analyze end to end %.3f s (1 thread) / %.3f s (2): "
       "%.2fx polars (best of 5 each, interleaved)" % (name, best["polars"], best[1], best[2], w / best["polars"]))
+PY
+# The machine's own scaling, for the speed-ups above: one 1-thread run of the MCAP alone against
+# two at once (independent processes, nothing shared), interleaved, best of 3 each. Two cores
+# that share caches and memory (or are one core's two hyperthreads) do less than twice the work.
+python3 - "$m10" "$WIP" "$OUT/$RES/pair" <<'PY'
+import subprocess, sys, time
+mcap, wip, out = sys.argv[1:]
+run = lambda k: subprocess.Popen([wip, "analyze", mcap, "--run-id", "bench", "--out", "%s%d" % (out, k),
+                                  "--threads", "1", "--quiet"], stderr=subprocess.DEVNULL)
+alone = two = float("inf")
+for _ in range(3):
+    t0 = time.perf_counter(); run(0).wait(); alone = min(alone, time.perf_counter() - t0)
+    t0 = time.perf_counter(); ps = [run(1), run(2)]; [p.wait() for p in ps]; two = min(two, time.perf_counter() - t0)
+print("machine: two 1-thread runs of %s at once %.2f s, one alone %.2f s: %.2fx the work on 2 cores "
+      "(the ceiling for a 1-to-2-thread speed-up here)" % (mcap.rsplit("/", 1)[-1], two, alone, 2 * alone / two))
 PY
