@@ -331,6 +331,30 @@ fn a_chunk_whose_record_runs_past_the_end_gives_its_messages_then_the_cut() {
 }
 
 #[test]
+fn a_cut_chunk_right_after_the_magic_gives_its_messages_too() {
+    // The file's magic, then the first chunk (no header record), its record claiming 100 bytes
+    // more than it holds and the file ending 50 bytes after it.
+    let d = tempfile::tempdir().unwrap();
+    let full = file(&d, "full.mcap", &Spec::new(Encoding::Protobuf));
+    let c = chunks(&full);
+    let (_, _, offset, length) = c[0];
+    let bytes = std::fs::read(&full).unwrap();
+    let mut chunk = bytes[offset as usize..(offset + length) as usize].to_vec();
+    let body = u64::from_le_bytes(chunk[1..9].try_into().unwrap());
+    chunk[1..9].copy_from_slice(&(body + 100).to_le_bytes());
+    chunk.extend_from_slice(&[0; 50]);
+    let p = d.path().join("first.mcap");
+    std::fs::write(&p, [mcap::MAGIC, &chunk].concat()).unwrap();
+    let r = same_on_any_threads(&p, (None, None), &[]);
+    let cut = format!(
+        "{} (byte 0): the file ends in the middle of a record (truncated)",
+        p.display()
+    );
+    assert_eq!(r.error, Some((cut, Position::Byte(0))));
+    assert_eq!(r.len() as u64, c[1].0 / PERIOD_NS);
+}
+
+#[test]
 fn a_damaged_chunk_cut_short_is_reported_as_damaged_on_any_thread_count() {
     // The last chunk's zstd frame is damaged at its start and the file ends in the middle of
     // it: the damage is what is reported, as a reader that decompresses what it has finds it.
