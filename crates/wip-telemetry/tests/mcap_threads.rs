@@ -306,51 +306,56 @@ fn a_truncated_last_chunk_ends_the_read_at_that_chunk_on_any_thread_count() {
 /// time, uncompressed size and CRC, the compression's name (`zstd`) and the compressed size.
 const ZSTD_DATA_AT: u64 = 1 + 8 + 8 + 8 + 8 + 4 + (4 + 4) + 8;
 
+/// The chunk record at `offset` (of `length` bytes) in `bytes`, its length claiming 100 bytes
+/// more than it holds, followed by 50 bytes and the end of the file.
+fn overlong_chunk(bytes: &[u8], offset: u64, length: u64) -> Vec<u8> {
+    let mut chunk = bytes[offset as usize..(offset + length) as usize].to_vec();
+    let body = u64::from_le_bytes(chunk[1..9].try_into().unwrap());
+    chunk[1..9].copy_from_slice(&(body + 100).to_le_bytes());
+    chunk.extend_from_slice(&[0; 50]);
+    chunk
+}
+
+/// The error of a file cut in the record at byte `at`.
+fn cut_at(p: &Path, at: u64) -> Option<(String, Position)> {
+    let what = "the file ends in the middle of a record (truncated)";
+    Some((
+        format!("{} (byte {at}): {what}", p.display()),
+        Position::Byte(at),
+    ))
+}
+
 #[test]
 fn a_chunk_whose_record_runs_past_the_end_gives_its_messages_then_the_cut() {
-    // The last chunk's record claims 100 bytes more than it holds and the file ends 50 bytes
-    // after it: its compressed data is whole, so its messages come out, as from a reader that
-    // reads into the chunk, before the cut is reported.
+    // The last chunk's record claims more than it holds and the file ends inside the claim:
+    // its compressed data is whole, so its messages come out, as from a reader that reads
+    // into the chunk, before the cut is reported.
     let d = tempfile::tempdir().unwrap();
     let full = file(&d, "full.mcap", &Spec::new(Encoding::Protobuf));
     let &(_, _, offset, length) = chunks(&full).last().unwrap();
-    let mut bytes = std::fs::read(&full).unwrap();
-    let at = offset as usize + 1;
-    let body = u64::from_le_bytes(bytes[at..at + 8].try_into().unwrap());
-    bytes[at..at + 8].copy_from_slice(&(body + 100).to_le_bytes());
-    bytes.truncate((offset + length + 50) as usize);
+    let bytes = std::fs::read(&full).unwrap();
     let p = d.path().join("long.mcap");
-    std::fs::write(&p, &bytes).unwrap();
+    let chunk = overlong_chunk(&bytes, offset, length);
+    std::fs::write(&p, [&bytes[..offset as usize], &chunk].concat()).unwrap();
     let r = same_on_any_threads(&p, (None, None), &[]);
-    let cut = format!(
-        "{} (byte {offset}): the file ends in the middle of a record (truncated)",
-        p.display()
-    );
-    assert_eq!(r.error, Some((cut, Position::Byte(offset))));
+    assert_eq!(r.error, cut_at(&p, offset));
     assert_eq!(r.len(), 120 * BLOCK);
 }
 
 #[test]
 fn a_cut_chunk_right_after_the_magic_gives_its_messages_too() {
-    // The file's magic, then the first chunk (no header record), its record claiming 100 bytes
-    // more than it holds and the file ending 50 bytes after it.
+    // The file's magic, then the first chunk (no header record), cut as above.
     let d = tempfile::tempdir().unwrap();
     let full = file(&d, "full.mcap", &Spec::new(Encoding::Protobuf));
     let c = chunks(&full);
     let (_, _, offset, length) = c[0];
     let bytes = std::fs::read(&full).unwrap();
-    let mut chunk = bytes[offset as usize..(offset + length) as usize].to_vec();
-    let body = u64::from_le_bytes(chunk[1..9].try_into().unwrap());
-    chunk[1..9].copy_from_slice(&(body + 100).to_le_bytes());
-    chunk.extend_from_slice(&[0; 50]);
     let p = d.path().join("first.mcap");
+    let chunk = overlong_chunk(&bytes, offset, length);
     std::fs::write(&p, [mcap::MAGIC, &chunk].concat()).unwrap();
     let r = same_on_any_threads(&p, (None, None), &[]);
-    let cut = format!(
-        "{} (byte 0): the file ends in the middle of a record (truncated)",
-        p.display()
-    );
-    assert_eq!(r.error, Some((cut, Position::Byte(0))));
+    // The first record's position is the file's start, its magic included.
+    assert_eq!(r.error, cut_at(&p, 0));
     assert_eq!(r.len() as u64, c[1].0 / PERIOD_NS);
 }
 
