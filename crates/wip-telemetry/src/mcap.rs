@@ -812,7 +812,7 @@ impl Decoder {
                 self.spares.give_data(opened.into_data());
                 continue;
             }
-            let workers = self.openers.as_ref().map_or(0, |_| self.chunk_threads);
+            let workers = self.openers.as_ref().map_or(0, Openers::workers);
             while !self.read_done
                 && (self.ahead.is_empty()
                     || (self.chunks_ahead < CHUNKS_AHEAD * workers
@@ -951,7 +951,9 @@ impl Decoder {
     fn chunk_found(&mut self, at: u64, end: u64, record: Vec<u8>) {
         if self.openers.is_none() && self.chunk_threads > 0 {
             self.openers = Openers::start(self.chunk_threads, &self.spares);
-            self.chunk_threads = self.openers.as_ref().map_or(0, Openers::workers);
+            if self.openers.is_none() {
+                self.chunk_threads = 0;
+            }
         }
         let bytes = chunks::footprint(&record);
         let found = match &mut self.openers {

@@ -124,14 +124,15 @@ impl Opener {
     /// data does (`UnexpectedEoc`; the reader's arithmetic overflows on the record that runs
     /// past the end).
     pub(super) fn open(&mut self, record: &[u8]) -> Opened {
-        if let Some(error) = ChunkHead::parse(record).and_then(|h| h.refused()) {
+        let head = ChunkHead::parse(record);
+        if let Some(error) = head.as_ref().and_then(ChunkHead::refused) {
             return Opened {
                 error: Some(error),
                 ..Opened::default()
             };
         }
         let mut data = Spares::take(&self.spares.data);
-        match self.open_zstd(record, &mut data) {
+        match head.and_then(|h| self.open_zstd(&h, &mut data)) {
             Some(records) => Opened {
                 data,
                 records,
@@ -150,8 +151,7 @@ impl Opener {
 
     /// The records of a whole zstd chunk, decompressed into `data`; `None` if the chunk is
     /// anything else or fails a check.
-    fn open_zstd(&mut self, record: &[u8], data: &mut Vec<u8>) -> Option<Vec<(u8, usize, usize)>> {
-        let h = ChunkHead::parse(record)?;
+    fn open_zstd(&mut self, h: &ChunkHead, data: &mut Vec<u8>) -> Option<Vec<(u8, usize, usize)>> {
         let (compressed, crc) = (h.compressed, h.crc);
         let n = usize::try_from(h.uncompressed).ok()?;
         if h.compression != b"zstd" || crc == 0 || !h.whole || h.padding != 0 {
@@ -172,26 +172,38 @@ impl Opener {
         if decompressed.ok()? != n || crc32fast::hash(data) != crc {
             return None;
         }
-        tile(data)
+        tile(data).ok()
     }
 }
 
+/// Why records do not tile a chunk's data.
+#[derive(Debug, PartialEq)]
+enum Untiled {
+    /// A record (its opcode and length, or its body) runs past the end.
+    RunsPast,
+    /// A record is longer than [`RECORD_LIMIT`] (the reader refuses it as it comes to it).
+    TooLong,
+}
+
 /// The records that tile `data` exactly, as (opcode, body start, body end), each of at most
-/// [`RECORD_LIMIT`] bytes; `None` if they do not.
-fn tile(data: &[u8]) -> Option<Vec<(u8, usize, usize)>> {
+/// [`RECORD_LIMIT`] bytes, or why they do not (the first record that does not fit).
+fn tile(data: &[u8]) -> Result<Vec<(u8, usize, usize)>, Untiled> {
     let mut records = Vec::new();
     let mut at = 0usize;
     while at < data.len() {
-        let len = u64::from_le_bytes(data.get(at + 1..at + 9)?.try_into().ok()?);
-        let len = usize::try_from(len).ok()?;
-        let end = (at + 9).checked_add(len)?;
-        if len > RECORD_LIMIT || end > data.len() {
-            return None;
+        let len = data.get(at + 1..at + 9).ok_or(Untiled::RunsPast)?;
+        let len = u64::from_le_bytes(len.try_into().unwrap_or_default());
+        if len > RECORD_LIMIT as u64 {
+            return Err(Untiled::TooLong);
+        }
+        let end = at + 9 + len as usize;
+        if end > data.len() {
+            return Err(Untiled::RunsPast);
         }
         records.push((data[at], at + 9, end));
         at = end;
     }
-    Some(records)
+    Ok(records)
 }
 
 /// The memory a chunk's record and its opening take: the record and its declared decompressed
@@ -266,32 +278,12 @@ impl<'a> ChunkHead<'a> {
         }
         let held = self.compressed.len() as u64 == self.compressed_len;
         let checked = self.crc == 0 || crc32fast::hash(self.compressed) == self.crc;
-        if self.compression.is_empty() && held && checked && runs_past(self.compressed) {
+        let runs_past = || tile(self.compressed).err() == Some(Untiled::RunsPast);
+        if self.compression.is_empty() && held && checked && runs_past() {
             return Some(McapError::UnexpectedEoc);
         }
         None
     }
-}
-
-/// A record of the uncompressed chunk data `data` runs past its end (before any record longer
-/// than [`RECORD_LIMIT`], which the reader refuses as it comes to it).
-fn runs_past(data: &[u8]) -> bool {
-    let mut at = 0usize;
-    while at < data.len() {
-        let Some(len) = data.get(at + 1..at + 9) else {
-            return true;
-        };
-        let len = u64::from_le_bytes(len.try_into().unwrap_or_default());
-        if len > RECORD_LIMIT as u64 {
-            return false;
-        }
-        let end = at as u64 + 9 + len;
-        if end > data.len() as u64 {
-            return true;
-        }
-        at = end as usize;
-    }
-    false
 }
 
 /// Open a chunk with the mcap crate's reader, given exactly the chunk's record; its records
@@ -405,31 +397,32 @@ impl Openers {
         self.next_result = (w + 1) % self.results.len();
         let opened = self.results[w].recv().ok();
         if opened.is_none() {
-            self.jobs.clear();
-            self.results.clear();
-            let mut panic = None;
-            for h in self.handles.drain(..) {
-                if let Err(p) = h.join() {
-                    panic.get_or_insert(p);
-                }
-            }
-            if let Some(p) = panic {
-                std::panic::resume_unwind(p);
+            if let Some(panic) = self.stop() {
+                std::panic::resume_unwind(panic);
             }
         }
         opened
+    }
+
+    /// Stop every worker and join it; the first panic, if one panicked. The workers end when
+    /// their jobs end, or at their next result once it has no taker.
+    fn stop(&mut self) -> Option<Box<dyn std::any::Any + Send>> {
+        self.jobs.clear();
+        self.results.clear();
+        let mut panic = None;
+        for h in self.handles.drain(..) {
+            if let Err(p) = h.join() {
+                panic.get_or_insert(p);
+            }
+        }
+        panic
     }
 }
 
 impl Drop for Openers {
     fn drop(&mut self) {
-        // The workers end when their jobs end, or at their next result once it has no taker.
-        self.jobs.clear();
-        self.results.clear();
-        for h in self.handles.drain(..) {
-            // A panic here is dropped with the reader.
-            let _ = h.join();
-        }
+        // A worker's panic is dropped with the reader.
+        let _ = self.stop();
     }
 }
 
@@ -499,13 +492,21 @@ mod tests {
         Opener::new(Arc::new(Spares::default()))
     }
 
+    /// The one-call path takes the chunk `r`.
+    fn one_call(o: &mut Opener, r: &[u8]) -> bool {
+        ChunkHead::parse(r)
+            .and_then(|h| o.open_zstd(&h, &mut Vec::new()))
+            .is_some()
+    }
+
     #[test]
     fn a_whole_zstd_chunk_is_decompressed_in_one_call_to_the_readers_records() {
         let mut o = opener();
         for record in chunk_records(Some(mcap::Compression::Zstd), true) {
-            let mut data = Vec::new();
-            let fast = o.open_zstd(&record, &mut data);
-            assert!(fast.is_some(), "the one-call path takes a chunk as written");
+            assert!(
+                one_call(&mut o, &record),
+                "the one-call path takes a chunk as written"
+            );
             let slow = open_linear(&record, Vec::new());
             assert!(slow.error.is_none());
             assert!(slow.record_count() > 0);
@@ -522,7 +523,7 @@ mod tests {
             (None, true),
         ] {
             for record in chunk_records(compression, crcs) {
-                assert!(o.open_zstd(&record, &mut Vec::new()).is_none());
+                assert!(!one_call(&mut o, &record));
                 let opened = o.open(&record);
                 assert!(opened.error.is_none());
                 assert_eq!(outcome(&opened), outcome(&open_linear(&record, Vec::new())));
@@ -586,7 +587,7 @@ mod tests {
                 6 => r[9 + next(16)] ^= 1 << next(8),
                 _ => {}
             }
-            fast_taken += o.open_zstd(&r, &mut Vec::new()).is_some() as u32;
+            fast_taken += one_call(&mut o, &r) as u32;
             // The reader's opening, but for the chunks `wip` refuses before it.
             let want = match ChunkHead::parse(&r).and_then(|h| h.refused()) {
                 Some(e) => (Vec::new(), Some(e.to_string())),
