@@ -182,13 +182,14 @@ impl Held {
     }
 
     /// The held samples up to log index `end`, moved out, keeping those from log index `keep`
-    /// on (copied into a buffer of the same capacity): what [`Self::forget_before`] after a
-    /// copy of the first samples does, with only the kept samples copied.
-    pub fn split(&mut self, end: usize, keep: usize) -> Held {
+    /// on (copied into a buffer of capacity `cap`, or as many as are kept): what
+    /// [`Self::forget_before`] after a copy of the first samples does, with only the kept
+    /// samples copied.
+    pub fn split(&mut self, end: usize, keep: usize, cap: usize) -> Held {
         let n = end.saturating_sub(self.g0).min(self.pv.len());
         let k = keep.saturating_sub(self.g0).min(self.pv.len());
         let split = |v: &mut Vec<f64>| {
-            let mut rest = Vec::with_capacity(v.capacity());
+            let mut rest = Vec::with_capacity(cap.max(v.len() - k));
             rest.extend_from_slice(&v[k..]);
             let mut out = std::mem::replace(v, rest);
             out.truncate(n);
@@ -1067,7 +1068,7 @@ mod tests {
             g0: part.g0,
         };
         copy.forget_before(2);
-        assert_eq!(h.split(3, 2), want);
+        assert_eq!(h.split(3, 2, 0), want);
         assert_eq!(h, copy);
         assert_eq!((h.g0, h.pv.as_slice()), (2, &[7.0, 8.0, 9.0][..]));
     }

@@ -120,6 +120,8 @@ pub struct Driver<'p> {
     /// A detector for the non-overlap rule (it depends on the rate and the settings only).
     rules: Detector,
     piece_len: usize,
+    /// The most samples pushed at once: what a held buffer holds beyond a piece at most.
+    max_push: usize,
     segment: Option<Segment>,
     segments: usize,
     next_seq: usize,
@@ -219,6 +221,7 @@ impl<'p> Driver<'p> {
             global,
             rules,
             piece_len,
+            max_push: 0,
             segment: None,
             segments: 0,
             next_seq: 0,
@@ -315,6 +318,7 @@ impl<'p> Driver<'p> {
         if let Some(seg) = self.segment.as_mut() {
             seg.held.push(pv, ph, lc);
         }
+        self.max_push = self.max_push.max(n);
         self.samples += n as u64;
         while let Some(p) = self.cut(false) {
             self.dispatch(p);
@@ -325,24 +329,31 @@ impl<'p> Driver<'p> {
     /// The next piece of the current segment if enough samples have arrived (or all that remain
     /// at the end).
     fn cut(&mut self, at_end: bool) -> Option<Piece> {
-        let seg = self.segment.as_mut()?;
+        let seg = self.segment.as_ref()?;
         let (la, lb) = (seg.det.look_ahead(), seg.det.look_back());
         let end = seg.held.end();
+        let next_own = seg.next_own;
         let own_end = if at_end {
-            if end <= seg.next_own {
+            if end <= next_own {
                 return None;
             }
             end
-        } else if end >= seg.next_own + self.piece_len + la {
-            seg.next_own + self.piece_len
+        } else if end >= next_own + self.piece_len + la {
+            next_own + self.piece_len
         } else {
             return None;
         };
+        // A pool's piece is cut once a worker is free for it: until then its samples stay
+        // held, and the memory of a piece waiting is the memory of a worker's piece finished.
+        self.wait_for_worker();
+        let seg = self.segment.as_mut()?;
         // The piece takes the held samples; the look-back of the next piece and what follows
-        // stay held.
+        // stay held, in a buffer large enough for the next piece.
+        let cap = lb + self.piece_len + la + self.max_push;
         let data = seg.held.split(
             if at_end { end } else { own_end + la },
             own_end.saturating_sub(lb),
+            cap,
         );
         let piece = Piece {
             seq: self.next_seq,
@@ -350,11 +361,27 @@ impl<'p> Driver<'p> {
             t_start_s: seg.t_start_s,
             data,
             at_end,
-            own: seg.next_own..own_end,
+            own: next_own..own_end,
         };
         self.next_seq += 1;
         seg.next_own = own_end;
         Some(piece)
+    }
+
+    /// With a pool: wait until fewer pieces than workers are out.
+    fn wait_for_worker(&mut self) {
+        let Some(fl) = self.pool.as_mut() else {
+            return;
+        };
+        while fl.count >= fl.max {
+            match fl.rx.recv() {
+                Ok((k, r)) => {
+                    fl.count -= 1;
+                    fl.done.insert(k, r);
+                }
+                Err(_) => break,
+            }
+        }
     }
 
     /// Analyse a piece now (serial) or send it to the pool.
@@ -374,15 +401,6 @@ impl<'p> Driver<'p> {
                 self.take(p.seq, p.segment, (res, spec));
             }
             Some(fl) => {
-                while fl.count >= fl.max {
-                    match fl.rx.recv() {
-                        Ok((k, r)) => {
-                            fl.count -= 1;
-                            fl.done.insert(k, r);
-                        }
-                        Err(_) => break,
-                    }
-                }
                 fl.count += 1;
                 fl.segment_of.insert(p.seq, p.segment);
                 let tx = fl.tx.clone();
@@ -394,6 +412,9 @@ impl<'p> Driver<'p> {
                 let job = move || {
                     let part = p.data.part(p.data.end(), p.at_end);
                     let res = analyse_part(&mut det, &hammer, &part, p.own, p.t_start_s);
+                    // The samples are freed before the driver hears of the result, so the next
+                    // piece it cuts can take their memory.
+                    drop(p.data);
                     let _ = tx.send((p.seq, (res, det.take_speculation())));
                 };
                 // A pool of one analyses on this thread: the same pieces, one thread at work.

@@ -663,8 +663,8 @@ mod tests {
         });
     }
 
-    /// The MCAP reader, with the decoding thread (2 threads) checked against 1 thread on the
-    /// full read and on a range.
+    /// The MCAP reader, with chunk workers (2 threads) checked against 1 thread on the full
+    /// read and on a range.
     #[test]
     fn fuzz_mcap_reader() {
         fuzz("mcap", "mcap", false, |p| {

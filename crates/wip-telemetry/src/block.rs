@@ -332,10 +332,9 @@ pub trait BlockSource {
         false
     }
     /// Decode ahead on `threads` worker threads of the reader's own (`1`: on the caller's
-    /// thread, the default), plus, for a reader that puts their work in order on a thread of
-    /// its own, that one (MCAP). Called before the first block; a reader that has nothing to
-    /// decode in parallel ignores it. The blocks, the report and every error are the same for
-    /// any number.
+    /// thread, the default); the caller's thread puts their work in order. Called before the
+    /// first block; a reader that has nothing to decode in parallel ignores it. The blocks, the
+    /// report and every error are the same for any number.
     fn set_decode_threads(&mut self, _threads: usize) {}
     /// Cut blocks of up to `samples` samples (at least 1) instead of the `wip.telemetry`
     /// profile's [`block_len`], where the reader cuts rows or whole channels into blocks (CSV,

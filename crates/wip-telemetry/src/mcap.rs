@@ -18,19 +18,17 @@
 //!   naming the byte offset.
 //! * Time-range selection reads the summary's chunk indexes and starts at the first chunk that
 //!   can hold the range.
-//! * With [`BlockSource::set_decode_threads`] of N ≥ 2, the records of a file are read and its
-//!   messages decoded on a thread of the reader's own, at most [`DECODE_AHEAD_BATCHES`]
-//!   batches ahead of the caller, who aligns them, and its chunks are checked and
-//!   decompressed on N workers beside it, up to [`CHUNKS_AHEAD`] each ahead of the chunk
-//!   whose messages are being decoded: the same blocks, report and errors as on one thread.
+//! * With [`BlockSource::set_decode_threads`] of N ≥ 2, a file's chunks are checked and
+//!   decompressed on N workers of the reader's own, up to [`CHUNKS_AHEAD`] each ahead of the
+//!   chunk whose messages are being decoded; the records are read and the messages decoded
+//!   and aligned on the caller's thread, in file order: the same blocks, report and errors as
+//!   on one thread.
 
 use std::collections::{BTreeMap, HashMap, HashSet, VecDeque};
 use std::fs::File;
 use std::io::{BufReader, BufWriter, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
-use std::sync::mpsc::{self, Receiver, SyncSender};
 use std::sync::Arc;
-use std::thread::JoinHandle;
 
 use crate::error::{ErrorKind, Position, Result, TelemetryError};
 use mcap::records::{MessageHeader, Metadata, Record};
@@ -375,23 +373,11 @@ enum Event {
     Comments(Vec<String>),
 }
 
-/// An event or the error that ends the read (`Ok(None)`: the end of the file), and the file
-/// offset the decoder had read up to when it came out.
-type Step = (Result<Option<Event>>, u64);
-
-/// With [`BlockSource::set_decode_threads`] of 2 or more, the reader's decoding thread sends
-/// its messages in batches of about this many values (half a MiB of samples; one message more
-/// at most), or of [`BATCH_STEPS`] messages and definitions, whichever comes first...
-pub const DECODE_BATCH_VALUES: usize = 1 << 16;
-const BATCH_STEPS: usize = 1024;
-/// ... and at most this many batches wait for the caller, beside the one the thread fills and
-/// the one the caller takes from: a few chunks' worth of samples decoded ahead.
-pub const DECODE_AHEAD_BATCHES: usize = 4;
-
 /// Reads the records of a file, has its chunks checked and decompressed, and decodes messages:
-/// the part of [`McapSource`] that can run ahead of the caller. It keeps its own copy of the
-/// schemas and channels it decodes by, and sends every definition it reads on as an
-/// [`Event`], so the source's copy is the same at each event wherever the decoder runs.
+/// the part of [`McapSource`] that reads ahead of the messages taken. It keeps its own copy of
+/// the schemas and channels it decodes by (they are those as read, ahead of the source's), and
+/// passes every definition it reads on as an [`Event`], so the source's copy is the one as of
+/// each event taken.
 ///
 /// The file's records are read with chunks whole; each chunk is opened ([`Opener::open`]:
 /// decompressed, checked, cut into records) on the decoder's thread or, with chunk workers
@@ -463,112 +449,15 @@ enum Found {
     Failed(TelemetryError),
 }
 
-/// Where the [`Decoder`] runs.
-enum Decoding {
-    /// On the caller's thread.
-    Here(Box<Decoder>),
-    /// On a thread of its own.
-    Ahead(Ahead),
-    /// The thread has delivered its last step, or the read is over: it is joined.
-    Ended,
-}
-
-/// The handle of a [`Decoder`] on a thread of its own: the batches of steps it sends, and the
-/// thread, joined when the source is dropped (the decoder stops at its next send once the
-/// receiver is gone).
-struct Ahead {
-    rx: Option<Receiver<Vec<Step>>>,
-    batch: std::vec::IntoIter<Step>,
-    thread: Option<JoinHandle<()>>,
-}
-
-impl Ahead {
-    /// Move `dec` onto a thread of its own; it comes back if no thread can be started.
-    fn spawn(dec: Box<Decoder>) -> std::result::Result<Self, Box<Decoder>> {
-        let (give, take) = mpsc::channel::<Box<Decoder>>();
-        let (tx, rx) = mpsc::sync_channel(DECODE_AHEAD_BATCHES);
-        let thread = std::thread::Builder::new()
-            .name("wip-mcap-decode".into())
-            .spawn(move || {
-                if let Ok(dec) = take.recv() {
-                    decode_ahead(dec, tx);
-                }
-            });
-        let Ok(thread) = thread else {
-            return Err(dec);
-        };
-        if let Err(mpsc::SendError(dec)) = give.send(dec) {
-            return Err(dec);
-        }
-        Ok(Self {
-            rx: Some(rx),
-            batch: Vec::new().into_iter(),
-            thread: Some(thread),
-        })
-    }
-
-    /// The decoder's next step; `None` if its thread ended without a last one. A decoder
-    /// that panicked panics here, on the caller's thread, as it would have there.
-    fn next(&mut self) -> Option<Step> {
-        loop {
-            if let Some(step) = self.batch.next() {
-                return Some(step);
-            }
-            match self.rx.as_ref().map(Receiver::recv) {
-                Some(Ok(batch)) => self.batch = batch.into_iter(),
-                _ => {
-                    self.rx = None;
-                    if let Some(Err(panic)) = self.thread.take().map(JoinHandle::join) {
-                        std::panic::resume_unwind(panic);
-                    }
-                    return None;
-                }
-            }
-        }
-    }
-}
-
-impl Drop for Ahead {
-    fn drop(&mut self) {
-        self.rx = None;
-        if let Some(thread) = self.thread.take() {
-            // Its panic, if any, is dropped with the source.
-            let _ = thread.join();
-        }
-    }
-}
-
-/// The decoding thread: steps in batches until the last one or until the source is dropped.
-fn decode_ahead(mut dec: Box<Decoder>, tx: SyncSender<Vec<Step>>) {
-    loop {
-        let mut batch = Vec::with_capacity(64);
-        let mut values = 0usize;
-        let last = loop {
-            let event = dec.next_event();
-            let last = !matches!(event, Ok(Some(_)));
-            if let Ok(Some(Event::Msg(m))) = &event {
-                values += m.values.len() + 1;
-            }
-            batch.push((event, dec.offset));
-            if last || values >= DECODE_BATCH_VALUES || batch.len() >= BATCH_STEPS {
-                break last;
-            }
-        };
-        if tx.send(batch).is_err() || last {
-            return;
-        }
-    }
-}
-
 /// Streaming reader of `wip.telemetry` MCAP files.
 pub struct McapSource {
     path: PathBuf,
-    decoding: Decoding,
-    /// Threads allowed ([`BlockSource::set_decode_threads`]): with 2 or more the decoder of a
-    /// regular file moves to a thread of its own at the next read.
+    decoder: Box<Decoder>,
+    /// Threads allowed ([`BlockSource::set_decode_threads`]): with 2 or more the chunks of a
+    /// regular file are opened on that many workers from the next read on.
     decode_threads: usize,
-    /// The source is a regular file (a read never waits for a writer, so a dropped source's
-    /// decoding thread always comes to its next send and ends).
+    /// The source is a regular file: its reads never wait for a writer, so reading chunks
+    /// ahead delays no record (a stream's records come out as soon as they are read).
     regular: bool,
     /// File offset the decoder had read up to at the last event taken.
     offset: u64,
@@ -624,12 +513,11 @@ impl McapSource {
         }
         if start > 0 {
             src.offset = start;
-            if let Decoding::Here(dec) = &mut src.decoding {
-                dec.read_at = start;
-                dec.reading_at = start;
-                dec.offset = start;
-                dec.record_at = start;
-            }
+            let dec = &mut src.decoder;
+            dec.read_at = start;
+            dec.reading_at = start;
+            dec.offset = start;
+            dec.record_at = start;
         }
         src.discover()?;
         src.aligner.report.notes.extend(note);
@@ -681,7 +569,7 @@ impl McapSource {
         };
         Self {
             path: path.to_path_buf(),
-            decoding: Decoding::Here(Box::new(dec)),
+            decoder: Box::new(dec),
             decode_threads: 1,
             regular: false,
             offset: 0,
@@ -710,38 +598,14 @@ impl McapSource {
         TelemetryError::new(&self.path, Position::Byte(at), kind)
     }
 
-    /// The decoder's next event, from this thread or from its own; the source's definitions
-    /// and read offset follow it.
+    /// The decoder's next event; the source's definitions and read offset follow it.
     fn next_event(&mut self) -> Result<Option<Event>> {
-        if self.decode_threads >= 2 && self.regular {
-            if let Decoding::Here(_) = self.decoding {
-                if let Decoding::Here(mut dec) =
-                    std::mem::replace(&mut self.decoding, Decoding::Ended)
-                {
-                    dec.chunk_threads = self.decode_threads;
-                    self.decoding = match Ahead::spawn(dec) {
-                        Ok(ahead) => Decoding::Ahead(ahead),
-                        Err(mut dec) => {
-                            dec.chunk_threads = 0;
-                            Decoding::Here(dec)
-                        }
-                    };
-                }
-            }
+        let dec = &mut self.decoder;
+        if self.decode_threads >= 2 && self.regular && dec.chunk_threads == 0 {
+            dec.chunk_threads = self.decode_threads;
         }
-        let (event, offset) = match &mut self.decoding {
-            Decoding::Here(dec) => {
-                let event = dec.next_event();
-                (event, dec.offset)
-            }
-            Decoding::Ahead(ahead) => ahead.next().unwrap_or_else(|| {
-                let kind = ErrorKind::Mcap("the decoding thread stopped".into());
-                let e = TelemetryError::new(&self.path, Position::File, kind);
-                (Err(e), self.offset)
-            }),
-            Decoding::Ended => return Ok(None),
-        };
-        self.offset = offset;
+        let event = dec.next_event();
+        self.offset = dec.offset;
         match &event {
             Ok(Some(Event::Schema(id, s))) => {
                 self.schemas.insert(*id, s.clone());
@@ -750,12 +614,7 @@ impl McapSource {
                 self.channels.insert(*id, c.clone());
             }
             Ok(Some(Event::Comments(c))) => self.header.comments = c.clone(),
-            Ok(Some(Event::Msg(_))) => {}
-            Ok(None) | Err(_) => {
-                if let Decoding::Ahead(_) = self.decoding {
-                    self.decoding = Decoding::Ended;
-                }
-            }
+            Ok(Some(Event::Msg(_))) | Ok(None) | Err(_) => {}
         }
         event
     }
@@ -844,7 +703,7 @@ impl Decoder {
                         Some(opened) => self.open = Some((opened, 0)),
                         None => {
                             self.eof = true;
-                            let kind = ErrorKind::Mcap("a chunk decoding thread stopped".into());
+                            let kind = ErrorKind::Mcap("a chunk worker stopped".into());
                             return Err(self.err(kind));
                         }
                     }
@@ -1376,9 +1235,7 @@ impl McapSource {
 
     /// Define schemas and channels (from the summary section), before the first read.
     fn define(&mut self, recs: Vec<Rec>) {
-        let Decoding::Here(dec) = &mut self.decoding else {
-            return;
-        };
+        let dec = &mut self.decoder;
         for rec in recs {
             match rec {
                 Rec::Schema(id, name, enc) => {
@@ -1539,11 +1396,7 @@ impl BlockSource for McapSource {
         if !keep.contains(&true) {
             return true;
         }
-        // The decoder counts instead of decoding: not once it runs on a thread of its own
-        // (then the blocks are cut down after the read, [`crate::select`]).
-        let Decoding::Here(dec) = &mut self.decoding else {
-            return false;
-        };
+        let dec = &mut self.decoder;
         self.counted = (0..self.header.channels.len())
             .map(|c| keep.get(c) != Some(&true))
             .collect();
@@ -1554,12 +1407,11 @@ impl BlockSource for McapSource {
         true
     }
 
-    /// With `threads` of 2 or more, the records of a regular file (opened by path, with or
-    /// without a time range) are read and their messages decoded on one thread of the source's
-    /// own, up to [`DECODE_AHEAD_BATCHES`] batches ahead of the caller, who aligns them into
-    /// blocks; the chunks are checked and decompressed (most of a read's work) on `threads`
-    /// workers beside it. A stream ([`McapSource::from_reader`]) is always read on the caller's
-    /// thread.
+    /// With `threads` of 2 or more, the chunks of a regular file (opened by path, with or
+    /// without a time range) are checked and decompressed (most of a read's work) on `threads`
+    /// workers of the source's own; the caller's thread reads the records and decodes and
+    /// aligns the messages. A stream ([`McapSource::from_reader`]) is read on the caller's
+    /// thread alone, so that no record waits for the chunks after it.
     fn set_decode_threads(&mut self, threads: usize) {
         self.decode_threads = threads;
     }
@@ -1617,10 +1469,6 @@ impl McapSource {
                 return Ok(Some(b));
             }
             self.done = true;
-            if let Decoding::Ahead(_) = self.decoding {
-                // A time range ends before the file: stop the decoding thread.
-                self.decoding = Decoding::Ended;
-            }
             return match self.error.take() {
                 Some(e) => Err(e),
                 None => Ok(None),

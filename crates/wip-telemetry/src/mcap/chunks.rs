@@ -51,7 +51,7 @@ impl Opened {
     }
 }
 
-/// Buffers handed back for reuse between the decoding thread and the chunk workers: chunk
+/// Buffers handed back for reuse between the reading thread and the chunk workers: chunk
 /// records (read by the one, done with once opened) and opened chunks' data (filled by the
 /// others, done with once their records are taken). A read in its steady state allocates no
 /// chunk-sized buffer.
