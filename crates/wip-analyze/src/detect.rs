@@ -150,9 +150,16 @@ pub struct Held {
 
 impl Held {
     pub fn new(with_load_cell: bool) -> Self {
+        Self::with_capacity(with_load_cell, 0)
+    }
+
+    /// Room for `cap` samples in each channel.
+    pub fn with_capacity(with_load_cell: bool, cap: usize) -> Self {
         Self {
-            lc: with_load_cell.then(Vec::new),
-            ..Default::default()
+            pv: Vec::with_capacity(cap),
+            ph: Vec::with_capacity(cap),
+            lc: with_load_cell.then(|| Vec::with_capacity(cap)),
+            g0: 0,
         }
     }
 

@@ -285,11 +285,15 @@ impl<'p> Driver<'p> {
                 det.set_scales(s.clone());
             }
         }
+        // The held samples grow to a piece and its overlap: reserved at once, so that every
+        // segment's buffers are of the sizes the pieces then reuse (buffers grown by doubling
+        // leave free blocks of every size behind them in the heap).
+        let held = Held::with_capacity(self.with_load_cell, self.held_cap(&det));
         self.segment = Some(Segment {
             index: self.segments,
             t_start_s,
             det,
-            held: Held::new(self.with_load_cell),
+            held,
             next_own: 0,
         });
         self.segments += 1;
@@ -346,10 +350,10 @@ impl<'p> Driver<'p> {
         // A pool's piece is cut once a worker is free for it: until then its samples stay
         // held, and the memory of a piece waiting is the memory of a worker's piece finished.
         self.wait_for_worker();
-        let seg = self.segment.as_mut()?;
         // The piece takes the held samples; the look-back of the next piece and what follows
         // stay held, in a buffer large enough for the next piece.
-        let cap = lb + self.piece_len + la + self.max_push;
+        let cap = self.held_cap(&self.segment.as_ref()?.det);
+        let seg = self.segment.as_mut()?;
         let data = seg.held.split(
             if at_end { end } else { own_end + la },
             own_end.saturating_sub(lb),
@@ -366,6 +370,17 @@ impl<'p> Driver<'p> {
         self.next_seq += 1;
         seg.next_own = own_end;
         Some(piece)
+    }
+
+    /// What a segment's held samples grow to at most: a piece, its overlap and one push (the
+    /// largest so far, or a block of [`POOL_BLOCK_SAMPLES`] before the first).
+    fn held_cap(&self, det: &Detector) -> usize {
+        let push = if self.max_push > 0 {
+            self.max_push
+        } else {
+            POOL_BLOCK_SAMPLES
+        };
+        det.look_back() + self.piece_len + det.look_ahead() + push
     }
 
     /// With a pool: wait until fewer pieces than workers are out.

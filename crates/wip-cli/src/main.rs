@@ -105,6 +105,21 @@ fn keep_freed_memory() {
     }
 }
 
+/// Between two files of an analysis: give the pages of freed memory back to the system. Each
+/// thread's heap keeps what it freed where it lies (only a heap's top is trimmed), and the
+/// strike records that stay from file to file sit between the pieces' freed buffers, so a long
+/// batch would otherwise grow by the holes of each file: on the four 30-minute 50 kHz files of
+/// the 2-hour bench (2 threads) the peak resident size ranged over 88–101 MB in six runs of
+/// the same binary, against 77–78 MB for one file alone. The pages are mapped afresh as the
+/// next file needs them (some 20,000 page faults, a few ms, per 30-minute file).
+pub(crate) fn release_freed_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: `malloc_trim` only returns free pages to the system; any thread may call it.
+    unsafe {
+        libc::malloc_trim(0);
+    }
+}
+
 fn is_broken_pipe(e: &anyhow::Error) -> bool {
     e.chain().any(|c| {
         c.downcast_ref::<std::io::Error>()

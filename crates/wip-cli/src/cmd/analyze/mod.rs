@@ -278,6 +278,9 @@ fn analyse_all(
                         out.strikes.spill_windows();
                     }
                 }
+                if k + 1 < jobs.len() {
+                    crate::release_freed_memory();
+                }
                 if let Ok(mut slot) = slots[k].lock() {
                     *slot = Some(res);
                 }
