@@ -7,9 +7,11 @@
 # 50 kHz (360 M samples per channel), as four 30-minute MCAP files of one run (one file holds at
 # most 1e8 samples).
 #
-# Prints, for each log and for 1 and 2 threads, the best of 3 wall times of the whole `wip
-# analyze` process with its peak RSS (GNU time), samples/s of log, and the speed-up of 2 threads
-# over 1 (the runs on 1 and 2 threads interleaved, 3 rounds). Then the peer: polars' bare
+# Prints, for each log and for 1 and 2 threads, the best wall time of the whole `wip analyze`
+# process over ROUNDS rounds (default 5; 3 for the 2-hour log) with its peak RSS (GNU time),
+# samples/s of log, and the speed-up of 2 threads over 1: the ratio of the bests, and the median
+# of each round's own ratio (the runs on 1 and 2 threads interleaved, so a round's two runs see
+# about the same state of a machine whose speed drifts). Then the peer: polars' bare
 # `read_csv` of the same CSV in-process against the whole `wip analyze` process, interleaved
 # (5 rounds of one polars read and one `wip` run on each thread count, so both see the same
 # state of a shared machine), best of 5 each, and the ratio. Last, the machine's own scaling (two
@@ -48,19 +50,26 @@ for files in "${runs[@]}"; do
   read -r -a fs <<< "$files"
   name=$(basename "${fs[0]}")
   [[ ${#fs[@]} -gt 1 ]] && name="$name+$(( ${#fs[@]} - 1 )) more"
-  # Three rounds of one run on each thread count, so that both see the same state of the machine.
-  for rep in 1 2 3; do
+  # Rounds of one run on each thread count, so that both see the same state of the machine:
+  # ROUNDS (default 5) for the two shorter logs, 3 for the 2-hour one.
+  rounds=${ROUNDS:-5}
+  [[ ${#fs[@]} -gt 1 ]] && rounds=3
+  round_ratios=()
+  for ((rep = 1; rep <= rounds; rep++)); do
+    declare -A this=()
     for t in 1 2; do
       res="$OUT/$RES/$(basename "${fs[0]}").t$t"
       rm -rf "$res"
       /usr/bin/time -f '%e %M' -o "$OUT/time.txt" "$WIP" analyze "${fs[@]}" --run-id bench --out "$res" --threads "$t" --quiet 2>/dev/null
       read -r wall rss_kb < "$OUT/time.txt"
+      this[$t]=$wall
       best=${best_wall[$name.$t]:-}
       if [[ -z $best ]] || python3 -c "import sys; sys.exit(not float('$wall') < float('$best'))"; then
         best_wall[$name.$t]=$wall
         best_rss[$name.$t]=$rss_kb
       fi
     done
+    round_ratios+=("$(python3 -c "print(float('${this[1]}') / float('${this[2]}'))")")
   done
   for t in 1 2; do
     res="$OUT/$RES/$(basename "${fs[0]}").t$t"
@@ -73,7 +82,7 @@ n = r["samples"]
 print("%-28s %8.1f %7s %12d %8d %9.2f %14.3e %8.1f %11.1f" % (name, mb, t, n, r["n_total"], float(wall), n / float(wall), mb / float(wall), int(rss) / 1024))
 PY
   done
-  python3 -c "print('  %s: 2 threads %.2fx faster than 1' % ('$name', float('${best_wall[$name.1]}') / float('${best_wall[$name.2]}')))"
+  python3 -c "import statistics; r = [float(x) for x in '${round_ratios[*]}'.split()]; print('  %s: 2 threads %.2fx faster than 1 (best of %d each); same-round ratios %s, median %.2fx' % ('$name', float('${best_wall[$name.1]}') / float('${best_wall[$name.2]}'), len(r), ' '.join('%.2f' % x for x in r), statistics.median(r)))"
 done
 # The peer, interleaved with wip on the same CSV.
 python3 - "$c60" "$WIP" "$OUT/$RES/peer" <<'PY'

@@ -204,9 +204,9 @@ impl<'p> Driver<'p> {
                         done: BTreeMap::new(),
                         segment_of: BTreeMap::new(),
                         count: 0,
-                        // One per worker: the next piece, cut, waits in `dispatch` meanwhile,
-                        // so a worker that finishes gets one at once (a piece queued on the
-                        // pool as well would only cost its memory, some 10 MB at 50 kHz).
+                        // One per worker: the next piece's samples wait held meanwhile, and
+                        // are cut as soon as a worker finishes (a piece queued on the pool as
+                        // well would only cost its memory, some 10 MB at 50 kHz).
                         max: pool.current_num_threads(),
                     }),
                 )
