@@ -53,6 +53,7 @@ for files in "${runs[@]}"; do
   # Rounds of one run on each thread count, so that both see the same state of the machine:
   # ROUNDS (default 5) for the two shorter logs, 3 for the 2-hour one.
   rounds=${ROUNDS:-5}
+  [[ $rounds =~ ^[1-9][0-9]*$ ]] || { echo "ROUNDS must be a whole number of at least 1" >&2; exit 2; }
   [[ ${#fs[@]} -gt 1 ]] && rounds=3
   round_ratios=()
   for ((rep = 1; rep <= rounds; rep++)); do

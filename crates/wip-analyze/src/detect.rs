@@ -196,7 +196,7 @@ impl Held {
         let n = end.saturating_sub(self.g0).min(self.pv.len());
         let k = keep.saturating_sub(self.g0).min(self.pv.len());
         let split = |v: &mut Vec<f64>| {
-            let mut rest = Vec::with_capacity(cap.max(v.len() - k));
+            let mut rest = Vec::with_capacity(cap.max(v.len().saturating_sub(k)));
             rest.extend_from_slice(&v[k..]);
             let mut out = std::mem::replace(v, rest);
             out.truncate(n);

@@ -120,8 +120,6 @@ pub struct Driver<'p> {
     /// A detector for the non-overlap rule (it depends on the rate and the settings only).
     rules: Detector,
     piece_len: usize,
-    /// The most samples pushed at once: what a held buffer holds beyond a piece at most.
-    max_push: usize,
     segment: Option<Segment>,
     segments: usize,
     next_seq: usize,
@@ -221,7 +219,6 @@ impl<'p> Driver<'p> {
             global,
             rules,
             piece_len,
-            max_push: 0,
             segment: None,
             segments: 0,
             next_seq: 0,
@@ -322,7 +319,6 @@ impl<'p> Driver<'p> {
         if let Some(seg) = self.segment.as_mut() {
             seg.held.push(pv, ph, lc);
         }
-        self.max_push = self.max_push.max(n);
         self.samples += n as u64;
         while let Some(p) = self.cut(false) {
             self.dispatch(p);
@@ -351,8 +347,12 @@ impl<'p> Driver<'p> {
         // held, and the memory of a piece waiting is the memory of a worker's piece finished.
         self.wait_for_worker();
         // The piece takes the held samples; the look-back of the next piece and what follows
-        // stay held, in a buffer large enough for the next piece.
-        let cap = self.held_cap(&self.segment.as_ref()?.det);
+        // stay held, in a buffer large enough for the next piece (the last piece leaves none).
+        let cap = if at_end {
+            0
+        } else {
+            self.held_cap(&self.segment.as_ref()?.det)
+        };
         let seg = self.segment.as_mut()?;
         let data = seg.held.split(
             if at_end { end } else { own_end + la },
@@ -372,15 +372,10 @@ impl<'p> Driver<'p> {
         Some(piece)
     }
 
-    /// What a segment's held samples grow to at most: a piece, its overlap and one push (the
-    /// largest so far, or a block of [`POOL_BLOCK_SAMPLES`] before the first).
+    /// What a segment's held samples grow to before a piece is cut: the piece, its overlap and
+    /// one block of up to [`POOL_BLOCK_SAMPLES`] (a longer push, a gap's fill, grows the buffer).
     fn held_cap(&self, det: &Detector) -> usize {
-        let push = if self.max_push > 0 {
-            self.max_push
-        } else {
-            POOL_BLOCK_SAMPLES
-        };
-        det.look_back() + self.piece_len + det.look_ahead() + push
+        det.look_back() + self.piece_len + det.look_ahead() + POOL_BLOCK_SAMPLES
     }
 
     /// With a pool: wait until fewer pieces than workers are out.

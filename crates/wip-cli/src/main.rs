@@ -109,9 +109,10 @@ fn keep_freed_memory() {
 /// thread's heap keeps what it freed where it lies (only a heap's top is trimmed), and the
 /// strike records that stay from file to file sit between the pieces' freed buffers, so a long
 /// batch would otherwise grow by the holes of each file: on the four 30-minute 50 kHz files of
-/// the 2-hour bench (2 threads) the peak resident size ranged over 88–101 MB in six runs of
-/// the same binary, against 77–78 MB for one file alone. The pages are mapped afresh as the
-/// next file needs them (some 20,000 page faults, a few ms, per 30-minute file).
+/// the 2-hour bench (2 threads) the peak resident size ranged over 88–103 MB from run to run,
+/// against 77–78 MB for one file alone. The pages are mapped afresh as the next file needs
+/// them (17,000–30,000 more page faults over the three trims, a few ms), and so are the free
+/// pages of any file still being read beside it (`--threads 3` or more).
 pub(crate) fn release_freed_memory() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
     // SAFETY: `malloc_trim` only returns free pages to the system; any thread may call it.

@@ -380,7 +380,7 @@ enum Event {
 /// each event taken.
 ///
 /// The file's records are read with chunks whole; each chunk is opened ([`Opener::open`]:
-/// decompressed, checked, cut into records) on the decoder's thread or, with chunk workers
+/// decompressed, checked, cut into records) on the caller's thread or, with chunk workers
 /// ([`Decoder::chunk_threads`]), on those, up to [`CHUNKS_AHEAD`] per worker ahead of the one
 /// whose records are being taken. Records are taken in file order either way.
 struct Decoder {
@@ -404,7 +404,9 @@ struct Decoder {
     ahead_bytes: usize,
     /// The chunk whose records are being taken, and the next one's index.
     open: Option<(Opened, usize)>,
-    /// Workers to open chunks on (none: on this thread), started at the first chunk.
+    /// Workers to open chunks on (none: on this thread), started at the first chunk read once
+    /// they are asked for ([`BlockSource::set_decode_threads`]; a file's first chunks may be
+    /// read before, while its channels are discovered), and stopped with [`Self::stop`].
     chunk_threads: usize,
     openers: Option<Openers>,
     /// Opens chunks on this thread.
@@ -453,9 +455,6 @@ enum Found {
 pub struct McapSource {
     path: PathBuf,
     decoder: Box<Decoder>,
-    /// Threads allowed ([`BlockSource::set_decode_threads`]): with 2 or more the chunks of a
-    /// regular file are opened on that many workers from the next read on.
-    decode_threads: usize,
     /// The source is a regular file: its reads never wait for a writer, so reading chunks
     /// ahead delays no record (a stream's records come out as soon as they are read).
     regular: bool,
@@ -570,7 +569,6 @@ impl McapSource {
         Self {
             path: path.to_path_buf(),
             decoder: Box::new(dec),
-            decode_threads: 1,
             regular: false,
             offset: 0,
             schemas: HashMap::new(),
@@ -601,9 +599,6 @@ impl McapSource {
     /// The decoder's next event; the source's definitions and read offset follow it.
     fn next_event(&mut self) -> Result<Option<Event>> {
         let dec = &mut self.decoder;
-        if self.decode_threads >= 2 && self.regular && dec.chunk_threads == 0 {
-            dec.chunk_threads = self.decode_threads;
-        }
         let event = dec.next_event();
         self.offset = dec.offset;
         match &event {
@@ -640,6 +635,18 @@ fn mcap_kind(e: &mcap::McapError) -> ErrorKind {
 }
 
 impl Decoder {
+    /// End the read here: the chunk workers are joined and what was read ahead, and the buffers
+    /// kept for reuse, are freed; what comes after is the end of the file.
+    fn stop(&mut self) {
+        self.eof = true;
+        self.openers = None;
+        self.open = None;
+        self.ahead.clear();
+        self.chunks_ahead = 0;
+        self.ahead_bytes = 0;
+        self.spares.clear();
+    }
+
     /// An error in the record being taken.
     fn err(&self, kind: ErrorKind) -> TelemetryError {
         TelemetryError::new(&self.path, Position::Byte(self.record_at), kind)
@@ -1413,7 +1420,9 @@ impl BlockSource for McapSource {
     /// aligns the messages. A stream ([`McapSource::from_reader`]) is read on the caller's
     /// thread alone, so that no record waits for the chunks after it.
     fn set_decode_threads(&mut self, threads: usize) {
-        self.decode_threads = threads;
+        if threads >= 2 && self.regular {
+            self.decoder.chunk_threads = threads;
+        }
     }
 
     fn next_block(&mut self) -> Result<Option<Block>> {
@@ -1469,6 +1478,8 @@ impl McapSource {
                 return Ok(Some(b));
             }
             self.done = true;
+            // The end of the file, an error, or the end of a time range: nothing more is read.
+            self.decoder.stop();
             return match self.error.take() {
                 Some(e) => Err(e),
                 None => Ok(None),

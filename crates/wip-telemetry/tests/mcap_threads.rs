@@ -1,4 +1,4 @@
-//! The MCAP reader decoding ahead on a thread of its own
+//! The MCAP reader opening chunks on workers of its own
 //! ([`BlockSource::set_decode_threads`]): with 1, 2 or 3 threads, the same blocks, the same
 //! report, the same read offsets block by block and the same error at the same place, on
 //! normal files and on damaged ones.
@@ -526,7 +526,7 @@ fn a_time_range_reads_the_same_on_any_thread_count() {
 }
 
 #[test]
-fn a_source_dropped_after_a_few_blocks_stops_its_decoding_thread() {
+fn a_source_dropped_after_a_few_blocks_stops_its_chunk_workers() {
     let d = tempfile::tempdir().unwrap();
     let p = file(&d, "early.mcap", &Spec::new(Encoding::Protobuf));
     let full = read(&p, (None, None), &[], 1);

@@ -93,6 +93,15 @@ impl Spares {
     pub(super) fn give_data(&self, buf: Vec<u8>) {
         Self::give(&self.data, buf);
     }
+
+    /// Free every buffer kept (the read is over).
+    pub(super) fn clear(&self) {
+        for list in [&self.records, &self.data] {
+            if let Ok(mut l) = list.lock() {
+                *l = Vec::new();
+            }
+        }
+    }
 }
 
 /// Opens chunks, keeping a zstd context from one chunk to the next.
