@@ -107,6 +107,21 @@ struct InFlight<'p> {
     max: usize,
 }
 
+impl InFlight<'_> {
+    /// Wait for the next piece to finish and keep its result; `false` if no worker is left to
+    /// send one.
+    fn receive(&mut self) -> bool {
+        match self.rx.recv() {
+            Ok((k, r)) => {
+                self.count -= 1;
+                self.done.insert(k, r);
+                true
+            }
+            Err(_) => false,
+        }
+    }
+}
+
 /// The streaming analysis of one file (or live source): push conditioned items, read the
 /// strikes as they are finished, [`Driver::finish`] at the end.
 pub struct Driver<'p> {
@@ -383,15 +398,7 @@ impl<'p> Driver<'p> {
         let Some(fl) = self.pool.as_mut() else {
             return;
         };
-        while fl.count >= fl.max {
-            match fl.rx.recv() {
-                Ok((k, r)) => {
-                    fl.count -= 1;
-                    fl.done.insert(k, r);
-                }
-                Err(_) => break,
-            }
-        }
+        while fl.count >= fl.max && fl.receive() {}
     }
 
     /// Analyse a piece now (serial) or send it to the pool.
@@ -449,12 +456,8 @@ impl<'p> Driver<'p> {
                 fl.done.insert(k, r);
             }
             if all && fl.count > 0 && !fl.done.contains_key(&self.next_take) {
-                match fl.rx.recv() {
-                    Ok((k, r)) => {
-                        fl.count -= 1;
-                        fl.done.insert(k, r);
-                    }
-                    Err(_) => return,
+                if !fl.receive() {
+                    return;
                 }
                 continue;
             }

@@ -364,20 +364,16 @@ struct Msg {
     values: Vec<f64>,
 }
 
-/// What the [`Decoder`] found next: a message, or a definition the reader's state follows.
+/// What the [`Decoder`] found next: a message, or the file's comments.
 enum Event {
     Msg(Msg),
-    Schema(u16, (String, String)),
-    Channel(u16, ChannelRec),
     /// The file's `wip.comments` metadata record.
     Comments(Vec<String>),
 }
 
 /// Reads the records of a file, has its chunks checked and decompressed, and decodes messages:
-/// the part of [`McapSource`] that reads ahead of the messages taken. It keeps its own copy of
-/// the schemas and channels it decodes by (they are those as read, ahead of the source's), and
-/// passes every definition it reads on as an [`Event`], so the source's copy is the one as of
-/// each event taken.
+/// the part of [`McapSource`] that reads ahead of the messages taken. Its schemas, channels and
+/// read offset are those as of the last record taken, so the source reads them from it.
 ///
 /// The file's records are read with chunks whole; each chunk is opened ([`Opener::open`]:
 /// decompressed, checked, cut into records) on the caller's thread or, with chunk workers
@@ -458,11 +454,6 @@ pub struct McapSource {
     /// The source is a regular file: its reads never wait for a writer, so reading chunks
     /// ahead delays no record (a stream's records come out as soon as they are read).
     regular: bool,
-    /// File offset the decoder had read up to at the last event taken.
-    offset: u64,
-    /// The definitions as of the last event taken.
-    schemas: HashMap<u16, (String, String)>,
-    channels: HashMap<u16, ChannelRec>,
     order: HashMap<u16, usize>,
     /// Per header channel: not selected ([`BlockSource::select`]), its messages counted only.
     counted: Vec<bool>,
@@ -511,7 +502,6 @@ impl McapSource {
             src.define(sum.recs);
         }
         if start > 0 {
-            src.offset = start;
             let dec = &mut src.decoder;
             dec.read_at = start;
             dec.reading_at = start;
@@ -570,9 +560,6 @@ impl McapSource {
             path: path.to_path_buf(),
             decoder: Box::new(dec),
             regular: false,
-            offset: 0,
-            schemas: HashMap::new(),
-            channels: HashMap::new(),
             order: HashMap::new(),
             counted: Vec::new(),
             last_seq: HashMap::new(),
@@ -596,20 +583,11 @@ impl McapSource {
         TelemetryError::new(&self.path, Position::Byte(at), kind)
     }
 
-    /// The decoder's next event; the source's definitions and read offset follow it.
+    /// The decoder's next event; the header's comments follow it.
     fn next_event(&mut self) -> Result<Option<Event>> {
-        let dec = &mut self.decoder;
-        let event = dec.next_event();
-        self.offset = dec.offset;
-        match &event {
-            Ok(Some(Event::Schema(id, s))) => {
-                self.schemas.insert(*id, s.clone());
-            }
-            Ok(Some(Event::Channel(id, c))) => {
-                self.channels.insert(*id, c.clone());
-            }
-            Ok(Some(Event::Comments(c))) => self.header.comments = c.clone(),
-            Ok(Some(Event::Msg(_))) | Ok(None) | Err(_) => {}
+        let event = self.decoder.next_event();
+        if let Ok(Some(Event::Comments(c))) = &event {
+            self.header.comments = c.clone();
         }
         event
     }
@@ -652,7 +630,7 @@ impl Decoder {
         TelemetryError::new(&self.path, Position::Byte(self.record_at), kind)
     }
 
-    /// Take records until the next message or definition (or the end).
+    /// Take records until the next message or the file's comments (or the end).
     fn next_event(&mut self) -> Result<Option<Event>> {
         loop {
             if self.eof {
@@ -854,14 +832,13 @@ impl Decoder {
                 ))
             }
             Record::Schema { header, .. } => {
-                let s = (header.name, header.encoding);
-                self.schemas.insert(header.id, s.clone());
-                Ok(Some(Event::Schema(header.id, s)))
+                self.schemas
+                    .insert(header.id, (header.name, header.encoding));
+                Ok(None)
             }
             Record::Channel(c) => {
-                let (id, c) = (c.id, ChannelRec::from(c));
-                self.channels.insert(id, c.clone());
-                Ok(Some(Event::Channel(id, c)))
+                self.channels.insert(c.id, ChannelRec::from(c));
+                Ok(None)
             }
             Record::Metadata(m) if m.name == COMMENTS => {
                 Ok(Some(Event::Comments(m.metadata.into_values().collect())))
@@ -1032,11 +1009,13 @@ impl McapSource {
             ));
         }
         let wip_schema = |c: &ChannelRec| {
-            self.schemas
+            self.decoder
+                .schemas
                 .get(&c.schema_id)
                 .is_some_and(|(n, e)| profile_encoding(n, e, &c.encoding).is_some())
         };
         let mut defined: Vec<u16> = self
+            .decoder
             .channels
             .iter()
             .filter(|(id, c)| !seen.contains(id) && wip_schema(c))
@@ -1047,7 +1026,7 @@ impl McapSource {
         let mut chans: Vec<(u16, Channel)> = seen
             .iter()
             .map(|id| {
-                let c = &self.channels[id];
+                let c = &self.decoder.channels[id];
                 let role = Role::of_topic(&c.topic);
                 let name = c
                     .metadata
@@ -1141,6 +1120,7 @@ impl McapSource {
             m.at,
             ErrorKind::BufferLimit {
                 topic: self
+                    .decoder
                     .channels
                     .get(&m.channel)
                     .map_or("?", |c| c.topic.as_str())
@@ -1158,6 +1138,7 @@ impl McapSource {
                 m.at,
                 ErrorKind::LateChannel {
                     topic: self
+                        .decoder
                         .channels
                         .get(&m.channel)
                         .map_or("?", |c| c.topic.as_str())
@@ -1246,12 +1227,10 @@ impl McapSource {
         for rec in recs {
             match rec {
                 Rec::Schema(id, name, enc) => {
-                    dec.schemas.insert(id, (name.clone(), enc.clone()));
-                    self.schemas.insert(id, (name, enc));
+                    dec.schemas.insert(id, (name, enc));
                 }
                 Rec::Channel(id, c) => {
-                    dec.channels.insert(id, c.clone());
-                    self.channels.insert(id, c);
+                    dec.channels.insert(id, c);
                 }
             }
         }
@@ -1389,7 +1368,7 @@ impl BlockSource for McapSource {
     }
 
     fn bytes_read(&self) -> u64 {
-        self.offset
+        self.decoder.offset
     }
 
     fn describe(&self) -> Vec<String> {

@@ -286,9 +286,9 @@ impl<'a> ChunkHead<'a> {
             return Some(McapError::ChunkTooLarge(self.uncompressed));
         }
         let held = self.compressed.len() as u64 == self.compressed_len;
-        let checked = self.crc == 0 || crc32fast::hash(self.compressed) == self.crc;
+        let checked = || self.crc == 0 || crc32fast::hash(self.compressed) == self.crc;
         let runs_past = || tile(self.compressed).err() == Some(Untiled::RunsPast);
-        if self.compression.is_empty() && held && checked && runs_past() {
+        if self.compression.is_empty() && held && checked() && runs_past() {
             return Some(McapError::UnexpectedEoc);
         }
         None
