@@ -191,6 +191,8 @@ pub struct Conditioner {
     /// The file has a load-cell channel.
     load_cell: bool,
     conv: [(f64, f64); 3],
+    /// Gauge zero errors subtracted after the conversion, psig / N.
+    zero: [f64; 3],
     period_ns: i64,
     next_ns: Option<i64>,
     pending: Option<Block>,
@@ -301,6 +303,7 @@ impl Conditioner {
             idx,
             load_cell,
             conv,
+            zero: [0.0; 3],
             period_ns,
             next_ns: None,
             pending: None,
@@ -335,6 +338,12 @@ impl Conditioner {
         self.src.set_block_len(samples.max(MIN_BLOCK));
     }
 
+    /// Subtract the hammer gauge's zero error `psi` from every hammer sample (after the unit
+    /// conversion). Call it before the first [`Conditioner::next`].
+    pub fn set_hammer_zero(&mut self, psi: f64) {
+        self.zero[1] = psi;
+    }
+
     /// The file has a load-cell channel (read unless [`Conditioner::open_vent`]).
     pub fn has_load_cell(&self) -> bool {
         self.load_cell
@@ -362,9 +371,11 @@ impl Conditioner {
     /// To psig / N; a value beyond [`IMPLAUSIBLE`] becomes a dropout (counted).
     fn convert(&mut self, k: usize, x: &[f64]) -> Vec<f64> {
         let (s, o) = self.conv[k];
+        let z = self.zero[k];
         x.iter()
             .map(|v| {
                 let u = (v + o) * s;
+                let u = if z != 0.0 { u - z } else { u };
                 if u.abs() > IMPLAUSIBLE {
                     self.report.implausible += 1;
                     f64::NAN
@@ -600,6 +611,39 @@ impl Log {
             }
         }
         Ok((log, None))
+    }
+
+    /// The first `max_samples` samples of the first segment of `c`, as far as it reads
+    /// without an error (the file's analysis reports the errors).
+    pub fn prefix(mut c: Conditioner, max_samples: usize) -> Self {
+        let mut log = Log {
+            t_start_s: f64::NAN,
+            dt_s: c.dt_s(),
+            pv_psig: Vec::new(),
+            ph_psig: Vec::new(),
+            f_lc_n: None,
+        };
+        while let Ok(Some(item)) = c.next() {
+            match item {
+                Conditioned::Segment { t_start_s } => {
+                    if !log.t_start_s.is_nan() {
+                        break;
+                    }
+                    log.t_start_s = t_start_s;
+                }
+                Conditioned::Samples {
+                    pv_psig, ph_psig, ..
+                } => {
+                    let room = max_samples - log.pv_psig.len();
+                    log.pv_psig.extend(pv_psig.into_iter().take(room));
+                    log.ph_psig.extend(ph_psig.into_iter().take(room));
+                    if log.pv_psig.len() >= max_samples {
+                        break;
+                    }
+                }
+            }
+        }
+        log
     }
 
     /// A whole (short) log in memory, conditioned. A gap longer than [`MAX_FILL_S`] is an

@@ -83,6 +83,28 @@ impl Kinematics {
     pub const TRACKING: Kinematics = Kinematics::Tracking { look_back_s: 1.0 };
 }
 
+/// What [`crate::analyze_file`] fits from the file itself before analysing it
+/// ([`crate::selfcal`]): the hammer gauge's zero and the hammer's friction `c_2`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct SelfCalibration {
+    /// Fit the hammer gauge's zero and subtract it (else [`AnalysisConfig::hammer_zero_psi`]).
+    pub fit_zero: bool,
+    /// Fit `c_2` and track with it (else the hammer's `c_2`).
+    pub fit_c2: bool,
+}
+
+impl SelfCalibration {
+    /// Both fitted.
+    pub const ON: SelfCalibration = SelfCalibration {
+        fit_zero: true,
+        fit_c2: true,
+    };
+
+    pub fn any(&self) -> bool {
+        self.fit_zero || self.fit_c2
+    }
+}
+
 /// Analysis settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AnalysisConfig {
@@ -124,6 +146,16 @@ pub struct AnalysisConfig {
     pub classification: Classification,
     /// The hammer's motion (default [`Kinematics::Shooting`], the paper's).
     pub kinematics: Kinematics,
+    /// What is fitted from the file before its analysis (default nothing, the paper's).
+    pub self_calibration: SelfCalibration,
+    /// The hammer gauge's zero error, psi, subtracted from every hammer sample (default 0). With
+    /// [`SelfCalibration::fit_zero`], [`crate::analyze_file`] sets it from the fit.
+    pub hammer_zero_psi: f64,
+    /// Standard uncertainties of the zero and of the hammer's `c_2`, for the per-strike energy
+    /// uncertainty of [`Kinematics::Tracking`] (set by [`crate::analyze_file`] from its fit; 0
+    /// when they are taken as exact).
+    pub hammer_zero_sd_psi: f64,
+    pub c2_sd_kg_s: f64,
 }
 
 impl Default for AnalysisConfig {
@@ -143,6 +175,10 @@ impl Default for AnalysisConfig {
             t_hp_method: ThpMethod::Derivative,
             classification: Classification::Paper,
             kinematics: Kinematics::Shooting,
+            self_calibration: SelfCalibration::default(),
+            hammer_zero_psi: 0.0,
+            hammer_zero_sd_psi: 0.0,
+            c2_sd_kg_s: 0.0,
         }
     }
 }
@@ -157,6 +193,16 @@ impl AnalysisConfig {
             overlap: Overlap::Split,
             kinematics: Kinematics::TRACKING,
             ..Self::default()
+        }
+    }
+
+    /// [`AnalysisConfig::tracking`] with the hammer gauge's zero and `c_2` fitted from each file
+    /// ([`SelfCalibration::ON`]): what the measurements in `docs/fidelity.md` choose for logs
+    /// from real instruments.
+    pub fn calibrated_tracking() -> Self {
+        Self {
+            self_calibration: SelfCalibration::ON,
+            ..Self::tracking()
         }
     }
 

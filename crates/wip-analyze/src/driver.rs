@@ -27,6 +27,7 @@ use crate::config::{AnalysisConfig, Norm};
 use crate::detect::{Detector, Held, Scales, Speculation, Verdict};
 use crate::record::{analyse_part, Analysed, Pending, ScaleScan, ScanPart, StrikeRecord, Strikes};
 use crate::run::FilePartial;
+use crate::selfcal;
 use crate::shoot::Hammer;
 use crate::{AnalyzeError, FileError};
 
@@ -790,7 +791,115 @@ impl<'p> ScanParts<'p> {
 /// end alike (at the end, or at the same read error), so the magnitudes are the first pass's.
 /// [`Norm::Trailing`] needs no first pass serially; on a pool its pieces need the first pass's
 /// per-block magnitudes, so the file is read twice.
+///
+/// With [`crate::config::SelfCalibration`] on, the file's first [`selfcal::PREFIX_S`] are read
+/// and analysed first, the hammer gauge's zero and `c_2` fitted to the strikes' returns there
+/// ([`selfcal::fit`]), and the file is then analysed with them ([`FilePartial::calibration`]
+/// says what was fitted and applied).
 pub fn analyze_file(
+    path: &Path,
+    channels: &Channels,
+    cfg: &AnalysisConfig,
+    hammer: &Hammer,
+    exec: Exec<'_>,
+    observer: &dyn Observer,
+) -> Result<FilePartial, FileError> {
+    if !cfg.self_calibration.any() {
+        return analyze_file_as_set(path, channels, cfg, hammer, exec, observer);
+    }
+    let cal = calibrate_file(path, channels, cfg, hammer)?;
+    let cfg = AnalysisConfig {
+        hammer_zero_psi: cal.hammer_zero_psi.value,
+        hammer_zero_sd_psi: cal.hammer_zero_psi.sd,
+        c2_sd_kg_s: cal.c2_kg_s.sd,
+        ..*cfg
+    };
+    let hammer = Hammer {
+        c2_kg_s: cal.c2_kg_s.value,
+        ..*hammer
+    };
+    let p = analyze_file_as_set(path, channels, &cfg, &hammer, exec, observer)?;
+    Ok(FilePartial {
+        calibration: Some(cal),
+        ..p
+    })
+}
+
+/// The self-calibration of a file ([`selfcal`]): its calibration stretch read and analysed as
+/// `cfg` says (without a zero), the fit, and what the analysis is to apply. Without a fit (too
+/// few strike returns) the zero and `c_2` stay as given, taken as exact.
+pub fn calibrate_file(
+    path: &Path,
+    channels: &Channels,
+    cfg: &AnalysisConfig,
+    hammer: &Hammer,
+) -> Result<selfcal::FileCalibration, FileError> {
+    let c = Conditioner::open(path, channels)?;
+    let max = ((selfcal::PREFIX_S * c.rate_hz()).ceil() as usize).min(selfcal::PREFIX_MAX_SAMPLES);
+    let log = crate::condition::Log::prefix(c, max);
+    let analysis = |error| FileError::Analysis {
+        path: path.to_path_buf(),
+        error,
+    };
+    let raw = AnalysisConfig {
+        hammer_zero_psi: 0.0,
+        ..*cfg
+    };
+    let records = if log.pv_psig.len() >= 5 {
+        crate::record::analyze_log(
+            &log.pv_psig,
+            &log.ph_psig,
+            None,
+            log.dt_s,
+            log.t_start_s,
+            hammer,
+            &raw,
+        )
+        .map_err(analysis)?
+        .0
+    } else {
+        Vec::new()
+    };
+    let t0: Vec<usize> = records
+        .iter()
+        .map(|r| ((r.t0_s - log.t_start_s) / log.dt_s).round().max(0.0) as usize)
+        .collect();
+    let templates = selfcal::Templates::paper().map_err(analysis)?;
+    let sc = cfg.self_calibration;
+    let c2_known = (!sc.fit_c2).then_some(hammer.c2_kg_s);
+    let fit = selfcal::fit(&log.ph_psig, log.dt_s, &t0, templates, c2_known);
+    let exact = |value| selfcal::Estimate { value, sd: 0.0 };
+    let (zero, c2) = match &fit {
+        Some(f) => (
+            if sc.fit_zero {
+                f.hammer_zero_psi
+            } else {
+                exact(cfg.hammer_zero_psi)
+            },
+            if !sc.fit_c2 {
+                exact(hammer.c2_kg_s)
+            } else if f.c2_at_bound {
+                // A bound, not a fit: its value, with half of it as the uncertainty.
+                selfcal::Estimate {
+                    value: f.c2_kg_s.value,
+                    sd: 0.5 * f.c2_kg_s.value,
+                }
+            } else {
+                f.c2_kg_s
+            },
+        ),
+        None => (exact(cfg.hammer_zero_psi), exact(hammer.c2_kg_s)),
+    };
+    Ok(selfcal::FileCalibration {
+        fit,
+        hammer_zero_psi: zero,
+        c2_kg_s: c2,
+        strikes_seen: records.len(),
+    })
+}
+
+/// [`analyze_file`] with the zero and `c_2` as given.
+fn analyze_file_as_set(
     path: &Path,
     channels: &Channels,
     cfg: &AnalysisConfig,
@@ -896,6 +1005,7 @@ fn second_pass(
     scales: Option<Vec<Scales>>,
 ) -> Result<FilePartial, FileError> {
     let mut c = Conditioner::open(path, channels)?;
+    c.set_hammer_zero(cfg.hammer_zero_psi);
     read_for(&mut c, exec);
     let d =
         Driver::new(c.dt_s(), cfg, hammer, c.has_load_cell(), exec, scales).map_err(|error| {
@@ -981,6 +1091,7 @@ pub fn drive(
         conditioning: c.report(),
         error: read_error,
         reads: 1,
+        calibration: None,
     })
 }
 

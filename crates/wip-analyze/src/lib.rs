@@ -67,6 +67,7 @@ pub mod loadcell;
 pub mod peaks;
 pub mod record;
 pub mod run;
+pub mod selfcal;
 pub mod shoot;
 pub mod strikes;
 pub mod totals;

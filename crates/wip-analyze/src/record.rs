@@ -120,6 +120,30 @@ pub struct StrikeRecord {
     pub e_lmax_j: Option<f64>,
     pub e_lc_j: Option<f64>,
     pub shoot_iters: Option<usize>,
+    /// Standard uncertainty of `e_p_j` ([`Kinematics::Tracking`]): the fitted gauge zero's and
+    /// `c_2`'s uncertainties carried through the strike to first order, and the method's own
+    /// error on model logs ([`TRACKING_MODEL_SD`]).
+    pub e_p_sd_j: Option<f64>,
+}
+
+/// The tracking method's own relative error on a strike's energy, measured on model logs
+/// without instrument errors (`docs/fidelity.md`: a median error of 2.5-2.8 %, mostly a bias
+/// from the unmeasured exhaust back-pressure): 3 %.
+pub const TRACKING_MODEL_SD: f64 = 0.03;
+
+/// `e_p_j`'s standard uncertainty for a tracked impact of energy `e_j` over a stroke of
+/// `travel_m`, with friction work `v2_dt_m2_s` per unit of `c_2`.
+fn tracked_energy_sd(
+    cfg: &AnalysisConfig,
+    hammer: &Hammer,
+    e_j: f64,
+    travel_m: f64,
+    v2_dt_m2_s: f64,
+) -> f64 {
+    let from_c2 = v2_dt_m2_s * cfg.c2_sd_kg_s;
+    let from_zero = hammer.a_h_m2 * travel_m * cfg.hammer_zero_sd_psi * PA_PER_PSI;
+    let own = TRACKING_MODEL_SD * e_j;
+    (from_c2 * from_c2 + from_zero * from_zero + own * own).sqrt()
 }
 
 /// Run totals of `eq:MSE`'s numerators.
@@ -234,6 +258,7 @@ fn analyse_one(
         e_lmax_j: None,
         e_lc_j: None,
         shoot_iters: None,
+        e_p_sd_j: None,
     };
     if let Some(f) = part.lc {
         let tare = tare_n(&f[a.saturating_sub(det.tare_len())..a]).unwrap_or(f[a]);
@@ -265,7 +290,15 @@ fn analyse_one(
                 Some(imp) => {
                     rec.class = Class::Normal;
                     rec.t_hp_s = Some(imp.t_s);
-                    (rec.l_int_m, rec.e_p_j) = (Some(hammer.l_max_m - tr.y_min_m), Some(imp.e_j));
+                    let travel = hammer.l_max_m - tr.y_min_m;
+                    (rec.l_int_m, rec.e_p_j) = (Some(travel), Some(imp.e_j));
+                    rec.e_p_sd_j = Some(tracked_energy_sd(
+                        cfg,
+                        hammer,
+                        imp.e_j,
+                        travel,
+                        imp.v2_dt_m2_s,
+                    ));
                     (rec.e_lint_j, rec.e_lmax_j) = (Some(imp.e_j), Some(imp.e_j));
                     None
                 }
@@ -771,6 +804,14 @@ pub fn analyze_log(
     hammer: &Hammer,
     cfg: &AnalysisConfig,
 ) -> Result<(Vec<StrikeRecord>, Totals), AnalyzeError> {
+    // The hammer gauge's zero, as the conditioning subtracts it from a file.
+    let zeroed: Vec<f64>;
+    let ph = if cfg.hammer_zero_psi != 0.0 {
+        zeroed = ph.iter().map(|p| p - cfg.hammer_zero_psi).collect();
+        &zeroed
+    } else {
+        ph
+    };
     let part = Part::whole(pv, ph, f_lc);
     let mut det = Detector::new(dt_s, cfg)?;
     if cfg.norm == Norm::Global {

@@ -45,8 +45,11 @@ pub struct FilePartial {
     /// Reading stopped here; everything before it was analysed.
     pub error: Option<FileError>,
     /// Times the file was read: 1 for a single pass, 2 with a first pass, more when a pass had
-    /// to be repeated ([`crate::analyze_file`]).
+    /// to be repeated ([`crate::analyze_file`]); the self-calibration's read of the calibration
+    /// stretch not counted.
     pub reads: u32,
+    /// The self-calibration ([`crate::config::SelfCalibration`]), when it was asked for.
+    pub calibration: Option<crate::selfcal::FileCalibration>,
 }
 
 /// What describes a run beyond its logs (from a manifest or the command line).
@@ -132,15 +135,25 @@ impl RunPartial {
         let mut files = self.files;
         let mean = mean_l_int_m(files.iter().flat_map(|f| &f.strikes.records));
         for f in &mut files {
-            fill_lint_bounds(
-                &mut f.strikes.records,
-                &f.strikes.windows,
-                mean,
-                hammer,
-                pool,
-            )?;
+            // Each file's bounds with the friction its strikes were tracked with.
+            let h = match &f.calibration {
+                Some(c) => Hammer {
+                    c2_kg_s: c.c2_kg_s.value,
+                    ..*hammer
+                },
+                None => *hammer,
+            };
+            fill_lint_bounds(&mut f.strikes.records, &f.strikes.windows, mean, &h, pool)?;
         }
         let n_missed = files.iter().map(|f| f.strikes.n_missed).sum();
+        let calibrations: Vec<(String, crate::selfcal::FileCalibration)> = files
+            .iter()
+            .filter_map(|f| {
+                f.calibration
+                    .clone()
+                    .map(|c| (f.path.display().to_string(), c))
+            })
+            .collect();
         let names: Vec<String> = files.iter().map(|f| f.path.display().to_string()).collect();
         let duration_s = files.iter().map(|f| f.span_s).sum();
         let samples = files.iter().map(|f| f.samples).sum();
@@ -156,7 +169,7 @@ impl RunPartial {
             .flat_map(|(i, f)| f.strikes.records.into_iter().map(move |r| (i, r)))
             .collect();
         let totals = Totals::of(records.iter().map(|(_, r)| r), n_missed);
-        let summary = RunSummary::new(
+        let mut summary = RunSummary::new(
             info,
             &names,
             records.iter().map(|(_, r)| r),
@@ -167,6 +180,7 @@ impl RunPartial {
                 rate_hz,
             },
         );
+        summary.add_calibration(info, &calibrations, records.iter().map(|(_, r)| r));
         Ok(Run {
             info: info.clone(),
             files: names,
@@ -289,6 +303,22 @@ run_summary! {
     strike_rate_hz: Option<f64>,
     penetration_per_impact_m: Option<f64>,
     rop_m_per_h: Option<f64>,
+    /// The hammer gauge zero subtracted (self-calibration; the mean over the files), psi, and
+    /// its standard uncertainty.
+    hammer_zero_psi: Option<f64>,
+    hammer_zero_sd_psi: Option<f64>,
+    /// The friction `c_2` the strikes were tracked with (self-calibration; the mean over the
+    /// files), kg/s, and its standard uncertainty.
+    c2_kg_s: Option<f64>,
+    c2_sd_kg_s: Option<f64>,
+    /// Standard uncertainty of `sum_all_lint_j` from the normal strikes' `e_p_sd_j` (added
+    /// linearly: their errors are shared), J.
+    sum_all_lint_sd_j: Option<f64>,
+    /// `mse_lint_mj_m3`'s 95 % interval, `sum_all_lint_j ± 1.96 sum_all_lint_sd_j`.
+    mse_lint_lo_mj_m3: Option<f64>,
+    mse_lint_hi_mj_m3: Option<f64>,
+    /// What the self-calibration and the run's strikes say about the data, `; `-separated.
+    diagnostics: Option<String>,
 }
 
 /// How long a run's logs are.
@@ -330,6 +360,55 @@ impl Stats {
 }
 
 impl RunSummary {
+    /// The self-calibration's fields: the files' applied zeros and `c_2` (means weighted by
+    /// their strikes), the run energy's uncertainty and the MSE interval, and the diagnostics.
+    fn add_calibration<'a>(
+        &mut self,
+        info: &RunInfo,
+        files: &[(String, crate::selfcal::FileCalibration)],
+        records: impl Iterator<Item = &'a StrikeRecord>,
+    ) {
+        if files.is_empty() {
+            return;
+        }
+        let w: Vec<f64> = files
+            .iter()
+            .map(|(_, c)| c.strikes_seen.max(1) as f64)
+            .collect();
+        let wsum: f64 = w.iter().sum();
+        let mean = |f: fn(&crate::selfcal::FileCalibration) -> f64| {
+            files.iter().zip(&w).map(|((_, c), w)| w * f(c)).sum::<f64>() / wsum
+        };
+        self.hammer_zero_psi = Some(mean(|c| c.hammer_zero_psi.value));
+        self.hammer_zero_sd_psi = Some(mean(|c| c.hammer_zero_psi.sd));
+        self.c2_kg_s = Some(mean(|c| c.c2_kg_s.value));
+        self.c2_sd_kg_s = Some(mean(|c| c.c2_kg_s.sd));
+        let mut sd = 0.0;
+        let (mut normal, mut unreached) = (0usize, 0usize);
+        for r in records {
+            match r.class {
+                Class::Normal => {
+                    normal += 1;
+                    sd += r.e_p_sd_j.unwrap_or(0.0);
+                }
+                Class::Abnormal => {
+                    unreached += (r.reason == Some(crate::record::AbnormalReason::NoTrackedImpact))
+                        as usize
+                }
+            }
+        }
+        self.sum_all_lint_sd_j = Some(sd);
+        if let (Some(h), Some(od)) = (info.depth_m, info.bit_od_m) {
+            let m = |e: f64| mse_mj_m3(e, h, od).ok();
+            if self.n_norm > 0 {
+                self.mse_lint_lo_mj_m3 = m((self.sum_all_lint_j - 1.96 * sd).max(0.0));
+                self.mse_lint_hi_mj_m3 = m(self.sum_all_lint_j + 1.96 * sd);
+            }
+        }
+        let notes = crate::selfcal::diagnostics(files, normal, unreached);
+        self.diagnostics = (!notes.is_empty()).then(|| notes.join("; "));
+    }
+
     /// The summary of a run from its records (in run order) and totals.
     pub fn new<'a>(
         info: &RunInfo,
@@ -420,6 +499,14 @@ impl RunSummary {
             strike_rate_hz: rate,
             penetration_per_impact_m: pen,
             rop_m_per_h: rop,
+            hammer_zero_psi: None,
+            hammer_zero_sd_psi: None,
+            c2_kg_s: None,
+            c2_sd_kg_s: None,
+            sum_all_lint_sd_j: None,
+            mse_lint_lo_mj_m3: None,
+            mse_lint_hi_mj_m3: None,
+            diagnostics: None,
         }
     }
 }

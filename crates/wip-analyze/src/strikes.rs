@@ -7,8 +7,9 @@ use wip_telemetry::TelemetryError;
 
 use crate::record::{AbnormalReason, Class, StrikeRecord};
 
-/// The strike table's columns, in order, with their types.
-pub const STRIKE_COLUMNS: [(&str, Kind); 20] = [
+/// The strike table's columns, in order, with their types: the 20 of the contract, then the
+/// appended ones.
+pub const STRIKE_COLUMNS: [(&str, Kind); 21] = [
     ("run_id", Kind::Str),
     ("file", Kind::Str),
     ("strike", Kind::I64),
@@ -29,6 +30,7 @@ pub const STRIKE_COLUMNS: [(&str, Kind); 20] = [
     ("e_lmax_j", Kind::OptF64),
     ("e_lc_j", Kind::OptF64),
     ("shoot_iters", Kind::OptI64),
+    ("e_p_sd_j", Kind::OptF64),
 ];
 
 /// The table row of a strike of run `run_id` in `file`.
@@ -54,6 +56,7 @@ pub fn strike_row(run_id: &str, file: &str, r: &StrikeRecord) -> Vec<Cell> {
         Cell::OptF(r.e_lmax_j),
         Cell::OptF(r.e_lc_j),
         Cell::OptI(r.shoot_iters.map(|n| n as i64)),
+        Cell::OptF(r.e_p_sd_j),
     ]
 }
 
@@ -94,6 +97,9 @@ pub struct StrikeColumns {
     pub ints: [Vec<Option<i64>>; 2],
     /// [`NUM_COLUMNS`].
     pub nums: [Vec<Option<f64>>; 14],
+    /// The appended `e_p_sd_j`, empty when the table has no such column (it was written
+    /// before the column existed).
+    pub e_p_sd_j: Vec<Option<f64>>,
 }
 
 impl StrikeColumns {
@@ -149,6 +155,7 @@ impl StrikeColumns {
                         e_lmax_j: opt(12),
                         e_lc_j: opt(13),
                         shoot_iters: count(self.ints[1][i]),
+                        e_p_sd_j: self.e_p_sd_j.get(i).copied().flatten(),
                     },
                 })
             })
@@ -185,6 +192,7 @@ pub fn read_strikes_csv(path: &std::path::Path) -> Result<Vec<StrikeRow>, Teleme
     for (k, name) in NUM_COLUMNS.iter().enumerate() {
         cols.nums[k] = t.f64s(name)?;
     }
+    cols.e_p_sd_j = t.f64s("e_p_sd_j").unwrap_or_default();
     cols.rows().map_err(|(i, what)| {
         TelemetryError::new(
             path,
@@ -221,6 +229,7 @@ mod tests {
             e_lmax_j: Some(14.5),
             e_lc_j: None,
             shoot_iters: (class == Class::Normal).then_some(7),
+            e_p_sd_j: (class == Class::Normal).then_some(0.4),
         };
         let recs = [rec(0, Class::Normal), rec(1, Class::Abnormal)];
         let d = tempfile::tempdir().unwrap();

@@ -45,6 +45,9 @@ pub struct Impact {
     pub v_mps: f64,
     /// `M_h v^2 / 2`.
     pub e_j: f64,
+    /// `∫ v^2 dt` from `t0` to the impact, m^2/s: the friction's work per unit of `c_2`, so
+    /// `-dE/dc_2` to first order.
+    pub v2_dt_m2_s: f64,
 }
 
 /// The tracked hammer at a strike.
@@ -112,6 +115,8 @@ struct Tracker<'a> {
     steps: usize,
     /// The smallest position reached since it was last reset.
     y_min_m: f64,
+    /// `∫ v^2 dt` of the free flight since it was last reset (trapezoidal over the steps).
+    v2_dt: f64,
 }
 
 /// Most Runge–Kutta steps in one sample interval (100 covers the slowest rate the readers take,
@@ -143,6 +148,7 @@ impl<'a> Tracker<'a> {
             v_mps: 0.0,
             steps: (dt_s / 1e-3).ceil().clamp(1.0, MAX_STEPS) as usize,
             y_min_m: 0.0,
+            v2_dt: 0.0,
         }
     }
 
@@ -222,6 +228,7 @@ impl<'a> Tracker<'a> {
                                 }
                             }
                             let v_hit = h.rk4(u, tau, y0, v0, hi).1;
+                            self.v2_dt += 0.5 * (v0 * v0 + v_hit * v_hit) * hi;
                             tau += hi;
                             self.y_m = target;
                             self.v_mps = 0.0;
@@ -237,6 +244,7 @@ impl<'a> Tracker<'a> {
                                 self.wall = Wall::Top;
                             }
                         } else {
+                            self.v2_dt += 0.5 * (v0 * v0 + v1 * v1) * hs;
                             (self.y_m, self.v_mps) = (y1, v1);
                             tau = end;
                             k += 1;
@@ -267,6 +275,7 @@ pub fn track(hammer: &Hammer, ph_pa: &[f64], dt_s: f64, i0: usize) -> Tracked {
         if i == i0 {
             (out.y0_m, out.v0_mps) = (t.y_m, t.v_mps);
             t.y_min_m = t.y_m;
+            t.v2_dt = 0.0;
         }
         let u = Input {
             p0_pa: w[0],
@@ -278,6 +287,7 @@ pub fn track(hammer: &Hammer, ph_pa: &[f64], dt_s: f64, i0: usize) -> Tracked {
                     t_s: (i - i0) as f64 * dt_s + tau_s,
                     v_mps,
                     e_j: 0.5 * hammer.m_h_kg * v_mps * v_mps,
+                    v2_dt_m2_s: t.v2_dt,
                 });
                 out.y_min_m = t.y_min_m;
                 return out;

@@ -11,6 +11,11 @@
 //!   with Gaussian noise and quantisation.
 //! * Clock jitter of the DAQ: off by default; when on, each sample time is moved by a Gaussian
 //!   amount (the samples themselves are the model's at the nominal time).
+//! * Calibration errors of each pressure gauge ([`GaugeError`]): a zero offset, a gain, a slow
+//!   linear drift of the zero, and (hammer gauge) a first-order bandwidth. A gauge reads
+//!   `gain * p_filtered + zero + drift * t`, then its noise and quantisation. All off by
+//!   default; a real transducer's zero is within ±0.25–0.5 % of its span (0.4–0.75 psi on
+//!   0–150 psi) and its gain within ±1–3 %, so every real log carries some of both.
 //!
 //! The defaults are this project's choices for a plausible lab rig (the paper gives no noise
 //! figures): 0.15 psi rms and 0.01 psi steps on `p_h`, 0.05 psi rms and 0.1 psi steps on `p_v`,
@@ -18,11 +23,49 @@
 
 use crate::rng::Rng;
 
-/// Noise, resolution and bandwidth of the three instruments.
+/// Calibration error of one pressure gauge: what it reads of a true gauge pressure `p` at time
+/// `t` is `gain * p + zero_psi + drift_psi_per_h * t / 3600` (before noise and quantisation).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GaugeError {
+    pub zero_psi: f64,
+    pub gain: f64,
+    pub drift_psi_per_h: f64,
+}
+
+impl Default for GaugeError {
+    fn default() -> Self {
+        Self {
+            zero_psi: 0.0,
+            gain: 1.0,
+            drift_psi_per_h: 0.0,
+        }
+    }
+}
+
+impl GaugeError {
+    /// The reading of true gauge pressure `p_psig` at `t_s`.
+    pub fn apply(&self, p_psig: f64, t_s: f64) -> f64 {
+        if self.is_none() {
+            return p_psig;
+        }
+        self.gain * p_psig + self.zero_psi + self.drift_psi_per_h * t_s / 3600.0
+    }
+
+    /// Whether the gauge is perfect.
+    pub fn is_none(&self) -> bool {
+        *self == Self::default()
+    }
+}
+
+/// Noise, resolution, bandwidth and calibration errors of the three instruments.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SensorConfig {
     pub hammer_noise_psi: f64,
     pub hammer_step_psi: f64,
+    /// First-order bandwidth of the hammer gauge, Hz (infinite: none).
+    pub hammer_bandwidth_hz: f64,
+    pub hammer_error: GaugeError,
+    pub vent_error: GaugeError,
     pub vent_noise_psi: f64,
     pub vent_step_psi: f64,
     pub vent_bandwidth_hz: f64,
@@ -38,6 +81,9 @@ impl Default for SensorConfig {
         Self {
             hammer_noise_psi: 0.15,
             hammer_step_psi: 0.01,
+            hammer_bandwidth_hz: f64::INFINITY,
+            hammer_error: GaugeError::default(),
+            vent_error: GaugeError::default(),
             vent_noise_psi: 0.05,
             vent_step_psi: 0.1,
             vent_bandwidth_hz: 1000.0,
@@ -74,6 +120,18 @@ fn quantise(x: f64, step: f64) -> f64 {
     }
 }
 
+/// One step of the exact discretisation of a first-order low-pass of `bandwidth_hz` (its state
+/// starts at the first input).
+fn low_pass(state: &mut Option<f64>, x: f64, bandwidth_hz: f64, dt_s: f64) -> f64 {
+    let alpha = 1.0 - (-2.0 * std::f64::consts::PI * bandwidth_hz * dt_s).exp();
+    let f = match *state {
+        None => x,
+        Some(prev) => prev + alpha * (x - prev),
+    };
+    *state = Some(f);
+    f
+}
+
 /// The instruments of a rig, applied sample by sample at a fixed DAQ rate.
 #[derive(Debug, Clone)]
 pub struct Instruments {
@@ -81,6 +139,7 @@ pub struct Instruments {
     rng: Rng,
     dt_s: f64,
     vent_filtered: Option<f64>,
+    hammer_filtered: Option<f64>,
     vent_held: f64,
     next_update_s: f64,
 }
@@ -92,6 +151,7 @@ impl Instruments {
             rng: Rng::new(seed ^ 0x5EED_5E75),
             dt_s: 1.0 / sample_rate_hz,
             vent_filtered: None,
+            hammer_filtered: None,
             vent_held: 0.0,
             next_update_s: 0.0,
         }
@@ -107,21 +167,27 @@ impl Instruments {
     ) -> Reading {
         let c = self.cfg;
         // Vent gauge: exact discretisation of a first-order low-pass, then sample-and-hold.
-        let alpha = 1.0 - (-2.0 * std::f64::consts::PI * c.vent_bandwidth_hz * self.dt_s).exp();
-        let f = match self.vent_filtered {
-            None => p_vent_psig,
-            Some(prev) => prev + alpha * (p_vent_psig - prev),
-        };
-        self.vent_filtered = Some(f);
+        let f = low_pass(&mut self.vent_filtered, p_vent_psig, c.vent_bandwidth_hz, self.dt_s);
         if t_s + 1e-12 >= self.next_update_s {
+            let f = c.vent_error.apply(f, t_s);
             self.vent_held = quantise(f + c.vent_noise_psi * self.rng.normal(), c.vent_step_psi);
             self.next_update_s += 1.0 / c.vent_update_hz;
             if self.next_update_s <= t_s {
                 self.next_update_s = t_s + 1.0 / c.vent_update_hz;
             }
         }
+        let p_hammer_psig = if c.hammer_bandwidth_hz.is_finite() {
+            low_pass(
+                &mut self.hammer_filtered,
+                p_hammer_psig,
+                c.hammer_bandwidth_hz,
+                self.dt_s,
+            )
+        } else {
+            p_hammer_psig
+        };
         let p_h = quantise(
-            p_hammer_psig + c.hammer_noise_psi * self.rng.normal(),
+            c.hammer_error.apply(p_hammer_psig, t_s) + c.hammer_noise_psi * self.rng.normal(),
             c.hammer_step_psi,
         );
         let f_lc = quantise(f_load_n + c.load_noise_n * self.rng.normal(), c.load_step_n);
@@ -168,6 +234,56 @@ mod tests {
         // 1 ms after the drop the first-order filter has moved 1 - e^(-2 pi) = 99.8 % of the way.
         let after = out[150];
         assert!(after < 40.2 && after > 39.9, "{after}");
+    }
+
+    /// A gauge's zero, gain and drift are applied to the true pressure as stated; the hammer
+    /// gauge's bandwidth lags a step by its time constant.
+    #[test]
+    fn gauge_errors_are_applied_as_stated() {
+        let cfg = SensorConfig {
+            hammer_noise_psi: 0.0,
+            hammer_step_psi: 0.0,
+            vent_noise_psi: 0.0,
+            vent_step_psi: 0.0,
+            vent_update_hz: 1000.0,
+            hammer_error: GaugeError {
+                zero_psi: 0.5,
+                gain: 1.03,
+                drift_psi_per_h: 3.6,
+            },
+            vent_error: GaugeError {
+                zero_psi: -0.25,
+                gain: 0.97,
+                drift_psi_per_h: 0.0,
+            },
+            ..Default::default()
+        };
+        let mut s = Instruments::new(cfg, 1000.0, 1);
+        let r = s.read(0.0, 100.0, 20.0, 37.0);
+        assert!((r.p_hammer_psig - (20.6 + 0.5)).abs() < 1e-12, "{r:?}");
+        assert!((r.p_vent_psig - (97.0 - 0.25)).abs() < 1e-12, "{r:?}");
+        // 3.6 psi/h is 1e-3 psi/s: after 10 s, 0.01 psi more.
+        let r = s.read(10.0, 100.0, 20.0, 37.0);
+        assert!((r.p_hammer_psig - (20.6 + 0.51)).abs() < 1e-12, "{r:?}");
+        // A 100 Hz hammer gauge at 50 kHz: a step reaches 1 - 1/e of its height after one time
+        // constant, 1/(2 pi 100 Hz) = 1.59 ms (80 samples), to within one sample's movement.
+        let mut s = Instruments::new(
+            SensorConfig {
+                hammer_bandwidth_hz: 100.0,
+                hammer_noise_psi: 0.0,
+                hammer_step_psi: 0.0,
+                ..Default::default()
+            },
+            50_000.0,
+            1,
+        );
+        let mut out = vec![];
+        for n in 0..200 {
+            let truth = if n == 0 { 0.0 } else { 10.0 };
+            out.push(s.read(n as f64 / 50_000.0, 0.0, truth, 0.0).p_hammer_psig);
+        }
+        let k = out.iter().position(|&p| p >= 10.0 * (1.0 - (-1.0f64).exp())).unwrap();
+        assert!((79..=81).contains(&k), "{k}");
     }
 
     #[test]

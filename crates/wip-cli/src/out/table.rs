@@ -289,6 +289,7 @@ pub fn read_strikes_parquet(path: &Path) -> Result<Vec<StrikeRow>> {
     for (k, name) in NUM_COLUMNS.iter().enumerate() {
         cols.nums[k] = f64s(name)?;
     }
+    cols.e_p_sd_j = f64s("e_p_sd_j").unwrap_or_default();
     cols.rows()
         .map_err(|(i, what)| anyhow::anyhow!("{}: row {i}: {what}", path.display()))
 }

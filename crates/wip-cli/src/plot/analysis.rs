@@ -656,6 +656,7 @@ mod tests {
                 e_lmax_j: Some(f64::INFINITY),
                 e_lc_j: None,
                 shoot_iters: Some(7),
+                e_p_sd_j: None,
             },
         }
     }

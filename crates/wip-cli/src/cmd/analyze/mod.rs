@@ -25,7 +25,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 
 use anyhow::{bail, Context, Result};
-use wip_analyze::config::{AnalysisConfig, Norm};
+use wip_analyze::config::{AnalysisConfig, Norm, SelfCalibration};
 use wip_analyze::driver::Exec;
 use wip_analyze::run::{FilePartial, Run, RunInfo, RunPartial, RunSummary};
 use wip_analyze::shoot::Hammer;
@@ -81,9 +81,8 @@ pub struct Args {
     method: Method,
     #[command(flatten)]
     channels: ChannelArgs,
-    /// Viscous friction of the hammer, kg/s (paper calibration 1.75; `wip calibrate` fits it).
-    #[arg(long, default_value_t = 1.75, value_name = "KG_S")]
-    c2: f64,
+    #[command(flatten)]
+    calibration: CalibrationArgs,
     /// Also draw the figures into DIR/plots (PNG and SVG; see `wip plot`).
     #[arg(long)]
     plots: bool,
@@ -113,6 +112,70 @@ Examples:
   wip analyze run.csv --out results --norm window:30s --threads 2 --quiet
   wip analyze rig.csv --out results --vent PV --hammer PH --load LC
   wip analyze --manifest testdata/campaign.toml --out results --plots";
+
+/// The friction and the gauge zero: given, or fitted from each file.
+#[derive(Debug, Clone, clap::Args)]
+pub struct CalibrationArgs {
+    /// Viscous friction of the hammer, kg/s. Given, it is used as is; without it `tracking`
+    /// fits it from each file (self-calibration) and `paper` uses the load-cell calibration,
+    /// 1.75 (`wip calibrate` fits it on a load-cell log).
+    #[arg(long, value_name = "KG_S")]
+    pub c2: Option<f64>,
+    /// The hammer gauge's zero error, psi: what it reads at atmosphere, subtracted from every
+    /// hammer sample (`--zero hammer=0.4`). Given, it is used as is; without it `tracking`
+    /// fits it from each file.
+    #[arg(long, value_name = "hammer=PSI", value_parser = parse_zero)]
+    pub zero: Option<f64>,
+    /// Fit the hammer gauge's zero and the friction c2 from each file's first 120 s (the
+    /// hammer's return after each strike against the drill model's), `on` (default) or `off`.
+    /// Only `--method tracking` fits; `--c2` and `--zero` fix their value.
+    #[arg(long, value_enum, default_value_t = OnOff::On, value_name = "on|off")]
+    pub self_calibration: OnOff,
+}
+
+/// `on` or `off`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum OnOff {
+    On,
+    Off,
+}
+
+/// The friction `c2` the paper calibrated on the load-cell rig, kg/s.
+pub const PAPER_C2_KG_S: f64 = 1.75;
+
+/// `hammer=PSI`, finite.
+pub fn parse_zero(s: &str) -> Result<f64, String> {
+    let (gauge, v) = s
+        .split_once('=')
+        .ok_or_else(|| format!("`{s}`: expected hammer=PSI, e.g. --zero hammer=0.4"))?;
+    if gauge.trim() != "hammer" {
+        return Err(format!(
+            "`{gauge}`: only the hammer gauge's zero is applied (the vent gauge's does not enter the energies)"
+        ));
+    }
+    let z: f64 = v
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{v}`: not a number of psi"))?;
+    if !z.is_finite() {
+        return Err(format!("`{v}`: the zero must be finite"));
+    }
+    Ok(z)
+}
+
+impl CalibrationArgs {
+    /// The settings of `method` with `norm`, and the hammer the analysis starts from.
+    pub fn settings(&self, method: Method, norm: Norm) -> Result<(AnalysisConfig, Hammer)> {
+        let mut cfg = method.config(norm);
+        let fits = method == Method::Tracking && self.self_calibration == OnOff::On;
+        cfg.self_calibration = SelfCalibration {
+            fit_zero: fits && self.zero.is_none(),
+            fit_c2: fits && self.c2.is_none(),
+        };
+        cfg.hammer_zero_psi = self.zero.unwrap_or(0.0);
+        Ok((cfg, analysis_hammer(self.c2.unwrap_or(PAPER_C2_KG_S))?))
+    }
+}
 
 /// The analysis method of `--method`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -419,8 +482,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
             eprintln!("wip: warning: {w}");
         }
     }
-    let hammer = analysis_hammer(a.c2)?;
-    let cfg = a.method.config(a.norm);
+    let (cfg, hammer) = a.calibration.settings(a.method, a.norm)?;
     let threads = a.threads.map_or_else(
         || std::thread::available_parallelism().map_or(1, |n| n.get()),
         usize::from,
@@ -461,7 +523,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
     write_outputs(
         &a.out,
         &results,
-        &provenance(&runs, &cfg, a.method, a.c2),
+        &provenance(&runs, &cfg, a.method, hammer.c2_kg_s),
         pool.current_num_threads() > 1,
     )?;
     if a.plots {

@@ -557,6 +557,7 @@ mod tests {
                 e_lmax_j: Some(e),
                 e_lc_j: None,
                 shoot_iters: None,
+                e_p_sd_j: None,
             },
         }
     }

@@ -81,6 +81,104 @@ pub(super) struct TelemetryArgs {
     /// Standard deviation of the per-cycle valve close time, ms [default: 0, or the scenario's].
     #[arg(long, value_name = "MS")]
     t_close_scatter_ms: Option<f64>,
+    /// A pressure gauge's errors on top of the lab sensors, as GAUGE:KEY=VALUE,... with GAUGE
+    /// `hammer` or `vent` and keys `zero` (psi), `gain`, `drift` (psi per hour, linear),
+    /// `bandwidth` (Hz, first order) and `noise` (psi rms); repeatable. Example:
+    /// `--gauge hammer:zero=0.5,gain=1.03 --gauge vent:bandwidth=250,noise=0.4`. Implies
+    /// `--sensors lab`. The truth table stays the drill's.
+    #[arg(long, value_name = "GAUGE:KEY=VALUE,...", value_parser = parse_gauge)]
+    gauge: Vec<GaugeSpec>,
+}
+
+/// Which pressure gauge a `--gauge` option sets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum GaugeName {
+    Hammer,
+    Vent,
+}
+
+/// One `--gauge` option: the gauge and its settings in the order given.
+#[derive(Debug, Clone, PartialEq)]
+pub(super) struct GaugeSpec {
+    gauge: GaugeName,
+    settings: Vec<(GaugeKey, f64)>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum GaugeKey {
+    Zero,
+    Gain,
+    Drift,
+    Bandwidth,
+    Noise,
+}
+
+/// `hammer:zero=0.5,gain=1.03`.
+fn parse_gauge(s: &str) -> Result<GaugeSpec, String> {
+    let (name, rest) = s
+        .split_once(':')
+        .ok_or_else(|| format!("`{s}`: expected GAUGE:KEY=VALUE,... (GAUGE hammer or vent)"))?;
+    let gauge = match name.trim() {
+        "hammer" => GaugeName::Hammer,
+        "vent" => GaugeName::Vent,
+        other => return Err(format!("`{other}`: the gauge is `hammer` or `vent`")),
+    };
+    let mut settings = vec![];
+    for kv in rest.split(',') {
+        let (k, v) = kv
+            .split_once('=')
+            .ok_or_else(|| format!("`{kv}`: expected KEY=VALUE"))?;
+        let key = match k.trim() {
+            "zero" => GaugeKey::Zero,
+            "gain" => GaugeKey::Gain,
+            "drift" => GaugeKey::Drift,
+            "bandwidth" => GaugeKey::Bandwidth,
+            "noise" => GaugeKey::Noise,
+            other => {
+                return Err(format!(
+                    "`{other}`: the keys are zero (psi), gain, drift (psi/h), bandwidth (Hz), noise (psi)"
+                ))
+            }
+        };
+        let v: f64 = v
+            .trim()
+            .parse()
+            .map_err(|_| format!("`{kv}`: `{v}` is not a number"))?;
+        let ok = match key {
+            GaugeKey::Zero | GaugeKey::Drift => v.is_finite(),
+            GaugeKey::Gain | GaugeKey::Bandwidth => v.is_finite() && v > 0.0,
+            GaugeKey::Noise => v.is_finite() && v >= 0.0,
+        };
+        if !ok {
+            return Err(format!(
+                "`{kv}`: out of range (gain and bandwidth > 0, noise >= 0, all finite)"
+            ));
+        }
+        settings.push((key, v));
+    }
+    Ok(GaugeSpec { gauge, settings })
+}
+
+/// The lab sensors with the `--gauge` options applied in order.
+fn lab_sensors(gauges: &[GaugeSpec]) -> SensorConfig {
+    let mut c = SensorConfig::default();
+    for g in gauges {
+        for &(key, v) in &g.settings {
+            match (g.gauge, key) {
+                (GaugeName::Hammer, GaugeKey::Zero) => c.hammer_error.zero_psi = v,
+                (GaugeName::Hammer, GaugeKey::Gain) => c.hammer_error.gain = v,
+                (GaugeName::Hammer, GaugeKey::Drift) => c.hammer_error.drift_psi_per_h = v,
+                (GaugeName::Hammer, GaugeKey::Bandwidth) => c.hammer_bandwidth_hz = v,
+                (GaugeName::Hammer, GaugeKey::Noise) => c.hammer_noise_psi = v,
+                (GaugeName::Vent, GaugeKey::Zero) => c.vent_error.zero_psi = v,
+                (GaugeName::Vent, GaugeKey::Gain) => c.vent_error.gain = v,
+                (GaugeName::Vent, GaugeKey::Drift) => c.vent_error.drift_psi_per_h = v,
+                (GaugeName::Vent, GaugeKey::Bandwidth) => c.vent_bandwidth_hz = v,
+                (GaugeName::Vent, GaugeKey::Noise) => c.vent_noise_psi = v,
+            }
+        }
+    }
+    c
 }
 
 impl TelemetryArgs {
@@ -93,11 +191,15 @@ impl TelemetryArgs {
             || self.abnormal.is_some()
             || self.degraded_area.is_some()
             || self.po_scatter_psi.is_some()
-            || self.t_close_scatter_ms.is_some();
+            || self.t_close_scatter_ms.is_some()
+            || !self.gauge.is_empty();
         if self.strikes.is_none() && telemetry_only {
             bail!(
-                "--scenario, --sensors, --abnormal, --degraded-area and the scatter options go with --strikes"
+                "--scenario, --sensors, --abnormal, --degraded-area, --gauge and the scatter options go with --strikes"
             );
+        }
+        if self.sensors == Some(Sensors::Ideal) && !self.gauge.is_empty() {
+            bail!("--gauge sets a lab gauge's errors: it does not go with --sensors ideal");
         }
         Ok(())
     }
@@ -259,7 +361,7 @@ pub(super) fn run(
     if !(0.0..=1.0).contains(&abnormal) {
         bail!("--abnormal {abnormal}: a share between 0 and 1");
     }
-    let sensors = args.sensors.unwrap_or(if args.scenario.is_some() {
+    let sensors = args.sensors.unwrap_or(if args.scenario.is_some() || !args.gauge.is_empty() {
         Sensors::Lab
     } else {
         Sensors::Ideal
@@ -312,11 +414,22 @@ pub(super) fn run(
     let instruments = match sensors {
         Sensors::Ideal => None,
         Sensors::Lab => {
-            let c = SensorConfig::default();
+            let c = lab_sensors(&args.gauge);
             comments.push(format!(
                 "lab sensors: p_h {} psi rms, {} psi steps; p_v gauge {} Hz bandwidth, {} Hz updates, {} psi rms, {} psi steps; load cell {} N rms, {} N steps",
                 c.hammer_noise_psi, c.hammer_step_psi, c.vent_bandwidth_hz, c.vent_update_hz, c.vent_noise_psi, c.vent_step_psi, c.load_noise_n, c.load_step_n
             ));
+            if !args.gauge.is_empty() {
+                let e = |g: &wip_model::sensors::GaugeError| {
+                    format!("zero {} psi, gain {}, drift {} psi/h", g.zero_psi, g.gain, g.drift_psi_per_h)
+                };
+                comments.push(format!(
+                    "gauge errors: p_h {}, {} Hz bandwidth; p_v {}",
+                    e(&c.hammer_error),
+                    c.hammer_bandwidth_hz,
+                    e(&c.vent_error)
+                ));
+            }
             Some(Instruments::new(c, rate, args.seed))
         }
     };

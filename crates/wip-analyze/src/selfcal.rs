@@ -1,0 +1,554 @@
+//! Self-calibration from the log alone: the hammer gauge's zero and the hammer's friction `c_2`,
+//! fitted to the hammer's return after each strike (our method; the paper calibrates `c_2` on
+//! the load-cell rig, `sec:LCExperimentsandModelComp`, and assumes perfect gauges).
+//!
+//! After a strike the hammer rests on the bit while the hammer chamber leaks down through the
+//! hammer's clearance (`eq:leakage`). It leaves the bit where the spring overcomes the pressure,
+//! `p_h A_h + F_sh = k L_max` (about 2.2 psig for the paper's drill), and rises on its spring,
+//! compressing the chamber: `p_h` dips, rises by a few tenths of a psi and rings down. From the
+//! lift-off on, nothing of the strike is left in the state (the hammer at rest at `L_max`, the
+//! chamber at the lift-off pressure), so this return is the same curve after every strike, up to
+//! its time. Its ringing is damped by `c_2` (on the model, the first swing is 0.42 psi at
+//! `c_2 = 1` kg/s and 0.29 psi at 3 kg/s), and its level is fixed by the statics.
+//!
+//! The analysis runs the drill model ([`wip_model::simulate_cycles`], with the analysis's
+//! assumed drill, not the log's) once for each `c_2` of [`C2_GRID_KG_S`] and keeps each return
+//! curve as a template. For every strike of the calibration stretch (the first
+//! [`PREFIX_S`] of a file) whose return is not cut by the next strike, it finds the time shift and
+//! the pressure offset that fit each template best (least squares, on the log averaged to
+//! about 2 kHz). The offset is the gauge's zero error; the template that fits best (a parabola
+//! through the grid's costs) gives `c_2`. Uncertainties are the jackknife's over the strikes.
+//!
+//! What it does not see: a gain error of the hammer gauge moves the fitted zero by
+//! `(gain - 1) x 2.2 psi` and the fitted `c_2` a little (a 3 % gain: 0.07 psi, about 0.2 kg/s);
+//! gain and friction both change the swing, and the log alone does not tell them apart. A zero
+//! so fitted still puts the gauge right at the lift-off, which is what the tracked return needs.
+//! The vent gauge's zero is not fixed by anything inside a run (the valve's set pressure is a
+//! setting, not physics) and is not estimated. A zero that drifts during the file is fitted as
+//! its value over the calibration stretch.
+
+use std::sync::OnceLock;
+
+use rayon::prelude::*;
+
+use wip_model::{simulate_cycles, CycleConfig, CycleInputs, Drill, Params, PA_PER_PSI};
+
+use crate::AnalyzeError;
+
+/// The friction values the templates are made for, kg/s. The fit interpolates between them and
+/// reports a value at an end of the grid as a bound.
+pub const C2_GRID_KG_S: [f64; 13] = [
+    0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 1.75, 2.0, 2.5, 3.0, 3.5, 4.0, 5.0,
+];
+
+/// The calibration stretch: the first 120 s of a file (at most [`PREFIX_MAX_SAMPLES`]).
+pub const PREFIX_S: f64 = 120.0;
+
+/// At most this many samples of a file are held for the calibration (2^22: 84 s at 50 kHz,
+/// 67 MB for the two pressures).
+pub const PREFIX_MAX_SAMPLES: usize = 1 << 22;
+
+/// Fewest returns a fit needs.
+pub const MIN_RETURNS: usize = 8;
+
+/// Template rate, Hz, and the log's rate after averaging for the fit (about).
+const TEMPLATE_RATE_HZ: f64 = 10_000.0;
+const FIT_RATE_HZ: f64 = 2_000.0;
+
+/// The fitted window: from 40 ms before the lift-off to 180 ms after it.
+const PRE_S: f64 = 0.04;
+const POST_S: f64 = 0.18;
+
+/// Where a return is sought: the lift-off between 50 and 350 ms after the strike's `t0`; the
+/// samples from 60 ms after `t0` (the valve closed, the hammer on the bit) to 5 ms before the
+/// next strike's `t0`, at most 500 ms.
+const LIFT_OFF_FROM_S: f64 = 0.05;
+const LIFT_OFF_TO_S: f64 = 0.35;
+const RETURN_FROM_S: f64 = 0.06;
+const RETURN_TO_S: f64 = 0.5;
+const BEFORE_NEXT_S: f64 = 0.005;
+
+/// One estimate with its standard uncertainty.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Estimate {
+    pub value: f64,
+    pub sd: f64,
+}
+
+/// What [`crate::analyze_file`] fitted for a file and what it applied.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FileCalibration {
+    /// The fit, when the calibration stretch had enough strike returns.
+    pub fit: Option<Calibration>,
+    /// The hammer zero subtracted and the `c_2` tracked with, with the uncertainties the
+    /// strikes' energy uncertainties use.
+    pub hammer_zero_psi: Estimate,
+    pub c2_kg_s: Estimate,
+    /// Strikes detected in the calibration stretch.
+    pub strikes_seen: usize,
+}
+
+/// What the fit found.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Calibration {
+    /// The hammer gauge's zero error (what it reads at atmosphere), psi.
+    pub hammer_zero_psi: Estimate,
+    pub c2_kg_s: Estimate,
+    /// `c_2` is at an end of [`C2_GRID_KG_S`]: a bound, not a fit.
+    pub c2_at_bound: bool,
+    /// Strike returns the fit used.
+    pub returns: usize,
+    /// Root mean square of the residuals at the fit, psi (on the log averaged to about 2 kHz).
+    pub rms_residual_psi: f64,
+    /// What the gauge's noise alone would leave there, psi.
+    pub rms_noise_psi: f64,
+}
+
+impl Calibration {
+    /// Whether the returns disagree with the model's beyond the gauge's noise (a residual more
+    /// than twice the noise and above 0.05 psi).
+    pub fn misfit(&self) -> bool {
+        self.rms_residual_psi > 2.0 * self.rms_noise_psi && self.rms_residual_psi > 0.05
+    }
+}
+
+/// The model's return curve for one `c_2`: `p_h` (psig) every `dt_s` from `PRE_S` before the
+/// lift-off.
+#[derive(Debug, Clone, PartialEq)]
+struct Template {
+    dt_s: f64,
+    p_psig: Vec<f64>,
+}
+
+impl Template {
+    /// `p_h` at `tau_s` after the lift-off (linear between samples, held at the ends).
+    fn at(&self, tau_s: f64) -> f64 {
+        let x = (tau_s + PRE_S) / self.dt_s;
+        let n = self.p_psig.len();
+        if x <= 0.0 {
+            return self.p_psig[0];
+        }
+        let i = x.floor() as usize;
+        if i + 1 >= n {
+            return self.p_psig[n - 1];
+        }
+        let f = x - i as f64;
+        self.p_psig[i] + f * (self.p_psig[i + 1] - self.p_psig[i])
+    }
+}
+
+/// The return curves of [`C2_GRID_KG_S`] for one drill.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Templates {
+    curves: Vec<Template>,
+}
+
+impl Templates {
+    /// Run the model for each `c_2` of the grid (three cycles each, recharging slowly enough that
+    /// each return is complete before the next opening) and cut each return curve at its
+    /// lift-off.
+    pub fn from_params(params: &Params) -> Result<Self, AnalyzeError> {
+        let curves: Result<Vec<Template>, AnalyzeError> = C2_GRID_KG_S
+            .par_iter()
+            .map(|&c2| {
+                let mut p = params.clone();
+                p.c2_kg_s = c2;
+                p.mdot_in_kg_s = 1.5e-4;
+                return_curve(p)
+            })
+            .collect();
+        Ok(Self { curves: curves? })
+    }
+
+    /// The templates of the drill [`crate::shoot::Hammer::paper`] describes (calibrated preset,
+    /// case 1a), made once per process.
+    pub fn paper() -> Result<&'static Self, AnalyzeError> {
+        static PAPER: OnceLock<Result<Templates, AnalyzeError>> = OnceLock::new();
+        PAPER
+            .get_or_init(|| {
+                Self::from_params(&wip_model::Preset::Calibrated(wip_model::LcCase::A1).params())
+            })
+            .as_ref()
+            .map_err(Clone::clone)
+    }
+}
+
+/// The second strike's return in a three-cycle run of `params`.
+fn return_curve(params: Params) -> Result<Template, AnalyzeError> {
+    let p_atm_pa = params.p_atm_pa;
+    let drill = Drill::new(params).map_err(AnalyzeError::Model)?;
+    let nominal = CycleInputs::nominal(&drill);
+    let cfg = CycleConfig {
+        n_cycles: 3,
+        sample_rate_hz: Some(TEMPLATE_RATE_HZ),
+        ..Default::default()
+    };
+    let (mut t, mut p, mut y) = (vec![], vec![], vec![]);
+    let run = simulate_cycles(&drill, &cfg, &mut |_| nominal, &mut |s| {
+        t.push(s.t_s);
+        p.push((s.p_h_pa - p_atm_pa) / PA_PER_PSI);
+        y.push(s.y_m);
+    })
+    .map_err(|_| AnalyzeError::BadSignal("the drill model did not run for the templates"))?;
+    let bad = AnalyzeError::BadSignal("the drill model's strike has no return to fit");
+    let strike = run.strikes.get(1).ok_or(bad.clone())?;
+    let t_h = strike.t0_s + strike.t_h_s.ok_or(bad.clone())?;
+    let next = run.strikes.get(2).map_or(f64::INFINITY, |s| s.t0_s);
+    let i_h = t.partition_point(|&x| x < t_h);
+    // Resting on the bit 30 ms after the impact (the wall's spring settled); the lift-off is
+    // where the hammer has moved 0.2 mm off that rest.
+    let i_rest = i_h + (0.03 * TEMPLATE_RATE_HZ) as usize;
+    let rest = *y.get(i_rest).ok_or(bad.clone())?;
+    let lift = (i_rest..y.len())
+        .find(|&i| y[i] < rest - 2e-4)
+        .ok_or(bad.clone())?;
+    let from = lift - (PRE_S * TEMPLATE_RATE_HZ) as usize;
+    let to = lift + ((POST_S + LIFT_OFF_TO_S) * TEMPLATE_RATE_HZ) as usize;
+    if to >= t.len() || t[to] >= next {
+        return Err(bad);
+    }
+    Ok(Template {
+        dt_s: 1.0 / TEMPLATE_RATE_HZ,
+        p_psig: p[from..=to].to_vec(),
+    })
+}
+
+/// One strike's return, averaged to the fit's rate: `p[i]` at `t_s[i]` (s after its `t0`).
+struct Return {
+    t_s: Vec<f64>,
+    p_psig: Vec<f64>,
+}
+
+/// The returns of the strikes starting at samples `t0` of `ph_psig` (sampled every `dt_s`).
+fn returns(ph_psig: &[f64], dt_s: f64, t0: &[usize]) -> Vec<Return> {
+    let q = ((1.0 / dt_s) / FIT_RATE_HZ).round().max(1.0) as usize;
+    let n = |s: f64| (s / dt_s).round() as usize;
+    let mut out = vec![];
+    for (k, &i0) in t0.iter().enumerate() {
+        let from = i0 + n(RETURN_FROM_S);
+        let mut to = (i0 + n(RETURN_TO_S)).min(ph_psig.len());
+        if let Some(&next) = t0.get(k + 1) {
+            to = to.min(next.saturating_sub(n(BEFORE_NEXT_S)));
+        }
+        // The window must fit around the earliest and the latest lift-off sought.
+        if to <= from || (to - from) as f64 * dt_s < (LIFT_OFF_FROM_S - RETURN_FROM_S) + 0.2 {
+            continue;
+        }
+        let seg = &ph_psig[from..to];
+        if seg.iter().any(|v| !v.is_finite()) {
+            continue;
+        }
+        let (mut t_s, mut p_psig) = (vec![], vec![]);
+        for (j, c) in seg.chunks_exact(q).enumerate() {
+            t_s.push((from - i0 + j * q) as f64 * dt_s + 0.5 * (q - 1) as f64 * dt_s);
+            p_psig.push(c.iter().sum::<f64>() / q as f64);
+        }
+        out.push(Return { t_s, p_psig });
+    }
+    out
+}
+
+/// The best fit of one template to one return: `(sum of squared residuals, samples, offset)`.
+fn fit_return(r: &Return, tpl: &Template) -> Option<(f64, usize, f64)> {
+    let t_first = r.t_s[0];
+    let t_last = *r.t_s.last()?;
+    // Lift-offs whose whole window lies in the return.
+    let lo = LIFT_OFF_FROM_S.max(t_first + PRE_S);
+    let hi = LIFT_OFF_TO_S.min(t_last - POST_S);
+    if hi < lo {
+        return None;
+    }
+    let eval = |s: f64| -> Option<(f64, usize, f64)> {
+        let a = r.t_s.partition_point(|&t| t < s - PRE_S);
+        let b = r.t_s.partition_point(|&t| t <= s + POST_S);
+        if b < a + 10 {
+            return None;
+        }
+        let n = (b - a) as f64;
+        let (mut sr, mut srr) = (0.0, 0.0);
+        for i in a..b {
+            let d = r.p_psig[i] - tpl.at(r.t_s[i] - s);
+            sr += d;
+            srr += d * d;
+        }
+        let z = sr / n;
+        Some((srr - sr * z, b - a, z))
+    };
+    // Coarse steps of 1 ms, then 0.1 ms around the best; compared by mean square, as the
+    // window's sample count can differ by one between shifts.
+    let better = |a: &Option<(f64, usize, f64, f64)>, e: (f64, usize, f64)| match a {
+        None => true,
+        Some(b) => e.0 / (e.1 as f64) < b.0 / (b.1 as f64),
+    };
+    let mut best: Option<(f64, usize, f64, f64)> = None;
+    let steps = ((hi - lo) / 1e-3).floor() as usize;
+    for k in 0..=steps {
+        let s = lo + k as f64 * 1e-3;
+        if let Some(e) = eval(s) {
+            if better(&best, e) {
+                best = Some((e.0, e.1, e.2, s));
+            }
+        }
+    }
+    let s0 = best?.3;
+    for k in -10..=10 {
+        let s = (s0 + k as f64 * 1e-4).clamp(lo, hi);
+        if let Some(e) = eval(s) {
+            if better(&best, e) {
+                best = Some((e.0, e.1, e.2, s));
+            }
+        }
+    }
+    best.map(|b| (b.0, b.1, b.2))
+}
+
+/// The vertex of the parabola through three points, if it opens upwards and lies between the
+/// outer two.
+fn vertex(x: [f64; 3], y: [f64; 3]) -> Option<f64> {
+    let d1 = (y[1] - y[0]) / (x[1] - x[0]);
+    let d2 = (y[2] - y[1]) / (x[2] - x[1]);
+    let a = (d2 - d1) / (x[2] - x[0]);
+    if !(a > 0.0) {
+        return None;
+    }
+    // y = y0 + d1 (x - x0) + a (x - x0)(x - x1): y' = 0 at ...
+    let v = 0.5 * (x[0] + x[1]) - d1 / (2.0 * a);
+    (x[0]..=x[2]).contains(&v).then_some(v)
+}
+
+/// The `c_2` of the least total cost, and whether it is at an end of the grid.
+fn best_c2(cost: &[f64]) -> (f64, bool) {
+    let g = &C2_GRID_KG_S;
+    let j = (0..cost.len())
+        .min_by(|&a, &b| cost[a].total_cmp(&cost[b]))
+        .unwrap_or(0);
+    if j == 0 || j + 1 == cost.len() {
+        return (g[j], true);
+    }
+    // On ln c2, where the grid is about even and the costs about symmetric.
+    let x = [g[j - 1].ln(), g[j].ln(), g[j + 1].ln()];
+    let v = vertex(x, [cost[j - 1], cost[j], cost[j + 1]]);
+    (v.map_or(g[j], f64::exp), false)
+}
+
+/// `v[j]` interpolated linearly at `c2` on the grid.
+fn on_grid(v: &[f64], c2: f64) -> f64 {
+    let g = &C2_GRID_KG_S;
+    let j = g.partition_point(|&x| x <= c2).clamp(1, g.len() - 1);
+    let f = (c2 - g[j - 1]) / (g[j] - g[j - 1]);
+    v[j - 1] + f * (v[j] - v[j - 1])
+}
+
+/// The gauge noise's rms, psi, from the first differences of the returns' raw samples.
+fn noise_psi(ph_psig: &[f64], dt_s: f64, t0: &[usize]) -> f64 {
+    let n = |s: f64| (s / dt_s).round() as usize;
+    let (mut s2, mut m) = (0.0, 0usize);
+    for &i0 in t0 {
+        let (a, b) = (i0 + n(0.3), (i0 + n(0.45)).min(ph_psig.len()));
+        for w in ph_psig.get(a..b).unwrap_or(&[]).windows(2) {
+            let d = w[1] - w[0];
+            if d.is_finite() {
+                s2 += d * d;
+                m += 1;
+            }
+        }
+    }
+    if m == 0 {
+        return 0.0;
+    }
+    (s2 / m as f64 / 2.0).sqrt()
+}
+
+/// Fit the hammer gauge's zero and `c_2` to the returns after the strikes starting at samples
+/// `t0` of `ph_psig` (psig as read, sampled every `dt_s`); with `c2_known`, the zero at that
+/// `c_2` (reported as the `c_2` estimate, uncertainty 0). `None` when fewer than
+/// [`MIN_RETURNS`] returns can be fitted.
+pub fn fit(
+    ph_psig: &[f64],
+    dt_s: f64,
+    t0: &[usize],
+    templates: &Templates,
+    c2_known: Option<f64>,
+) -> Option<Calibration> {
+    let rs = returns(ph_psig, dt_s, t0);
+    // Per return and template: (cost, samples, offset).
+    let fits: Vec<Vec<(f64, usize, f64)>> = rs
+        .par_iter()
+        .filter_map(|r| {
+            templates
+                .curves
+                .iter()
+                .map(|t| fit_return(r, t))
+                .collect::<Option<Vec<_>>>()
+        })
+        .collect();
+    let n = fits.len();
+    if n < MIN_RETURNS {
+        return None;
+    }
+    let g = C2_GRID_KG_S.len();
+    let total: Vec<f64> = (0..g).map(|j| fits.iter().map(|f| f[j].0).sum()).collect();
+    let best = |cost: &[f64]| match c2_known {
+        Some(c) => (c, false),
+        None => best_c2(cost),
+    };
+    let (c2, at_bound) = best(&total);
+    let total: Vec<f64> = total.iter().map(|c| c.max(0.0)).collect();
+    let zero_at = |f: &[(f64, usize, f64)], c2: f64| {
+        on_grid(&f.iter().map(|e| e.2).collect::<Vec<_>>(), c2)
+    };
+    let zeros: Vec<f64> = fits.iter().map(|f| zero_at(f, c2)).collect();
+    let zero = trimmed_mean(&zeros);
+    // Jackknife over the returns.
+    let (mut jc, mut jz) = (vec![], vec![]);
+    for k in 0..n {
+        let cost: Vec<f64> = (0..g).map(|j| total[j] - fits[k][j].0).collect();
+        let (c, _) = best(&cost);
+        let z: Vec<f64> = (0..n)
+            .filter(|&i| i != k)
+            .map(|i| zero_at(&fits[i], c))
+            .collect();
+        jc.push(c);
+        jz.push(trimmed_mean(&z));
+    }
+    let jack_sd = |v: &[f64]| {
+        let m = v.iter().sum::<f64>() / n as f64;
+        ((n - 1) as f64 / n as f64 * v.iter().map(|x| (x - m).powi(2)).sum::<f64>()).sqrt()
+    };
+    let j = (0..g)
+        .min_by(|&a, &b| {
+            (C2_GRID_KG_S[a] - c2)
+                .abs()
+                .total_cmp(&(C2_GRID_KG_S[b] - c2).abs())
+        })
+        .unwrap_or(0);
+    let samples: usize = fits.iter().map(|f| f[j].1).sum();
+    let q = ((1.0 / dt_s) / FIT_RATE_HZ).round().max(1.0);
+    Some(Calibration {
+        hammer_zero_psi: Estimate {
+            value: zero,
+            sd: jack_sd(&jz),
+        },
+        c2_kg_s: Estimate {
+            value: c2,
+            sd: jack_sd(&jc),
+        },
+        c2_at_bound: at_bound,
+        returns: n,
+        rms_residual_psi: (total[j].max(0.0) / samples.max(1) as f64).sqrt(),
+        rms_noise_psi: noise_psi(ph_psig, dt_s, t0) / q.sqrt(),
+    })
+}
+
+/// A zero error this large (psi) is reported.
+pub const ZERO_NOTE_PSI: f64 = 0.1;
+
+/// `c_2` outside this range (kg/s) is reported as far from the load-cell calibration's 1.75.
+pub const C2_PLAUSIBLE_KG_S: (f64, f64) = (1.0, 3.0);
+
+/// What the self-calibration of a run's `files` (path, calibration) and its strikes (`normal`,
+/// and `unreached` abnormal ones whose tracked hammer does not reach the bit) say about the
+/// data, each with its likely cause.
+pub fn diagnostics(
+    files: &[(String, FileCalibration)],
+    normal: usize,
+    unreached: usize,
+) -> Vec<String> {
+    let mut out = vec![];
+    for (path, c) in files {
+        let Some(f) = &c.fit else {
+            out.push(format!(
+                "{path}: too few strike returns in its first {PREFIX_S} s to fit the hammer gauge's zero and c2 ({} strikes seen, {MIN_RETURNS} returns of at least 0.3 s needed); analysed with a zero of {} psi and c2 {} kg/s as given",
+                c.strikes_seen, c.hammer_zero_psi.value, c.c2_kg_s.value
+            ));
+            continue;
+        };
+        if c.hammer_zero_psi.sd > 0.0 && c.hammer_zero_psi.value.abs() >= ZERO_NOTE_PSI {
+            out.push(format!(
+                "{path}: the hammer gauge reads {:+.3} ± {:.3} psi at atmosphere (fitted to {} strike returns) and this zero was subtracted; `--zero hammer=0` analyses without it",
+                c.hammer_zero_psi.value, c.hammer_zero_psi.sd, f.returns
+            ));
+        }
+        if c.c2_kg_s.sd > 0.0 {
+            if f.c2_at_bound {
+                out.push(format!(
+                    "{path}: the fitted friction c2 is at the end of the range fitted ({:.2} kg/s): a bound, not a fit; the hammer's returns do not ring down like the model's (another drill, or a slow hammer gauge)",
+                    c.c2_kg_s.value
+                ));
+            } else if !(C2_PLAUSIBLE_KG_S.0..=C2_PLAUSIBLE_KG_S.1).contains(&c.c2_kg_s.value) {
+                out.push(format!(
+                    "{path}: the fitted friction c2 = {:.2} ± {:.2} kg/s is far from the load-cell calibration's 1.75 kg/s: a drill with other friction (wear, lubrication) or a hammer gauge with a gain error",
+                    c.c2_kg_s.value, c.c2_kg_s.sd
+                ));
+            }
+        }
+        if f.misfit() {
+            out.push(format!(
+                "{path}: the hammer's returns after the strikes disagree with the model's ({:.3} psi rms against {:.3} psi of gauge noise): a drill unlike the paper's (spring, clearance, volumes) or a slow or clipped hammer gauge; the energies are less certain than stated",
+                f.rms_residual_psi, f.rms_noise_psi
+            ));
+        }
+    }
+    let tracked = normal + unreached;
+    if tracked >= 10 && unreached * 10 > tracked {
+        out.push(format!(
+            "{unreached} of {tracked} strikes have a tracked hammer that does not reach the bit: a hammer gauge reading high (a zero error), or more friction than assumed"
+        ));
+    }
+    out
+}
+
+/// The mean of the middle 80 % of `v` (all of it below 10 values).
+fn trimmed_mean(v: &[f64]) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    let cut = if s.len() >= 10 { s.len() / 10 } else { 0 };
+    let mid = &s[cut..s.len() - cut];
+    mid.iter().sum::<f64>() / mid.len().max(1) as f64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_vertex_of_a_parabola() {
+        let f = |x: f64| 3.0 * (x - 1.3).powi(2) + 2.0;
+        let v = vertex([0.75, 1.25, 1.75], [f(0.75), f(1.25), f(1.75)]).unwrap();
+        assert!((v - 1.3).abs() < 1e-12, "{v}");
+        assert_eq!(vertex([0.0, 1.0, 2.0], [0.0, 1.0, 0.0]), None);
+    }
+
+    /// The templates' returns fitted to one of themselves, shifted and offset, give back the
+    /// template's `c_2` and the offset.
+    #[test]
+    fn a_template_fits_itself() {
+        let tpl = Templates::paper().unwrap();
+        let j = 6;
+        let dt = 1e-3;
+        let (zero, lift_s) = (0.37, 0.16);
+        // Ten strikes 0.6 s apart: the model's return around each lift-off, flat before.
+        let n = 6000;
+        let mut ph = vec![0.0; n];
+        let t0: Vec<usize> = (0..10).map(|k| k * 600).collect();
+        for &i0 in &t0 {
+            for i in i0..(i0 + 600).min(n) {
+                let tau = (i - i0) as f64 * dt - lift_s;
+                ph[i] = tpl.curves[j].at(tau) + zero;
+            }
+        }
+        let cal = fit(&ph, dt, &t0, tpl, None).unwrap();
+        assert!(
+            (cal.c2_kg_s.value - C2_GRID_KG_S[j]).abs() < 0.05,
+            "{cal:?}"
+        );
+        assert!((cal.hammer_zero_psi.value - zero).abs() < 0.005, "{cal:?}");
+        assert!(!cal.c2_at_bound);
+        // With c2 known, the zero at it.
+        let known = fit(&ph, dt, &t0, tpl, Some(C2_GRID_KG_S[j])).unwrap();
+        assert_eq!(known.c2_kg_s.value, C2_GRID_KG_S[j]);
+        assert!((known.hammer_zero_psi.value - zero).abs() < 1e-9, "{known:?}");
+        // Too few returns: no fit.
+        assert_eq!(fit(&ph, dt, &t0[..5], tpl, None), None);
+    }
+}
