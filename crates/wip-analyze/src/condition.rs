@@ -191,8 +191,10 @@ pub struct Conditioner {
     /// The file has a load-cell channel.
     load_cell: bool,
     conv: [(f64, f64); 3],
-    /// Gauge zero errors subtracted after the conversion, psig / N.
+    /// Gauge zero errors subtracted after the conversion, psig / N, and the gains then divided
+    /// out.
     zero: [f64; 3],
+    gain: [f64; 3],
     period_ns: i64,
     next_ns: Option<i64>,
     pending: Option<Block>,
@@ -304,6 +306,7 @@ impl Conditioner {
             load_cell,
             conv,
             zero: [0.0; 3],
+            gain: [1.0; 3],
             period_ns,
             next_ns: None,
             pending: None,
@@ -338,10 +341,12 @@ impl Conditioner {
         self.src.set_block_len(samples.max(MIN_BLOCK));
     }
 
-    /// Subtract the hammer gauge's zero error `psi` from every hammer sample (after the unit
-    /// conversion). Call it before the first [`Conditioner::next`].
-    pub fn set_hammer_zero(&mut self, psi: f64) {
-        self.zero[1] = psi;
+    /// Correct every hammer sample (after the unit conversion) for the hammer gauge's zero
+    /// error `zero_psi` and gain error `gain`: `(p - zero) / gain`. Call it before the first
+    /// [`Conditioner::next`].
+    pub fn set_hammer_gauge(&mut self, zero_psi: f64, gain: f64) {
+        self.zero[1] = zero_psi;
+        self.gain[1] = gain;
     }
 
     /// The file has a load-cell channel (read unless [`Conditioner::open_vent`]).
@@ -371,11 +376,12 @@ impl Conditioner {
     /// To psig / N; a value beyond [`IMPLAUSIBLE`] becomes a dropout (counted).
     fn convert(&mut self, k: usize, x: &[f64]) -> Vec<f64> {
         let (s, o) = self.conv[k];
-        let z = self.zero[k];
+        let (z, g) = (self.zero[k], self.gain[k]);
         x.iter()
             .map(|v| {
                 let u = (v + o) * s;
                 let u = if z != 0.0 { u - z } else { u };
+                let u = if g != 1.0 { u / g } else { u };
                 if u.abs() > IMPLAUSIBLE {
                     self.report.implausible += 1;
                     f64::NAN

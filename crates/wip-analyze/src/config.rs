@@ -75,20 +75,29 @@ pub enum Kinematics {
     /// `E_p` its `M_h v^2 / 2`, `y0` the tracked position at `t0` and `L_int = L_max - y0`. A strike
     /// whose hammer does not reach the bit is abnormal and bounded as in the paper. With it,
     /// [`ThpMethod`] and [`Classification`] are not used.
-    Tracking { look_back_s: f64 },
+    Tracking {
+        look_back_s: f64,
+        /// The exhaust chamber's back-pressure the tracking assumes.
+        exhaust: crate::track::Exhaust,
+    },
 }
 
 impl Kinematics {
     /// Tracking from 1 s before `t0` (longer changes nothing on the generated rock logs).
-    pub const TRACKING: Kinematics = Kinematics::Tracking { look_back_s: 1.0 };
+    /// With the model's exhaust back-pressure.
+    pub const TRACKING: Kinematics = Kinematics::Tracking {
+        look_back_s: 1.0,
+        exhaust: crate::track::Exhaust::MODEL,
+    };
 }
 
 /// What [`crate::analyze_file`] fits from the file itself before analysing it
-/// ([`crate::selfcal`]): the hammer gauge's zero and the hammer's friction `c_2`.
+/// ([`crate::selfcal`]): the hammer gauge's zero and gain, and the hammer's friction `c_2`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct SelfCalibration {
-    /// Fit the hammer gauge's zero and subtract it (else [`AnalysisConfig::hammer_zero_psi`]).
-    pub fit_zero: bool,
+    /// Fit the hammer gauge's zero and gain and correct for them (else
+    /// [`AnalysisConfig::hammer_zero_psi`] and [`AnalysisConfig::hammer_gain`]).
+    pub fit_gauge: bool,
     /// Fit `c_2` and track with it (else the hammer's `c_2`).
     pub fit_c2: bool,
 }
@@ -96,12 +105,12 @@ pub struct SelfCalibration {
 impl SelfCalibration {
     /// Both fitted.
     pub const ON: SelfCalibration = SelfCalibration {
-        fit_zero: true,
+        fit_gauge: true,
         fit_c2: true,
     };
 
     pub fn any(&self) -> bool {
-        self.fit_zero || self.fit_c2
+        self.fit_gauge || self.fit_c2
     }
 }
 
@@ -149,13 +158,18 @@ pub struct AnalysisConfig {
     /// What is fitted from the file before its analysis (default nothing, the paper's).
     pub self_calibration: SelfCalibration,
     /// The hammer gauge's zero error, psi, subtracted from every hammer sample (default 0). With
-    /// [`SelfCalibration::fit_zero`], [`crate::analyze_file`] sets it from the fit.
+    /// [`SelfCalibration::fit_gauge`], [`crate::analyze_file`] sets it from the fit.
     pub hammer_zero_psi: f64,
     /// Standard uncertainties of the zero and of the hammer's `c_2`, for the per-strike energy
     /// uncertainty of [`Kinematics::Tracking`] (set by [`crate::analyze_file`] from its fit; 0
     /// when they are taken as exact).
     pub hammer_zero_sd_psi: f64,
     pub c2_sd_kg_s: f64,
+    /// The hammer gauge's gain error (reading over true gauge pressure), divided out after the
+    /// zero; with [`SelfCalibration::fit_gauge`] it is fitted together with the zero. Its
+    /// standard uncertainty as for the zero.
+    pub hammer_gain: f64,
+    pub hammer_gain_sd: f64,
 }
 
 impl Default for AnalysisConfig {
@@ -178,6 +192,8 @@ impl Default for AnalysisConfig {
             self_calibration: SelfCalibration::default(),
             hammer_zero_psi: 0.0,
             hammer_zero_sd_psi: 0.0,
+            hammer_gain: 1.0,
+            hammer_gain_sd: 0.0,
             c2_sd_kg_s: 0.0,
         }
     }

@@ -599,7 +599,7 @@ impl Detector {
             Norm::Global => 0,
             Norm::Trailing { window_s } => samples("norm window_s", window_s)?.div_ceil(block),
         };
-        if let Kinematics::Tracking { look_back_s } = cfg.kinematics {
+        if let Kinematics::Tracking { look_back_s, .. } = cfg.kinematics {
             if !(look_back_s > 0.0 && look_back_s <= MAX_TRACK_LOOK_BACK_S) {
                 return Err(AnalyzeError::BadSignal(
                     "the tracking look-back must be more than 0 s and at most 10 s",
@@ -653,7 +653,7 @@ impl Detector {
     pub fn track_len(&self) -> usize {
         match self.cfg.kinematics {
             Kinematics::Shooting => 0,
-            Kinematics::Tracking { look_back_s } => (look_back_s / self.dt_s).ceil() as usize,
+            Kinematics::Tracking { look_back_s, .. } => (look_back_s / self.dt_s).ceil() as usize,
         }
     }
 

@@ -811,6 +811,8 @@ pub fn analyze_file(
     let cfg = AnalysisConfig {
         hammer_zero_psi: cal.hammer_zero_psi.value,
         hammer_zero_sd_psi: cal.hammer_zero_psi.sd,
+        hammer_gain: cal.hammer_gain.value,
+        hammer_gain_sd: cal.hammer_gain.sd,
         c2_sd_kg_s: cal.c2_kg_s.sd,
         ..*cfg
     };
@@ -843,6 +845,7 @@ pub fn calibrate_file(
     };
     let raw = AnalysisConfig {
         hammer_zero_psi: 0.0,
+        hammer_gain: 1.0,
         ..*cfg
     };
     let records = if log.pv_psig.len() >= 5 {
@@ -869,12 +872,17 @@ pub fn calibrate_file(
     let c2_known = (!sc.fit_c2).then_some(hammer.c2_kg_s);
     let fit = selfcal::fit(&log.ph_psig, log.dt_s, &t0, templates, c2_known);
     let exact = |value| selfcal::Estimate { value, sd: 0.0 };
-    let (zero, c2) = match &fit {
+    let (zero, gain, c2) = match &fit {
         Some(f) => (
-            if sc.fit_zero {
+            if sc.fit_gauge {
                 f.hammer_zero_psi
             } else {
                 exact(cfg.hammer_zero_psi)
+            },
+            if sc.fit_gauge {
+                f.hammer_gain
+            } else {
+                exact(cfg.hammer_gain)
             },
             if !sc.fit_c2 {
                 exact(hammer.c2_kg_s)
@@ -888,11 +896,16 @@ pub fn calibrate_file(
                 f.c2_kg_s
             },
         ),
-        None => (exact(cfg.hammer_zero_psi), exact(hammer.c2_kg_s)),
+        None => (
+            exact(cfg.hammer_zero_psi),
+            exact(cfg.hammer_gain),
+            exact(hammer.c2_kg_s),
+        ),
     };
     Ok(selfcal::FileCalibration {
         fit,
         hammer_zero_psi: zero,
+        hammer_gain: gain,
         c2_kg_s: c2,
         strikes_seen: records.len(),
     })
@@ -1005,7 +1018,7 @@ fn second_pass(
     scales: Option<Vec<Scales>>,
 ) -> Result<FilePartial, FileError> {
     let mut c = Conditioner::open(path, channels)?;
-    c.set_hammer_zero(cfg.hammer_zero_psi);
+    c.set_hammer_gauge(cfg.hammer_zero_psi, cfg.hammer_gain);
     read_for(&mut c, exec);
     let d =
         Driver::new(c.dt_s(), cfg, hammer, c.has_load_cell(), exec, scales).map_err(|error| {

@@ -142,8 +142,10 @@ fn tracked_energy_sd(
 ) -> f64 {
     let from_c2 = v2_dt_m2_s * cfg.c2_sd_kg_s;
     let from_zero = hammer.a_h_m2 * travel_m * cfg.hammer_zero_sd_psi * PA_PER_PSI;
+    // The driving work scales with the gain: E moves by about its relative error.
+    let from_gain = e_j * cfg.hammer_gain_sd / cfg.hammer_gain;
     let own = TRACKING_MODEL_SD * e_j;
-    (from_c2 * from_c2 + from_zero * from_zero + own * own).sqrt()
+    (from_c2 * from_c2 + from_zero * from_zero + from_gain * from_gain + own * own).sqrt()
 }
 
 /// Run totals of `eq:MSE`'s numerators.
@@ -268,7 +270,7 @@ fn analyse_one(
         }
     }
     rec.reason = match (cfg.kinematics, ev.t_hp) {
-        (Kinematics::Tracking { .. }, _) => {
+        (Kinematics::Tracking { exhaust, .. }, _) => {
             // From the look-back, or from the last sample the tracking cannot use.
             let lb = a.saturating_sub(det.track_len());
             debug_assert!(
@@ -280,7 +282,8 @@ fn analyse_one(
                 .rposition(|v| !(v * PA_PER_PSI).is_finite())
                 .map_or(lb, |i| lb + i + 1);
             let history: Vec<f64> = ph[start..=b].iter().map(|p| p * PA_PER_PSI).collect();
-            let tr = track(hammer, &history, dt_s, a - start);
+            let exhaust = if std::env::var_os("WIP_AB_NO_EXHAUST").is_some() { crate::track::Exhaust::NONE } else { exhaust };
+            let tr = track(hammer, exhaust, &history, dt_s, a - start);
             rec.y0_m = Some(tr.y0_m);
             match tr.impact {
                 None => {
@@ -804,10 +807,21 @@ pub fn analyze_log(
     hammer: &Hammer,
     cfg: &AnalysisConfig,
 ) -> Result<(Vec<StrikeRecord>, Totals), AnalyzeError> {
-    // The hammer gauge's zero, as the conditioning subtracts it from a file.
+    // The hammer gauge's zero and gain, as the conditioning corrects a file.
     let zeroed: Vec<f64>;
-    let ph = if cfg.hammer_zero_psi != 0.0 {
-        zeroed = ph.iter().map(|p| p - cfg.hammer_zero_psi).collect();
+    let (z, g) = (cfg.hammer_zero_psi, cfg.hammer_gain);
+    let ph = if z != 0.0 || g != 1.0 {
+        zeroed = ph
+            .iter()
+            .map(|p| {
+                let u = if z != 0.0 { p - z } else { *p };
+                if g != 1.0 {
+                    u / g
+                } else {
+                    u
+                }
+            })
+            .collect();
         &zeroed
     } else {
         ph

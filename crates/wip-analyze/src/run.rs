@@ -307,6 +307,10 @@ run_summary! {
     /// its standard uncertainty.
     hammer_zero_psi: Option<f64>,
     hammer_zero_sd_psi: Option<f64>,
+    /// The hammer gauge gain divided out (self-calibration; the mean over the files) and its
+    /// standard uncertainty.
+    hammer_gain: Option<f64>,
+    hammer_gain_sd: Option<f64>,
     /// The friction `c_2` the strikes were tracked with (self-calibration; the mean over the
     /// files), kg/s, and its standard uncertainty.
     c2_kg_s: Option<f64>,
@@ -381,6 +385,8 @@ impl RunSummary {
         };
         self.hammer_zero_psi = Some(mean(|c| c.hammer_zero_psi.value));
         self.hammer_zero_sd_psi = Some(mean(|c| c.hammer_zero_psi.sd));
+        self.hammer_gain = Some(mean(|c| c.hammer_gain.value));
+        self.hammer_gain_sd = Some(mean(|c| c.hammer_gain.sd));
         self.c2_kg_s = Some(mean(|c| c.c2_kg_s.value));
         self.c2_sd_kg_s = Some(mean(|c| c.c2_kg_s.sd));
         let mut sd = 0.0;
@@ -501,6 +507,8 @@ impl RunSummary {
             rop_m_per_h: rop,
             hammer_zero_psi: None,
             hammer_zero_sd_psi: None,
+            hammer_gain: None,
+            hammer_gain_sd: None,
             c2_kg_s: None,
             c2_sd_kg_s: None,
             sum_all_lint_sd_j: None,

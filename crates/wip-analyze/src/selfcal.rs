@@ -48,6 +48,18 @@ pub const PREFIX_S: f64 = 120.0;
 /// 67 MB for the two pressures).
 pub const PREFIX_MAX_SAMPLES: usize = 1 << 22;
 
+/// A return whose mean square residual is more than this many times the median return's is
+/// left out of the fit.
+const OUTLIER_RATIO: f64 = 3.0;
+
+/// Where the stacked returns' lift-off is put (inside the shifts [`fit_return`] searches) and
+/// how far the stack reaches beyond the fitted window on either side, s.
+const STACK_LIFT_OFF_S: f64 = 0.2;
+const STACK_MARGIN_S: f64 = 0.01;
+
+/// The gains a return's fit may take.
+const GAIN_RANGE: (f64, f64) = (0.8, 1.25);
+
 /// Fewest returns a fit needs.
 pub const MIN_RETURNS: usize = 8;
 
@@ -57,7 +69,7 @@ const FIT_RATE_HZ: f64 = 2_000.0;
 
 /// The fitted window: from 40 ms before the lift-off to 180 ms after it.
 const PRE_S: f64 = 0.04;
-const POST_S: f64 = 0.18;
+const POST_S: f64 = 0.25;
 
 /// Where a return is sought: the lift-off between 50 and 350 ms after the strike's `t0`; the
 /// samples from 60 ms after `t0` (the valve closed, the hammer on the bit) to 5 ms before the
@@ -65,7 +77,7 @@ const POST_S: f64 = 0.18;
 const LIFT_OFF_FROM_S: f64 = 0.05;
 const LIFT_OFF_TO_S: f64 = 0.35;
 const RETURN_FROM_S: f64 = 0.06;
-const RETURN_TO_S: f64 = 0.5;
+const RETURN_TO_S: f64 = 0.65;
 const BEFORE_NEXT_S: f64 = 0.005;
 
 /// One estimate with its standard uncertainty.
@@ -80,9 +92,10 @@ pub struct Estimate {
 pub struct FileCalibration {
     /// The fit, when the calibration stretch had enough strike returns.
     pub fit: Option<Calibration>,
-    /// The hammer zero subtracted and the `c_2` tracked with, with the uncertainties the
-    /// strikes' energy uncertainties use.
+    /// The hammer gauge's zero and gain corrected for and the `c_2` tracked with, with the
+    /// uncertainties the strikes' energy uncertainties use.
     pub hammer_zero_psi: Estimate,
+    pub hammer_gain: Estimate,
     pub c2_kg_s: Estimate,
     /// Strikes detected in the calibration stretch.
     pub strikes_seen: usize,
@@ -93,11 +106,15 @@ pub struct FileCalibration {
 pub struct Calibration {
     /// The hammer gauge's zero error (what it reads at atmosphere), psi.
     pub hammer_zero_psi: Estimate,
+    /// The hammer gauge's gain error (reading over true gauge pressure).
+    pub hammer_gain: Estimate,
     pub c2_kg_s: Estimate,
     /// `c_2` is at an end of [`C2_GRID_KG_S`]: a bound, not a fit.
     pub c2_at_bound: bool,
     /// Strike returns the fit used.
     pub returns: usize,
+    /// Returns left out as ones the model does not describe.
+    pub rejected: usize,
     /// Root mean square of the residuals at the fit, psi (on the log averaged to about 2 kHz).
     pub rms_residual_psi: f64,
     /// What the gauge's noise alone would leave there, psi.
@@ -248,8 +265,9 @@ fn returns(ph_psig: &[f64], dt_s: f64, t0: &[usize]) -> Vec<Return> {
     out
 }
 
-/// The best fit of one template to one return: `(sum of squared residuals, samples, offset)`.
-fn fit_return(r: &Return, tpl: &Template) -> Option<(f64, usize, f64)> {
+/// The best fit of one template to one return, `p = gain x template + zero` by least squares
+/// at each time shift: `(sum of squared residuals, samples, zero, gain)`.
+fn fit_return(r: &Return, tpl: &Template) -> Option<Fit> {
     let t_first = r.t_s[0];
     let t_last = *r.t_s.last()?;
     // Lift-offs whose whole window lies in the return.
@@ -258,48 +276,78 @@ fn fit_return(r: &Return, tpl: &Template) -> Option<(f64, usize, f64)> {
     if hi < lo {
         return None;
     }
-    let eval = |s: f64| -> Option<(f64, usize, f64)> {
+    let eval = |s: f64| -> Option<Fit> {
         let a = r.t_s.partition_point(|&t| t < s - PRE_S);
         let b = r.t_s.partition_point(|&t| t <= s + POST_S);
         if b < a + 10 {
             return None;
         }
         let n = (b - a) as f64;
-        let (mut sr, mut srr) = (0.0, 0.0);
+        let (mut sx, mut sxx, mut sy, mut sxy, mut syy) = (0.0, 0.0, 0.0, 0.0, 0.0);
         for i in a..b {
-            let d = r.p_psig[i] - tpl.at(r.t_s[i] - s);
-            sr += d;
-            srr += d * d;
+            let (x, y) = (tpl.at(r.t_s[i] - s), r.p_psig[i]);
+            sx += x;
+            sxx += x * x;
+            sy += y;
+            sxy += x * y;
+            syy += y * y;
         }
-        let z = sr / n;
-        Some((srr - sr * z, b - a, z))
+        let det = n * sxx - sx * sx;
+        let gain = if det > 1e-12 * n * sxx {
+            ((n * sxy - sx * sy) / det).clamp(GAIN_RANGE.0, GAIN_RANGE.1)
+        } else {
+            1.0
+        };
+        let zero = (sy - gain * sx) / n;
+        let cost = syy - 2.0 * gain * sxy - 2.0 * zero * sy
+            + gain * gain * sxx
+            + 2.0 * gain * zero * sx
+            + n * zero * zero;
+        Some(Fit {
+            cost,
+            samples: b - a,
+            zero,
+            gain,
+            shift_s: s,
+        })
     };
     // Coarse steps of 1 ms, then 0.1 ms around the best; compared by mean square, as the
     // window's sample count can differ by one between shifts.
-    let better = |a: &Option<(f64, usize, f64, f64)>, e: (f64, usize, f64)| match a {
+    let better = |a: &Option<Fit>, e: &Fit| match a {
         None => true,
-        Some(b) => e.0 / (e.1 as f64) < b.0 / (b.1 as f64),
+        Some(b) => e.cost / (e.samples as f64) < b.cost / (b.samples as f64),
     };
-    let mut best: Option<(f64, usize, f64, f64)> = None;
+    let mut best: Option<Fit> = None;
     let steps = ((hi - lo) / 1e-3).floor() as usize;
     for k in 0..=steps {
         let s = lo + k as f64 * 1e-3;
         if let Some(e) = eval(s) {
-            if better(&best, e) {
-                best = Some((e.0, e.1, e.2, s));
+            if better(&best, &e) {
+                best = Some(e);
             }
         }
     }
-    let s0 = best?.3;
+    let s0 = best?.shift_s;
     for k in -10..=10 {
         let s = (s0 + k as f64 * 1e-4).clamp(lo, hi);
         if let Some(e) = eval(s) {
-            if better(&best, e) {
-                best = Some((e.0, e.1, e.2, s));
+            if better(&best, &e) {
+                best = Some(e);
             }
         }
     }
-    best.map(|b| (b.0, b.1, b.2))
+    best
+}
+
+/// One template's fit to one return.
+#[derive(Debug, Clone, Copy)]
+struct Fit {
+    cost: f64,
+    samples: usize,
+    zero: f64,
+    gain: f64,
+    /// The lift-off's time after the strike's `t0`, s.
+    shift_s: f64,
 }
 
 /// The vertex of the parabola through three points, if it opens upwards and lies between the
@@ -339,12 +387,14 @@ fn on_grid(v: &[f64], c2: f64) -> f64 {
     v[j - 1] + f * (v[j] - v[j - 1])
 }
 
-/// The gauge noise's rms, psi, from the first differences of the returns' raw samples.
+/// The gauge noise's rms, psi, from the first differences of the returns' raw samples (0.3 to
+/// 0.45 s after each strike's `t0`, before the next strike's).
 fn noise_psi(ph_psig: &[f64], dt_s: f64, t0: &[usize]) -> f64 {
     let n = |s: f64| (s / dt_s).round() as usize;
     let (mut s2, mut m) = (0.0, 0usize);
-    for &i0 in t0 {
-        let (a, b) = (i0 + n(0.3), (i0 + n(0.45)).min(ph_psig.len()));
+    for (k, &i0) in t0.iter().enumerate() {
+        let next = t0.get(k + 1).map_or(usize::MAX, |&j| j.saturating_sub(n(BEFORE_NEXT_S)));
+        let (a, b) = (i0 + n(0.3), (i0 + n(0.45)).min(ph_psig.len()).min(next));
         for w in ph_psig.get(a..b).unwrap_or(&[]).windows(2) {
             let d = w[1] - w[0];
             if d.is_finite() {
@@ -370,78 +420,166 @@ pub fn fit(
     templates: &Templates,
     c2_known: Option<f64>,
 ) -> Option<Calibration> {
-    let rs = returns(ph_psig, dt_s, t0);
-    // Per return and template: (cost, samples, offset).
-    let fits: Vec<Vec<(f64, usize, f64)>> = rs
-        .par_iter()
-        .filter_map(|r| {
-            templates
-                .curves
-                .iter()
-                .map(|t| fit_return(r, t))
-                .collect::<Option<Vec<_>>>()
-        })
-        .collect();
-    let n = fits.len();
-    if n < MIN_RETURNS {
-        return None;
-    }
     let g = C2_GRID_KG_S.len();
-    let total: Vec<f64> = (0..g).map(|j| fits.iter().map(|f| f[j].0).sum()).collect();
     let best = |cost: &[f64]| match c2_known {
         Some(c) => (c, false),
         None => best_c2(cost),
     };
-    let (c2, at_bound) = best(&total);
-    let total: Vec<f64> = total.iter().map(|c| c.max(0.0)).collect();
-    let zero_at = |f: &[(f64, usize, f64)], c2: f64| {
-        on_grid(&f.iter().map(|e| e.2).collect::<Vec<_>>(), c2)
+    let nearest = |c2: f64| {
+        (0..g)
+            .min_by(|&a, &b| {
+                (C2_GRID_KG_S[a] - c2)
+                    .abs()
+                    .total_cmp(&(C2_GRID_KG_S[b] - c2).abs())
+            })
+            .unwrap_or(0)
     };
-    let zeros: Vec<f64> = fits.iter().map(|f| zero_at(f, c2)).collect();
-    let zero = trimmed_mean(&zeros);
-    // Jackknife over the returns.
-    let (mut jc, mut jz) = (vec![], vec![]);
-    for k in 0..n {
-        let cost: Vec<f64> = (0..g).map(|j| total[j] - fits[k][j].0).collect();
-        let (c, _) = best(&cost);
-        let z: Vec<f64> = (0..n)
-            .filter(|&i| i != k)
-            .map(|i| zero_at(&fits[i], c))
-            .collect();
-        jc.push(c);
-        jz.push(trimmed_mean(&z));
+    let fit_one = |r: &Return| -> Option<Vec<Fit>> {
+        templates.curves.iter().map(|t| fit_return(r, t)).collect()
+    };
+    // Each return on its own, every template.
+    let (rs, fits): (Vec<Return>, Vec<Vec<Fit>>) = returns(ph_psig, dt_s, t0)
+        .into_par_iter()
+        .filter_map(|r| fit_one(&r).map(|f| (r, f)))
+        .unzip();
+    if fits.len() < MIN_RETURNS {
+        return None;
     }
-    let jack_sd = |v: &[f64]| {
-        let m = v.iter().sum::<f64>() / n as f64;
-        ((n - 1) as f64 / n as f64 * v.iter().map(|x| (x - m).powi(2)).sum::<f64>()).sqrt()
+    let totals = |fits: &[Vec<Fit>]| -> Vec<f64> {
+        (0..g)
+            .map(|j| fits.iter().map(|f| f[j].cost).sum())
+            .collect()
     };
-    let j = (0..g)
-        .min_by(|&a, &b| {
-            (C2_GRID_KG_S[a] - c2)
-                .abs()
-                .total_cmp(&(C2_GRID_KG_S[b] - c2).abs())
+    // Returns the model does not describe (a strike that left the hammer short of the bit, a
+    // disturbance) are dropped: those whose mean square residual at this first fit exceeds
+    // OUTLIER_RATIO times the median's.
+    let j0 = nearest(best(&totals(&fits)).0);
+    let ms = |f: &[Fit]| f[j0].cost / f[j0].samples.max(1) as f64;
+    let mut sorted: Vec<f64> = fits.iter().map(|f| ms(f)).collect();
+    sorted.sort_by(f64::total_cmp);
+    let limit = OUTLIER_RATIO * sorted[sorted.len() / 2];
+    let all = fits.len();
+    let kept: Vec<(Return, f64)> = rs
+        .into_iter()
+        .zip(&fits)
+        .filter(|(_, f)| ms(f) <= limit)
+        .map(|(r, f)| (r, f[j0].shift_s))
+        .collect();
+    let n = kept.len();
+    if n < MIN_RETURNS {
+        return None;
+    }
+    // The returns stacked on their lift-offs (from the first fit) and averaged: the templates
+    // are fitted to the mean return, whose noise is the gauge's over sqrt(n). A noisy gauge
+    // fitted return by return pulls c2 up (0.4 psi rms at 1 kHz: +30 %).
+    let dt_f = 1.0 / FIT_RATE_HZ;
+    let span = PRE_S + POST_S + 2.0 * STACK_MARGIN_S;
+    let m = (span / dt_f).floor() as usize + 1;
+    let grid: Vec<f64> = (0..m)
+        .map(|i| STACK_LIFT_OFF_S - PRE_S - STACK_MARGIN_S + i as f64 * dt_f)
+        .collect();
+    let on_stack: Vec<Vec<f64>> = kept
+        .iter()
+        .map(|(r, shift)| {
+            grid.iter()
+                .map(|&t| interpolate(&r.t_s, &r.p_psig, t - STACK_LIFT_OFF_S + shift))
+                .collect()
         })
-        .unwrap_or(0);
-    let samples: usize = fits.iter().map(|f| f[j].1).sum();
+        .collect();
+    // Returns too short for the whole stack window are left out of it.
+    let full: Vec<&Vec<f64>> = on_stack
+        .iter()
+        .filter(|v| v.iter().all(|x| x.is_finite()))
+        .collect();
+    let n = full.len();
+    if n < MIN_RETURNS {
+        return None;
+    }
+    let sum: Vec<f64> = (0..m).map(|i| full.iter().map(|v| v[i]).sum()).collect();
+    let stack_fit = |skip: Option<usize>| -> Option<(Vec<Fit>, f64, bool)> {
+        let k = if skip.is_some() { n - 1 } else { n } as f64;
+        let p: Vec<f64> = (0..m)
+            .map(|i| (sum[i] - skip.map_or(0.0, |s| full[s][i])) / k)
+            .collect();
+        let r = Return {
+            t_s: grid.clone(),
+            p_psig: p,
+        };
+        let f = fit_one(&r)?;
+        let (c2, at_bound) = best(&f.iter().map(|e| e.cost).collect::<Vec<_>>());
+        Some((f, c2, at_bound))
+    };
+    let (f, c2, at_bound) = stack_fit(None)?;
+    let at = |f: &[Fit], c2: f64, v: fn(&Fit) -> f64| {
+        on_grid(&f.iter().map(v).collect::<Vec<_>>(), c2)
+    };
+    let zero_of: fn(&Fit) -> f64 = |f| f.zero;
+    let gain_of: fn(&Fit) -> f64 = |f| f.gain;
+    // Jackknife over the returns.
+    let jack: Vec<(f64, f64, f64)> = (0..n)
+        .into_par_iter()
+        .filter_map(|k| {
+            let (f, c, _) = stack_fit(Some(k))?;
+            Some((c, at(&f, c, zero_of), at(&f, c, gain_of)))
+        })
+        .collect();
+    let jack_sd = |v: &dyn Fn(&(f64, f64, f64)) -> f64| {
+        let nj = jack.len() as f64;
+        let mean = jack.iter().map(v).sum::<f64>() / nj;
+        ((nj - 1.0) / nj * jack.iter().map(|x| (v(x) - mean).powi(2)).sum::<f64>()).sqrt()
+    };
+    let j = nearest(c2);
+    // The residual of one return about the stack's fit, against the gauge's noise there.
+    let tpl = &templates.curves[j];
+    let (mut rr, mut rn) = (0.0, 0usize);
+    for (r, shift) in &kept {
+        let lift = shift - STACK_LIFT_OFF_S + f[j].shift_s;
+        for (t, p) in r.t_s.iter().zip(&r.p_psig) {
+            let tau = t - lift;
+            if (-PRE_S..=POST_S).contains(&tau) {
+                let d = p - (f[j].gain * tpl.at(tau) + f[j].zero);
+                rr += d * d;
+                rn += 1;
+            }
+        }
+    }
     let q = ((1.0 / dt_s) / FIT_RATE_HZ).round().max(1.0);
     Some(Calibration {
         hammer_zero_psi: Estimate {
-            value: zero,
-            sd: jack_sd(&jz),
+            value: at(&f, c2, zero_of),
+            sd: jack_sd(&|x| x.1),
+        },
+        hammer_gain: Estimate {
+            value: at(&f, c2, gain_of),
+            sd: jack_sd(&|x| x.2),
         },
         c2_kg_s: Estimate {
             value: c2,
-            sd: jack_sd(&jc),
+            sd: jack_sd(&|x| x.0),
         },
         c2_at_bound: at_bound,
         returns: n,
-        rms_residual_psi: (total[j].max(0.0) / samples.max(1) as f64).sqrt(),
+        rejected: all - n,
+        rms_residual_psi: (rr / rn.max(1) as f64).sqrt(),
         rms_noise_psi: noise_psi(ph_psig, dt_s, t0) / q.sqrt(),
     })
 }
 
+/// `y` at `x` by linear interpolation of the samples `(xs, ys)` (`xs` increasing); NaN outside.
+fn interpolate(xs: &[f64], ys: &[f64], x: f64) -> f64 {
+    let i = xs.partition_point(|&v| v <= x);
+    if i == 0 || i >= xs.len() {
+        return f64::NAN;
+    }
+    let f = (x - xs[i - 1]) / (xs[i] - xs[i - 1]);
+    ys[i - 1] + f * (ys[i] - ys[i - 1])
+}
+
 /// A zero error this large (psi) is reported.
 pub const ZERO_NOTE_PSI: f64 = 0.1;
+
+/// A gain error this large is reported.
+pub const GAIN_NOTE: f64 = 0.01;
 
 /// `c_2` outside this range (kg/s) is reported as far from the load-cell calibration's 1.75.
 pub const C2_PLAUSIBLE_KG_S: (f64, f64) = (1.0, 3.0);
@@ -469,6 +607,12 @@ pub fn diagnostics(
                 c.hammer_zero_psi.value, c.hammer_zero_psi.sd, f.returns
             ));
         }
+        if c.hammer_gain.sd > 0.0 && (c.hammer_gain.value - 1.0).abs() >= GAIN_NOTE {
+            out.push(format!(
+                "{path}: the hammer gauge reads {:.3} ± {:.3} times the pressure (fitted to {} strike returns) and this gain was divided out; `--gain hammer=1` analyses without it",
+                c.hammer_gain.value, c.hammer_gain.sd, f.returns
+            ));
+        }
         if c.c2_kg_s.sd > 0.0 {
             if f.c2_at_bound {
                 out.push(format!(
@@ -481,6 +625,13 @@ pub fn diagnostics(
                     c.c2_kg_s.value, c.c2_kg_s.sd
                 ));
             }
+        }
+        if f.rejected * 5 > f.returns + f.rejected {
+            out.push(format!(
+                "{path}: {} of {} strike returns were left out of the fit as unlike the model's (a hammer short of the bit, a disturbed gauge)",
+                f.rejected,
+                f.returns + f.rejected
+            ));
         }
         if f.misfit() {
             out.push(format!(
@@ -496,15 +647,6 @@ pub fn diagnostics(
         ));
     }
     out
-}
-
-/// The mean of the middle 80 % of `v` (all of it below 10 values).
-fn trimmed_mean(v: &[f64]) -> f64 {
-    let mut s = v.to_vec();
-    s.sort_by(f64::total_cmp);
-    let cut = if s.len() >= 10 { s.len() / 10 } else { 0 };
-    let mid = &s[cut..s.len() - cut];
-    mid.iter().sum::<f64>() / mid.len().max(1) as f64
 }
 
 #[cfg(test)]

@@ -11,9 +11,13 @@
 //! does, but continuously, through the return between strikes, with the walls at both ends of the
 //! stroke:
 //!
-//! * free flight, `0 < y < L_max`: `M_h y'' = p_h,gauge A_h + F_sh - c_2 y' - k y` (the shooting's
-//!   equation, `p_e = p_atm`), by classical Runge–Kutta with steps of at most 1 ms, the input
-//!   linear between samples;
+//! * free flight, `0 < y < L_max`: `M_h y'' = (p_h,gauge - p_e,gauge) A_h + F_sh - c_2 y' - k y`,
+//!   by classical Runge–Kutta with steps of at most 1 ms, the input linear between samples. The
+//!   exhaust chamber's back-pressure `p_e` is not measured; tracking takes it from the drill
+//!   model ([`Exhaust::MODEL`]): the chamber under the hammer is compressed by the stroke and fed
+//!   by the clearance leak (`eq:leakage`), and vents through its orifice, so on the model's cycles
+//!   `p_e,gauge = alpha v|v| + beta p_h,gauge` to within 1 % of its work on the hammer. Left out
+//!   (the shooting's `p_e = p_atm`), it makes the tracked energies 3 % high;
 //! * at the top (`y = 0`) or the bit (`y = L_max`) the hammer rests while the net force presses
 //!   it into the wall, and leaves it where that force changes sign (found exactly: it is linear
 //!   between samples). Reaching the bit is an impact of energy `M_h v^2 / 2` (the paper's `E_p`)
@@ -75,14 +79,47 @@ impl Input {
     }
 }
 
-impl Hammer {
+/// The exhaust chamber's gauge pressure on the hammer's underside, as the tracking takes it:
+/// `alpha v|v| + beta p_h,gauge` (`v` towards the bit).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Exhaust {
+    pub alpha_pa_s2_m2: f64,
+    pub beta: f64,
+}
+
+impl Exhaust {
+    /// The exhaust at atmosphere (the shooting's assumption).
+    pub const NONE: Exhaust = Exhaust {
+        alpha_pa_s2_m2: 0.0,
+        beta: 0.0,
+    };
+    /// Least squares of the model's `p_e` over the downward strokes of its cycles (the paper's
+    /// drill, calibrated 1a, `c_2` from 1 to 3 kg/s: `alpha` 67.2 to 68.5, `beta` 0.00585;
+    /// the test `the_exhaust_law_is_the_models` refits it).
+    pub const MODEL: Exhaust = Exhaust {
+        alpha_pa_s2_m2: 67.6,
+        beta: 0.00585,
+    };
+}
+
+/// The hammer with the exhaust the tracking assumes.
+#[derive(Clone, Copy)]
+struct Dynamics<'a> {
+    hammer: &'a Hammer,
+    exhaust: Exhaust,
+}
+
+impl Dynamics<'_> {
     fn accel(&self, p_pa: f64, y_m: f64, v_mps: f64) -> f64 {
-        (p_pa * self.a_h_m2 + self.f_sh_n - self.c2_kg_s * v_mps - self.k_n_m * y_m) / self.m_h_kg
+        let h = self.hammer;
+        let p_e = self.exhaust.alpha_pa_s2_m2 * v_mps * v_mps.abs() + self.exhaust.beta * p_pa;
+        ((p_pa - p_e) * h.a_h_m2 + h.f_sh_n - h.c2_kg_s * v_mps - h.k_n_m * y_m) / h.m_h_kg
     }
 
     /// Net force on a hammer at rest at `y_m` (positive towards the bit).
     fn rest_force(&self, p_pa: f64, y_m: f64) -> f64 {
-        p_pa * self.a_h_m2 + self.f_sh_n - self.k_n_m * y_m
+        let h = self.hammer;
+        (1.0 - self.exhaust.beta) * p_pa * h.a_h_m2 + h.f_sh_n - h.k_n_m * y_m
     }
 
     /// One classical Runge–Kutta step of free flight from `(y, v)` at `tau` over `h`.
@@ -107,7 +144,7 @@ impl Hammer {
 
 /// The tracking state through one log window.
 struct Tracker<'a> {
-    hammer: &'a Hammer,
+    dynamics: Dynamics<'a>,
     wall: Wall,
     y_m: f64,
     v_mps: f64,
@@ -139,10 +176,10 @@ enum Event {
 }
 
 impl<'a> Tracker<'a> {
-    fn at_rest(hammer: &'a Hammer, dt_s: f64, p0_pa: f64) -> Self {
-        let free = hammer.rest_force(p0_pa, 0.0) > 0.0;
+    fn at_rest(dynamics: Dynamics<'a>, dt_s: f64, p0_pa: f64) -> Self {
+        let free = dynamics.rest_force(p0_pa, 0.0) > 0.0;
         Self {
-            hammer,
+            dynamics,
             wall: if free { Wall::Free } else { Wall::Top },
             y_m: 0.0,
             v_mps: 0.0,
@@ -154,7 +191,8 @@ impl<'a> Tracker<'a> {
 
     /// Advance over one interval of length `dt_s`.
     fn advance(&mut self, u: Input, dt_s: f64) -> Event {
-        let h = self.hammer;
+        let d = self.dynamics;
+        let h = d.hammer;
         let mut tau = 0.0;
         let mut event = Event::None;
         // Each pass either ends the interval or changes the regime (a hammer that has just left
@@ -172,8 +210,8 @@ impl<'a> Tracker<'a> {
                     };
                     let sign = if self.wall == Wall::Top { 1.0 } else { -1.0 };
                     // Leaves where the net force, linear in time, turns away from the wall.
-                    let f_now = sign * h.rest_force(u.at(tau), y);
-                    let f_end = sign * h.rest_force(u.at(dt_s), y);
+                    let f_now = sign * d.rest_force(u.at(tau), y);
+                    let f_end = sign * d.rest_force(u.at(dt_s), y);
                     if f_now > 0.0 {
                         self.wall = Wall::Free;
                     } else if f_end > 0.0 {
@@ -199,7 +237,7 @@ impl<'a> Tracker<'a> {
                             continue;
                         }
                         let (y0, v0) = (self.y_m, self.v_mps);
-                        let (y1, v1) = h.rk4(u, tau, y0, v0, hs);
+                        let (y1, v1) = d.rk4(u, tau, y0, v0, hs);
                         if !(y1.is_finite() && v1.is_finite()) {
                             // An input too large for the arithmetic (finite in pascals, not
                             // in the state): the track starts again at rest at the top.
@@ -211,7 +249,7 @@ impl<'a> Tracker<'a> {
                             let bit = y1 >= h.l_max_m;
                             let target = if bit { h.l_max_m } else { 0.0 };
                             let crossed = |s: f64| {
-                                let y = h.rk4(u, tau, y0, v0, s).0;
+                                let y = d.rk4(u, tau, y0, v0, s).0;
                                 if bit {
                                     y >= target
                                 } else {
@@ -227,7 +265,7 @@ impl<'a> Tracker<'a> {
                                     lo = mid;
                                 }
                             }
-                            let v_hit = h.rk4(u, tau, y0, v0, hi).1;
+                            let v_hit = d.rk4(u, tau, y0, v0, hi).1;
                             self.v2_dt += 0.5 * (v0 * v0 + v_hit * v_hit) * hi;
                             tau += hi;
                             self.y_m = target;
@@ -259,8 +297,8 @@ impl<'a> Tracker<'a> {
 
 /// Track the hammer over `ph_pa` (gauge Pa, samples `dt_s` apart, all finite) from rest against
 /// the top wall at sample 0: its state at sample `i0` (the strike's `t0`) and its first impact at
-/// the bit at or after `i0`, up to the last sample.
-pub fn track(hammer: &Hammer, ph_pa: &[f64], dt_s: f64, i0: usize) -> Tracked {
+/// the bit at or after `i0`, up to the last sample, with the exhaust's back-pressure `exhaust`.
+pub fn track(hammer: &Hammer, exhaust: Exhaust, ph_pa: &[f64], dt_s: f64, i0: usize) -> Tracked {
     let mut out = Tracked {
         y0_m: 0.0,
         v0_mps: 0.0,
@@ -270,7 +308,7 @@ pub fn track(hammer: &Hammer, ph_pa: &[f64], dt_s: f64, i0: usize) -> Tracked {
     let Some(&p0) = ph_pa.first() else {
         return out;
     };
-    let mut t = Tracker::at_rest(hammer, dt_s, p0);
+    let mut t = Tracker::at_rest(Dynamics { hammer, exhaust }, dt_s, p0);
     for (i, w) in ph_pa.windows(2).enumerate() {
         if i == i0 {
             (out.y0_m, out.v0_mps) = (t.y_m, t.v_mps);
@@ -316,7 +354,7 @@ mod tests {
     #[test]
     fn at_rest_without_pressure() {
         let h = hammer();
-        let tr = track(&h, &vec![0.0; 2000], 1e-3, 1000);
+        let tr = track(&h, Exhaust::NONE, &vec![0.0; 2000], 1e-3, 1000);
         assert_eq!((tr.y0_m, tr.v0_mps, tr.impact), (0.0, 0.0, None));
     }
 
@@ -329,13 +367,13 @@ mod tests {
         let mut ph = vec![0.0; 400];
         ph[50] = 1.7e308;
         ph[300..350].fill(p);
-        let tr = track(&h, &ph, 1e-3, 290);
+        let tr = track(&h, Exhaust::NONE, &ph, 1e-3, 290);
         assert_eq!((tr.y0_m, tr.v0_mps), (0.0, 0.0));
-        let clean = track(&h, &ph[200..], 1e-3, 90);
+        let clean = track(&h, Exhaust::NONE, &ph[200..], 1e-3, 90);
         assert_eq!(tr.impact, clean.impact);
         assert!(tr.impact.is_some());
         // A sample interval far beyond any reader's still returns (the steps are capped).
-        let _ = track(&h, &[3e5; 10], 1e300, 0);
+        let _ = track(&h, Exhaust::NONE, &[3e5; 10], 1e300, 0);
     }
 
     /// A constant pressure step: free flight from rest at the top, `y(t)` of the damped
@@ -346,7 +384,7 @@ mod tests {
         let p = 40.0 * wip_model::PA_PER_PSI;
         let dt = 1e-3;
         let ph = vec![p; 200];
-        let tr = track(&h, &ph, dt, 0);
+        let tr = track(&h, Exhaust::NONE, &ph, dt, 0);
         let imp = tr
             .impact
             .expect("a 40 psig step drives the hammer to the bit");
@@ -388,10 +426,10 @@ mod tests {
         let mut ph = vec![0.0; 3000];
         ph[100..300].fill(p);
         ph[2000..2200].fill(p);
-        let tr = track(&h, &ph, 1e-3, 1990);
+        let tr = track(&h, Exhaust::NONE, &ph, 1e-3, 1990);
         assert_eq!((tr.y0_m, tr.v0_mps), (0.0, 0.0), "back at rest at the top");
         // The same pulse from the same rest: the same impact, to the last bit.
-        let first = track(&h, &ph[90..], 1e-3, 0).impact.unwrap();
+        let first = track(&h, Exhaust::NONE, &ph[90..], 1e-3, 0).impact.unwrap();
         let second = tr.impact.unwrap();
         assert_eq!(second.e_j, first.e_j);
         assert!(
@@ -399,8 +437,51 @@ mod tests {
             "{second:?} {first:?}"
         );
         // Still at the bit when the strike starts: no impact.
-        let pressed = track(&h, &ph, 1e-3, 250);
+        let pressed = track(&h, Exhaust::NONE, &ph, 1e-3, 250);
         assert!(pressed.impact.is_some_and(|i| i.t_s > 1.7), "{pressed:?}");
         assert_eq!(pressed.y0_m, h.l_max_m);
+    }
+
+    /// [`Exhaust::MODEL`] is the drill model's: refitted from the model's cycles (100 kHz, the
+    /// downward strokes), `alpha` and `beta` within 2 % and the law's work on the hammer within
+    /// 2 % of the model's `p_e`'s.
+    #[test]
+    fn the_exhaust_law_is_the_models() {
+        use wip_model::{simulate_cycles, CycleConfig, CycleInputs, Drill, LcCase, Preset};
+        let params = Preset::Calibrated(LcCase::A1).params();
+        let p_atm = params.p_atm_pa;
+        let drill = Drill::new(params).unwrap();
+        let nominal = CycleInputs::nominal(&drill);
+        let cfg = CycleConfig {
+            n_cycles: 3,
+            sample_rate_hz: Some(100_000.0),
+            ..Default::default()
+        };
+        let mut rows = vec![];
+        simulate_cycles(&drill, &cfg, &mut |_| nominal, &mut |s| {
+            if s.ydot_m_s > 0.01 {
+                rows.push((s.ydot_m_s, s.p_h_pa - p_atm, s.p_e_pa - p_atm));
+            }
+        })
+        .unwrap();
+        let (mut s11, mut s12, mut s22, mut b1, mut b2) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        for &(v, p, pe) in &rows {
+            let x1 = v * v;
+            s11 += x1 * x1;
+            s12 += x1 * p;
+            s22 += p * p;
+            b1 += x1 * pe;
+            b2 += p * pe;
+        }
+        let det = s11 * s22 - s12 * s12;
+        let alpha = (b1 * s22 - b2 * s12) / det;
+        let beta = (s11 * b2 - s12 * b1) / det;
+        let m = Exhaust::MODEL;
+        assert!((alpha / m.alpha_pa_s2_m2 - 1.0).abs() < 0.02, "alpha {alpha}");
+        assert!((beta / m.beta - 1.0).abs() < 0.02, "beta {beta}");
+        let work = |f: &dyn Fn(f64, f64, f64) -> f64| rows.iter().map(|&(v, p, pe)| f(v, p, pe) * v).sum::<f64>();
+        let w_model = work(&|_, _, pe| pe);
+        let w_law = work(&|v, p, _| m.alpha_pa_s2_m2 * v * v + m.beta * p);
+        assert!((w_law / w_model - 1.0).abs() < 0.02, "{w_law} vs {w_model}");
     }
 }

@@ -85,40 +85,48 @@ fn csv_and_mcap_twins_give_identical_strike_tables() {
     }
 }
 
-/// The committed golden outputs of the campaign. A change in any number fails this test; to
-/// regenerate (a deliberate step, see testdata/README.md) run it with `WIP_REGEN_GOLDENS=1`.
+/// The committed golden outputs of the campaign: `testdata/golden` with the paper's method,
+/// `testdata/golden-default` with the default options. A change in any number fails this test;
+/// to regenerate (a deliberate step, see testdata/README.md) run it with `WIP_REGEN_GOLDENS=1`.
 #[test]
 fn golden_outputs_of_the_campaign() {
-    let d = tempfile::tempdir().unwrap();
-    let o = analyze(&["--manifest", "testdata/campaign.toml"], d.path());
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let golden = root().join("testdata/golden");
-    let regen = std::env::var_os("WIP_REGEN_GOLDENS").is_some();
-    if regen {
-        std::fs::create_dir_all(&golden).unwrap();
-    }
-    // The Parquet file is checked against the CSV instead (`parquet_matches_csv`): its bytes
-    // follow the polars writer, not our numbers.
-    for f in ["strikes.csv", "summary.json", "summary.csv", "summary.md"] {
-        let got = std::fs::read_to_string(d.path().join(f)).unwrap();
+    for (dir, args) in [
+        ("testdata/golden", &["--method", "paper"][..]),
+        ("testdata/golden-default", &[][..]),
+    ] {
+        let d = tempfile::tempdir().unwrap();
+        let mut all = vec!["--manifest", "testdata/campaign.toml"];
+        all.extend_from_slice(args);
+        let o = analyze(&all, d.path());
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let golden = root().join(dir);
+        let regen = std::env::var_os("WIP_REGEN_GOLDENS").is_some();
         if regen {
-            std::fs::write(golden.join(f), &got).unwrap();
-            continue;
+            std::fs::create_dir_all(&golden).unwrap();
         }
-        let want = std::fs::read_to_string(golden.join(f))
-            .unwrap_or_else(|e| panic!("testdata/golden/{f}: {e}"));
-        if got != want {
-            let line = got
-                .lines()
-                .zip(want.lines())
-                .position(|(a, b)| a != b)
-                .unwrap_or(got.lines().count().min(want.lines().count()));
-            panic!(
-                "testdata/golden/{f} differs from this build's output at line {}:\n  golden: {:?}\n  now:    {:?}\n(regenerate deliberately: WIP_REGEN_GOLDENS=1 cargo test -p wip-cli --test test_analyze golden)",
-                line + 1,
-                want.lines().nth(line),
-                got.lines().nth(line)
-            );
+        // The Parquet file is checked against the CSV instead (`parquet_matches_csv`): its bytes
+        // follow the polars writer, not our numbers.
+        for f in ["strikes.csv", "summary.json", "summary.csv", "summary.md"] {
+            let got = std::fs::read_to_string(d.path().join(f)).unwrap();
+            if regen {
+                std::fs::write(golden.join(f), &got).unwrap();
+                continue;
+            }
+            let want = std::fs::read_to_string(golden.join(f))
+                .unwrap_or_else(|e| panic!("{dir}/{f}: {e}"));
+            if got != want {
+                let line = got
+                    .lines()
+                    .zip(want.lines())
+                    .position(|(a, b)| a != b)
+                    .unwrap_or(got.lines().count().min(want.lines().count()));
+                panic!(
+                    "{dir}/{f} differs from this build's output at line {}:\n  golden: {:?}\n  now:    {:?}\n(regenerate deliberately: WIP_REGEN_GOLDENS=1 cargo test -p wip-cli --test test_analyze golden)",
+                    line + 1,
+                    want.lines().nth(line),
+                    got.lines().nth(line)
+                );
+            }
         }
     }
 }

@@ -58,7 +58,7 @@ pub struct Args {
     #[arg(long, default_value = "window:30s", value_parser = parse_norm, value_name = "window:DUR")]
     norm: Norm,
     /// `paper` or `tracking`, as for `wip analyze --method`.
-    #[arg(long, value_enum, default_value_t = Method::Paper)]
+    #[arg(long, value_enum, default_value_t = Method::Tracking)]
     method: Method,
     /// Warn when the abnormal share of the strikes over the last 60 s of log exceeds this.
     #[arg(long, default_value_t = 0.3, value_name = "FRACTION")]

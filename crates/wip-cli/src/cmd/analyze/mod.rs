@@ -77,7 +77,7 @@ pub struct Args {
     /// through the hammer-pressure history, strikes in quick succession split; on the model's
     /// truth it classifies and times strikes better and gets the run energy closer at every
     /// rate, docs/fidelity.md).
-    #[arg(long, value_enum, default_value_t = Method::Paper)]
+    #[arg(long, value_enum, default_value_t = Method::Tracking)]
     method: Method,
     #[command(flatten)]
     channels: ChannelArgs,
@@ -122,13 +122,17 @@ pub struct CalibrationArgs {
     #[arg(long, value_name = "KG_S")]
     pub c2: Option<f64>,
     /// The hammer gauge's zero error, psi: what it reads at atmosphere, subtracted from every
-    /// hammer sample (`--zero hammer=0.4`). Given, it is used as is; without it `tracking`
-    /// fits it from each file.
+    /// hammer sample (`--zero hammer=0.4`). Given (with or without `--gain`), the gauge is
+    /// corrected as given; without both `tracking` fits zero and gain from each file.
     #[arg(long, value_name = "hammer=PSI", value_parser = parse_zero)]
     pub zero: Option<f64>,
-    /// Fit the hammer gauge's zero and the friction c2 from each file's first 120 s (the
-    /// hammer's return after each strike against the drill model's), `on` (default) or `off`.
-    /// Only `--method tracking` fits; `--c2` and `--zero` fix their value.
+    /// The hammer gauge's gain error: its reading over the true pressure, divided out after the
+    /// zero (`--gain hammer=1.02`). As for `--zero`.
+    #[arg(long, value_name = "hammer=GAIN", value_parser = parse_gain)]
+    pub gain: Option<f64>,
+    /// Fit the hammer gauge's zero and gain and the friction c2 from each file's first 120 s
+    /// (the hammer's return after each strike against the drill model's), `on` (default) or
+    /// `off`. Only `--method tracking` fits; `--c2`, `--zero` and `--gain` fix their values.
     #[arg(long, value_enum, default_value_t = OnOff::On, value_name = "on|off")]
     pub self_calibration: OnOff,
 }
@@ -145,22 +149,38 @@ pub const PAPER_C2_KG_S: f64 = 1.75;
 
 /// `hammer=PSI`, finite.
 pub fn parse_zero(s: &str) -> Result<f64, String> {
-    let (gauge, v) = s
-        .split_once('=')
-        .ok_or_else(|| format!("`{s}`: expected hammer=PSI, e.g. --zero hammer=0.4"))?;
-    if gauge.trim() != "hammer" {
+    parse_gauge_value(s, "zero", "PSI", "0.4")
+}
+
+/// `hammer=GAIN`, from 0.5 to 2.
+pub fn parse_gain(s: &str) -> Result<f64, String> {
+    let g = parse_gauge_value(s, "gain", "GAIN", "1.02")?;
+    if !(0.5..=2.0).contains(&g) {
         return Err(format!(
-            "`{gauge}`: only the hammer gauge's zero is applied (the vent gauge's does not enter the energies)"
+            "`{s}`: a gain is the reading over the true pressure, between 0.5 and 2"
         ));
     }
-    let z: f64 = v
+    Ok(g)
+}
+
+/// `hammer=VALUE` of `--zero` or `--gain`, finite.
+fn parse_gauge_value(s: &str, what: &str, unit: &str, example: &str) -> Result<f64, String> {
+    let (gauge, v) = s.split_once('=').ok_or_else(|| {
+        format!("`{s}`: expected hammer={unit}, e.g. --{what} hammer={example}")
+    })?;
+    if gauge.trim() != "hammer" {
+        return Err(format!(
+            "`{gauge}`: only the hammer gauge's {what} is applied (the vent gauge's does not enter the energies)"
+        ));
+    }
+    let x: f64 = v
         .trim()
         .parse()
-        .map_err(|_| format!("`{v}`: not a number of psi"))?;
-    if !z.is_finite() {
-        return Err(format!("`{v}`: the zero must be finite"));
+        .map_err(|_| format!("`{v}`: not a number"))?;
+    if !x.is_finite() {
+        return Err(format!("`{v}`: the {what} must be finite"));
     }
-    Ok(z)
+    Ok(x)
 }
 
 impl CalibrationArgs {
@@ -169,10 +189,11 @@ impl CalibrationArgs {
         let mut cfg = method.config(norm);
         let fits = method == Method::Tracking && self.self_calibration == OnOff::On;
         cfg.self_calibration = SelfCalibration {
-            fit_zero: fits && self.zero.is_none(),
+            fit_gauge: fits && self.zero.is_none() && self.gain.is_none(),
             fit_c2: fits && self.c2.is_none(),
         };
         cfg.hammer_zero_psi = self.zero.unwrap_or(0.0);
+        cfg.hammer_gain = self.gain.unwrap_or(1.0);
         Ok((cfg, analysis_hammer(self.c2.unwrap_or(PAPER_C2_KG_S))?))
     }
 }
