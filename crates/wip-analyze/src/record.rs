@@ -120,32 +120,49 @@ pub struct StrikeRecord {
     pub e_lmax_j: Option<f64>,
     pub e_lc_j: Option<f64>,
     pub shoot_iters: Option<usize>,
-    /// Standard uncertainty of `e_p_j` ([`Kinematics::Tracking`]): the fitted gauge zero's and
-    /// `c_2`'s uncertainties carried through the strike to first order, and the method's own
-    /// error on model logs ([`TRACKING_MODEL_SD`]).
+    /// Standard uncertainty of `e_p_j` ([`Kinematics::Tracking`]): the fitted gauge zero's,
+    /// gain's and `c_2`'s uncertainties carried through the strike to first order, the method's
+    /// own error ([`TRACKING_MODEL_SD`]) and that of a hammer still moving at `t0`
+    /// ([`UNSETTLED_SD`]).
     pub e_p_sd_j: Option<f64>,
 }
 
-/// The tracking method's own relative error on a strike's energy, measured on model logs
-/// without instrument errors (`docs/fidelity.md`: a median error of 2.5-2.8 %, mostly a bias
-/// from the unmeasured exhaust back-pressure): 3 %.
+/// The tracking method's own relative error on a settled strike's energy: on the robustness
+/// matrix's logs (`docs/fidelity.md`) the median error of the strikes after a normal one is
+/// 0.6-2.0 % with gauges of up to 0.15 psi noise and 2.9-4.4 % with 0.4 psi: 3 %.
 pub const TRACKING_MODEL_SD: f64 = 0.03;
 
+/// The relative uncertainty of a tracked energy whose hammer was still moving at `t0` (decaying
+/// with the time it had been still): set on two generated logs outside the robustness matrix
+/// (300 cycles, 25 % and 60 % degraded openings, seeds 525 and 560), where it brings the 95 %
+/// intervals' coverage from 90.5 % and 78.8 % to 97.3 % and 96.2 %.
+pub const UNSETTLED_SD: f64 = 0.10;
+
 /// `e_p_j`'s standard uncertainty for a tracked impact of energy `e_j` over a stroke of
-/// `travel_m`, with friction work `v2_dt_m2_s` per unit of `c_2`.
+/// `travel_m`, with friction work `v2_dt_m2_s` per unit of `c_2`, of a hammer that had been still
+/// for `still_s` at `t0`.
 fn tracked_energy_sd(
     cfg: &AnalysisConfig,
     hammer: &Hammer,
     e_j: f64,
     travel_m: f64,
     v2_dt_m2_s: f64,
+    still_s: f64,
 ) -> f64 {
     let from_c2 = v2_dt_m2_s * cfg.c2_sd_kg_s;
     let from_zero = hammer.a_h_m2 * travel_m * cfg.hammer_zero_sd_psi * PA_PER_PSI;
     // The driving work scales with the gain: E moves by about its relative error.
     let from_gain = e_j * cfg.hammer_gain_sd / cfg.hammer_gain;
     let own = TRACKING_MODEL_SD * e_j;
-    (from_c2 * from_c2 + from_zero * from_zero + from_gain * from_gain + own * own).sqrt()
+    // The hammer's motion from the strike before decays as exp(-t c_2 / 2 M_h).
+    let tau = 2.0 * hammer.m_h_kg / hammer.c2_kg_s;
+    let unsettled = UNSETTLED_SD * e_j * (-still_s / tau).exp();
+    (from_c2 * from_c2
+        + from_zero * from_zero
+        + from_gain * from_gain
+        + own * own
+        + unsettled * unsettled)
+        .sqrt()
 }
 
 /// Run totals of `eq:MSE`'s numerators.
@@ -282,7 +299,6 @@ fn analyse_one(
                 .rposition(|v| !(v * PA_PER_PSI).is_finite())
                 .map_or(lb, |i| lb + i + 1);
             let history: Vec<f64> = ph[start..=b].iter().map(|p| p * PA_PER_PSI).collect();
-            let exhaust = if std::env::var_os("WIP_AB_NO_EXHAUST").is_some() { crate::track::Exhaust::NONE } else { exhaust };
             let tr = track(hammer, exhaust, &history, dt_s, a - start);
             rec.y0_m = Some(tr.y0_m);
             match tr.impact {
@@ -301,6 +317,7 @@ fn analyse_one(
                         imp.e_j,
                         travel,
                         imp.v2_dt_m2_s,
+                        tr.still_s,
                     ));
                     (rec.e_lint_j, rec.e_lmax_j) = (Some(imp.e_j), Some(imp.e_j));
                     None

@@ -381,7 +381,12 @@ impl RunSummary {
             .collect();
         let wsum: f64 = w.iter().sum();
         let mean = |f: fn(&crate::selfcal::FileCalibration) -> f64| {
-            files.iter().zip(&w).map(|((_, c), w)| w * f(c)).sum::<f64>() / wsum
+            files
+                .iter()
+                .zip(&w)
+                .map(|((_, c), w)| w * f(c))
+                .sum::<f64>()
+                / wsum
         };
         self.hammer_zero_psi = Some(mean(|c| c.hammer_zero_psi.value));
         self.hammer_zero_sd_psi = Some(mean(|c| c.hammer_zero_psi.sd));
@@ -398,8 +403,8 @@ impl RunSummary {
                     sd += r.e_p_sd_j.unwrap_or(0.0);
                 }
                 Class::Abnormal => {
-                    unreached += (r.reason == Some(crate::record::AbnormalReason::NoTrackedImpact))
-                        as usize
+                    unreached +=
+                        (r.reason == Some(crate::record::AbnormalReason::NoTrackedImpact)) as usize
                 }
             }
         }

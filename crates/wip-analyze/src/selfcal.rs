@@ -393,7 +393,9 @@ fn noise_psi(ph_psig: &[f64], dt_s: f64, t0: &[usize]) -> f64 {
     let n = |s: f64| (s / dt_s).round() as usize;
     let (mut s2, mut m) = (0.0, 0usize);
     for (k, &i0) in t0.iter().enumerate() {
-        let next = t0.get(k + 1).map_or(usize::MAX, |&j| j.saturating_sub(n(BEFORE_NEXT_S)));
+        let next = t0
+            .get(k + 1)
+            .map_or(usize::MAX, |&j| j.saturating_sub(n(BEFORE_NEXT_S)));
         let (a, b) = (i0 + n(0.3), (i0 + n(0.45)).min(ph_psig.len()).min(next));
         for w in ph_psig.get(a..b).unwrap_or(&[]).windows(2) {
             let d = w[1] - w[0];
@@ -510,9 +512,8 @@ pub fn fit(
         Some((f, c2, at_bound))
     };
     let (f, c2, at_bound) = stack_fit(None)?;
-    let at = |f: &[Fit], c2: f64, v: fn(&Fit) -> f64| {
-        on_grid(&f.iter().map(v).collect::<Vec<_>>(), c2)
-    };
+    let at =
+        |f: &[Fit], c2: f64, v: fn(&Fit) -> f64| on_grid(&f.iter().map(v).collect::<Vec<_>>(), c2);
     let zero_of: fn(&Fit) -> f64 = |f| f.zero;
     let gain_of: fn(&Fit) -> f64 = |f| f.gain;
     // Jackknife over the returns.
@@ -689,7 +690,10 @@ mod tests {
         // With c2 known, the zero at it.
         let known = fit(&ph, dt, &t0, tpl, Some(C2_GRID_KG_S[j])).unwrap();
         assert_eq!(known.c2_kg_s.value, C2_GRID_KG_S[j]);
-        assert!((known.hammer_zero_psi.value - zero).abs() < 1e-9, "{known:?}");
+        assert!(
+            (known.hammer_zero_psi.value - zero).abs() < 1e-9,
+            "{known:?}"
+        );
         // Too few returns: no fit.
         assert_eq!(fit(&ph, dt, &t0[..5], tpl, None), None);
     }

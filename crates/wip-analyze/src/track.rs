@@ -64,7 +64,13 @@ pub struct Tracked {
     /// in the impact starts. `L_max - y_min` is its travel, `L_int`.
     pub y_min_m: f64,
     pub impact: Option<Impact>,
+    /// How long the hammer had been still (no faster than [`STILL_MPS`]) at `t0`, s: a hammer
+    /// still moving from the strike before starts from a state the tracking knows less well.
+    pub still_s: f64,
 }
+
+/// A hammer slower than this, m/s, is still.
+pub const STILL_MPS: f64 = 0.05;
 
 /// One interval of the input: `p(tau) = p0 + slope tau` for `tau` in `[0, dt]`, gauge Pa.
 #[derive(Clone, Copy)]
@@ -295,22 +301,48 @@ impl<'a> Tracker<'a> {
     }
 }
 
+/// How long before `t0` an impact may be that still belongs to the strike, s: a slow or noisy
+/// vent gauge can show a weak opening's drop late, after the hammer has already struck. An
+/// impact that recent, with the hammer still on the bit at `t0`, is the strike's.
+pub const EARLY_IMPACT_S: f64 = 0.02;
+
 /// Track the hammer over `ph_pa` (gauge Pa, samples `dt_s` apart, all finite) from rest against
 /// the top wall at sample 0: its state at sample `i0` (the strike's `t0`) and its first impact at
-/// the bit at or after `i0`, up to the last sample, with the exhaust's back-pressure `exhaust`.
+/// the bit at or after `i0` (or up to [`EARLY_IMPACT_S`] before it), up to the last sample, with
+/// the exhaust's back-pressure `exhaust`.
 pub fn track(hammer: &Hammer, exhaust: Exhaust, ph_pa: &[f64], dt_s: f64, i0: usize) -> Tracked {
     let mut out = Tracked {
         y0_m: 0.0,
         v0_mps: 0.0,
         y_min_m: 0.0,
         impact: None,
+        still_s: 0.0,
     };
+    let mut moved = 0usize;
     let Some(&p0) = ph_pa.first() else {
         return out;
     };
     let mut t = Tracker::at_rest(Dynamics { hammer, exhaust }, dt_s, p0);
+    // The stroke in progress before `t0`: its highest point since the hammer was last still off
+    // the bit, its friction integral from there, and an impact that ended it.
+    let (mut stroke_y_min, mut stroke_v2_from) = (0.0f64, 0.0);
+    let mut early: Option<(f64, Impact, f64)> = None;
+    let early_n = (EARLY_IMPACT_S / dt_s).ceil() as usize;
     for (i, w) in ph_pa.windows(2).enumerate() {
         if i == i0 {
+            if let Some((t_s, imp, y_min)) =
+                early.filter(|e| e.0 >= ((i0 - early_n.min(i0)) as f64 * dt_s))
+            {
+                out.still_s = (i0 - moved) as f64 * dt_s;
+                (out.y0_m, out.v0_mps) = (t.y_m, t.v_mps);
+                out.impact = Some(Impact {
+                    t_s: t_s - i0 as f64 * dt_s,
+                    ..imp
+                });
+                out.y_min_m = y_min;
+                return out;
+            }
+            out.still_s = (i0 - moved) as f64 * dt_s;
             (out.y0_m, out.v0_mps) = (t.y_m, t.v_mps);
             t.y_min_m = t.y_m;
             t.v2_dt = 0.0;
@@ -319,7 +351,30 @@ pub fn track(hammer: &Hammer, exhaust: Exhaust, ph_pa: &[f64], dt_s: f64, i0: us
             p0_pa: w[0],
             slope_pa_s: (w[1] - w[0]) / dt_s,
         };
-        match t.advance(u, dt_s) {
+        let event = t.advance(u, dt_s);
+        if i < i0 {
+            if t.v_mps.abs() > STILL_MPS {
+                moved = i + 1;
+            }
+            if let Event::Impact { tau_s, v_mps } = event {
+                let imp = Impact {
+                    t_s: 0.0,
+                    v_mps,
+                    e_j: 0.5 * hammer.m_h_kg * v_mps * v_mps,
+                    v2_dt_m2_s: t.v2_dt - stroke_v2_from,
+                };
+                early = Some((i as f64 * dt_s + tau_s, imp, stroke_y_min));
+            }
+            if t.wall != Wall::Bit {
+                early = None;
+            }
+            if t.v_mps.abs() <= STILL_MPS && t.wall != Wall::Bit {
+                (stroke_y_min, stroke_v2_from) = (t.y_m, t.v2_dt);
+            } else {
+                stroke_y_min = stroke_y_min.min(t.y_m);
+            }
+        }
+        match event {
             Event::Impact { tau_s, v_mps } if i >= i0 => {
                 out.impact = Some(Impact {
                     t_s: (i - i0) as f64 * dt_s + tau_s,
@@ -337,6 +392,7 @@ pub fn track(hammer: &Hammer, exhaust: Exhaust, ph_pa: &[f64], dt_s: f64, i0: us
         }
     }
     if i0 + 1 >= ph_pa.len() {
+        out.still_s = (ph_pa.len().saturating_sub(1).min(i0) - moved.min(i0)) as f64 * dt_s;
         (out.y0_m, out.v0_mps) = (t.y_m, t.v_mps);
     }
     out.y_min_m = t.y_min_m.min(out.y0_m);
@@ -477,9 +533,14 @@ mod tests {
         let alpha = (b1 * s22 - b2 * s12) / det;
         let beta = (s11 * b2 - s12 * b1) / det;
         let m = Exhaust::MODEL;
-        assert!((alpha / m.alpha_pa_s2_m2 - 1.0).abs() < 0.02, "alpha {alpha}");
+        assert!(
+            (alpha / m.alpha_pa_s2_m2 - 1.0).abs() < 0.02,
+            "alpha {alpha}"
+        );
         assert!((beta / m.beta - 1.0).abs() < 0.02, "beta {beta}");
-        let work = |f: &dyn Fn(f64, f64, f64) -> f64| rows.iter().map(|&(v, p, pe)| f(v, p, pe) * v).sum::<f64>();
+        let work = |f: &dyn Fn(f64, f64, f64) -> f64| {
+            rows.iter().map(|&(v, p, pe)| f(v, p, pe) * v).sum::<f64>()
+        };
         let w_model = work(&|_, _, pe| pe);
         let w_law = work(&|v, p, _| m.alpha_pa_s2_m2 * v * v + m.beta * p);
         assert!((w_law / w_model - 1.0).abs() < 0.02, "{w_law} vs {w_model}");

@@ -167,7 +167,12 @@ impl Instruments {
     ) -> Reading {
         let c = self.cfg;
         // Vent gauge: exact discretisation of a first-order low-pass, then sample-and-hold.
-        let f = low_pass(&mut self.vent_filtered, p_vent_psig, c.vent_bandwidth_hz, self.dt_s);
+        let f = low_pass(
+            &mut self.vent_filtered,
+            p_vent_psig,
+            c.vent_bandwidth_hz,
+            self.dt_s,
+        );
         if t_s + 1e-12 >= self.next_update_s {
             let f = c.vent_error.apply(f, t_s);
             self.vent_held = quantise(f + c.vent_noise_psi * self.rng.normal(), c.vent_step_psi);
@@ -282,7 +287,10 @@ mod tests {
             let truth = if n == 0 { 0.0 } else { 10.0 };
             out.push(s.read(n as f64 / 50_000.0, 0.0, truth, 0.0).p_hammer_psig);
         }
-        let k = out.iter().position(|&p| p >= 10.0 * (1.0 - (-1.0f64).exp())).unwrap();
+        let k = out
+            .iter()
+            .position(|&p| p >= 10.0 * (1.0 - (-1.0f64).exp()))
+            .unwrap();
         assert!((79..=81).contains(&k), "{k}");
     }
 

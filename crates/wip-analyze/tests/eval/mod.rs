@@ -21,6 +21,8 @@ pub const MATCH_S: f64 = 15e-3;
 #[derive(Debug, Clone, Copy)]
 pub struct T {
     pub t0: f64,
+    /// After `t0`, s: the valve's closing (NaN when not given) and the strike instant.
+    pub t_close: f64,
     pub t_h: f64,
     pub e: f64,
     pub abnormal: bool,
@@ -30,10 +32,14 @@ pub fn truth(path: &Path) -> Vec<T> {
     let t = CsvTable::read(path).unwrap();
     let num = |c: &str| t.f64s(c).unwrap();
     let (t0, t_h, e) = (num("t0_s"), num("t_h_s"), num("e_strike_j"));
+    let t_close = t
+        .f64s("t_close_s")
+        .unwrap_or_else(|_| vec![None; t.rows.len()]);
     let abnormal = t.strs("abnormal").unwrap();
     (0..t.rows.len())
         .map(|i| T {
             t0: t0[i].unwrap(),
+            t_close: t_close[i].unwrap_or(f64::NAN),
             t_h: t_h[i].unwrap_or(f64::NAN),
             e: e[i].unwrap(),
             abnormal: abnormal[i] == "true",
@@ -182,11 +188,14 @@ pub fn score(dir: &Path, name: &str, cfg: &AnalysisConfig) -> (Score, Vec<Strike
 }
 
 pub fn score_records(recs: &[StrikeRecord], tot: Totals, truth: &[T]) -> Score {
-    // A true strike is found when a record's t0 is within MATCH_S of its valve opening, or its
-    // strike instant falls in a record's (possibly truncated) window: a degraded opening that
-    // closed and reopened within a few ms is one vent drop to the detector.
+    // A true strike is found when a record's t0 is within MATCH_S of its valve opening or
+    // while the valve is open (a slow, partial opening seen through a slow or noisy vent gauge
+    // is found late), or its strike instant falls in a record's (possibly truncated) window: a
+    // degraded opening that closed and reopened within a few ms is one vent drop to the
+    // detector.
     let covers = |r: &StrikeRecord, t: &T| {
         (r.t0_s - t.t0).abs() <= MATCH_S
+            || (t.t0..=t.t0 + t.t_close).contains(&r.t0_s)
             || (t.e > 0.0 && (r.t0_s..=r.t_se_s).contains(&(t.t0 + t.t_h)))
     };
     let mut s = Score {

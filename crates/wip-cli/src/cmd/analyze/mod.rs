@@ -165,9 +165,9 @@ pub fn parse_gain(s: &str) -> Result<f64, String> {
 
 /// `hammer=VALUE` of `--zero` or `--gain`, finite.
 fn parse_gauge_value(s: &str, what: &str, unit: &str, example: &str) -> Result<f64, String> {
-    let (gauge, v) = s.split_once('=').ok_or_else(|| {
-        format!("`{s}`: expected hammer={unit}, e.g. --{what} hammer={example}")
-    })?;
+    let (gauge, v) = s
+        .split_once('=')
+        .ok_or_else(|| format!("`{s}`: expected hammer={unit}, e.g. --{what} hammer={example}"))?;
     if gauge.trim() != "hammer" {
         return Err(format!(
             "`{gauge}`: only the hammer gauge's {what} is applied (the vent gauge's does not enter the energies)"

@@ -361,11 +361,13 @@ pub(super) fn run(
     if !(0.0..=1.0).contains(&abnormal) {
         bail!("--abnormal {abnormal}: a share between 0 and 1");
     }
-    let sensors = args.sensors.unwrap_or(if args.scenario.is_some() || !args.gauge.is_empty() {
-        Sensors::Lab
-    } else {
-        Sensors::Ideal
-    });
+    let sensors = args
+        .sensors
+        .unwrap_or(if args.scenario.is_some() || !args.gauge.is_empty() {
+            Sensors::Lab
+        } else {
+            Sensors::Ideal
+        });
     let p_atm = params.p_atm_pa;
     let model = Drill::new(params.clone())?;
     let nominal = CycleInputs::nominal(&model);
@@ -421,7 +423,10 @@ pub(super) fn run(
             ));
             if !args.gauge.is_empty() {
                 let e = |g: &wip_model::sensors::GaugeError| {
-                    format!("zero {} psi, gain {}, drift {} psi/h", g.zero_psi, g.gain, g.drift_psi_per_h)
+                    format!(
+                        "zero {} psi, gain {}, drift {} psi/h",
+                        g.zero_psi, g.gain, g.drift_psi_per_h
+                    )
                 };
                 comments.push(format!(
                     "gauge errors: p_h {}, {} Hz bandwidth; p_v {}",
