@@ -808,18 +808,7 @@ pub fn analyze_file(
         return analyze_file_as_set(path, channels, cfg, hammer, exec, observer);
     }
     let cal = calibrate_file(path, channels, cfg, hammer)?;
-    let cfg = AnalysisConfig {
-        hammer_zero_psi: cal.hammer_zero_psi.value,
-        hammer_zero_sd_psi: cal.hammer_zero_psi.sd,
-        hammer_gain: cal.hammer_gain.value,
-        hammer_gain_sd: cal.hammer_gain.sd,
-        c2_sd_kg_s: cal.c2_kg_s.sd,
-        ..*cfg
-    };
-    let hammer = Hammer {
-        c2_kg_s: cal.c2_kg_s.value,
-        ..*hammer
-    };
+    let (cfg, hammer) = calibrated(cfg, hammer, &cal);
     let p = analyze_file_as_set(path, channels, &cfg, &hammer, exec, observer)?;
     Ok(FilePartial {
         calibration: Some(cal),
@@ -837,8 +826,68 @@ pub fn calibrate_file(
     hammer: &Hammer,
 ) -> Result<selfcal::FileCalibration, FileError> {
     let c = Conditioner::open(path, channels)?;
-    let max = ((selfcal::PREFIX_S * c.rate_hz()).ceil() as usize).min(selfcal::PREFIX_MAX_SAMPLES);
-    let log = crate::condition::Log::prefix(c, max);
+    let max = calibration_samples(c.rate_hz());
+    calibrate_log(crate::condition::Log::prefix(c, max), path, cfg, hammer)
+}
+
+/// The samples of the calibration stretch at `rate_hz`.
+fn calibration_samples(rate_hz: f64) -> usize {
+    ((selfcal::PREFIX_S * rate_hz).ceil() as usize).min(selfcal::PREFIX_MAX_SAMPLES)
+}
+
+/// The self-calibration of a live source ([`calibrate_file`] on its first stretch, read ahead
+/// and held): the fit, and the source to analyse, from its start. The fit is the one
+/// [`calibrate_file`] makes of the same file.
+pub fn calibrate_source(
+    src: Box<dyn wip_telemetry::BlockSource>,
+    channels: &Channels,
+    cfg: &AnalysisConfig,
+    hammer: &Hammer,
+) -> Result<
+    (
+        Box<dyn wip_telemetry::BlockSource>,
+        selfcal::FileCalibration,
+    ),
+    FileError,
+> {
+    let max = calibration_samples(src.header().rate_hz());
+    let path = src.path().to_path_buf();
+    let (first, whole) = crate::condition::Replay::hold(src, max);
+    let c = Conditioner::new(Box::new(first), channels)?;
+    let cal = calibrate_log(crate::condition::Log::prefix(c, max), &path, cfg, hammer)?;
+    Ok((Box::new(whole), cal))
+}
+
+/// The settings and the hammer a calibration gives: the gauge's zero and gain and `c_2` with
+/// their uncertainties.
+pub fn calibrated(
+    cfg: &AnalysisConfig,
+    hammer: &Hammer,
+    cal: &selfcal::FileCalibration,
+) -> (AnalysisConfig, Hammer) {
+    (
+        AnalysisConfig {
+            hammer_zero_psi: cal.hammer_zero_psi.value,
+            hammer_zero_sd_psi: cal.hammer_zero_psi.sd,
+            hammer_gain: cal.hammer_gain.value,
+            hammer_gain_sd: cal.hammer_gain.sd,
+            c2_sd_kg_s: cal.c2_kg_s.sd,
+            ..*cfg
+        },
+        Hammer {
+            c2_kg_s: cal.c2_kg_s.value,
+            ..*hammer
+        },
+    )
+}
+
+/// The self-calibration of a file's calibration stretch `log`.
+fn calibrate_log(
+    log: crate::condition::Log,
+    path: &Path,
+    cfg: &AnalysisConfig,
+    hammer: &Hammer,
+) -> Result<selfcal::FileCalibration, FileError> {
     let analysis = |error| FileError::Analysis {
         path: path.to_path_buf(),
         error,

@@ -321,7 +321,8 @@ run_summary! {
     /// `mse_lint_mj_m3`'s 95 % interval, `sum_all_lint_j ± 1.96 sum_all_lint_sd_j`.
     mse_lint_lo_mj_m3: Option<f64>,
     mse_lint_hi_mj_m3: Option<f64>,
-    /// What the self-calibration and the run's strikes say about the data, `; `-separated.
+    /// What the self-calibration and the run's strikes say about the data, `; `-separated (no
+    /// note holds a `; ` of its own).
     diagnostics: Option<String>,
 }
 

@@ -459,7 +459,8 @@ pub fn fit(
     let ms = |f: &[Fit]| f[j0].cost / f[j0].samples.max(1) as f64;
     let mut sorted: Vec<f64> = fits.iter().map(|f| ms(f)).collect();
     sorted.sort_by(f64::total_cmp);
-    let limit = OUTLIER_RATIO * sorted[sorted.len() / 2];
+    // (At least 0.01 psi rms: returns alike to the last digit are all kept.)
+    let limit = (OUTLIER_RATIO * sorted[sorted.len() / 2]).max(1e-4);
     let all = fits.len();
     let kept: Vec<(Return, f64)> = rs
         .into_iter()
@@ -597,27 +598,27 @@ pub fn diagnostics(
     for (path, c) in files {
         let Some(f) = &c.fit else {
             out.push(format!(
-                "{path}: too few strike returns in its first {PREFIX_S} s to fit the hammer gauge's zero and c2 ({} strikes seen, {MIN_RETURNS} returns of at least 0.3 s needed); analysed with a zero of {} psi and c2 {} kg/s as given",
+                "{path}: too few strike returns in its first {PREFIX_S} s to fit the hammer gauge's zero and c2 ({} strikes seen, {MIN_RETURNS} returns of at least 0.3 s needed): analysed with a zero of {} psi and c2 {} kg/s as given",
                 c.strikes_seen, c.hammer_zero_psi.value, c.c2_kg_s.value
             ));
             continue;
         };
         if c.hammer_zero_psi.sd > 0.0 && c.hammer_zero_psi.value.abs() >= ZERO_NOTE_PSI {
             out.push(format!(
-                "{path}: the hammer gauge reads {:+.3} ± {:.3} psi at atmosphere (fitted to {} strike returns) and this zero was subtracted; `--zero hammer=0` analyses without it",
+                "{path}: the hammer gauge reads {:+.3} ± {:.3} psi at atmosphere (fitted to {} strike returns) and this zero was subtracted (`--zero hammer=0` analyses without it)",
                 c.hammer_zero_psi.value, c.hammer_zero_psi.sd, f.returns
             ));
         }
         if c.hammer_gain.sd > 0.0 && (c.hammer_gain.value - 1.0).abs() >= GAIN_NOTE {
             out.push(format!(
-                "{path}: the hammer gauge reads {:.3} ± {:.3} times the pressure (fitted to {} strike returns) and this gain was divided out; `--gain hammer=1` analyses without it",
+                "{path}: the hammer gauge reads {:.3} ± {:.3} times the pressure (fitted to {} strike returns) and this gain was divided out (`--gain hammer=1` analyses without it)",
                 c.hammer_gain.value, c.hammer_gain.sd, f.returns
             ));
         }
         if c.c2_kg_s.sd > 0.0 {
             if f.c2_at_bound {
                 out.push(format!(
-                    "{path}: the fitted friction c2 is at the end of the range fitted ({:.2} kg/s): a bound, not a fit; the hammer's returns do not ring down like the model's (another drill, or a slow hammer gauge)",
+                    "{path}: the fitted friction c2 is at the end of the range fitted ({:.2} kg/s): a bound, not a fit: the hammer's returns do not ring down like the model's (another drill, or a slow hammer gauge)",
                     c.c2_kg_s.value
                 ));
             } else if !(C2_PLAUSIBLE_KG_S.0..=C2_PLAUSIBLE_KG_S.1).contains(&c.c2_kg_s.value) {
@@ -636,7 +637,7 @@ pub fn diagnostics(
         }
         if f.misfit() {
             out.push(format!(
-                "{path}: the hammer's returns after the strikes disagree with the model's ({:.3} psi rms against {:.3} psi of gauge noise): a drill unlike the paper's (spring, clearance, volumes) or a slow or clipped hammer gauge; the energies are less certain than stated",
+                "{path}: the hammer's returns after the strikes disagree with the model's ({:.3} psi rms against {:.3} psi of gauge noise): a drill unlike the paper's (spring, clearance, volumes) or a slow or clipped hammer gauge, and the energies are less certain than stated",
                 f.rms_residual_psi, f.rms_noise_psi
             ));
         }
@@ -669,7 +670,7 @@ mod tests {
         let tpl = Templates::paper().unwrap();
         let j = 6;
         let dt = 1e-3;
-        let (zero, lift_s) = (0.37, 0.16);
+        let (zero, gain, lift_s) = (0.37, 1.02, 0.16);
         // Ten strikes 0.6 s apart: the model's return around each lift-off, flat before.
         let n = 6000;
         let mut ph = vec![0.0; n];
@@ -677,7 +678,7 @@ mod tests {
         for &i0 in &t0 {
             for i in i0..(i0 + 600).min(n) {
                 let tau = (i - i0) as f64 * dt - lift_s;
-                ph[i] = tpl.curves[j].at(tau) + zero;
+                ph[i] = gain * tpl.curves[j].at(tau) + zero;
             }
         }
         let cal = fit(&ph, dt, &t0, tpl, None).unwrap();
@@ -686,14 +687,16 @@ mod tests {
             "{cal:?}"
         );
         assert!((cal.hammer_zero_psi.value - zero).abs() < 0.005, "{cal:?}");
+        assert!((cal.hammer_gain.value - gain).abs() < 0.002, "{cal:?}");
         assert!(!cal.c2_at_bound);
         // With c2 known, the zero at it.
         let known = fit(&ph, dt, &t0, tpl, Some(C2_GRID_KG_S[j])).unwrap();
         assert_eq!(known.c2_kg_s.value, C2_GRID_KG_S[j]);
         assert!(
-            (known.hammer_zero_psi.value - zero).abs() < 1e-9,
+            (known.hammer_zero_psi.value - zero).abs() < 1e-3,
             "{known:?}"
         );
+        assert!((known.hammer_gain.value - gain).abs() < 1e-3, "{known:?}");
         // Too few returns: no fit.
         assert_eq!(fit(&ph, dt, &t0[..5], tpl, None), None);
     }

@@ -10,6 +10,7 @@ use std::process::Command;
 use wip_analyze::record::{StrikeRecord, Totals};
 use wip_analyze::strikes::read_strikes_csv;
 
+#[allow(dead_code)] // the scoring helpers the whole-log tests use
 mod eval;
 
 /// One cell of the design, as `scripts/accuracy` wrote it to `matrix/MATRIX`.

@@ -191,8 +191,24 @@ fn pieces_equal_the_whole_array_analysis() {
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let out = d.path().join("out");
-    let o = analyze(&[log.to_str().unwrap(), "--threads", "2"], &out);
+    let o = analyze(
+        &[log.to_str().unwrap(), "--threads", "2", "--method", "paper"],
+        &out,
+    );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // The default (tracking, self-calibrated): two threads give what one gives.
+    let (one, two) = (d.path().join("one"), d.path().join("two"));
+    for (dir, threads) in [(&one, "1"), (&two, "2")] {
+        let o = analyze(&[log.to_str().unwrap(), "--threads", threads], dir);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    for f in ["strikes.csv", "summary.csv"] {
+        assert_eq!(
+            std::fs::read_to_string(one.join(f)).unwrap(),
+            std::fs::read_to_string(two.join(f)).unwrap(),
+            "{f}"
+        );
+    }
     let (dt, pv, ph) = read_log(&log);
     assert!(
         pv.len() > 2 * 131_072,

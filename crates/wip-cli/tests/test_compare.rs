@@ -28,6 +28,8 @@ fn campaign() -> &'static Path {
                 "analyze",
                 "--manifest",
                 "testdata/campaign.toml",
+                "--method",
+                "paper",
                 "--quiet",
                 "--out",
             ])
@@ -604,6 +606,8 @@ fn analyze_with_a_baseline_exits_with_the_comparison() {
                 "analyze",
                 "--manifest",
                 "testdata/campaign.toml",
+                "--method",
+                "paper",
                 "--quiet",
                 "--out",
             ])

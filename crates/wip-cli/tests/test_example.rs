@@ -1,5 +1,6 @@
-//! The library is the whole pipeline: its `analyze_file` example prints exactly the strike
-//! table that `wip analyze FILE` writes.
+//! The library is the whole pipeline: its `analyze_file` example (the paper's method, the
+//! library's `AnalysisConfig::default()`) prints exactly the strike table that
+//! `wip analyze FILE --method paper` writes.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -37,7 +38,7 @@ fn example_prints_the_strike_table_of_wip_analyze() {
         );
         let d = tempfile::tempdir().unwrap();
         let o = Command::new(env!("CARGO_BIN_EXE_wip"))
-            .args(["analyze", log, "--quiet", "--out"])
+            .args(["analyze", log, "--method", "paper", "--quiet", "--out"])
             .arg(d.path())
             .current_dir(root())
             .output()

@@ -19,9 +19,14 @@ fn same_cols(r: &[String]) -> Vec<String> {
         .collect()
 }
 
+/// The self-calibration fits each file's first 120 s, so a log cut or damaged within them is
+/// calibrated from fewer strikes than the whole log: the comparisons of a damaged log's strikes
+/// with the intact log's are made without it.
+const FIXED: &[&str] = &["--self-calibration", "off"];
+
 /// The full rock log's strikes, for comparisons.
 fn reference() -> Outcome {
-    analyze_lines("rock.csv", &rock_lines(), &[])
+    analyze_lines("rock.csv", &rock_lines(), FIXED)
 }
 
 /// The strikes of `o` are exactly the reference's strikes that end before `t_end_s`, and
@@ -102,7 +107,7 @@ fn non_numeric_cell_keeps_the_prefix() {
     let mut l = rock_lines();
     let cols: Vec<String> = l[30_000].split(',').map(String::from).collect();
     l[30_000] = format!("{},abc,{},{}", cols[0], cols[2], cols[3]);
-    let o = analyze_lines("b.csv", &l, &[]);
+    let o = analyze_lines("b.csv", &l, FIXED);
     assert_eq!(o.code, Some(1));
     assert!(o.stderr.contains("b.csv:30001: column `p_vent_psig`: `abc` is not a number (the 29999 samples before it are analysed)"), "{}", o.stderr);
     prefix_of_reference(&o, 29.998);
@@ -149,7 +154,7 @@ fn nan_and_null_dropouts() {
 fn duplicated_and_non_monotonic_timestamps_keep_the_prefix() {
     let mut l = rock_lines();
     l.insert(20_001, l[20_000].clone());
-    let o = analyze_lines("dup.csv", &l, &[]);
+    let o = analyze_lines("dup.csv", &l, FIXED);
     assert_eq!(o.code, Some(1));
     assert!(o.stderr.contains("dup.csv:20002: time 19.999000000000002 s does not increase (previous 19.999000000000002 s) (the 20000 samples before it are analysed)"), "{}", o.stderr);
     prefix_of_reference(&o, 19.99);
@@ -214,7 +219,7 @@ fn a_rate_change_mid_file_stops_there() {
         .filter(|(k, _)| *k < 20_000 || k % 2 == 0)
         .map(|(_, r)| r)
         .collect();
-    let o = analyze_lines("rate.csv", &l, &[]);
+    let o = analyze_lines("rate.csv", &l, FIXED);
     assert_eq!(o.code, Some(1));
     assert!(o.stderr.contains("rate.csv: the sample rate changes near t = 20.015 s (from 1000 Hz to about 500 Hz): split the file at the change (the 20014 samples before it are analysed)"), "{}", o.stderr);
     prefix_of_reference(&o, 19.9);
@@ -233,7 +238,7 @@ fn saturated_hammer_gauge_is_flagged() {
             }
         })
         .collect();
-    let o = analyze_lines("sat.csv", &l, &[]);
+    let o = analyze_lines("sat.csv", &l, FIXED);
     assert_eq!(o.code, Some(0));
     assert!(o.stderr.contains("sat.csv: the hammer pressure is flat at its maximum, 30 psig, in 92 places: the gauge looks saturated, and the strikes there are unreliable"), "{}", o.stderr);
     assert_eq!(o.strikes.len(), SAT_STRIKES);
@@ -244,7 +249,7 @@ const SAT_STRIKES: usize = 80;
 fn a_strike_cut_by_the_end_of_the_file() {
     // The file ends 51 ms into the strike that starts at 45.367 s.
     let l: Vec<String> = rock_lines().into_iter().take(45_420).collect();
-    let o = analyze_lines("cut.csv", &l, &[]);
+    let o = analyze_lines("cut.csv", &l, FIXED);
     assert_eq!(o.code, Some(0));
     prefix_of_reference(&o, 45.36);
     let last = o.strikes.last().unwrap();
@@ -324,7 +329,7 @@ fn truncated_and_damaged_mcap() {
     let d = tempfile::tempdir().unwrap();
     let big = big_mcap(d.path());
     let bytes = std::fs::read(&big).unwrap();
-    let full = analyze_in(d.path(), &["big.mcap"]);
+    let full = analyze_in(d.path(), &["big.mcap", FIXED[0], FIXED[1]]);
     assert_eq!(full.code, Some(0));
     let cases: [(&str, Vec<u8>, &str); 4] = [
         (
@@ -359,7 +364,7 @@ fn truncated_and_damaged_mcap() {
     ];
     for (name, data, text) in cases {
         std::fs::write(d.path().join(name), data).unwrap();
-        let o = analyze_in(d.path(), &[name]);
+        let o = analyze_in(d.path(), &[name, FIXED[0], FIXED[1]]);
         assert_eq!(o.code, Some(1), "{name}");
         assert!(
             o.stderr.contains(name) && o.stderr.contains(text),

@@ -68,6 +68,9 @@ fn analysis_figures_from_testdata() {
             "analyze",
             "--manifest",
             "testdata/campaign.toml",
+            // The paper's method: its rock log has abnormal strikes, whose figure is drawn too.
+            "--method",
+            "paper",
             "--plots",
             "--quiet",
             "--out",

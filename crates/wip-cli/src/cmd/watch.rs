@@ -29,7 +29,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result};
 use wip_analyze::condition::{ConditionReport, Conditioner};
 use wip_analyze::config::Norm;
-use wip_analyze::driver::{drive, Driver, Exec};
+use wip_analyze::driver::{calibrate_source, calibrated, drive, Driver, Exec};
 use wip_analyze::record::{lint_bound_j, Class, StrikeRecord, Strikes};
 use wip_analyze::run::{RunInfo, RunPartial};
 use wip_analyze::shoot::Hammer;
@@ -38,7 +38,7 @@ use wip_telemetry::table::{Cell, CsvTableWriter};
 use wip_telemetry::ReadReport;
 
 use super::analyze::manifest::ChannelArgs;
-use super::analyze::{analysis_hammer, parse_norm, Method};
+use super::analyze::{parse_norm, CalibrationArgs, Method};
 
 /// Follow a live source and print each strike as it happens.
 #[derive(Debug, clap::Args)]
@@ -69,9 +69,8 @@ pub struct Args {
     /// Run id in the outputs (default: the file's stem, `stdin` for `-`).
     #[arg(long, value_name = "ID")]
     run_id: Option<String>,
-    /// Viscous friction of the hammer, kg/s.
-    #[arg(long, default_value_t = 1.75, value_name = "KG_S")]
-    c2: f64,
+    #[command(flatten)]
+    calibration: CalibrationArgs,
 }
 
 const AFTER_HELP: &str = "\
@@ -367,8 +366,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
     if !(a.idle.is_finite() && a.idle > 0.0) {
         return usage("--idle must be a positive number of seconds");
     }
-    let hammer = analysis_hammer(a.c2)?;
-    let cfg = a.method.config(a.norm);
+    let (cfg, hammer) = a.calibration.settings(a.method, a.norm)?;
     catch_ctrl_c();
     let channels = a.channels.channels();
     let follow = wip_telemetry::follow::Follow {
@@ -376,7 +374,41 @@ pub fn run(a: Args) -> Result<ExitCode> {
         idle: Duration::from_secs_f64(a.idle),
     };
     let src = wip_telemetry::follow::open(&a.source, follow)?;
-    let c = Conditioner::new(src, &channels)?;
+    // The self-calibration holds the first 120 s of log (or all of a shorter one) and fits the
+    // hammer gauge and c2 to them, as `wip analyze` does; the strikes follow from the start.
+    let (src, calibration, cfg, hammer) = if cfg.self_calibration.any() {
+        if std::io::stderr().is_terminal() {
+            eprintln!(
+                "wip watch: calibrating on the first {} s of log (the hammer gauge's zero and gain, c2); the strikes follow",
+                wip_analyze::selfcal::PREFIX_S
+            );
+        }
+        let (src, cal) = calibrate_source(src, &channels, &cfg, &hammer)?;
+        let (cfg, hammer) = calibrated(&cfg, &hammer, &cal);
+        let path = src.path().display().to_string();
+        match &cal.fit {
+            Some(f) => eprintln!(
+                "wip watch: {path}: analysed with the hammer gauge zero {:+.3} ± {:.3} psi, gain {:.4} ± {:.4}, c2 {:.2} ± {:.2} kg/s (fitted to {} strike returns where not given)",
+                cal.hammer_zero_psi.value,
+                cal.hammer_zero_psi.sd,
+                cal.hammer_gain.value,
+                cal.hammer_gain.sd,
+                cal.c2_kg_s.value,
+                cal.c2_kg_s.sd,
+                f.returns
+            ),
+            None => {
+                for note in wip_analyze::selfcal::diagnostics(&[(path, cal.clone())], 0, 0) {
+                    eprintln!("wip: warning: {note}");
+                }
+            }
+        }
+        (src, Some(cal), cfg, hammer)
+    } else {
+        (src, None, cfg, hammer)
+    };
+    let mut c = Conditioner::new(src, &channels)?;
+    c.set_hammer_gauge(cfg.hammer_zero_psi, cfg.hammer_gain);
     let path = c.path().to_path_buf();
     let id = a.run_id.clone().unwrap_or_else(|| {
         if a.source == "-" {
@@ -413,6 +445,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
         return Err(e.context("writing the strike rows"));
     }
     let mut file = file?;
+    file.calibration = calibration;
     let mut code = ExitCode::SUCCESS;
     for w in file.conditioning.warnings(&file.path) {
         eprintln!("wip: warning: {w}");
@@ -436,8 +469,9 @@ pub fn run(a: Args) -> Result<ExitCode> {
             "wip_version": env!("CARGO_PKG_VERSION"),
             "command": "watch",
             "runs": [{"run_id": id, "files": [file_name]}],
-            "settings": {"method": a.method.as_str(), "norm": super::analyze::norm_text(&cfg.norm), "c2_kg_s": a.c2},
+            "settings": super::analyze::settings_json(a.method, &cfg, a.calibration.c2_kg_s()),
         });
+        super::analyze::print_diagnostics(std::slice::from_ref(&run));
         crate::out::write_outputs(out, std::slice::from_ref(&run), &provenance, true)
             .with_context(|| format!("{}: writing the outputs", out.display()))?;
         eprintln!("wip watch: outputs -> {}", out.display());

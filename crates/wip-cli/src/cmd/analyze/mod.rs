@@ -184,6 +184,11 @@ fn parse_gauge_value(s: &str, what: &str, unit: &str, example: &str) -> Result<f
 }
 
 impl CalibrationArgs {
+    /// The friction the analysis starts from, kg/s (`--c2`, else the paper's).
+    pub fn c2_kg_s(&self) -> f64 {
+        self.c2.unwrap_or(PAPER_C2_KG_S)
+    }
+
     /// The settings of `method` with `norm`, and the hammer the analysis starts from.
     pub fn settings(&self, method: Method, norm: Norm) -> Result<(AnalysisConfig, Hammer)> {
         let mut cfg = method.config(norm);
@@ -455,13 +460,39 @@ pub fn norm_text(norm: &Norm) -> String {
     }
 }
 
+/// The settings that change results, for the provenance.
+pub fn settings_json(method: Method, cfg: &AnalysisConfig, c2_kg_s: f64) -> serde_json::Value {
+    let sc = cfg.self_calibration;
+    let fitted = match (sc.fit_gauge, sc.fit_c2) {
+        (true, true) => "gauge and c2",
+        (true, false) => "gauge",
+        (false, true) => "c2",
+        (false, false) => "off",
+    };
+    serde_json::json!({
+        "method": method.as_str(),
+        "norm": norm_text(&cfg.norm),
+        "c2_kg_s": c2_kg_s,
+        "self_calibration": fitted,
+    })
+}
+
+/// The runs' diagnostics ([`wip_analyze::run::RunSummary`]'s `diagnostics`) on stderr, one line
+/// each.
+pub fn print_diagnostics(runs: &[Run]) {
+    for r in runs {
+        for note in r.summary.diagnostics.iter().flat_map(|d| d.split("; ")) {
+            eprintln!("wip: warning: run `{}`: {note}", r.info.id);
+        }
+    }
+}
+
 fn provenance(
     runs: &[RunSpec],
     cfg: &AnalysisConfig,
     method: Method,
     c2_kg_s: f64,
 ) -> serde_json::Value {
-    let norm = norm_text(&cfg.norm);
     serde_json::json!({
         "wip_version": env!("CARGO_PKG_VERSION"),
         "command": "analyze",
@@ -469,11 +500,7 @@ fn provenance(
             "run_id": r.info.id,
             "files": r.files.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
         })).collect::<Vec<_>>(),
-        "settings": {
-            "method": method.as_str(),
-            "norm": norm,
-            "c2_kg_s": c2_kg_s,
-        },
+        "settings": settings_json(method, cfg, c2_kg_s),
     })
 }
 
@@ -541,6 +568,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
         }
     }
     progress.finish();
+    print_diagnostics(&results);
     write_outputs(
         &a.out,
         &results,

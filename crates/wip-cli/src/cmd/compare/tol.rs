@@ -22,6 +22,10 @@ pub enum Quantity {
     Mse,
     Rate,
     Speed,
+    /// A dimensionless ratio (a gauge's gain).
+    Ratio,
+    /// A viscous friction, kg/s (`c_2`).
+    Friction,
     Text,
 }
 
@@ -36,12 +40,13 @@ pub enum Group {
     Pressures,
     Geometry,
     Rates,
+    Calibration,
     Strikes,
 }
 
 impl Group {
     /// Every group a run on both sides is checked for, in report order.
-    pub const CHECKED: [Group; 8] = [
+    pub const CHECKED: [Group; 9] = [
         Group::Run,
         Group::Counts,
         Group::Energies,
@@ -49,6 +54,7 @@ impl Group {
         Group::Pressures,
         Group::Geometry,
         Group::Rates,
+        Group::Calibration,
         Group::Strikes,
     ];
 
@@ -63,6 +69,7 @@ impl Group {
             Group::Pressures => "pressures",
             Group::Geometry => "geometry and MSE",
             Group::Rates => "rates",
+            Group::Calibration => "self-calibration",
             Group::Strikes => "strikes",
         }
     }
@@ -72,14 +79,16 @@ impl Quantity {
     /// The quantity of a summary field, from its name.
     pub fn of(field: &str) -> Option<Quantity> {
         let q = match field {
-            "run_id" | "files" | "simulant" => Quantity::Text,
+            "run_id" | "files" | "simulant" | "diagnostics" => Quantity::Text,
+            f if f.starts_with("hammer_gain") => Quantity::Ratio,
+            f if f.ends_with("_kg_s") => Quantity::Friction,
             "samples" => Quantity::Count,
             f if f.starts_with("n_") => Quantity::Count,
             f if f.starts_with("mse_") => Quantity::Mse,
             f if f.ends_with("_hz") => Quantity::Rate,
             f if f.ends_with("_per_h") => Quantity::Speed,
             f if f.starts_with("e_") || f.starts_with("sum_") => Quantity::Energy,
-            f if f.contains("_psig") => Quantity::Pressure,
+            f if f.contains("_psig") || f.ends_with("_psi") => Quantity::Pressure,
             f if f.ends_with("_mpa") => Quantity::Stress,
             f if f.ends_with("_s") || f.contains("_s_") => Quantity::Time,
             f if f.ends_with("_m") || f.contains("_m_") => Quantity::Length,
@@ -91,7 +100,8 @@ impl Quantity {
     /// The unit the field is written in (empty for counts and text).
     pub fn unit(self) -> &'static str {
         match self {
-            Quantity::Count | Quantity::Text => "",
+            Quantity::Count | Quantity::Text | Quantity::Ratio => "",
+            Quantity::Friction => "kg/s",
             Quantity::Energy => "J",
             Quantity::Time => "s",
             Quantity::Pressure => "psig",
@@ -107,6 +117,8 @@ impl Quantity {
     pub fn units(self) -> &'static [(&'static str, f64)] {
         match self {
             Quantity::Count | Quantity::Text => &[],
+            Quantity::Ratio => &[],
+            Quantity::Friction => &[("kg/s", 1.0)],
             Quantity::Energy => &[("J", 1.0), ("mJ", 1e-3), ("kJ", 1e3)],
             Quantity::Time => &[("s", 1.0), ("ms", 1e-3), ("us", 1e-6), ("µs", 1e-6)],
             Quantity::Pressure => &[("psig", 1.0), ("psi", 1.0)],
@@ -127,6 +139,7 @@ impl Quantity {
             Quantity::Pressure | Quantity::Stress => Group::Pressures,
             Quantity::Length | Quantity::Mse => Group::Geometry,
             Quantity::Rate | Quantity::Speed => Group::Rates,
+            Quantity::Ratio | Quantity::Friction => Group::Calibration,
         }
     }
 
@@ -141,6 +154,8 @@ impl Quantity {
             Quantity::Mse => "a mechanical specific energy",
             Quantity::Rate => "a rate",
             Quantity::Speed => "a rate of penetration",
+            Quantity::Ratio => "a ratio",
+            Quantity::Friction => "a friction",
             Quantity::Text => "text",
         }
     }
@@ -376,6 +391,10 @@ mod tests {
         assert_eq!(q("sum_norm_j"), Quantity::Energy);
         assert_eq!(q("samples"), Quantity::Count);
         assert_eq!(q("ucs_mpa"), Quantity::Stress);
+        assert_eq!(q("hammer_zero_sd_psi"), Quantity::Pressure);
+        assert_eq!(q("hammer_gain"), Quantity::Ratio);
+        assert_eq!(q("c2_sd_kg_s"), Quantity::Friction);
+        assert_eq!(q("diagnostics"), Quantity::Text);
         let t = Tolerances::new(&[]);
         let tol = |f: &str| t.fields.iter().find(|x| x.0 == f).unwrap().2.clone();
         assert_eq!(tol("files"), Tol::Ignore);
