@@ -22,7 +22,7 @@
 use std::path::{Path, PathBuf};
 
 use wip_telemetry::units::PA_PER_PSI;
-use wip_telemetry::{Block, BlockSource, Channels, ReadReport, Role};
+use wip_telemetry::{Block, BlockSource, Channels, ReadReport, Role, TimeRange};
 
 use crate::FileError;
 
@@ -208,7 +208,10 @@ impl Conditioner {
         channels: &Channels,
         range_s: (Option<f64>, Option<f64>),
     ) -> Result<Self, FileError> {
-        Self::new(wip_telemetry::open(path, range_s)?, channels)
+        Self::new(
+            wip_telemetry::open(path, TimeRange::from(range_s))?,
+            channels,
+        )
     }
 
     /// Open a file for its vent pressure only: the other channels are found and checked as
@@ -220,7 +223,7 @@ impl Conditioner {
     /// notes of the vent channel only; the conditioning report counts it alone too.
     pub fn open_vent(path: &Path, channels: &Channels) -> Result<Self, FileError> {
         Self::with_roles(
-            wip_telemetry::open(path, (None, None))?,
+            wip_telemetry::open(path, TimeRange::ALL)?,
             channels,
             &[Role::Vent],
         )

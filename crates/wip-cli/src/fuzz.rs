@@ -228,7 +228,7 @@ fn read_range(path: &Path, range_s: (Option<f64>, Option<f64>)) -> Read {
         samples: 0,
         error: None,
     };
-    let mut src = match wip_telemetry::open(path, range_s) {
+    let mut src = match wip_telemetry::open(path, range_s.into()) {
         Ok(s) => s,
         Err(e) => {
             r.error = Some(e.into());
@@ -348,7 +348,7 @@ fn read_all(path: &Path) -> String {
 fn mcap_read_on(path: &Path, range_s: (Option<f64>, Option<f64>), threads: usize) -> String {
     use std::fmt::Write as _;
     use wip_telemetry::BlockSource as _;
-    let mut src = match wip_telemetry::mcap::McapSource::open(path, range_s) {
+    let mut src = match wip_telemetry::mcap::McapSource::open(path, range_s.into()) {
         Ok(s) => s,
         Err(e) => return format!("open: {e} {:?}", e.at),
     };
@@ -409,14 +409,20 @@ fn csv_paths_agree(path: &Path) {
         };
         Ok((blocks, src.report().clone(), error))
     };
-    let reference = drain(CsvSource::open_row_by_row(path, (None, None)), &|_| {});
+    let reference = drain(
+        CsvSource::open_row_by_row(path, wip_telemetry::TimeRange::ALL),
+        &|_| {},
+    );
     for (threads, chunk) in [(1, None), (2, Some(61))] {
-        let fast = drain(CsvSource::open_range(path, (None, None)), &|s| {
-            s.set_decode_threads(threads);
-            if let Some(c) = chunk {
-                s.set_chunk_bytes(c);
-            }
-        });
+        let fast = drain(
+            CsvSource::open_range(path, wip_telemetry::TimeRange::ALL),
+            &|s| {
+                s.set_decode_threads(threads);
+                if let Some(c) = chunk {
+                    s.set_chunk_bytes(c);
+                }
+            },
+        );
         assert!(
             fast == reference,
             "the fast path ({threads} threads, chunks {chunk:?}) and the row-by-row reader differ"

@@ -12,11 +12,12 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use crate::block::BlockSource;
+use crate::core::block::BlockSource;
+use crate::core::error::{ErrorKind, Position, Result, TelemetryError};
+use crate::core::format::Format;
+use crate::core::range::TimeRange;
 use crate::csv::CsvSource;
-use crate::error::{ErrorKind, Position, Result, TelemetryError};
 use crate::mcap::McapSource;
-use crate::Format;
 
 /// How a live source ends.
 #[derive(Debug, Clone, Copy)]
@@ -112,7 +113,7 @@ pub fn open(source: &str, follow: Follow) -> Result<Box<dyn BlockSource>> {
     let reader: Box<dyn Read + Send> = Box::new(Cursor::new(magic).chain(reader));
     Ok(match format {
         Format::Mcap => Box::new(McapSource::from_reader(reader, &name)?),
-        Format::Csv => Box::new(CsvSource::from_reader(reader, &name, (None, None))?),
+        Format::Csv => Box::new(CsvSource::from_reader(reader, &name, TimeRange::ALL)?),
         Format::Tdms | Format::Lvm => {
             return Err(TelemetryError::new(
                 &name,

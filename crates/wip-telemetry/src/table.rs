@@ -7,8 +7,8 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
-use crate::atomic::{AtomicFile, Staged};
-use crate::error::{ErrorKind, Position, Result, TelemetryError};
+use crate::core::atomic::{AtomicFile, Staged};
+use crate::core::error::{ErrorKind, Position, Result, TelemetryError};
 
 /// Column types of our tables.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -5,7 +5,7 @@ mod common;
 
 use common::*;
 use std::path::PathBuf;
-use wip_telemetry::{open, Position, Role};
+use wip_telemetry::{open, Position, Role, TimeRange};
 
 fn file(name: &str, bytes: &[u8]) -> (tempfile::TempDir, PathBuf) {
     let d = tempfile::tempdir().unwrap();
@@ -17,7 +17,7 @@ fn file(name: &str, bytes: &[u8]) -> (tempfile::TempDir, PathBuf) {
 /// The error of opening or reading `text`, with the path replaced by `F`.
 fn refused(text: &[u8]) -> String {
     let (_d, p) = file("x.csv", text);
-    let e = match open(&p, (None, None)) {
+    let e = match open(&p, TimeRange::ALL) {
         Err(e) => e,
         Ok(src) => read_all(src).error.expect("an error"),
     };
@@ -187,7 +187,7 @@ fn a_dialect_error_names_its_line() {
     let e = refused(b"t_s;p_vent_psig\n0,0;1,5\n0,001;abc\n");
     assert_eq!(e, "F:3: column `p_vent_psig`: `abc` is not a number");
     let (_d, p) = file("x.csv", b"t_s;p\n0;1\n0,001;2;3\n");
-    let err = open(&p, (None, None)).err().unwrap();
+    let err = open(&p, TimeRange::ALL).err().unwrap();
     assert_eq!(err.at, Position::Line(3));
     assert!(err.to_string().ends_with("expected 2 fields, found 3"));
 }

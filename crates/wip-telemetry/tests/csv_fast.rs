@@ -6,7 +6,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use wip_telemetry::csv::CsvSource;
-use wip_telemetry::{Block, BlockSource, ReadReport};
+use wip_telemetry::{Block, BlockSource, ReadReport, TimeRange};
 
 /// Everything a read gives: the blocks (values as bits, so NaN compares), the report, the
 /// described dialect and warnings, the error text and the bytes read at the end.
@@ -56,10 +56,10 @@ fn drain(mut src: CsvSource, keep: Option<&[bool]>) -> Read {
 
 /// The file read row by row, and fast on 1, 2 and 3 threads: all the same. Returns the read.
 fn same_reads(path: &Path, keep: Option<&[bool]>) -> Read {
-    let reference = match CsvSource::open_row_by_row(path, (None, None)) {
+    let reference = match CsvSource::open_row_by_row(path, TimeRange::ALL) {
         Ok(src) => drain(src, keep),
         Err(e) => {
-            let fast = CsvSource::open_range(path, (None, None)).map(|_| ());
+            let fast = CsvSource::open_range(path, TimeRange::ALL).map(|_| ());
             assert_eq!(fast.unwrap_err().to_string(), e.to_string());
             return Read {
                 blocks: vec![],
@@ -71,7 +71,7 @@ fn same_reads(path: &Path, keep: Option<&[bool]>) -> Read {
         }
     };
     for threads in [1, 2, 3] {
-        let mut src = CsvSource::open_range(path, (None, None)).unwrap();
+        let mut src = CsvSource::open_range(path, TimeRange::ALL).unwrap();
         src.set_decode_threads(threads);
         let fast = drain(src, keep);
         // Progress counts the header too on the fast path; the rest is exact.
@@ -93,12 +93,12 @@ fn same_reads(path: &Path, keep: Option<&[bool]>) -> Read {
     }
     // Longer (and shorter) blocks than the profile's: the same stretches of samples, report
     // and error.
-    let period_ns = CsvSource::open_range(path, (None, None))
+    let period_ns = CsvSource::open_range(path, TimeRange::ALL)
         .unwrap()
         .header()
         .period_ns;
     for (threads, len) in [(1, 4096), (2, 4096), (2, 7)] {
-        let mut src = CsvSource::open_range(path, (None, None)).unwrap();
+        let mut src = CsvSource::open_range(path, TimeRange::ALL).unwrap();
         src.set_decode_threads(threads);
         src.set_block_len(len);
         let read = drain(src, keep);

@@ -5,7 +5,7 @@ mod common;
 
 use common::*;
 use std::path::PathBuf;
-use wip_telemetry::{open, Format, Role};
+use wip_telemetry::{open, Format, Role, TimeRange};
 
 fn file(name: &str, text: &str) -> (tempfile::TempDir, PathBuf) {
     let d = tempfile::tempdir().unwrap();
@@ -115,7 +115,7 @@ fn errors_name_the_line() {
     assert_eq!(e, "F:39: column `p_hammer_psig`: `abc` is not a number");
     assert_eq!(r.report.samples, 4, "the rows before it");
     let (_d, p) = file("x.lvm", "t_s,p\n0,1\n");
-    let e = open(&p, (None, None)).err().unwrap().to_string();
+    let e = open(&p, TimeRange::ALL).err().unwrap().to_string();
     assert!(
         e.ends_with("x.lvm:1: the first line is not `LabVIEW Measurement` (not an LVM file)"),
         "{e}"
@@ -126,7 +126,7 @@ fn errors_name_the_line() {
         .map(|l| format!("{l}\n"))
         .collect();
     let (_d, p) = file("cut.lvm", &cut);
-    let e = open(&p, (None, None)).err().unwrap().to_string();
+    let e = open(&p, TimeRange::ALL).err().unwrap().to_string();
     assert!(
         e.ends_with(":8: the file ends inside a header (no `***End_of_Header***`)"),
         "{e}"
@@ -140,7 +140,7 @@ fn time_range_and_comma_separator() {
         .replace('\t', ",")
         .replace("Separator,Tab", "Separator,Comma");
     let (_d, p) = file("c.lvm", &text);
-    let r = read_all(open(&p, (Some(0.001), Some(0.002))).unwrap());
+    let r = read_all(open(&p, TimeRange::new(Some(0.001), Some(0.002))).unwrap());
     assert!(r.error.is_none(), "{:?}", r.error);
     assert_eq!(r.t0_ns, Some(1_000_000));
     assert_eq!(r.values[0], [99.75, 98.5, 97.0]);

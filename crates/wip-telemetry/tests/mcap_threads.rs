@@ -7,7 +7,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use wip_telemetry::mcap::{Encoding, McapSource};
-use wip_telemetry::{BlockSource, Header, Position, ReadReport};
+use wip_telemetry::{BlockSource, Header, Position, ReadReport, TimeRange};
 
 const PERIOD_NS: u64 = 20_000;
 const BLOCK: usize = 1000;
@@ -227,8 +227,8 @@ fn read_source(mut src: Box<dyn BlockSource>, threads: usize) -> Read {
 }
 
 /// The read of `path` (channels `keep` only, if given) on `threads`.
-fn read(path: &Path, range_s: (Option<f64>, Option<f64>), keep: &[bool], threads: usize) -> Read {
-    let src: Box<dyn BlockSource> = Box::new(McapSource::open(path, range_s).unwrap());
+fn read(path: &Path, range: TimeRange, keep: &[bool], threads: usize) -> Read {
+    let src: Box<dyn BlockSource> = Box::new(McapSource::open(path, range).unwrap());
     let src = if keep.is_empty() {
         src
     } else {
@@ -238,10 +238,10 @@ fn read(path: &Path, range_s: (Option<f64>, Option<f64>), keep: &[bool], threads
 }
 
 /// The read on 1 thread, after checking that 2 and 3 threads give the same.
-fn same_on_any_threads(path: &Path, range_s: (Option<f64>, Option<f64>), keep: &[bool]) -> Read {
-    let one = read(path, range_s, keep, 1);
+fn same_on_any_threads(path: &Path, range: TimeRange, keep: &[bool]) -> Read {
+    let one = read(path, range, keep, 1);
     for threads in [2, 3] {
-        let many = read(path, range_s, keep, threads);
+        let many = read(path, range, keep, threads);
         assert_eq!(many, one, "{} on {threads} threads", path.display());
     }
     one
@@ -259,7 +259,7 @@ fn json_and_protobuf_files_read_the_same_on_1_2_and_3_threads() {
     for encoding in [Encoding::Protobuf, Encoding::Json] {
         let p = file(&d, "normal.mcap", &Spec::new(encoding));
         assert!(chunks(&p).len() >= 20, "{}", chunks(&p).len());
-        let r = same_on_any_threads(&p, (None, None), &[]);
+        let r = same_on_any_threads(&p, TimeRange::ALL, &[]);
         assert_eq!(r.error, None);
         assert_eq!(r.len(), 120 * BLOCK);
         for c in 0..3 {
@@ -287,7 +287,7 @@ fn a_truncated_last_chunk_ends_the_read_at_that_chunk_on_any_thread_count() {
     let bytes = std::fs::read(&full).unwrap();
     let p = d.path().join("cut.mcap");
     std::fs::write(&p, &bytes[..(offset + length / 2) as usize]).unwrap();
-    let r = same_on_any_threads(&p, (None, None), &[]);
+    let r = same_on_any_threads(&p, TimeRange::ALL, &[]);
     assert_eq!(
         r.error,
         Some((
@@ -337,7 +337,7 @@ fn a_chunk_whose_record_runs_past_the_end_gives_its_messages_then_the_cut() {
     let p = d.path().join("long.mcap");
     let chunk = overlong_chunk(&bytes, offset, length);
     std::fs::write(&p, [&bytes[..offset as usize], &chunk].concat()).unwrap();
-    let r = same_on_any_threads(&p, (None, None), &[]);
+    let r = same_on_any_threads(&p, TimeRange::ALL, &[]);
     assert_eq!(r.error, cut_at(&p, offset));
     assert_eq!(r.len(), 120 * BLOCK);
 }
@@ -353,7 +353,7 @@ fn a_cut_chunk_right_after_the_magic_gives_its_messages_too() {
     let p = d.path().join("first.mcap");
     let chunk = overlong_chunk(&bytes, offset, length);
     std::fs::write(&p, [mcap::MAGIC, &chunk].concat()).unwrap();
-    let r = same_on_any_threads(&p, (None, None), &[]);
+    let r = same_on_any_threads(&p, TimeRange::ALL, &[]);
     // The first record's position is the file's start, its magic included.
     assert_eq!(r.error, cut_at(&p, 0));
     assert_eq!(r.len() as u64, c[1].0 / PERIOD_NS);
@@ -377,7 +377,7 @@ fn a_damaged_chunk_cut_short_is_reported_as_damaged_on_any_thread_count() {
     bytes.truncate((offset + length / 2) as usize);
     let p = d.path().join("cut.mcap");
     std::fs::write(&p, &bytes).unwrap();
-    let r = same_on_any_threads(&p, (None, None), &[]);
+    let r = same_on_any_threads(&p, TimeRange::ALL, &[]);
     let (error, at) = r.error.clone().unwrap();
     assert_eq!(at, Position::Byte(offset));
     assert!(error.contains("Error during decompression"), "{error}");
@@ -395,7 +395,7 @@ fn a_chunk_with_a_bad_crc_in_the_middle_ends_the_read_there_on_any_thread_count(
     let crc_at = offset as usize + 1 + 8 + 8 + 8 + 8;
     bytes[crc_at] ^= 0x5a;
     std::fs::write(&p, &bytes).unwrap();
-    let r = same_on_any_threads(&p, (None, None), &[]);
+    let r = same_on_any_threads(&p, TimeRange::ALL, &[]);
     let written = u32::from_le_bytes(bytes[crc_at..crc_at + 4].try_into().unwrap());
     let computed = written ^ 0x5a;
     assert_eq!(
@@ -433,7 +433,7 @@ fn a_message_that_fails_to_decode_in_the_middle_ends_the_read_there_on_any_threa
         let &(_, _, offset, _) = (chunks(&p).iter())
             .find(|c| c.0 <= t_bad && t_bad <= c.1)
             .unwrap();
-        let r = same_on_any_threads(&p, (None, None), &[]);
+        let r = same_on_any_threads(&p, TimeRange::ALL, &[]);
         let detail = match (encoding, long) {
             (_, true) => "more than 1048576 values (the profile's blocks hold about 1000): write shorter blocks",
             (Encoding::Protobuf, false) => "not a wip.SampleBlock: wire type 7 (groups are not supported) at byte 3",
@@ -462,7 +462,7 @@ fn a_channel_that_starts_late_is_dropouts_or_an_error_alike_on_any_thread_count(
     spec.topics[2].1 = 150;
     spec.blocks = 200;
     let p = file(&d, "late.mcap", &spec);
-    let r = same_on_any_threads(&p, (None, None), &[]);
+    let r = same_on_any_threads(&p, TimeRange::ALL, &[]);
     assert_eq!(r.error, None);
     assert_eq!(r.header.channels.len(), 3);
     assert_eq!(r.len(), 200 * BLOCK);
@@ -479,7 +479,7 @@ fn a_channel_that_starts_late_is_dropouts_or_an_error_alike_on_any_thread_count(
     // Without a summary nothing names the channel before its first message.
     spec.summary = false;
     let p = file(&d, "late_stream.mcap", &spec);
-    let r = same_on_any_threads(&p, (None, None), &[]);
+    let r = same_on_any_threads(&p, TimeRange::ALL, &[]);
     assert_eq!(r.header.channels.len(), 2);
     let (text, at) = r.error.clone().unwrap();
     let Position::Byte(offset) = at else {
@@ -504,8 +504,8 @@ fn a_vent_only_selection_reads_the_same_on_any_thread_count() {
         let mut spec = Spec::new(encoding);
         spec.bad_message = Some((0, 90));
         let p = file(&d, "sel.mcap", &spec);
-        let full = read(&p, (None, None), &[], 1);
-        let vent = same_on_any_threads(&p, (None, None), &[true, false, false]);
+        let full = read(&p, TimeRange::ALL, &[], 1);
+        let vent = same_on_any_threads(&p, TimeRange::ALL, &[true, false, false]);
         assert_eq!(vent.error, full.error);
         assert_eq!(vent.len(), 90 * BLOCK);
         assert_eq!(vent.blocks.len(), full.blocks.len());
@@ -519,7 +519,7 @@ fn a_vent_only_selection_reads_the_same_on_any_thread_count() {
 fn a_time_range_reads_the_same_on_any_thread_count() {
     let d = tempfile::tempdir().unwrap();
     let p = file(&d, "range.mcap", &Spec::new(Encoding::Protobuf));
-    let r = same_on_any_threads(&p, (Some(0.5), Some(1.5)), &[]);
+    let r = same_on_any_threads(&p, TimeRange::new(Some(0.5), Some(1.5)), &[]);
     assert_eq!(r.error, None);
     assert_eq!(r.len(), 50_001);
     assert_eq!(r.blocks[0].0, 500_000_000);
@@ -529,9 +529,9 @@ fn a_time_range_reads_the_same_on_any_thread_count() {
 fn a_source_dropped_after_a_few_blocks_stops_its_chunk_workers() {
     let d = tempfile::tempdir().unwrap();
     let p = file(&d, "early.mcap", &Spec::new(Encoding::Protobuf));
-    let full = read(&p, (None, None), &[], 1);
+    let full = read(&p, TimeRange::ALL, &[], 1);
     for _ in 0..20 {
-        let mut src = McapSource::open(&p, (None, None)).unwrap();
+        let mut src = McapSource::open(&p, TimeRange::ALL).unwrap();
         src.set_decode_threads(2);
         for k in 0..3 {
             let b = src.next_block().unwrap().unwrap();
@@ -554,7 +554,7 @@ fn a_stream_reads_on_the_callers_thread_alike() {
     let one = stream(1);
     assert_eq!(one.error, None);
     assert_eq!(stream(2), one);
-    assert_eq!(read(&p, (None, None), &[], 2), one);
+    assert_eq!(read(&p, TimeRange::ALL, &[], 2), one);
 }
 
 #[test]
@@ -576,7 +576,7 @@ fn a_time_range_in_a_file_whose_chunk_index_is_wrong_reads_the_same_on_any_threa
     let absurd = u64::MAX - 3;
     bytes[at..at + 8].copy_from_slice(&absurd.to_le_bytes());
     std::fs::write(&p, &bytes).unwrap();
-    let r = same_on_any_threads(&p, (Some(0.5), Some(1.5)), &[]);
+    let r = same_on_any_threads(&p, TimeRange::new(Some(0.5), Some(1.5)), &[]);
     assert_eq!(r.error, None);
     assert_eq!(r.len(), 50_001);
     assert_eq!(
@@ -596,7 +596,7 @@ fn a_channel_that_stops_is_waited_for_alike_on_any_thread_count() {
     spec.topics[1].2 = 60;
     spec.blocks = 400;
     let p = file(&d, "stop.mcap", &spec);
-    let r = same_on_any_threads(&p, (None, None), &[]);
+    let r = same_on_any_threads(&p, TimeRange::ALL, &[]);
     assert_eq!(r.error, None);
     assert_eq!(r.len(), 400 * BLOCK);
     assert!(r.samples(1)[60 * BLOCK..].iter().all(|x| x.is_nan()));
@@ -643,11 +643,11 @@ fn damaged_files_read_the_same_on_1_and_2_threads() {
                 _ => drop(bytes.drain(at..(at + 1 + next(64)).min(whole.len()))),
             }
             std::fs::write(&q, &bytes).unwrap();
-            let Ok(src) = McapSource::open(&q, (None, None)) else {
+            let Ok(src) = McapSource::open(&q, TimeRange::ALL) else {
                 continue;
             };
             let one = read_source(Box::new(src), 1);
-            let two = read(&q, (None, None), &[], 2);
+            let two = read(&q, TimeRange::ALL, &[], 2);
             assert_eq!(two, one, "case {case}");
             if let Some((text, _)) = &one.error {
                 let kind = text.split(": ").nth(1).unwrap_or("");

@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use wip_telemetry::mcap::Encoding;
-use wip_telemetry::{open, proto, select, Block, BlockSource, Role, Sink};
+use wip_telemetry::{open, proto, select, Block, BlockSource, Role, Sink, TimeRange};
 
 fn testdata(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -30,8 +30,8 @@ fn bits(v: &[f64]) -> Vec<u64> {
 
 /// The selected read of `path` keeping the channels of `roles` against its full read.
 fn check(path: &Path, roles: &[Role]) {
-    let (full, full_end) = read(open(path, (None, None)).unwrap());
-    let src = open(path, (None, None)).unwrap();
+    let (full, full_end) = read(open(path, TimeRange::ALL).unwrap());
+    let src = open(path, TimeRange::ALL).unwrap();
     let n = src.header().channels.len();
     let kept: Vec<usize> = roles
         .iter()
@@ -69,8 +69,8 @@ fn csv_and_mcap_selections_are_the_full_reads_kept_channels() {
     let d = tempfile::tempdir().unwrap();
     // The 50 kHz log with a load cell, also as JSON messages.
     let json = d.path().join("lc50k_json.mcap");
-    let (blocks, _) = read(open(&testdata("lc50k.mcap"), (None, None)).unwrap());
-    let header = open(&testdata("lc50k.mcap"), (None, None))
+    let (blocks, _) = read(open(&testdata("lc50k.mcap"), TimeRange::ALL).unwrap());
+    let header = open(&testdata("lc50k.mcap"), TimeRange::ALL)
         .unwrap()
         .header()
         .clone();
@@ -108,7 +108,7 @@ fn a_bad_cell_in_a_column_not_kept_is_not_met() {
         text += &format!("{:?},{}.25,{ph}\n", i as f64 * 1e-3, 90 + i);
     }
     std::fs::write(&p, text).unwrap();
-    let (full, err) = read(open(&p, (None, None)).unwrap());
+    let (full, err) = read(open(&p, TimeRange::ALL).unwrap());
     assert_eq!(full.iter().map(Block::len).sum::<usize>(), 1100);
     assert_eq!(
         err.as_deref(),
@@ -120,7 +120,7 @@ fn a_bad_cell_in_a_column_not_kept_is_not_met() {
             .as_str()
         )
     );
-    let (sel, err) = read(select(open(&p, (None, None)).unwrap(), &[true, false]));
+    let (sel, err) = read(select(open(&p, TimeRange::ALL).unwrap(), &[true, false]));
     assert_eq!(err, None);
     let vent: Vec<f64> = sel.iter().flat_map(|b| b.values[0].clone()).collect();
     let want: Vec<f64> = (0..1200).map(|i| (90 + i) as f64 + 0.25).collect();

@@ -8,7 +8,7 @@ mod common;
 use common::*;
 use std::path::{Path, PathBuf};
 use wip_telemetry::tdms::TdmsSource;
-use wip_telemetry::{open, Format, Position, Role};
+use wip_telemetry::{open, Format, Position, Role, TimeRange};
 
 const N: usize = 33;
 
@@ -173,12 +173,12 @@ fn values_exactly_as_written_through_every_segment_kind() {
 fn time_range_and_convert_to_csv_keep_the_values() {
     let d = tempfile::tempdir().unwrap();
     let p = write(d.path(), "rig.tdms", &segments());
-    let r = read_all(open(&p, (Some(0.012), Some(0.020))).unwrap());
+    let r = read_all(open(&p, TimeRange::new(Some(0.012), Some(0.020))).unwrap());
     assert_eq!(r.t0_ns, Some(12_000_000));
     assert!(same(&r.values[0], &pv()[12..21]));
     assert!(same(&r.values[1], &ph()[12..21]));
     // Written as CSV and read back: the same numbers.
-    let mut src = open(&p, (None, None)).unwrap();
+    let mut src = open(&p, TimeRange::ALL).unwrap();
     let out = d.path().join("rig.csv");
     let mut sink = wip_telemetry::Sink::create(&out, src.header()).unwrap();
     while let Some(b) = src.next_block().unwrap() {
@@ -327,7 +327,7 @@ fn bad_lead_in_tag_after_good_segments() {
     let mut idx = segments()[0].clone();
     idx[..4].copy_from_slice(b"TDSh");
     let p = write(d.path(), "x.tdms_index", &[idx]);
-    let e = open(&p, (None, None)).err().unwrap().to_string();
+    let e = open(&p, TimeRange::ALL).err().unwrap().to_string();
     assert!(
         e.ends_with("(byte 0): a TDMS index file (`TDSh`): open the .tdms file it indexes"),
         "{e}"
@@ -368,7 +368,7 @@ fn absurd_lengths_are_refused_with_the_segment_offset() {
         "absurd3.tdms",
         &[segment(TOC_NEW, Some(&objs), &[0; 8])],
     );
-    let e = open(&p, (None, None)).err().unwrap().to_string();
+    let e = open(&p, TimeRange::ALL).err().unwrap().to_string();
     assert!(
         e.ends_with("(byte 0): segment 0: 4611686018427387903 values per chunk is past any file (a damaged length)"),
         "{e}"
@@ -444,7 +444,7 @@ fn length_mismatch_in_a_segment_continues_and_pads_at_the_end() {
     assert!(same(&r.values[1][..18], &ph()[..18]));
     assert!(r.values[1][18].is_nan() && r.values[1][19].is_nan());
     // A channel that falls too far behind is refused.
-    let mut src = TdmsSource::open(&p, (None, None)).unwrap();
+    let mut src = TdmsSource::open(&p, TimeRange::ALL).unwrap();
     src.set_lag_limit(1);
     let r = read_all(Box::new(src));
     assert_eq!(
@@ -487,7 +487,7 @@ fn refused_channels_are_named() {
     let d = tempfile::tempdir().unwrap();
     let one = |name: &str, objs: &[Obj], raw: &[u8], toc: u32| {
         let p = write(d.path(), name, &[segment(toc, Some(objs), raw)]);
-        open(&p, (None, None))
+        open(&p, TimeRange::ALL)
             .err()
             .unwrap()
             .to_string()
@@ -538,7 +538,7 @@ fn refused_channels_are_named() {
     let mut v = segments()[0].clone();
     v[8..12].copy_from_slice(&4711u32.to_le_bytes());
     let p = write(d.path(), "v.tdms", &[v]);
-    let e = open(&p, (None, None)).err().unwrap().to_string();
+    let e = open(&p, TimeRange::ALL).err().unwrap().to_string();
     assert!(
         e.ends_with("(byte 0): segment 0: TDMS version 4711 (4712 or 4713 are read)"),
         "{e}"
@@ -627,7 +627,7 @@ fn mutations_never_panic() {
             }
         }
         std::fs::write(&p, &f).unwrap();
-        if let Ok(mut src) = open(&p, (None, None)) {
+        if let Ok(mut src) = open(&p, TimeRange::ALL) {
             let mut n = 0;
             while let Ok(Some(b)) = src.next_block() {
                 n += b.len();

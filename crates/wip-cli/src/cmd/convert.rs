@@ -17,7 +17,9 @@ use std::process::ExitCode;
 use anyhow::Result;
 
 use wip_telemetry::units::si_factor;
-use wip_telemetry::{open as open_telemetry, Format, Header, Role, Sink, GRID_TOLERANCE};
+use wip_telemetry::{
+    open as open_telemetry, Format, Header, Role, Sink, TimeRange, GRID_TOLERANCE,
+};
 
 /// One line per drill channel: which column carries it and whether its unit converts to SI.
 /// The load cell is optional.
@@ -105,7 +107,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
         }
     }
     let ranged = a.from.is_some() || a.to.is_some();
-    let mut src = match open_telemetry(&a.input, (a.from, a.to)) {
+    let mut src = match open_telemetry(&a.input, TimeRange::new(a.from, a.to)) {
         Ok(s) => s,
         Err(e) if ranged && matches!(*e.kind, wip_telemetry::ErrorKind::HeaderOnly) => {
             eprintln!(

@@ -13,7 +13,7 @@ use std::time::Instant;
 
 use anyhow::Result;
 
-use wip_telemetry::open as open_telemetry;
+use wip_telemetry::{open as open_telemetry, TimeRange};
 
 /// Read telemetry files and report their contents, gaps and dropouts.
 ///
@@ -43,7 +43,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
     for path in &a.files {
         let started = Instant::now();
         let bytes = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
-        let mut src = match open_telemetry(path, (None, None)) {
+        let mut src = match open_telemetry(path, TimeRange::ALL) {
             Ok(s) => s,
             Err(e) => {
                 eprintln!("wip: error: {}", super::error_text(&e.into()));

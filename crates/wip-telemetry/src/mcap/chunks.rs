@@ -5,7 +5,7 @@
 //! fails a check on the way, is opened by a [`LinearReader`] of its own given exactly the
 //! chunk's record: the code, options and errors of a reader of the whole file that reads into
 //! its chunks ([`Opener::open`] names the two cases where `wip` refuses more). What a chunk
-//! gives does not depend on where it was opened. The file's reader ([`super::Decoder`]) emits
+//! gives does not depend on where it was opened. The file's reader (`Decoder`) emits
 //! chunk records whole and puts what their openings give back in file order.
 
 use std::sync::mpsc::{self, Receiver, Sender};
@@ -17,7 +17,7 @@ use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use mcap::McapError;
 use zstd::zstd_safe::{DCtx, ResetDirective};
 
-use super::RECORD_LIMIT;
+use super::profile::RECORD_LIMIT;
 
 /// The records of a chunk, in order, and the error that ended it early, if any (a bad CRC
 /// comes before any record: the chunk is checked whole before it is cut).
@@ -463,7 +463,7 @@ mod tests {
                     .map(|i| ((k * 500 + i) as f64 * 0.01 + c as f64).sin())
                     .collect();
                 let mut data = Vec::new();
-                crate::proto::encode(&mut data, (k * 10_000_000) as i64, 20_000, &values);
+                crate::mcap::proto::encode(&mut data, (k * 10_000_000) as i64, 20_000, &values);
                 let header = mcap::records::MessageHeader {
                     channel_id: id,
                     sequence: k as u32,

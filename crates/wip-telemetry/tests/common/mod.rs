@@ -6,7 +6,7 @@
 
 use std::path::Path;
 
-use wip_telemetry::{BlockSource, Header, ReadReport, TelemetryError};
+use wip_telemetry::{BlockSource, Header, ReadReport, TelemetryError, TimeRange};
 
 pub const TOC_META_DATA: u32 = 1 << 1;
 pub const TOC_NEW_OBJ_LIST: u32 = 1 << 2;
@@ -298,9 +298,9 @@ pub fn read_all(mut src: Box<dyn BlockSource>) -> ReadAll {
 /// ([`BlockSource::set_block_len`]), which must give the same samples, report (but for the
 /// count of blocks), description and error.
 pub fn open_all(path: &Path) -> ReadAll {
-    let r = read_all(wip_telemetry::open(path, (None, None)).unwrap());
+    let r = read_all(wip_telemetry::open(path, TimeRange::ALL).unwrap());
     for len in [3, 4096] {
-        let mut src = wip_telemetry::open(path, (None, None)).unwrap();
+        let mut src = wip_telemetry::open(path, TimeRange::ALL).unwrap();
         src.set_block_len(len);
         let o = read_all(src);
         let err = |r: &ReadAll| r.error.as_ref().map(|e| e.to_string());

@@ -6,7 +6,7 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
-use crate::error::{ErrorKind, Position, Result, TelemetryError};
+use crate::core::error::{ErrorKind, Position, Result, TelemetryError};
 
 /// A file being written; [`AtomicFile::commit`] makes it visible under its final name.
 /// Dropped without commit, the temporary file is removed.

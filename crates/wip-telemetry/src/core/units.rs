@@ -1,4 +1,5 @@
-//! Units at the edge: pressures in psig, psia, psi, kPa, bar, Pa; forces in N, lbf.
+//! Units at the edge: pressures in psig, psia, psi, kPa, bar, Pa; forces in N, lbf; the time
+//! columns' seconds and milliseconds.
 //! Values travel through `wip` in their file's unit (so conversions between formats are
 //! bit-exact) and are converted to SI (gauge Pa, N) only where numbers are computed.
 //!
@@ -6,7 +7,7 @@
 //! convention of the paper's logs); `psia` is absolute and is made gauge with
 //! `p_atm = 101352.9 Pa` (`tab:parametersTable`).
 
-use crate::error::ChannelError;
+use crate::core::error::ChannelError;
 
 /// Pascal per psi, exact by the definitions of the pound-force and the inch.
 pub const PA_PER_PSI: f64 = 6_894.757_293_168_361;
@@ -117,6 +118,28 @@ pub fn unit_from_name(name: &str) -> Option<&'static str> {
     .into_iter()
     .find(|(suffix, _)| lower.ends_with(suffix))
     .map(|(_, u)| u)
+}
+
+/// Time column names accepted (case-insensitive), with the factor from the column's unit to
+/// nanoseconds. `wip` writes `t_s`.
+pub const TIME_COLUMNS: [(&str, f64); 8] = [
+    ("t_s", 1e9),
+    ("time_s", 1e9),
+    ("time (s)", 1e9),
+    ("time [s]", 1e9),
+    ("t_ms", 1e6),
+    ("time_ms", 1e6),
+    ("time (ms)", 1e6),
+    ("time [ms]", 1e6),
+];
+
+/// The factor to nanoseconds of a time column named `name`, if it is one.
+pub fn time_column_factor(name: &str) -> Option<f64> {
+    let n = name.trim();
+    TIME_COLUMNS
+        .iter()
+        .find(|(t, _)| t.eq_ignore_ascii_case(n))
+        .map(|(_, f)| *f)
 }
 
 #[cfg(test)]

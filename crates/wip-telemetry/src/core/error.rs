@@ -1,6 +1,6 @@
-//! Errors of the telemetry readers and writers: what went wrong ([`ErrorKind`]), in which file,
-//! and where in it ([`Position`]: a line of a CSV or LVM file, a byte offset of an MCAP or
-//! TDMS file).
+//! Errors of the telemetry readers and writers: what went wrong ([`ErrorKind`], with the kinds
+//! of one format nested: [`McapKind`], [`TdmsKind`], [`LvmKind`]), in which file, and where in
+//! it ([`Position`]: a line of a CSV or LVM file, a byte offset of an MCAP or TDMS file).
 
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -30,11 +30,11 @@ pub struct TelemetryError {
 }
 
 impl TelemetryError {
-    pub fn new(path: &Path, at: Position, kind: ErrorKind) -> Self {
+    pub fn new(path: &Path, at: Position, kind: impl Into<ErrorKind>) -> Self {
         Self {
             path: path.to_path_buf(),
             at,
-            kind: Box::new(kind),
+            kind: Box::new(kind.into()),
         }
     }
 
@@ -89,7 +89,11 @@ pub enum ErrorKind {
     #[error("the time range bound `{bound}` is not a number")]
     BadRange { bound: &'static str },
 
-    // CSV
+    /// A format whose reader needs the finished file, asked to follow a live one.
+    #[error("a {format} file cannot be followed live: analyse it when it is complete, or log CSV or MCAP")]
+    NotFollowable { format: &'static str },
+
+    // The text formats (CSV, LVM) and result tables: lines, rows, cells, the time column
     #[error("no header row (the file is empty or has only comments)")]
     NoHeader,
     #[error("no `{time_column}` column in the header ({columns}): name the time column `t_s` (seconds) or `t_ms` (milliseconds); `time_s`, `Time (s)`, `time_ms` and `Time (ms)` are also read")]
@@ -144,12 +148,34 @@ pub enum ErrorKind {
     #[error("no column `{name}` (the table has {columns})")]
     NoColumn { name: String, columns: String },
 
-    // MCAP
+    /// A block that does not fit the sample grid of the channel's blocks before it (MCAP, TDMS).
+    #[error("channel `{topic}`: {error}")]
+    Align { topic: String, error: AlignError },
+
+    /// An MCAP file (`wip.telemetry` profile).
+    #[error(transparent)]
+    Mcap(#[from] McapKind),
+    /// A TDMS file.
+    #[error(transparent)]
+    Tdms(#[from] TdmsKind),
+    /// An LVM file.
+    #[error(transparent)]
+    Lvm(#[from] LvmKind),
+
+    // Writing
+    #[error("write failed: {0}")]
+    Write(String),
+}
+
+/// What is wrong with an MCAP file, or with blocks written to one.
+#[derive(Debug, Error)]
+#[non_exhaustive]
+pub enum McapKind {
     #[error("the file ends in the middle of a record (truncated)")]
     Truncated,
     /// A record the MCAP library refused (bad CRC, bad opcode, a record over the length limit).
     #[error("{0}")]
-    Mcap(String),
+    Library(String),
     #[error("bad record: {0}")]
     BadRecord(String),
     #[error("profile `{found}` is not `{expected}`")]
@@ -179,8 +205,6 @@ pub enum ErrorKind {
     BadTimestamp { topic: String, sequence: u32 },
     #[error("no messages")]
     NoMessages,
-    #[error("a {format} file cannot be followed live: analyse it when it is complete, or log CSV or MCAP")]
-    NotFollowable { format: &'static str },
     #[error("channel `{topic}` message {sequence}: sample period {period_ns} ns is outside 1000 ns to 100000000 ns (1 MHz to 10 Hz)")]
     PeriodOutOfRange {
         topic: String,
@@ -208,91 +232,95 @@ pub enum ErrorKind {
         period_ns: u64,
         file_period_ns: u64,
     },
-    #[error("channel `{topic}`: {error}")]
-    Align { topic: String, error: AlignError },
 
-    // TDMS
+    // Writing
+    #[error("MCAP times start at 0; block at {t0_ns} ns")]
+    NegativeTime { t0_ns: i64 },
+    #[error("time {sec} s does not fit the profile's u32 seconds")]
+    TimeTooLarge { sec: u64 },
+}
+
+/// What is wrong with a TDMS file.
+#[derive(Debug, Error)]
+#[non_exhaustive]
+pub enum TdmsKind {
     #[error(
         "segment {segment}: lead-in tag `{found}` is not `TDSm` (not a TDMS file, or damaged here)"
     )]
-    TdmsBadTag { segment: u64, found: String },
+    BadTag { segment: u64, found: String },
     #[error("a TDMS index file (`TDSh`): open the .tdms file it indexes")]
-    TdmsIndexFile,
+    IndexFile,
     #[error("segment {segment}: TDMS version {version} (4712 or 4713 are read)")]
-    TdmsVersion { segment: u64, version: u32 },
+    Version { segment: u64, version: u32 },
     #[error("segment {segment} ends at byte {end} but the file has {len} bytes (truncated)")]
-    TdmsTruncated { segment: u64, end: u64, len: u64 },
+    Truncated { segment: u64, end: u64, len: u64 },
     #[error("segment {segment}: metadata length {len} bytes is over the {limit}-byte limit (a damaged length)")]
-    TdmsMetadataTooLong { segment: u64, len: u64, limit: u64 },
+    MetadataTooLong { segment: u64, len: u64, limit: u64 },
     #[error("segment {segment}: {what}")]
-    TdmsBadSegment { segment: u64, what: String },
+    BadSegment { segment: u64, what: String },
     #[error("channel `{channel}` has data type {data_type}: wip reads the numeric types i8, i16, i32, i64, u8, u16, u32, u64, f32 and f64 (log the channel as one of them)")]
-    TdmsUnsupportedType { channel: String, data_type: String },
+    UnsupportedType { channel: String, data_type: String },
     #[error("channel `{channel}` holds DAQmx raw data: log scaled data (DAQmx logging mode `Log` with scaled values, or rewrite the file with NI software)")]
-    TdmsDaqmx { channel: String },
+    Daqmx { channel: String },
     #[error("channel `{channel}`: {detail}: log scaled data")]
-    TdmsScaling { channel: String, detail: String },
+    Scaling { channel: String, detail: String },
     #[error("channel `{channel}` changes data type from {from} to {to} in segment {segment}")]
-    TdmsTypeChange {
+    TypeChange {
         channel: String,
         segment: u64,
         from: String,
         to: String,
     },
     #[error("channel `{channel}` has no `wf_increment` (waveform timing) and the file has no time channel: log waveform data, or add a time channel `t_s`")]
-    TdmsNoTiming { channel: String },
+    NoTiming { channel: String },
     #[error("channel `{channel}`: {what}")]
-    TdmsTiming { channel: String, what: String },
+    Timing { channel: String, what: String },
     #[error("channel `{channel}` has sample period {period_ns} ns, channel `{first}` {file_period_ns} ns (one sample clock per file)")]
-    TdmsPeriodMismatch {
+    PeriodMismatch {
         channel: String,
         period_ns: u64,
         first: String,
         file_period_ns: u64,
     },
     #[error("no channel has data")]
-    TdmsNoData,
+    NoData,
     #[error("channel `{channel}` first has data in segment {segment}: every channel must have data in the first segment with data")]
-    TdmsLateChannel { channel: String, segment: u64 },
+    LateChannel { channel: String, segment: u64 },
     #[error("channel `{channel}` is {behind} samples behind channel `{ahead}` (over the {limit}-sample limit): its segments hold fewer values than the others'")]
-    TdmsLag {
+    Lag {
         channel: String,
         ahead: String,
         behind: u64,
         limit: u64,
     },
+}
 
-    // LVM
+/// What is wrong with an LVM file.
+#[derive(Debug, Error)]
+#[non_exhaustive]
+pub enum LvmKind {
     #[error("the first line is not `LabVIEW Measurement` (not an LVM file)")]
-    LvmNotLvm,
+    NotLvm,
     #[error("{0}")]
-    LvmHeader(String),
+    Header(String),
     #[error("no column headings line (`X_Value` …) after the segment header: write the file with column headings")]
-    LvmNoHeadings,
+    NoHeadings,
     #[error("segment {segment} has channels ({found}), segment 1 had ({expected}): one set of channels per file")]
-    LvmChannelsChange {
+    ChannelsChange {
         segment: u64,
         found: String,
         expected: String,
     },
     #[error("segment {segment} has Delta_X {delta_x_s} s, the file's sample period is {period_s} s (one sample clock per file)")]
-    LvmPeriodMismatch {
+    PeriodMismatch {
         segment: u64,
         delta_x_s: f64,
         period_s: f64,
     },
     #[error("the X column of channel `{channel}` ({x_s} s) differs from the first X column ({t_s} s): one sample clock per file")]
-    LvmXMismatch { channel: String, x_s: f64, t_s: f64 },
+    XMismatch { channel: String, x_s: f64, t_s: f64 },
     #[error("the file ends inside a header (no `***End_of_Header***`)")]
-    LvmNoEndOfHeader,
-
-    // Writing
-    #[error("write failed: {0}")]
-    Write(String),
-    #[error("MCAP times start at 0; block at {t0_ns} ns")]
-    NegativeTime { t0_ns: i64 },
-    #[error("time {sec} s does not fit the profile's u32 seconds")]
-    TimeTooLarge { sec: u64 },
+    NoEndOfHeader,
 }
 
 /// A block that does not fit the sample grid of the blocks before it.

@@ -1,32 +1,13 @@
-//! LVM (LabVIEW Measurement) telemetry, read-only (`docs/formats.md`).
-//!
-//! A text file: the file header (`LabVIEW Measurement`, `Separator`, `Decimal_Separator`,
-//! `X_Columns`, … up to `***End_of_Header***`), then segments, each with an optional segment
-//! header (`Channels`, `Samples`, `Date`, `Time`, `Y_Unit_Label`, `X_Dimension`, `X0`,
-//! `Delta_X`, `***End_of_Header***`), the column headings line (`X_Value`, the channel names,
-//! `Comment`) and one row per sample.
-//!
-//! * Time comes from the X column (`X_Columns` `One`, or the first of `Multi`, whose other X
-//!   columns must agree), or from `X0 + i * Delta_X` (`No`). The sample period is the first
-//!   segment's `Delta_X`, else the interval of the first two rows, in whole nanoseconds; rows
-//!   then follow the CSV reader's rules (jitter within ±25 % is placed on the grid, a longer
-//!   interval is a gap, a shorter one an error).
-//! * A segment whose time continues the previous one is read as it is; one whose time starts
-//!   again (at or before the previous segment's last sample) is appended right after it.
-//! * Units: `Y_Unit_Label`, else a `(unit)` or `[unit]` at the end of the channel name, else the
-//!   name's suffix (`_psig`).
-//! * Streaming, line by line: memory is one block. Errors name the line.
-//! * A channel selection ([`crate::BlockSource::select`]) is not native: every channel is
-//!   decoded, and [`crate::select`] drops the others from the blocks.
+//! The LVM line reader: the file header, segments with their headers and column headings, and
+//! one timed row per data line.
 
 use std::fs::File;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 
-use crate::block::{Block, BlockSource, Channel, Header, ReadReport};
-use crate::csv::{parse_number, read_error, text_start, LineLimit, Row, RowBlocks};
-use crate::error::{ErrorKind, Position, Result, TelemetryError};
-use crate::units::unit_from_name;
+use crate::core::error::{ErrorKind, LvmKind, Position, Result, TelemetryError};
+use crate::core::rows::Row;
+use crate::core::text::{parse_number, read_error, LineLimit};
 
 const END_OF_HEADER: &str = "***End_of_Header***";
 
@@ -60,7 +41,7 @@ struct SegHeader {
 }
 
 /// The LVM line reader: segments, headings and rows.
-struct LvmRows {
+pub(super) struct LvmRows {
     path: PathBuf,
     br: BufReader<LineLimit<File>>,
     line: Vec<u8>,
@@ -74,7 +55,7 @@ struct LvmRows {
     /// A row past the end of the time range was seen.
     past_to: bool,
     /// Channel names (of the first segment's headings), their data columns, and the X columns.
-    names: Vec<String>,
+    pub(super) names: Vec<String>,
     data_cols: Vec<usize>,
     x_cols: Vec<usize>,
     /// The current segment's header.
@@ -88,7 +69,8 @@ struct LvmRows {
     /// `X_Columns No`: the current segment's first time and period, ns.
     x0_ns: i64,
     dx_ns: Option<u64>,
-    period_ns: Option<u64>,
+    /// The sample period: the first segment's `Delta_X`, else the first rows' interval.
+    pub(super) period_ns: Option<u64>,
     last_t: Option<i64>,
     from_ns: Option<i64>,
     to_ns: Option<i64>,
@@ -116,44 +98,20 @@ impl Fields<'_> {
     }
 }
 
-/// Streaming LVM telemetry reader.
-pub struct LvmSource {
-    path: PathBuf,
-    header: Header,
-    rows: LvmRows,
-    blocks: RowBlocks,
-}
-
 /// A field that is a number (a data row rather than a headings line).
 fn numeric(s: &str, decimal_comma: bool) -> bool {
     let s = s.trim();
     !s.is_empty() && parse_number(s.as_bytes(), decimal_comma).is_some_and(|x| !x.is_nan())
 }
 
-/// A unit in brackets at the end of a channel name: `Pressure (psig)`, `F [N]`.
-fn unit_in_name(name: &str) -> Option<String> {
-    let n = name.trim_end();
-    for (open, close) in [('(', ')'), ('[', ']')] {
-        if let Some(body) = n.strip_suffix(close) {
-            if let Some(i) = body.rfind(open) {
-                let u = body[i + 1..].trim();
-                if !u.is_empty() {
-                    return Some(u.to_string());
-                }
-            }
-        }
-    }
-    None
-}
-
-impl LvmSource {
-    /// Open keeping only rows with `from <= t <= to` (seconds).
-    pub fn open(path: &Path, range_s: (Option<f64>, Option<f64>)) -> Result<Self> {
-        let (from_ns, to_ns) = crate::range_ns(path, range_s)?;
-        let file = File::open(path).map_err(|e| TelemetryError::io(path, "cannot open", e))?;
-        let mut br = BufReader::with_capacity(1 << 20, LineLimit::new(file));
-        text_start(path, &mut br)?;
-        let mut rows = LvmRows {
+impl LvmRows {
+    /// The lines of `br` (the file after its BOM), rows kept within `from_ns..=to_ns`.
+    pub(super) fn new(
+        path: &Path,
+        br: BufReader<LineLimit<File>>,
+        (from_ns, to_ns): (Option<i64>, Option<i64>),
+    ) -> Self {
+        Self {
             path: path.to_path_buf(),
             br,
             line: Vec::new(),
@@ -179,85 +137,30 @@ impl LvmSource {
             from_ns,
             to_ns,
             ranges: Vec::new(),
-        };
-        let comments = rows.file_header()?;
-        let mut blocks = RowBlocks::new(path);
-        // The first row fixes the channels; the period is Delta_X, else the first interval.
-        let first = rows.read_row()?;
-        let Some(first) = first else {
-            return Err(TelemetryError::new(
-                path,
-                Position::File,
-                if rows.names.is_empty() {
-                    ErrorKind::LvmNoHeadings
-                } else {
-                    ErrorKind::HeaderOnly
-                },
-            ));
-        };
-        match rows.period_ns {
-            Some(p) => {
-                blocks.set_period(p);
-                blocks.ahead = Some(first);
-            }
-            None => {
-                let Some(second) = rows.read_row()? else {
-                    return Err(TelemetryError::new(
-                        path,
-                        Position::File,
-                        ErrorKind::OneSample,
-                    ));
-                };
-                let dt = second.0 - first.0;
-                if dt <= 0 {
-                    return Err(TelemetryError::new(
-                        path,
-                        Position::Line(second.2),
-                        ErrorKind::TimeNotIncreasing {
-                            t_s: second.0 as f64 * 1e-9,
-                        },
-                    ));
-                }
-                // The first interval serves the segment checks while the first rows are read;
-                // the period is then estimated from all of them.
-                rows.period_ns = Some(dt as u64);
-                blocks.start(vec![first, second], || rows.read_row())?;
-                rows.period_ns = Some(blocks.period_ns);
-            }
         }
-        let period = blocks.period_ns;
-        let channels = rows
-            .names
-            .iter()
-            .enumerate()
-            .map(|(j, name)| {
-                let mut ch = Channel::from_column(name);
-                let label = rows.seg_value(&rows.seg.units, j).trim().to_string();
-                ch.unit = if !label.is_empty() {
-                    label
-                } else {
-                    unit_in_name(name)
-                        .or_else(|| unit_from_name(name).map(str::to_string))
-                        .unwrap_or_default()
-                };
-                ch
-            })
-            .collect();
-        Ok(Self {
-            path: path.to_path_buf(),
-            header: Header {
-                channels,
-                period_ns: period,
-                comments,
-            },
-            rows,
-            blocks,
-        })
     }
-}
 
-impl LvmRows {
-    fn err(&self, kind: ErrorKind) -> TelemetryError {
+    /// The `Y_Unit_Label` of channel `j` in the current segment's header (empty without one).
+    pub(super) fn unit_label(&self, j: usize) -> String {
+        self.seg_value(&self.seg.units, j).trim().to_string()
+    }
+
+    /// What `wip inspect` says of the file's layout.
+    pub(super) fn describe(&self) -> String {
+        let sep = match self.sep {
+            '\t' => "tab".to_string(),
+            c => format!("`{c}`"),
+        };
+        format!(
+            "LVM: {} segments read ({} restarting time), separator {sep}, decimal {}, X columns {:?}",
+            self.segments,
+            self.restarts,
+            if self.decimal_comma { "comma" } else { "point" },
+            self.x_columns
+        )
+    }
+
+    fn err(&self, kind: impl Into<ErrorKind>) -> TelemetryError {
         TelemetryError::new(&self.path, Position::Line(self.line_no), kind)
     }
 
@@ -296,12 +199,12 @@ impl LvmRows {
     }
 
     /// The file header, up to `***End_of_Header***`; its fields become comments.
-    fn file_header(&mut self) -> Result<Vec<String>> {
+    pub(super) fn file_header(&mut self) -> Result<Vec<String>> {
         let Some(first) = self.next_line()? else {
-            return Err(self.err(ErrorKind::LvmNotLvm));
+            return Err(self.err(LvmKind::NotLvm));
         };
         let Some(rest) = first.strip_prefix("LabVIEW Measurement") else {
-            return Err(self.err(ErrorKind::LvmNotLvm));
+            return Err(self.err(LvmKind::NotLvm));
         };
         if let Some(c) = rest.chars().next() {
             if matches!(c, '\t' | ',' | ';') {
@@ -312,7 +215,7 @@ impl LvmRows {
         let mut decimal = None;
         loop {
             let Some(line) = self.next_line()? else {
-                return Err(self.err(ErrorKind::LvmNoEndOfHeader));
+                return Err(self.err(LvmKind::NoEndOfHeader));
             };
             if line.starts_with(END_OF_HEADER) {
                 break;
@@ -329,13 +232,13 @@ impl LvmRows {
                     "Comma" => ',',
                     "Semicolon" => ';',
                     other => {
-                        return Err(self.err(ErrorKind::LvmHeader(format!(
+                        return Err(self.err(LvmKind::Header(format!(
                             "unknown Separator `{other}` (Tab, Comma or Semicolon)"
                         ))))
                     }
                 };
                 if by_name != c {
-                    return Err(self.err(ErrorKind::LvmHeader(format!(
+                    return Err(self.err(LvmKind::Header(format!(
                         "the Separator line says `{named}` but is separated by `{}`",
                         c.escape_default()
                     ))));
@@ -354,7 +257,7 @@ impl LvmRows {
                         "One" => XColumns::One,
                         "Multi" => XColumns::Multi,
                         other => {
-                            return Err(self.err(ErrorKind::LvmHeader(format!(
+                            return Err(self.err(LvmKind::Header(format!(
                                 "unknown X_Columns `{other}` (No, One or Multi)"
                             ))))
                         }
@@ -367,14 +270,14 @@ impl LvmRows {
         match decimal.as_deref() {
             None | Some(".") | Some("") => {}
             Some(",") if self.sep == ',' => {
-                return Err(self.err(ErrorKind::LvmHeader(
+                return Err(self.err(LvmKind::Header(
                     "Decimal_Separator `,` with Separator Comma: the numbers cannot be told apart"
                         .to_string(),
                 )))
             }
             Some(",") => self.decimal_comma = true,
             Some(other) => {
-                return Err(self.err(ErrorKind::LvmHeader(format!(
+                return Err(self.err(LvmKind::Header(format!(
                     "unknown Decimal_Separator `{other}` (`.` or `,`)"
                 ))))
             }
@@ -400,7 +303,7 @@ impl LvmRows {
         for (j, d) in self.seg.x_dimension.iter().enumerate() {
             let d = d.trim();
             if !d.is_empty() && d != "Time" {
-                return Err(self.err(ErrorKind::LvmHeader(format!(
+                return Err(self.err(LvmKind::Header(format!(
                     "X_Dimension `{d}` of column {} is not Time",
                     j + 2
                 ))));
@@ -414,7 +317,7 @@ impl LvmRows {
                 continue;
             }
             let Some(x) = self.parse_seconds(&v).filter(|x| *x > 0.0) else {
-                return Err(self.err(ErrorKind::LvmHeader(format!(
+                return Err(self.err(LvmKind::Header(format!(
                     "Delta_X `{v}` is not a positive number"
                 ))));
             };
@@ -422,7 +325,7 @@ impl LvmRows {
             match dx {
                 None => dx = Some(p),
                 Some(q) if q != p => {
-                    return Err(self.err(ErrorKind::LvmPeriodMismatch {
+                    return Err(self.err(LvmKind::PeriodMismatch {
                         segment: self.segments,
                         delta_x_s: x,
                         period_s: q as f64 * 1e-9,
@@ -435,7 +338,7 @@ impl LvmRows {
             match self.period_ns {
                 None => self.period_ns = Some(p),
                 Some(q) if q != p => {
-                    return Err(self.err(ErrorKind::LvmPeriodMismatch {
+                    return Err(self.err(LvmKind::PeriodMismatch {
                         segment: self.segments,
                         delta_x_s: p as f64 * 1e-9,
                         period_s: q as f64 * 1e-9,
@@ -450,11 +353,11 @@ impl LvmRows {
             "" => 0,
             s => match self.parse_seconds(s) {
                 Some(x) if (x * 1e9).abs() < 9e18 => (x * 1e9).round() as i64,
-                _ => return Err(self.err(ErrorKind::LvmHeader(format!("X0 `{s}` is not a time")))),
+                _ => return Err(self.err(LvmKind::Header(format!("X0 `{s}` is not a time")))),
             },
         };
         if self.x_columns == XColumns::No && self.dx_ns.is_none() {
-            return Err(self.err(ErrorKind::LvmHeader(
+            return Err(self.err(LvmKind::Header(
                 "X_Columns No needs Delta_X in the segment header".to_string(),
             )));
         }
@@ -496,7 +399,7 @@ impl LvmRows {
             }
         };
         if names.is_empty() {
-            return Err(self.err(ErrorKind::LvmHeader(
+            return Err(self.err(LvmKind::Header(
                 "the column headings name no channel".to_string(),
             )));
         }
@@ -510,7 +413,7 @@ impl LvmRows {
             self.data_cols = data_cols;
             self.x_cols = x_cols;
         } else if names != self.names {
-            return Err(self.err(ErrorKind::LvmChannelsChange {
+            return Err(self.err(LvmKind::ChannelsChange {
                 segment: self.segments + 1,
                 found: names.join(", "),
                 expected: self.names.join(", "),
@@ -520,15 +423,15 @@ impl LvmRows {
     }
 
     /// Next data row: (time ns, values, file line).
-    fn read_row(&mut self) -> Result<Option<Row>> {
+    pub(super) fn read_row(&mut self) -> Result<Option<Row>> {
         loop {
             if self.past_to {
                 return Ok(None);
             }
             if !self.fill_line()? {
                 return match self.state {
-                    State::SegmentHeader => Err(self.err(ErrorKind::LvmNoEndOfHeader)),
-                    _ if self.special.is_some() => Err(self.err(ErrorKind::LvmNoEndOfHeader)),
+                    State::SegmentHeader => Err(self.err(LvmKind::NoEndOfHeader)),
+                    _ if self.special.is_some() => Err(self.err(LvmKind::NoEndOfHeader)),
                     _ => Ok(None),
                 };
             }
@@ -570,7 +473,7 @@ impl LvmRows {
                     {
                         // A segment without a header: the same layout, time from its rows.
                         if self.names.is_empty() {
-                            return Err(self.err(ErrorKind::LvmNoHeadings));
+                            return Err(self.err(LvmKind::NoHeadings));
                         }
                         self.seg.x0.clear();
                         self.begin_segment()?;
@@ -611,7 +514,7 @@ impl LvmRows {
                         return Ok(None);
                     }
                     if self.names.is_empty() {
-                        return Err(self.err(ErrorKind::LvmNoHeadings));
+                        return Err(self.err(LvmKind::NoHeadings));
                     }
                     self.begin_segment()?;
                     self.state = State::Data;
@@ -710,7 +613,7 @@ impl LvmRows {
                         let other = self.parse_seconds(&f[c]);
                         let ok = other.is_some_and(|o| ((o - t) * 1e9).abs() * 4.0 <= p as f64);
                         if !ok {
-                            return Err(self.err(ErrorKind::LvmXMismatch {
+                            return Err(self.err(LvmKind::XMismatch {
                                 channel: self.names[k].clone(),
                                 x_s: other.unwrap_or(f64::NAN),
                                 t_s: t,
@@ -753,44 +656,5 @@ impl LvmRows {
             return Ok(None);
         }
         Ok(Some((t_ns, vals, self.line_no)))
-    }
-}
-
-impl BlockSource for LvmSource {
-    fn header(&self) -> &Header {
-        &self.header
-    }
-
-    fn report(&self) -> &ReadReport {
-        &self.blocks.report
-    }
-
-    fn path(&self) -> &Path {
-        &self.path
-    }
-
-    fn describe(&self) -> Vec<String> {
-        let sep = match self.rows.sep {
-            '\t' => "tab".to_string(),
-            c => format!("`{c}`"),
-        };
-        let mut d = vec![format!(
-            "LVM: {} segments read ({} restarting time), separator {sep}, decimal {}, X columns {:?}",
-            self.rows.segments,
-            self.rows.restarts,
-            if self.rows.decimal_comma { "comma" } else { "point" },
-            self.rows.x_columns
-        )];
-        d.extend(self.blocks.report.warnings());
-        d
-    }
-
-    fn set_block_len(&mut self, samples: usize) {
-        self.blocks.set_block_len(samples);
-    }
-
-    fn next_block(&mut self) -> Result<Option<Block>> {
-        let rows = &mut self.rows;
-        self.blocks.next_block(&mut || rows.read_row())
     }
 }

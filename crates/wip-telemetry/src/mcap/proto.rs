@@ -22,8 +22,6 @@
 //! kept, absent fields at their defaults. It never panics: a malformed message is an error
 //! naming what is wrong, and the number of values is capped before anything is allocated.
 
-/// The schema name (also the message's full name).
-pub const SCHEMA_NAME: &str = "wip.SampleBlock";
 /// The MCAP schema encoding and message encoding.
 pub const ENCODING: &str = "protobuf";
 

@@ -9,7 +9,7 @@ use std::collections::VecDeque;
 
 use std::path::Path;
 
-use crate::error::{AlignError, ChannelError, Result};
+use crate::core::error::{AlignError, ChannelError, Result};
 
 /// Samples per block: about 1000 samples or 50 ms, whichever is shorter (the `wip.telemetry`
 /// profile's block size).
@@ -79,7 +79,9 @@ impl Channel {
         Self {
             name: name.to_string(),
             topic,
-            unit: super::units::unit_from_name(name).unwrap_or("").to_string(),
+            unit: crate::core::units::unit_from_name(name)
+                .unwrap_or("")
+                .to_string(),
             sensor: String::new(),
         }
     }

@@ -26,13 +26,14 @@ use std::path::Path;
 use std::sync::mpsc::{sync_channel, Receiver};
 use std::thread::JoinHandle;
 
-use crate::csv::parse_number;
+use crate::core::rows::RowRun;
+use crate::core::text::parse_number;
 
 /// Bytes of a chunk (nominal; a chunk ends at a line end).
 pub const CHUNK: u64 = 1 << 20;
 
 /// Longest line the fast path takes; a longer one stops it (the row-by-row reader applies
-/// [`crate::csv::MAX_LINE`]).
+/// [`crate::core::text::MAX_LINE`]).
 pub(crate) const MAX_PLAIN_LINE: u64 = 1 << 16;
 
 /// Chunks a worker parses ahead of the reader.
@@ -59,37 +60,6 @@ pub(crate) struct Layout {
     pub values: usize,
     /// Nanoseconds per unit of the time column.
     pub time_factor: f64,
-}
-
-/// Rows parsed ahead, in columns: row `i` has time `t_ns[i]`, values `cols[k][i]` and file line
-/// `line0 + i`; rows before `pos` are taken.
-#[derive(Debug, Default)]
-pub(crate) struct RowRun {
-    pub t_ns: Vec<i64>,
-    pub cols: Vec<Vec<f64>>,
-    pub line0: u64,
-    pub pos: usize,
-}
-
-impl RowRun {
-    pub fn len(&self) -> usize {
-        self.t_ns.len()
-    }
-
-    pub fn remaining(&self) -> usize {
-        self.len() - self.pos
-    }
-
-    /// The next row as the row-by-row reader gives it: (time ns, values, file line).
-    pub fn take(&mut self) -> (i64, Vec<f64>, u64) {
-        let i = self.pos;
-        self.pos += 1;
-        (
-            self.t_ns[i],
-            self.cols.iter().map(|c| c[i]).collect(),
-            self.line0 + i as u64,
-        )
-    }
 }
 
 /// What the fast path has next.
