@@ -11,6 +11,8 @@
 //!   from `t0` to `t_se`; a hammer that never gets that far contributes 0 J. Without any normal
 //!   strike in the log, `E|L_int` is undefined (`None`).
 
+use wip_model::PA_PER_PSI;
+
 use crate::config::{
     AnalysisConfig, Classification, Kinematics, Norm, ThpMethod, THP_FIT_BELOW_HZ,
 };
@@ -20,9 +22,6 @@ use crate::loadcell::{load_cell_strike, tare_n, F_THR};
 use crate::shoot::{energy_at_travel, shoot, Hammer};
 use crate::track::track;
 use crate::AnalyzeError;
-
-/// Pascal per psi.
-const PA_PER_PSI: f64 = wip_model::PA_PER_PSI;
 
 /// Normal or abnormal.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

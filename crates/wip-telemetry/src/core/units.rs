@@ -9,8 +9,9 @@
 
 use crate::core::error::ChannelError;
 
-/// Pascal per psi, exact by the definitions of the pound-force and the inch.
-pub const PA_PER_PSI: f64 = 6_894.757_293_168_361;
+/// Pascal per psi, exact by the definitions of the pound-force and the inch (the model's
+/// constant: one definition for the workspace).
+pub use wip_model::PA_PER_PSI;
 pub const P_ATM_PA: f64 = 101_352.9;
 pub const N_PER_LBF: f64 = 4.448_221_615_260_5;
 
