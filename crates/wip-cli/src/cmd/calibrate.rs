@@ -32,7 +32,7 @@ use super::analyze::manifest::ChannelArgs;
     after_help = "Example:\n  wip calibrate testdata/lc50k.mcap\n  wip calibrate lc/1a_*.csv --load LC --json"
 )]
 pub struct Args {
-    /// Load-cell logs (CSV or MCAP) with vent, hammer and load-cell channels.
+    /// Load-cell logs (CSV, MCAP, TDMS or LVM) with vent, hammer and load-cell channels.
     #[arg(required = true)]
     files: Vec<PathBuf>,
     /// c2 used to pick the normal strikes, kg/s.

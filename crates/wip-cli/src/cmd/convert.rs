@@ -1,4 +1,4 @@
-//! `wip convert IN OUT`: telemetry between CSV and MCAP (`wip.telemetry`), any direction.
+//! `wip convert IN OUT`: telemetry from CSV, MCAP, TDMS or LVM to CSV or MCAP (`wip.telemetry`).
 //!
 //! Values are copied in their file unit, so a round trip is bit-exact; times sit on the integer
 //! nanosecond grid of the sample period. Channel units, sensors and free-text comments carry
@@ -40,7 +40,7 @@ pub fn analysability(h: &Header) -> Vec<String> {
         .collect()
 }
 
-/// Convert telemetry between CSV and MCAP.
+/// Convert telemetry (CSV, MCAP, TDMS or LVM) to CSV or MCAP.
 ///
 /// Examples:
 ///   wip convert run.csv run.mcap
@@ -49,7 +49,7 @@ pub fn analysability(h: &Header) -> Vec<String> {
 #[derive(Debug, clap::Args)]
 #[command(verbatim_doc_comment)]
 pub struct Args {
-    /// Input file (CSV or MCAP, recognised by content).
+    /// Input file (CSV, MCAP, TDMS or LVM, recognised by content).
     input: PathBuf,
     /// Output file; the format follows the extension (.csv or .mcap).
     output: PathBuf,

@@ -327,7 +327,7 @@ impl SegPlan {
             plan.chans
                 .iter()
                 .zip(&types)
-                .last()
+                .next_back()
                 .map_or(0, |(c, t)| c.offset + c.n * t.size() as u64)
         };
         let (raw_start, end) = (bounds.raw_start, bounds.end);

@@ -43,7 +43,7 @@ use progress::Progress;
 #[derive(Debug, clap::Args)]
 #[command(after_help = AFTER_HELP)]
 pub struct Args {
-    /// Telemetry files of one run (CSV or MCAP), analysed in the order given.
+    /// Telemetry files of one run (CSV, MCAP, TDMS or LVM), analysed in the order given.
     files: Vec<PathBuf>,
     /// Campaign manifest (TOML): runs with their files, bit, depth and channels.
     #[arg(long, value_name = "TOML", conflicts_with_all = ["run_id", "bit_od", "depth", "po"])]
@@ -99,8 +99,8 @@ pub struct Args {
 }
 
 const AFTER_HELP: &str = "\
-Files are CSV or MCAP (recognised by content). Either list files (one run) or give a campaign
-manifest (several runs; see testdata/campaign.toml).
+Files are CSV, MCAP, TDMS or LVM (recognised by content). Either list files (one run) or give a
+campaign manifest (several runs; see testdata/campaign.toml).
 
 Outputs in DIR, each written atomically: strikes.csv and strikes.parquet (one row per strike),
 summary.json, summary.csv and summary.md (one record per run). The Markdown table is also
