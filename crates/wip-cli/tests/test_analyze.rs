@@ -363,7 +363,7 @@ fn calibrate_fits_c2_on_the_load_cell_log() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     // With p_e = p_atm the fit reads the model's exhaust back-pressure as friction: 2.28 kg/s
-    // against the generating 1.75 (README); the table's rows exist.
+    // against the generating 1.75 (docs/fidelity.md); the table's rows exist.
     let c2 = v["c2_kg_s"].as_f64().unwrap();
     assert!(c2 > 1.75 && c2 < 2.8, "{c2}");
     assert_eq!(v["n_fit"], 6);

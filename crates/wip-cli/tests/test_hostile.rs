@@ -1,4 +1,4 @@
-//! Hostile and broken input: one test per row of the README's bad-input table, each
+//! Hostile and broken input: one test per row of the bad-input table (docs/reliability.md), each
 //! asserting the exact behaviour (error text, exit code, recovered strike count).
 
 use std::path::{Path, PathBuf};

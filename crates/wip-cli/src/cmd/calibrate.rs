@@ -5,7 +5,7 @@
 //! * Calibration strikes: the normal strikes (classified with the paper's `c2 = 1.75`, or
 //!   `--c2`) that the load cell also saw (`wip_analyze::calibrate::calibration_strikes`).
 //! * Fit: the `c2 >= 0` that zeroes the mean of `ydot_LC(t_hLC) - ydot_p(t_hp)`, with
-//!   `p_e = p_atm` (the paper's practice; see the README on the exhaust back-pressure bias).
+//!   `p_e = p_atm` (the paper's practice; see docs/fidelity.md on the exhaust back-pressure bias).
 //! * Statistics at the fitted `c2`, over the strikes normal at that `c2` with a load-cell strike:
 //!   `Δt_h = t_hLC - t_hp`, `Δẏ = ydot_LC - ydot_p`, `ΔE = E_LC - E_p`. The paper's `Δy` column
 //!   needs the load-cell displacement integral, which `wip` does not compute; it is left out.
