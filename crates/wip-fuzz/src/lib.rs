@@ -15,7 +15,7 @@
 //! The tests (`tests/fuzz.rs`) run each target with [`Target::fuzz`]. `WIP_FUZZ_SECONDS` sets
 //! the time per target (default 3 s, what CI runs); `WIP_FUZZ_SEED` picks the generator seed.
 //! The `cargo-fuzz` targets in `fuzz/` run the same [`Target::run`] on libFuzzer's inputs
-//! through [`BytesInput`] (`docs/fuzzing.md`).
+//! through [`BytesInput`] (`docs/reliability.md`).
 
 mod engine;
 mod out_case;
