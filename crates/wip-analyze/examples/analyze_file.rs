@@ -1,4 +1,4 @@
-//! Analyse one telemetry file (CSV or MCAP) with the library alone and print its strike table:
+//! Analyse one telemetry file (CSV, MCAP, TDMS or LVM) with the library alone and print its strike table:
 //! exactly the `strikes.csv` that `wip analyze FILE --out DIR` writes.
 //!
 //! ```sh
@@ -18,13 +18,15 @@ use wip_telemetry::Channels;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let path = PathBuf::from(std::env::args().nth(1).ok_or("usage: analyze_file FILE")?);
-    // `wip analyze`'s defaults: the paper's thresholds, c2 = 1.75 kg/s, the run named after the file.
-    let cfg = AnalysisConfig::default();
+    // `wip analyze`'s defaults: the hammer tracked, the hammer gauge's zero and gain and c2
+    // fitted from the file's first 120 s (starting from c2 = 1.75 kg/s), the run named after the
+    // file. `AnalysisConfig::default()` would be the paper's method (`--method paper`).
+    let cfg = AnalysisConfig::calibrated_tracking();
     let hammer = Hammer::paper(1.75)?;
     let info = RunInfo::named(&path.file_stem().unwrap_or_default().to_string_lossy());
     let pool = rayon::ThreadPoolBuilder::new().build()?;
-    // Open, condition and analyse (one pass, pieces on the pool; a first pass only if the single
-    // pass cannot settle the normalisation); `()` observes nothing.
+    // Calibrate, open, condition and analyse (one pass, pieces on the pool; a first pass only if
+    // the single pass cannot settle the normalisation); `()` observes nothing.
     let file = wip_analyze::analyze_file(
         &path,
         &Channels::default(),

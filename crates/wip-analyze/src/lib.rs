@@ -31,7 +31,7 @@
 //! use wip_telemetry::{table::CsvTableWriter, Channels};
 //! # let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata/rock1k.mcap");
 //! let hammer = Hammer::paper(1.75)?;
-//! let cfg = AnalysisConfig::default();
+//! let cfg = AnalysisConfig::default(); // the paper's method (tab:PressureStrikeDetection)
 //! let file = analyze_file(&path, &Channels::default(), &cfg, &hammer, Exec::Serial, &())?;
 //! let run = RunPartial::from(file).finish(&RunInfo::named("rock1k"), &hammer)?;
 //! let mut table = CsvTableWriter::new(Vec::new(), &STRIKE_COLUMNS.map(|c| c.0), &path)?;

@@ -356,7 +356,8 @@ fn vertex(x: [f64; 3], y: [f64; 3]) -> Option<f64> {
     let d1 = (y[1] - y[0]) / (x[1] - x[0]);
     let d2 = (y[2] - y[1]) / (x[2] - x[1]);
     let a = (d2 - d1) / (x[2] - x[0]);
-    if !(a > 0.0) {
+    // Not upwards, or not a number (three points with equal x).
+    if a.is_nan() || a <= 0.0 {
         return None;
     }
     // y = y0 + d1 (x - x0) + a (x - x0)(x - x1): y' = 0 at ...
@@ -676,9 +677,9 @@ mod tests {
         let mut ph = vec![0.0; n];
         let t0: Vec<usize> = (0..10).map(|k| k * 600).collect();
         for &i0 in &t0 {
-            for i in i0..(i0 + 600).min(n) {
-                let tau = (i - i0) as f64 * dt - lift_s;
-                ph[i] = gain * tpl.curves[j].at(tau) + zero;
+            for (k, p) in ph.iter_mut().enumerate().skip(i0).take(600) {
+                let tau = (k - i0) as f64 * dt - lift_s;
+                *p = gain * tpl.curves[j].at(tau) + zero;
             }
         }
         let cal = fit(&ph, dt, &t0, tpl, None).unwrap();

@@ -220,7 +220,7 @@ fn identical_outputs_exit_0_and_print_nothing() {
         .descendants()
         .filter(|n| n.has_tag_name("testcase"))
         .count();
-    assert_eq!(cases, 16, "8 field groups per run");
+    assert_eq!(cases, 18, "9 field groups per run");
     let md = std::fs::read_to_string(&md).unwrap();
     assert!(md.contains("all within tolerance"), "{md}");
     assert!(!md.contains("| run |"), "no table when clean: {md}");

@@ -135,6 +135,10 @@ fn piped_logs_give_the_strikes_of_the_finished_log() {
             let mut r = v["runs"][0].clone();
             r["run_id"] = serde_json::Value::Null;
             r["files"] = serde_json::Value::Null;
+            // The diagnostics name the file (`<stdin>` for a pipe), then say the same.
+            if let Some(d) = r["diagnostics"].as_str() {
+                r["diagnostics"] = d.split_once(": ").map_or(d, |(_, rest)| rest).into();
+            }
             r
         };
         assert_eq!(runs(&want_dir), runs(&out), "{log}: --out summary");

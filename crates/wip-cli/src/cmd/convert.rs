@@ -1,4 +1,4 @@
-//! `wip convert IN OUT`: telemetry between CSV and MCAP (`wip.telemetry`), any direction.
+//! `wip convert IN OUT`: telemetry from CSV, MCAP, TDMS or LVM to CSV or MCAP (`wip.telemetry`).
 //!
 //! Values are copied in their file unit, so a round trip is bit-exact; times sit on the integer
 //! nanosecond grid of the sample period. Channel units, sensors and free-text comments carry
@@ -17,7 +17,9 @@ use std::process::ExitCode;
 use anyhow::Result;
 
 use wip_telemetry::units::si_factor;
-use wip_telemetry::{open as open_telemetry, Format, Header, Role, Sink, GRID_TOLERANCE};
+use wip_telemetry::{
+    open as open_telemetry, Format, Header, Role, Sink, TimeRange, GRID_TOLERANCE,
+};
 
 /// One line per drill channel: which column carries it and whether its unit converts to SI.
 /// The load cell is optional.
@@ -38,7 +40,7 @@ pub fn analysability(h: &Header) -> Vec<String> {
         .collect()
 }
 
-/// Convert telemetry between CSV and MCAP.
+/// Convert telemetry (CSV, MCAP, TDMS or LVM) to CSV or MCAP.
 ///
 /// Examples:
 ///   wip convert run.csv run.mcap
@@ -47,7 +49,7 @@ pub fn analysability(h: &Header) -> Vec<String> {
 #[derive(Debug, clap::Args)]
 #[command(verbatim_doc_comment)]
 pub struct Args {
-    /// Input file (CSV or MCAP, recognised by content).
+    /// Input file (CSV, MCAP, TDMS or LVM, recognised by content).
     input: PathBuf,
     /// Output file; the format follows the extension (.csv or .mcap).
     output: PathBuf,
@@ -105,7 +107,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
         }
     }
     let ranged = a.from.is_some() || a.to.is_some();
-    let mut src = match open_telemetry(&a.input, (a.from, a.to)) {
+    let mut src = match open_telemetry(&a.input, TimeRange::new(a.from, a.to)) {
         Ok(s) => s,
         Err(e) if ranged && matches!(*e.kind, wip_telemetry::ErrorKind::HeaderOnly) => {
             eprintln!(

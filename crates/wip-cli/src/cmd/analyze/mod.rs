@@ -43,7 +43,7 @@ use progress::Progress;
 #[derive(Debug, clap::Args)]
 #[command(after_help = AFTER_HELP)]
 pub struct Args {
-    /// Telemetry files of one run (CSV or MCAP), analysed in the order given.
+    /// Telemetry files of one run (CSV, MCAP, TDMS or LVM), analysed in the order given.
     files: Vec<PathBuf>,
     /// Campaign manifest (TOML): runs with their files, bit, depth and channels.
     #[arg(long, value_name = "TOML", conflicts_with_all = ["run_id", "bit_od", "depth", "po"])]
@@ -72,11 +72,11 @@ pub struct Args {
     /// `window:30s` (the trailing 30 s, as a live system would).
     #[arg(long, default_value = "global", value_parser = parse_norm, value_name = "global|window:DUR")]
     norm: Norm,
-    /// How each strike's impact, start position and energy are reconstructed: `paper` (the
-    /// paper's shooting and classification) or `tracking` (the hammer tracked with its walls
-    /// through the hammer-pressure history, strikes in quick succession split; on the model's
-    /// truth it classifies and times strikes better and gets the run energy closer at every
-    /// rate, docs/fidelity.md).
+    /// How each strike's impact, start position and energy are found: `tracking` (the default:
+    /// the hammer followed through the hammer-pressure trace, strikes in quick succession
+    /// split, the gauge and friction fitted from the log) or `paper` (the published method:
+    /// the hammer shot from rest, strikes called abnormal when they do not fit). Measured
+    /// against known truth in docs/fidelity.md.
     #[arg(long, value_enum, default_value_t = Method::Tracking)]
     method: Method,
     #[command(flatten)]
@@ -98,8 +98,8 @@ pub struct Args {
 }
 
 const AFTER_HELP: &str = "\
-Files are CSV or MCAP (recognised by content). Either list files (one run) or give a campaign
-manifest (several runs; see testdata/campaign.toml).
+Files are CSV, MCAP, TDMS or LVM (recognised by content). Either list files (one run) or give a
+campaign manifest (several runs; see testdata/campaign.toml).
 
 Outputs in DIR, each written atomically: strikes.csv and strikes.parquet (one row per strike),
 summary.json, summary.csv and summary.md (one record per run). The Markdown table is also
@@ -206,9 +206,9 @@ impl CalibrationArgs {
 /// The analysis method of `--method`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Method {
-    /// `AnalysisConfig::default()`: the paper's steps.
+    /// the published method: the hammer shot from rest to each impact
     Paper,
-    /// `AnalysisConfig::tracking()`.
+    /// the hammer followed through the pressure trace, with self-calibration
     Tracking,
 }
 
