@@ -63,6 +63,9 @@ pub struct CalStrike {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct C2Fit {
     pub c2_kg_s: f64,
+    /// `c2_kg_s` is an end of [`C2_SEARCH_KG_S`]: the data did not bracket a root, so it is a
+    /// bound, not a fit.
+    pub at_bound: bool,
     pub n: usize,
     pub mean_dv_mps: f64,
     pub std_dv_mps: f64,
@@ -86,6 +89,9 @@ fn differences(
         .collect()
 }
 
+/// The range [`calibrate_c2`] searches, kg/s.
+pub const C2_SEARCH_KG_S: (f64, f64) = (0.0, 20.0);
+
 /// Calibrate `c2` on the strikes (sampled every `dt_s`).
 pub fn calibrate_c2(h: &Hammer, strikes: &[CalStrike], dt_s: f64) -> Result<C2Fit, AnalyzeError> {
     if strikes.is_empty() {
@@ -93,7 +99,7 @@ pub fn calibrate_c2(h: &Hammer, strikes: &[CalStrike], dt_s: f64) -> Result<C2Fi
     }
     let mean_at =
         |c2: f64| differences(h, strikes, dt_s, c2).map(|d| d.iter().sum::<f64>() / d.len() as f64);
-    let (lo, hi) = (0.0, 20.0);
+    let (lo, hi) = C2_SEARCH_KG_S;
     let (f_lo, f_hi) = (mean_at(lo)?, mean_at(hi)?);
     let c2 = if f_lo >= 0.0 {
         // Even without friction the pressure method is slower than the load cell: c2 = 0.
@@ -132,6 +138,7 @@ pub fn calibrate_c2(h: &Hammer, strikes: &[CalStrike], dt_s: f64) -> Result<C2Fi
     };
     Ok(C2Fit {
         c2_kg_s: c2,
+        at_bound: c2 == lo || c2 == hi,
         n: d.len(),
         mean_dv_mps: mean,
         std_dv_mps: std,

@@ -257,6 +257,15 @@ fn stream_equals_whole_array_with_tracking() {
     let cfg = AnalysisConfig::tracking();
     check_all_sizes("rock1k", false, &cfg);
     check_all_sizes("lc50k", true, &cfg);
+    // With a calibration's uncertainties, as `analyze_file` sets them: the per-strike energy
+    // uncertainties too.
+    let calibrated = AnalysisConfig {
+        hammer_zero_sd_psi: 0.02,
+        hammer_gain_sd: 0.01,
+        c2_sd_kg_s: 0.05,
+        ..cfg
+    };
+    check_all_sizes("rock1k", false, &calibrated);
     let l = log("rock1k", false);
     let (recs, _) = analyze_log(&l.pv, &l.ph, None, l.dt, 0.0, &hammer(), &cfg).unwrap();
     assert!(recs.iter().filter(|r| r.class == Class::Normal).count() * 10 >= recs.len() * 9);

@@ -400,11 +400,58 @@ fn calibrate_fits_c2_on_the_load_cell_log() {
         .collect();
     std::fs::write(&no_lc, format!("t_s,p_vent_psig,p_hammer_psig\n{rows}")).unwrap();
     let o = wip()
-        .args(["calibrate", no_lc.to_str().unwrap()])
+        .args(["calibrate", no_lc.to_str().unwrap(), "--from", "load-cell"])
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("no load-cell channel"));
+    // Without a load cell, the returns; a tenth of a second has none to fit: said, exit 1.
+    let o = wip()
+        .args(["calibrate", no_lc.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no fit"));
+}
+
+/// On a 1 kHz rock log the load cell cannot constrain c2 (the fit runs to its bound: exit 1, with
+/// the reason), and the default fits c2 and the hammer gauge from the returns, as `wip analyze`
+/// does.
+#[test]
+fn calibrate_fits_c2_from_the_returns_of_a_rock_log() {
+    let o = wip()
+        .args(["calibrate", "testdata/rock1k.csv", "--from", "load-cell"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("a bound, not a fit") && err.contains("--from returns"),
+        "{err}"
+    );
+    let o = wip()
+        .args(["calibrate", "testdata/rock1k.csv", "--json"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["from"], "returns");
+    let fit = &v["files"][0]["fit"];
+    // The log was generated with c2 = 1.75 kg/s and exact gauges.
+    let c2 = fit["c2_kg_s"]["value"].as_f64().unwrap();
+    assert!((c2 - 1.75).abs() < 0.15 * 1.75, "{c2}");
+    assert!(fit["hammer_zero_psi"]["value"].as_f64().unwrap().abs() < 0.05);
+    let d = tempfile::tempdir().unwrap();
+    let a = analyze(&["testdata/rock1k.csv"], d.path());
+    assert!(a.status.success());
+    let s: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.path().join("summary.json")).unwrap()).unwrap();
+    // The run's c2 is its files' (one here), averaged: equal to rounding.
+    let run_c2 = s["runs"][0]["c2_kg_s"].as_f64().unwrap();
+    assert!(
+        (run_c2 - c2).abs() < 1e-12,
+        "{run_c2} {c2}: the fit wip analyze applies"
+    );
 }
 
 /// The trailing-window normalisation through the CLI's pieces: thread-independent, and on the
