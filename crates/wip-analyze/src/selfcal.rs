@@ -44,9 +44,9 @@ pub const C2_GRID_KG_S: [f64; 13] = [
 /// The calibration stretch: the first 120 s of a file (at most [`PREFIX_MAX_SAMPLES`]).
 pub const PREFIX_S: f64 = 120.0;
 
-/// At most this many samples of a file are held for the calibration (2^22: 84 s at 50 kHz,
-/// 67 MB for the two pressures).
-pub const PREFIX_MAX_SAMPLES: usize = 1 << 22;
+/// At most this many samples of a file are held for the calibration (2^21: 42 s at 50 kHz, about
+/// 70 strike returns, 34 MB for the two pressures; the whole 120 s up to 17 kHz).
+pub const PREFIX_MAX_SAMPLES: usize = 1 << 21;
 
 /// A return whose mean square residual is more than this many times the median return's is
 /// left out of the fit.
@@ -145,7 +145,8 @@ impl Template {
         if x <= 0.0 {
             return self.p_psig[0];
         }
-        let i = x.floor() as usize;
+        // `x > 0`: the truncation is the floor (and not a call to libm's).
+        let i = x as usize;
         if i + 1 >= n {
             return self.p_psig[n - 1];
         }
@@ -196,7 +197,7 @@ fn return_curve(params: Params) -> Result<Template, AnalyzeError> {
     let drill = Drill::new(params).map_err(AnalyzeError::Model)?;
     let nominal = CycleInputs::nominal(&drill);
     let cfg = CycleConfig {
-        n_cycles: 3,
+        n_cycles: 2,
         sample_rate_hz: Some(TEMPLATE_RATE_HZ),
         ..Default::default()
     };
