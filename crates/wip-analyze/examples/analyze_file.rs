@@ -8,9 +8,9 @@
 use std::io::Write;
 use std::path::PathBuf;
 
+use wip_analyze::batch::RunFiles;
 use wip_analyze::config::AnalysisConfig;
-use wip_analyze::driver::Exec;
-use wip_analyze::run::{RunInfo, RunPartial};
+use wip_analyze::run::RunInfo;
 use wip_analyze::shoot::Hammer;
 use wip_analyze::strikes::{strike_row, STRIKE_COLUMNS};
 use wip_telemetry::table::CsvTableWriter;
@@ -25,22 +25,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let hammer = Hammer::paper(1.75)?;
     let info = RunInfo::named(&path.file_stem().unwrap_or_default().to_string_lossy());
     let pool = rayon::ThreadPoolBuilder::new().build()?;
-    // Calibrate, open, condition and analyse (one pass, pieces on the pool; a first pass only if
-    // the single pass cannot settle the normalisation); `()` observes nothing.
-    let file = wip_analyze::analyze_file(
-        &path,
-        &Channels::default(),
-        &cfg,
-        &hammer,
-        Exec::Pool(&pool),
-        &(),
-    )?;
-    if let Some(e) = &file.error {
-        eprintln!("{e} (the samples before it are analysed)");
+    // One run of one file, analysed as `wip analyze` analyses a campaign: calibrate, open,
+    // condition and analyse (pieces on the pool), then the run's E|L_int bound, totals and
+    // summary; `()` observes nothing.
+    let runs = [RunFiles {
+        info,
+        files: vec![path.clone()],
+        channels: Channels::default(),
+    }];
+    let batch = wip_analyze::analyze_batch(&runs, &cfg, &hammer, &pool, &());
+    if batch.failed {
+        eprintln!("{}: not wholly analysed", path.display());
     }
-    let reads = file.reads;
-    // Merge the run's files (one here): the abnormal strikes' E|L_int bound, totals, summary.
-    let run = RunPartial::from(file).finish(&info, &hammer)?;
+    let run = batch.runs.into_iter().next().ok_or("no run")??;
     let columns = STRIKE_COLUMNS.map(|(name, _)| name);
     let mut table = CsvTableWriter::new(std::io::stdout().lock(), &columns, &path)?;
     for (f, record) in &run.records {
@@ -48,7 +45,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     table.into_inner()?.flush()?;
     eprintln!(
-        "{} strikes, E|L_int total {:.1} J; the file was read {reads} time(s)",
+        "{} strikes, E|L_int total {:.1} J",
         run.summary.n_total, run.summary.sum_all_lint_j
     );
     Ok(())

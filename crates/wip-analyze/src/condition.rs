@@ -687,7 +687,7 @@ impl Log {
 
 /// A block source whose first blocks were read ahead and are given again: what a live source
 /// needs to be read twice, once for the self-calibration of its first stretch and once for the
-/// analysis from its start ([`crate::driver::calibrate_source`]).
+/// analysis from its start ([`crate::file::calibrate_source`]).
 pub struct Replay {
     held: std::collections::VecDeque<Block>,
     /// The rest of the source, or its header, path and report when the replay ends with the

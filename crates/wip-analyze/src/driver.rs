@@ -13,21 +13,17 @@
 //! magnitudes ([`Driver::new`]'s `scales`). Both give exactly [`crate::record::analyze_log`]'s
 //! records (tested), and the same records for any number of threads.
 //!
-//! [`analyze_file`] runs a file through the driver: once under the global normalisation where
-//! that settles, else with a first pass.
+//! [`crate::file::analyze_file`] runs a file through the driver: once under the global
+//! normalisation where that settles, else with a first pass.
 
 use std::collections::BTreeMap;
-use std::path::Path;
-use std::sync::{mpsc, Arc};
-
-use wip_telemetry::Channels;
+use std::sync::mpsc;
 
 use crate::condition::{Conditioned, Conditioner};
 use crate::config::{AnalysisConfig, Norm};
 use crate::detect::{Detector, Held, Scales, Speculation, Verdict};
-use crate::record::{analyse_part, Analysed, Pending, ScaleScan, ScanPart, StrikeRecord, Strikes};
+use crate::record::{analyze_part, Analysed, Pending, StrikeRecord, Strikes};
 use crate::run::FilePartial;
-use crate::selfcal;
 use crate::shoot::Hammer;
 use crate::{AnalyzeError, FileError};
 
@@ -58,6 +54,44 @@ pub trait Observer: Sync {
 }
 
 impl Observer for () {}
+
+/// How a single pass under [`Norm::Global`] ended: settled, with its result, or to be run again.
+///
+/// A single pass ([`Driver::new`] without scales) normalises each piece by the magnitudes of the
+/// pieces before it and its own; at the end every piece is checked against the whole log's
+/// magnitudes. When some piece's detections could differ, the pass does not settle.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Pass<T> {
+    /// Every piece's detections are the whole log's: the result.
+    Settled(T),
+    /// `pieces` of `of` pieces were normalised by magnitudes that the whole log's could change.
+    /// At the end of the log, `magnitudes` are the whole log's (what a first pass would give,
+    /// [`crate::detect::Scales::from_global`]): the log is to be analysed again with them.
+    /// Before the end (`None`) the pass gave up early, as the magnitudes seen already changed a
+    /// piece ([`Driver::give_up_early`]): the log needs a first pass.
+    Rerun {
+        pieces: usize,
+        of: usize,
+        magnitudes: Option<(f64, f64)>,
+    },
+}
+
+impl<T> Pass<T> {
+    /// The result of a pass that cannot be unsettled (scales given, or a trailing window).
+    pub fn settled(self) -> Option<T> {
+        match self {
+            Pass::Settled(t) => Some(t),
+            Pass::Rerun { .. } => None,
+        }
+    }
+}
+
+/// Samples per block the reader cuts for a pool ([`wip_telemetry::BlockSource::set_block_len`]):
+/// at 1 kHz the profile's 50-sample blocks cost about a tenth of the CPU time of a 1-hour CSV in
+/// hand-offs through the conditioning. The serial path keeps the profile's blocks (at least 3
+/// samples), so the tests that hold the pool to the serial path also hold the results to the
+/// block length. (An MCAP file's blocks are cut at the profile's length either way.)
+pub(crate) const POOL_BLOCK_SAMPLES: usize = 4096;
 
 /// Log a live piece owns, s.
 pub const LIVE_PIECE_S: f64 = 0.1;
@@ -171,8 +205,8 @@ impl<'p> Driver<'p> {
     /// largest magnitudes of the pieces before it and its own ([`Detector::speculate`]), and
     /// [`Self::finish`] checks every piece against the whole log's magnitudes (the first pass's
     /// scales exactly, since the pieces cover every sample). If one piece's candidates could
-    /// differ, `finish` fails with [`AnalyzeError::Unsettled`], which carries those magnitudes:
-    /// the caller analyses the log again with them ([`analyze_file`] does). The pieces' strikes
+    /// differ, `finish` says [`Pass::Rerun`] with those magnitudes: the caller analyses the log
+    /// again with them ([`crate::file::analyze_file`] does). The pieces' strikes
     /// are accepted (rule 5, numbering) at `finish`, once settled: a candidate that the whole
     /// log's magnitudes remove is dropped then ([`crate::detect::Verdict::Gone`]). So
     /// [`Self::records`] stays empty until then.
@@ -268,20 +302,13 @@ impl<'p> Driver<'p> {
             } => self.push_samples(&pv_psig, &ph_psig, f_lc_n.as_deref())?,
         }
         self.error()?;
-        self.given_up()?;
         Ok(self.strikes.records.len() - before)
     }
 
-    /// The single pass's [`AnalyzeError::Unsettled`] once it has given up ([`Self::give_up_early`]).
-    fn given_up(&self) -> Result<(), AnalyzeError> {
-        if self.gave_up {
-            return Err(AnalyzeError::Unsettled {
-                pieces: 1,
-                of: self.pending.len(),
-                magnitudes: None,
-            });
-        }
-        Ok(())
+    /// Whether the single pass has given up ([`Self::give_up_early`]): the rest of the input
+    /// changes nothing, and [`Self::finish`] says [`Pass::Rerun`] without magnitudes.
+    pub fn gave_up(&self) -> bool {
+        self.gave_up
     }
 
     /// Start a new segment at `t_start_s` (the first samples need one too).
@@ -339,7 +366,7 @@ impl<'p> Driver<'p> {
         while let Some(p) = self.cut(false) {
             self.dispatch(p);
         }
-        self.given_up()
+        Ok(())
     }
 
     /// The next piece of the current segment if enough samples have arrived (or all that remain
@@ -413,7 +440,7 @@ impl<'p> Driver<'p> {
                     seg.det.speculate(self.seen);
                 }
                 let part = p.data.part(p.data.end(), p.at_end);
-                let res = analyse_part(&mut seg.det, &self.hammer, &part, p.own, p.t_start_s);
+                let res = analyze_part(&mut seg.det, &self.hammer, &part, p.own, p.t_start_s);
                 seg.det.forget_before(seg.held.g0);
                 let spec = seg.det.take_speculation();
                 self.take(p.seq, p.segment, (res, spec));
@@ -429,7 +456,7 @@ impl<'p> Driver<'p> {
                 let hammer = self.hammer;
                 let job = move || {
                     let part = p.data.part(p.data.end(), p.at_end);
-                    let res = analyse_part(&mut det, &hammer, &part, p.own, p.t_start_s);
+                    let res = analyze_part(&mut det, &hammer, &part, p.own, p.t_start_s);
                     // The samples are freed before the driver hears of the result, so the next
                     // piece it cuts can take their memory.
                     drop(p.data);
@@ -569,8 +596,15 @@ impl<'p> Driver<'p> {
         self.segment.as_ref().map_or(0, |s| s.held.pv.len())
     }
 
-    /// The end of the input: the last strikes.
-    pub fn finish(mut self) -> Result<Strikes, AnalyzeError> {
+    /// The end of the input: the last strikes, or why the pass is to be run again.
+    pub fn finish(mut self) -> Result<Pass<Strikes>, AnalyzeError> {
+        if self.gave_up {
+            return Ok(Pass::Rerun {
+                pieces: 1,
+                of: self.pending.len(),
+                magnitudes: None,
+            });
+        }
         self.close_segment();
         self.drain(true);
         self.error()?;
@@ -604,7 +638,7 @@ impl<'p> Driver<'p> {
                 }
             }
             if unsettled > 0 {
-                return Err(AnalyzeError::Unsettled {
+                return Ok(Pass::Rerun {
                     pieces: unsettled,
                     of,
                     magnitudes: Some(self.seen),
@@ -615,7 +649,7 @@ impl<'p> Driver<'p> {
                 self.strikes.accept_held(&self.rules, held);
             }
         }
-        Ok(std::mem::take(&mut self.strikes))
+        Ok(Pass::Settled(std::mem::take(&mut self.strikes)))
     }
 }
 
@@ -634,461 +668,16 @@ impl Drop for Driver<'_> {
     }
 }
 
-/// Pass 1: the per-segment magnitudes of the vent derivatives, read from the vent channel alone
-/// ([`Conditioner::open_vent`]) or with every channel, and the read error that ended the read,
-/// if any (as its message).
-fn scan(
-    path: &Path,
-    channels: &Channels,
-    cfg: &AnalysisConfig,
-    observer: &dyn Observer,
-    vent_only: bool,
-    exec: Exec<'_>,
-) -> Result<(Vec<Scales>, Option<String>), FileError> {
-    let mut c = if vent_only {
-        Conditioner::open_vent(path, channels)?
-    } else {
-        Conditioner::open(path, channels)?
-    };
-    read_for(&mut c, exec);
-    let mut parts = ScanParts::new(exec);
-    let dt = c.dt_s();
-    let analysis = |error| FileError::Analysis {
-        path: path.to_path_buf(),
-        error,
-    };
-    let mut out = Vec::new();
-    let mut scan: Option<ScaleScan> = None;
-    let mut last_bytes = 0;
-    // A read error ends the pass; the second pass stops at the same place.
-    let end = loop {
-        let item = match c.next() {
-            Ok(Some(item)) => item,
-            Ok(None) => break None,
-            Err(e) => break Some(e.to_string()),
-        };
-        match item {
-            Conditioned::Segment { .. } => {
-                if let Some(s) = scan.take() {
-                    out.push(parts.finish(s).map_err(analysis)?);
-                }
-                scan = Some(ScaleScan::new(dt, cfg).map_err(analysis)?);
-            }
-            Conditioned::Samples { pv_psig, .. } => {
-                if let Some(s) = scan.as_mut() {
-                    if let Some(part) = s.push_part(&pv_psig) {
-                        parts.submit(s, part).map_err(analysis)?;
-                    }
-                }
-            }
-        }
-        let b = c.bytes_read();
-        observer.bytes(b.saturating_sub(last_bytes));
-        last_bytes = b;
-    };
-    if let Some(s) = scan.take() {
-        out.push(parts.finish(s).map_err(analysis)?);
-    }
-    Ok((out, end))
-}
-
-type ScanResult = (usize, Result<Scales, AnalyzeError>);
-
-/// The first pass's parts ([`ScanPart`]), scanned on the caller's thread or on a pool (at most
-/// `threads + 1` in flight) and merged in the order they were cut, so the scales are the same
-/// either way.
-struct ScanParts<'p> {
-    pool: Option<&'p rayon::ThreadPool>,
-    tx: mpsc::Sender<ScanResult>,
-    rx: mpsc::Receiver<ScanResult>,
-    /// The segment's detector, shared by its parts on the pool.
-    det: Option<Arc<Detector>>,
-    next_seq: usize,
-    next_merge: usize,
-    done: BTreeMap<usize, Result<Scales, AnalyzeError>>,
-    max_in_flight: usize,
-}
-
-impl<'p> ScanParts<'p> {
-    fn new(exec: Exec<'p>) -> Self {
-        let pool = match exec {
-            // A pool of one scans on the caller's thread, as it analyses.
-            Exec::Pool(pool) if pool.current_num_threads() > 1 => Some(pool),
-            Exec::Pool(_) | Exec::Serial | Exec::Live => None,
-        };
-        let (tx, rx) = mpsc::channel();
-        Self {
-            pool,
-            tx,
-            rx,
-            det: None,
-            next_seq: 0,
-            next_merge: 0,
-            done: BTreeMap::new(),
-            max_in_flight: pool.map_or(1, |p| p.current_num_threads() + 1),
-        }
-    }
-
-    fn submit(&mut self, scan: &mut ScaleScan, part: ScanPart) -> Result<(), AnalyzeError> {
-        let Some(pool) = self.pool else {
-            let s = part.scan(scan.detector())?;
-            scan.merge(&s);
-            return Ok(());
-        };
-        let det = self
-            .det
-            .get_or_insert_with(|| Arc::new(scan.detector().clone()))
-            .clone();
-        let (seq, tx) = (self.next_seq, self.tx.clone());
-        self.next_seq += 1;
-        pool.spawn(move || {
-            let _ = tx.send((seq, part.scan(&det)));
-        });
-        while self.next_seq - self.next_merge > self.max_in_flight {
-            self.merge_next(scan)?;
-        }
-        Ok(())
-    }
-
-    /// Wait for the next part in order and merge it.
-    fn merge_next(&mut self, scan: &mut ScaleScan) -> Result<(), AnalyzeError> {
-        loop {
-            if let Some(r) = self.done.remove(&self.next_merge) {
-                self.next_merge += 1;
-                scan.merge(&r?);
-                return Ok(());
-            }
-            let (seq, r) = self
-                .rx
-                .recv()
-                .map_err(|_| AnalyzeError::Misuse("a first-pass part was lost"))?;
-            self.done.insert(seq, r);
-        }
-    }
-
-    /// Every part of `scan`'s segment merged, and the last one: its scales.
-    fn finish(&mut self, mut scan: ScaleScan) -> Result<Scales, AnalyzeError> {
-        if let Some(part) = scan.finish_part() {
-            self.submit(&mut scan, part)?;
-        }
-        while self.next_merge < self.next_seq {
-            self.merge_next(&mut scan)?;
-        }
-        self.det = None;
-        Ok(scan.into_scales())
-    }
-}
-
-/// Analyse one telemetry file: conditioning, then the detector. A read error after some samples
-/// is kept in the result ([`FilePartial::error`]): everything before it is analysed.
-///
-/// Under [`Norm::Global`] (the paper's normalisation by the whole log's largest vent
-/// derivatives) the file is read once, normalised speculatively ([`Driver::new`] without
-/// scales). Only when that leaves a piece unsettled ([`AnalyzeError::Unsettled`]) is it read
-/// again, normalised by the whole log's magnitudes the first read found; if the single pass gave
-/// up early ([`Driver::give_up_early`]), the file is analysed with a first pass. Either way the
-/// result is the one of a first pass and a second ([`analyze_file_with_first_pass`]): the reads
-/// end alike (at the end, or at the same read error), so the magnitudes are the first pass's.
-/// [`Norm::Trailing`] needs no first pass serially; on a pool its pieces need the first pass's
-/// per-block magnitudes, so the file is read twice.
-///
-/// With [`crate::config::SelfCalibration`] on, the file's first [`selfcal::PREFIX_S`] are read
-/// and analysed first, the hammer gauge's zero and `c_2` fitted to the strikes' returns there
-/// ([`selfcal::fit`]), and the file is then analysed with them ([`FilePartial::calibration`]
-/// says what was fitted and applied).
-pub fn analyze_file(
-    path: &Path,
-    channels: &Channels,
-    cfg: &AnalysisConfig,
-    hammer: &Hammer,
-    exec: Exec<'_>,
-    observer: &dyn Observer,
-) -> Result<FilePartial, FileError> {
-    if !cfg.self_calibration.any() {
-        return analyze_file_as_set(path, channels, cfg, hammer, exec, observer);
-    }
-    let cal = calibrate_file(path, channels, cfg, hammer)?;
-    let (cfg, hammer) = calibrated(cfg, hammer, &cal);
-    let p = analyze_file_as_set(path, channels, &cfg, &hammer, exec, observer)?;
-    Ok(FilePartial {
-        calibration: Some(cal),
-        ..p
-    })
-}
-
-/// The self-calibration of a file ([`selfcal`]): its calibration stretch read and analysed as
-/// `cfg` says (without a zero), the fit, and what the analysis is to apply. Without a fit (too
-/// few strike returns) the zero and `c_2` stay as given, taken as exact.
-pub fn calibrate_file(
-    path: &Path,
-    channels: &Channels,
-    cfg: &AnalysisConfig,
-    hammer: &Hammer,
-) -> Result<selfcal::FileCalibration, FileError> {
-    let c = Conditioner::open(path, channels)?;
-    let max = calibration_samples(c.rate_hz());
-    calibrate_log(crate::condition::Log::prefix(c, max), path, cfg, hammer)
-}
-
-/// The samples of the calibration stretch at `rate_hz`.
-fn calibration_samples(rate_hz: f64) -> usize {
-    ((selfcal::PREFIX_S * rate_hz).ceil() as usize).min(selfcal::PREFIX_MAX_SAMPLES)
-}
-
-/// The self-calibration of a live source ([`calibrate_file`] on its first stretch, read ahead
-/// and held): the fit, and the source to analyse, from its start. The fit is the one
-/// [`calibrate_file`] makes of the same file.
-pub fn calibrate_source(
-    src: Box<dyn wip_telemetry::BlockSource>,
-    channels: &Channels,
-    cfg: &AnalysisConfig,
-    hammer: &Hammer,
-) -> Result<
-    (
-        Box<dyn wip_telemetry::BlockSource>,
-        selfcal::FileCalibration,
-    ),
-    FileError,
-> {
-    let max = calibration_samples(src.header().rate_hz());
-    let path = src.path().to_path_buf();
-    let (first, whole) = crate::condition::Replay::hold(src, max);
-    let c = Conditioner::new(Box::new(first), channels)?;
-    let cal = calibrate_log(crate::condition::Log::prefix(c, max), &path, cfg, hammer)?;
-    Ok((Box::new(whole), cal))
-}
-
-/// The settings and the hammer a calibration gives: the gauge's zero and gain and `c_2` with
-/// their uncertainties.
-pub fn calibrated(
-    cfg: &AnalysisConfig,
-    hammer: &Hammer,
-    cal: &selfcal::FileCalibration,
-) -> (AnalysisConfig, Hammer) {
-    (
-        AnalysisConfig {
-            hammer_zero_psi: cal.hammer_zero_psi.value,
-            hammer_zero_sd_psi: cal.hammer_zero_psi.sd,
-            hammer_gain: cal.hammer_gain.value,
-            hammer_gain_sd: cal.hammer_gain.sd,
-            c2_sd_kg_s: cal.c2_kg_s.sd,
-            ..*cfg
-        },
-        Hammer {
-            c2_kg_s: cal.c2_kg_s.value,
-            ..*hammer
-        },
-    )
-}
-
-/// The self-calibration of a file's calibration stretch `log`.
-fn calibrate_log(
-    log: crate::condition::Log,
-    path: &Path,
-    cfg: &AnalysisConfig,
-    hammer: &Hammer,
-) -> Result<selfcal::FileCalibration, FileError> {
-    let analysis = |error| FileError::Analysis {
-        path: path.to_path_buf(),
-        error,
-    };
-    let raw = AnalysisConfig {
-        hammer_zero_psi: 0.0,
-        hammer_gain: 1.0,
-        ..*cfg
-    };
-    let records = if log.pv_psig.len() >= 5 {
-        crate::record::analyze_log(
-            &log.pv_psig,
-            &log.ph_psig,
-            None,
-            log.dt_s,
-            log.t_start_s,
-            hammer,
-            &raw,
-        )
-        .map_err(analysis)?
-        .0
-    } else {
-        Vec::new()
-    };
-    let t0: Vec<usize> = records
-        .iter()
-        .map(|r| ((r.t0_s - log.t_start_s) / log.dt_s).round().max(0.0) as usize)
-        .collect();
-    let templates = selfcal::Templates::paper().map_err(analysis)?;
-    let sc = cfg.self_calibration;
-    let c2_known = (!sc.fit_c2).then_some(hammer.c2_kg_s);
-    let fit = selfcal::fit(&log.ph_psig, log.dt_s, &t0, templates, c2_known);
-    let exact = |value| selfcal::Estimate { value, sd: 0.0 };
-    let (zero, gain, c2) = match &fit {
-        Some(f) => (
-            if sc.fit_gauge {
-                f.hammer_zero_psi
-            } else {
-                exact(cfg.hammer_zero_psi)
-            },
-            if sc.fit_gauge {
-                f.hammer_gain
-            } else {
-                exact(cfg.hammer_gain)
-            },
-            if !sc.fit_c2 {
-                exact(hammer.c2_kg_s)
-            } else if f.c2_at_bound {
-                // A bound, not a fit: its value, with half of it as the uncertainty.
-                selfcal::Estimate {
-                    value: f.c2_kg_s.value,
-                    sd: 0.5 * f.c2_kg_s.value,
-                }
-            } else {
-                f.c2_kg_s
-            },
-        ),
-        None => (
-            exact(cfg.hammer_zero_psi),
-            exact(cfg.hammer_gain),
-            exact(hammer.c2_kg_s),
-        ),
-    };
-    Ok(selfcal::FileCalibration {
-        fit,
-        hammer_zero_psi: zero,
-        hammer_gain: gain,
-        c2_kg_s: c2,
-        strikes_seen: records.len(),
-    })
-}
-
-/// [`analyze_file`] with the zero and `c_2` as given.
-fn analyze_file_as_set(
-    path: &Path,
-    channels: &Channels,
-    cfg: &AnalysisConfig,
-    hammer: &Hammer,
-    exec: Exec<'_>,
-    observer: &dyn Observer,
-) -> Result<FilePartial, FileError> {
-    match (cfg.norm, exec) {
-        (Norm::Global, _) => {
-            let magnitudes = match second_pass(path, channels, cfg, hammer, exec, observer, None) {
-                Err(FileError::Analysis {
-                    error: AnalyzeError::Unsettled { magnitudes, .. },
-                    ..
-                }) => magnitudes,
-                once => return once,
-            };
-            let size = std::fs::metadata(path).map_or(0, |m| m.len());
-            let Some(magnitudes) = magnitudes else {
-                observer.more(2 * size);
-                let p = analyze_file_with_first_pass(path, channels, cfg, hammer, exec, observer)?;
-                return Ok(FilePartial {
-                    reads: p.reads + 1,
-                    ..p
-                });
-            };
-            observer.more(size);
-            let scales = vec![Scales::from_global(magnitudes)];
-            let p = second_pass(path, channels, cfg, hammer, exec, observer, Some(scales))?;
-            Ok(FilePartial { reads: 2, ..p })
-        }
-        (Norm::Trailing { .. }, Exec::Pool(_)) => {
-            analyze_file_with_first_pass(path, channels, cfg, hammer, exec, observer)
-        }
-        (Norm::Trailing { .. }, _) => {
-            second_pass(path, channels, cfg, hammer, exec, observer, None)
-        }
-    }
-}
-
-/// A first pass for the magnitudes, then the analysing pass: what [`analyze_file`] does when a
-/// single pass cannot settle the normalisation, and its reference in the tests.
-///
-/// The first pass reads the vent channel alone. Its vent samples are those of the full read, so
-/// its scales are too, wherever both reads end alike (at the end, or at the same read error).
-/// When the second pass ends otherwise (an error in another channel, which the first pass did
-/// not decode) or fails, or the first pass fails, the file is analysed again with a first pass
-/// over every channel: the result is always that of two full reads. Passes repeated after a
-/// second pass are not shown to `observer`.
-pub fn analyze_file_with_first_pass(
-    path: &Path,
-    channels: &Channels,
-    cfg: &AnalysisConfig,
-    hammer: &Hammer,
-    exec: Exec<'_>,
-    observer: &dyn Observer,
-) -> Result<FilePartial, FileError> {
-    let mut quiet: &dyn Observer = observer;
-    let mut reads = 1;
-    if let Ok((scales, end)) = scan(path, channels, cfg, observer, true, exec) {
-        reads += 1;
-        let partial = second_pass(path, channels, cfg, hammer, exec, observer, Some(scales));
-        if let Ok(p) = partial {
-            if p.error.as_ref().map(|e| e.to_string()) == end {
-                return Ok(FilePartial { reads, ..p });
-            }
-        }
-        quiet = &();
-    }
-    let (scales, _) = scan(path, channels, cfg, quiet, false, exec)?;
-    let p = second_pass(path, channels, cfg, hammer, exec, quiet, Some(scales))?;
-    Ok(FilePartial {
-        reads: reads + 2,
-        ..p
-    })
-}
-
-/// Samples per block the reader cuts for a pool ([`wip_telemetry::BlockSource::set_block_len`]):
-/// at 1 kHz the profile's 50-sample blocks cost about a tenth of the CPU time of a 1-hour CSV in
-/// hand-offs through the conditioning. The serial path keeps the profile's blocks (at least 3
-/// samples), so the tests that hold the pool to the serial path also hold the results to the
-/// block length. (An MCAP file's blocks are cut at the profile's length either way.)
-const POOL_BLOCK_SAMPLES: usize = 4096;
-
-/// Set `c` reading for `exec`: decoding threads and block length.
-fn read_for(c: &mut Conditioner, exec: Exec<'_>) {
-    match exec {
-        Exec::Pool(pool) => {
-            c.set_decode_threads(pool.current_num_threads());
-            c.set_block_len(POOL_BLOCK_SAMPLES);
-        }
-        Exec::Serial | Exec::Live => c.set_decode_threads(1),
-    }
-}
-
-/// The analysing pass of [`analyze_file`], with the first pass's scales if there is one.
-fn second_pass(
-    path: &Path,
-    channels: &Channels,
-    cfg: &AnalysisConfig,
-    hammer: &Hammer,
-    exec: Exec<'_>,
-    observer: &dyn Observer,
-    scales: Option<Vec<Scales>>,
-) -> Result<FilePartial, FileError> {
-    let mut c = Conditioner::open(path, channels)?;
-    c.set_hammer_gauge(cfg.hammer_zero_psi, cfg.hammer_gain);
-    read_for(&mut c, exec);
-    let d =
-        Driver::new(c.dt_s(), cfg, hammer, c.has_load_cell(), exec, scales).map_err(|error| {
-            FileError::Analysis {
-                path: path.to_path_buf(),
-                error,
-            }
-        })?;
-    drive(c, d, observer, |_, _, _| {})
-}
-
 /// Feed a conditioned source through a driver to its end; `on_strikes` sees each batch of newly
 /// finished strikes as it comes (the last ones at the end of the input), with all the strikes so
 /// far and the conditioner (for its reports). A read error after some samples ends the input and
-/// is kept in the result.
+/// is kept in the result. A single pass that gives up stops reading ([`Pass::Rerun`]).
 pub fn drive(
     mut c: Conditioner,
     mut d: Driver<'_>,
     observer: &dyn Observer,
     mut on_strikes: impl FnMut(&[StrikeRecord], &Strikes, &Conditioner),
-) -> Result<FilePartial, FileError> {
+) -> Result<Pass<FilePartial>, FileError> {
     let path = c.path().to_path_buf();
     let analysis = |error| FileError::Analysis {
         path: path.clone(),
@@ -1135,14 +724,30 @@ pub fn drive(
                 d.strikes.forget();
             }
         }
+        if d.gave_up() {
+            break;
+        }
     }
     let samples = d.samples();
     let before = d.records().len();
-    let strikes = d.finish().map_err(analysis)?;
+    let strikes = match d.finish().map_err(analysis)? {
+        Pass::Settled(s) => s,
+        Pass::Rerun {
+            pieces,
+            of,
+            magnitudes,
+        } => {
+            return Ok(Pass::Rerun {
+                pieces,
+                of,
+                magnitudes,
+            })
+        }
+    };
     if strikes.records.len() > before {
         on_strikes(&strikes.records[before..], &strikes, &c);
     }
-    Ok(FilePartial {
+    Ok(Pass::Settled(FilePartial {
         path,
         strikes,
         rate_hz,
@@ -1154,36 +759,5 @@ pub fn drive(
         error: read_error,
         reads: 1,
         calibration: None,
-    })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// The first pass on a pool (parts scanned out of order on 1–3 threads) gives the serial
-    /// pass's scales exactly, on the committed 50 kHz log with its many parts.
-    #[test]
-    fn first_pass_scales_are_the_same_on_a_pool() {
-        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata/lc50k.mcap");
-        let ch = Channels::default();
-        let cfg = AnalysisConfig::default();
-        let serial = scan(&path, &ch, &cfg, &(), true, Exec::Serial).unwrap();
-        assert!(!serial.0.is_empty() && serial.1.is_none());
-        for threads in 1..=3 {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
-            let pooled = scan(&path, &ch, &cfg, &(), true, Exec::Pool(&pool)).unwrap();
-            assert_eq!(pooled, serial, "{threads} threads");
-        }
-        // And on the full read.
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(2)
-            .build()
-            .unwrap();
-        let full = scan(&path, &ch, &cfg, &(), false, Exec::Pool(&pool)).unwrap();
-        assert_eq!(full, serial);
-    }
+    }))
 }

@@ -55,6 +55,7 @@ use std::path::PathBuf;
 
 use thiserror::Error;
 
+pub mod batch;
 pub mod calibrate;
 pub mod condition;
 pub mod config;
@@ -62,18 +63,22 @@ pub mod deriv;
 pub mod detect;
 pub mod driver;
 pub mod events;
+pub mod file;
 pub mod filter;
 pub mod loadcell;
 pub mod peaks;
 pub mod record;
 pub mod run;
+pub mod scan;
 pub mod selfcal;
 pub mod shoot;
 pub mod strikes;
 pub mod totals;
 pub mod track;
+pub mod windows;
 
-pub use driver::analyze_file;
+pub use batch::analyze_batch;
+pub use file::analyze_file;
 
 /// Analysis errors, with the numbers that explain them. [`AnalyzeError::Misuse`] is a call the
 /// API does not allow; the other variants are data the analysis cannot use.
@@ -98,18 +103,6 @@ pub enum AnalyzeError {
     Model(#[source] wip_model::ParamError),
     #[error("hammer integration")]
     Integrator(#[source] wip_model::rk45::IntegratorError),
-    /// A single pass under [`config::Norm::Global`] ([`driver::Driver::new`] without scales)
-    /// normalised some pieces by magnitudes below the whole log's, and the whole log's could
-    /// change their detections. At the end of the log, `magnitudes` are the whole log's (what
-    /// a first pass would give, [`detect::Scales::from_global`]): the log is to be analysed
-    /// again with them. Before the end (`None`) the pass gave up early, as the magnitudes seen
-    /// already changed a piece ([`driver::Driver::give_up_early`]): the log needs a first pass.
-    #[error("{pieces} of {of} pieces were normalised by magnitudes that the whole log's could change: the log is to be analysed again")]
-    Unsettled {
-        pieces: usize,
-        of: usize,
-        magnitudes: Option<(f64, f64)>,
-    },
     /// The abnormal strikes' windows kept in a temporary file could not be read back.
     #[error("the abnormal strikes' windows could not be read back from their temporary file: {0}")]
     Spill(String),

@@ -1,5 +1,5 @@
 //! Per-strike records of a log: detection, events, shooting, classification and the abnormal
-//! bounds, on whole arrays ([`analyze_log`]) and on parts of a log ([`analyse_part`]).
+//! bounds, on whole arrays ([`analyze_log`]) and on parts of a log ([`analyze_part`]).
 //!
 //! * Normal: events in order `t0 < t_pkh < t_hp < t_close <= t_se`, and the shooting
 //!   converges with `0 <= y0` and `L_int <= L_max`. Otherwise abnormal, with the first failed
@@ -16,11 +16,12 @@ use wip_model::PA_PER_PSI;
 use crate::config::{
     AnalysisConfig, Classification, Kinematics, Norm, ThpMethod, THP_FIT_BELOW_HZ,
 };
-use crate::detect::{AcceptState, Candidate, Detector, Part, Scales};
+use crate::detect::{AcceptState, Candidate, Detector, Part};
 use crate::events::{kink_fit, strike_events};
 use crate::loadcell::{load_cell_strike, tare_n, F_THR};
 use crate::shoot::{energy_at_travel, shoot, Hammer};
 use crate::track::track;
+use crate::windows::{AbnormalWindow, PhWindow, Spill};
 use crate::AnalyzeError;
 
 /// Normal or abnormal.
@@ -196,7 +197,7 @@ pub struct Analysed {
 }
 
 /// Analyse candidate `c` over its window `c.i0 ..= c.i_se` (capped at the part's end).
-fn analyse_one(
+fn analyze_strike(
     det: &Detector,
     hammer: &Hammer,
     part: &Part,
@@ -361,7 +362,7 @@ fn analyse_one(
 
 /// Detect and analyse the strikes whose `p_h` peak lies in `own` (see [`Detector::candidates`]
 /// for how far the part must reach around it). `t_start_s` is the time of the log's sample 0.
-pub fn analyse_part(
+pub fn analyze_part(
     det: &mut Detector,
     hammer: &Hammer,
     part: &Part,
@@ -381,196 +382,15 @@ pub fn analyse_part(
         .iter()
         .zip(alternatives)
         .map(|(c, alt)| {
-            let mut a = analyse_one(det, hammer, part, c, t_start_s)?;
+            let mut a = analyze_strike(det, hammer, part, c, t_start_s)?;
             if let Some(alt) = alt {
-                a.alternative = Some(Box::new(analyse_one(det, hammer, part, &alt, t_start_s)?));
+                a.alternative = Some(Box::new(analyze_strike(
+                    det, hammer, part, &alt, t_start_s,
+                )?));
             }
             Ok(a)
         })
         .collect()
-}
-
-/// An abnormal strike's hammer pressure from `t0` to `t_se`, gauge Pa, kept for its `E|L_int`
-/// bound until the run's mean `L_int` is known.
-#[derive(Debug, Clone, PartialEq)]
-pub struct AbnormalWindow {
-    /// Index of the strike in its file's records.
-    pub record: usize,
-    pub dt_s: f64,
-    /// The samples, in memory or in the file's spill file ([`WINDOWS_IN_MEMORY_BYTES`]).
-    pub ph: PhWindow,
-    /// The hammer's position at `t0` where it is known ([`Kinematics::Tracking`]); `None` with
-    /// the shooting, which cannot place an abnormal strike's hammer.
-    pub y0_m: Option<f64>,
-}
-
-/// Bytes of abnormal-strike windows a file's [`Strikes`] holds in memory; the later ones go to
-/// an unnamed temporary file and are read back for the `E|L_int` bound, so memory stays bounded
-/// however many abnormal strikes a long 50 kHz log has (72 kB each). Where no temporary file
-/// can be made, or off Unix, they stay in memory.
-pub const WINDOWS_IN_MEMORY_BYTES: usize = 4 << 20;
-
-/// An abnormal strike's `p_h` samples: in memory, or at a place in a spill file.
-#[derive(Debug, Clone)]
-pub enum PhWindow {
-    Memory(Vec<f64>),
-    Spilled {
-        file: std::sync::Arc<std::fs::File>,
-        offset: u64,
-        len: usize,
-    },
-}
-
-impl PhWindow {
-    /// The samples (read back from the spill file if they were spilled).
-    pub fn samples(&self) -> Result<std::borrow::Cow<'_, [f64]>, AnalyzeError> {
-        match self {
-            PhWindow::Memory(v) => Ok(std::borrow::Cow::Borrowed(v)),
-            PhWindow::Spilled { file, offset, len } => {
-                let mut bytes = vec![0u8; len * 8];
-                read_exact_at(file, &mut bytes, *offset).map_err(|e| {
-                    AnalyzeError::Spill(format!("reading {} bytes at {offset}: {e}", len * 8))
-                })?;
-                Ok(std::borrow::Cow::Owned(
-                    bytes
-                        .chunks_exact(8)
-                        .map(|b| f64::from_le_bytes(b.try_into().unwrap_or([0; 8])))
-                        .collect(),
-                ))
-            }
-        }
-    }
-}
-
-impl PartialEq for PhWindow {
-    /// The same samples, bit for bit, wherever they are kept.
-    fn eq(&self, other: &Self) -> bool {
-        match (self.samples(), other.samples()) {
-            (Ok(a), Ok(b)) => {
-                a.len() == b.len()
-                    && a.iter()
-                        .zip(b.iter())
-                        .all(|(x, y)| x.to_bits() == y.to_bits())
-            }
-            _ => false,
-        }
-    }
-}
-
-#[cfg(unix)]
-fn read_exact_at(f: &std::fs::File, buf: &mut [u8], at: u64) -> std::io::Result<()> {
-    std::os::unix::fs::FileExt::read_exact_at(f, buf, at)
-}
-
-#[cfg(unix)]
-fn write_all_at(f: &std::fs::File, buf: &[u8], at: u64) -> std::io::Result<()> {
-    std::os::unix::fs::FileExt::write_all_at(f, buf, at)
-}
-
-#[cfg(not(unix))]
-fn write_all_at(_: &std::fs::File, _: &[u8], _: u64) -> std::io::Result<()> {
-    Err(std::io::Error::other("no spill files on this platform"))
-}
-
-#[cfg(not(unix))]
-fn read_exact_at(_: &std::fs::File, _: &mut [u8], _: u64) -> std::io::Result<()> {
-    Err(std::io::Error::other("no spill files on this platform"))
-}
-
-/// Where a file's abnormal windows beyond the memory budget go.
-#[derive(Debug)]
-struct Spill {
-    /// Bytes that may stay in memory ([`WINDOWS_IN_MEMORY_BYTES`]).
-    budget: usize,
-    in_memory_bytes: usize,
-    /// The spill file and its length, once made; `None` inside after a failure to make one.
-    file: Option<Option<(std::sync::Arc<std::fs::File>, u64)>>,
-}
-
-impl Default for Spill {
-    fn default() -> Self {
-        Spill {
-            budget: WINDOWS_IN_MEMORY_BYTES,
-            in_memory_bytes: 0,
-            file: None,
-        }
-    }
-}
-
-impl Clone for Spill {
-    /// A copy writes its later windows to a file of its own (the windows already spilled are
-    /// read from the shared one).
-    fn clone(&self) -> Self {
-        Spill {
-            budget: self.budget,
-            in_memory_bytes: self.in_memory_bytes,
-            file: None,
-        }
-    }
-}
-
-impl PartialEq for Spill {
-    /// Where the windows are kept is not part of the strikes.
-    fn eq(&self, _: &Self) -> bool {
-        true
-    }
-}
-
-impl Spill {
-    /// `ph` kept in memory within the budget, else appended to the spill file (made on first
-    /// use, removed from its directory at once so that nothing is left behind).
-    fn keep(&mut self, ph: Vec<f64>) -> PhWindow {
-        let bytes = ph.len() * 8;
-        if self.in_memory_bytes + bytes <= self.budget {
-            self.in_memory_bytes += bytes;
-            return PhWindow::Memory(ph);
-        }
-        if let Some((f, end)) = self.file.get_or_insert_with(spill_file) {
-            let data: Vec<u8> = ph.iter().flat_map(|v| v.to_le_bytes()).collect();
-            if write_all_at(f, &data, *end).is_ok() {
-                let w = PhWindow::Spilled {
-                    file: f.clone(),
-                    offset: *end,
-                    len: ph.len(),
-                };
-                *end += data.len() as u64;
-                return w;
-            }
-        }
-        self.in_memory_bytes += bytes;
-        PhWindow::Memory(ph)
-    }
-}
-
-/// A new unnamed temporary file (made under the temporary directory and removed from it).
-fn spill_file() -> Option<(std::sync::Arc<std::fs::File>, u64)> {
-    use std::sync::atomic::{AtomicU64, Ordering};
-    static COUNT: AtomicU64 = AtomicU64::new(0);
-    if !cfg!(unix) {
-        return None;
-    }
-    let dir = std::env::temp_dir();
-    for _ in 0..8 {
-        let nanos = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0, |d| d.subsec_nanos());
-        let name = format!(
-            ".wip-windows-{}-{}-{nanos}",
-            std::process::id(),
-            COUNT.fetch_add(1, Ordering::Relaxed)
-        );
-        let path = dir.join(name);
-        if let Ok(f) = std::fs::OpenOptions::new()
-            .read(true)
-            .write(true)
-            .create_new(true)
-            .open(&path)
-        {
-            let _ = std::fs::remove_file(&path);
-            return Some((std::sync::Arc::new(f), 0));
-        }
-    }
-    None
 }
 
 /// The strikes of one file, in order: rule (5) of [`crate::detect`] applied and the strikes numbered
@@ -850,7 +670,7 @@ pub fn analyze_log(
         det.set_global(&s);
     }
     let mut strikes = Strikes::default();
-    let analysed = analyse_part(&mut det, hammer, &part, 0..pv.len(), t_start_s)?;
+    let analysed = analyze_part(&mut det, hammer, &part, 0..pv.len(), t_start_s)?;
     strikes.accept(&det, analysed);
     let Strikes {
         mut records,
@@ -862,122 +682,6 @@ pub fn analyze_log(
     fill_lint_bounds(&mut records, &windows, mean, hammer, None)?;
     let totals = Totals::of(&records, n_missed);
     Ok((records, totals))
-}
-
-/// Samples the scale scan accumulates before scanning.
-const SCAN_CHUNK: usize = 1 << 14;
-
-/// The first pass for [`Norm::Global`]: the vent derivatives' magnitudes, block by block, with
-/// the same arithmetic as the detection (so the scales equal [`analyze_log`]'s exactly).
-///
-/// The samples are scanned in parts ([`ScanPart`]) that may be scanned anywhere (a thread pool)
-/// and merged back in order ([`ScaleScan::merge`]): the magnitudes are maxima, so the result is
-/// the same however the parts are cut and wherever they are scanned.
-#[derive(Debug, Clone)]
-pub struct ScaleScan {
-    det: Detector,
-    pv: Vec<f64>,
-    g_base: usize,
-    scales: Scales,
-}
-
-/// A stretch of the vent samples for [`ScaleScan`], with the margins its exact region needs.
-#[derive(Debug, Clone)]
-pub struct ScanPart {
-    pv: Vec<f64>,
-    g0: usize,
-    at_end: bool,
-}
-
-impl ScanPart {
-    /// The magnitudes of this part's exact region.
-    pub fn scan(&self, det: &Detector) -> Result<Scales, AnalyzeError> {
-        let part = Part {
-            pv: &self.pv,
-            ph: &self.pv,
-            lc: None,
-            g0: self.g0,
-            at_start: self.g0 == 0,
-            at_end: self.at_end,
-        };
-        let mut scales = det.new_scales();
-        det.scan(&part, &mut scales)?;
-        Ok(scales)
-    }
-}
-
-impl ScaleScan {
-    pub fn new(dt_s: f64, cfg: &AnalysisConfig) -> Result<Self, AnalyzeError> {
-        let det = Detector::new(dt_s, cfg)?;
-        let scales = det.new_scales();
-        Ok(Self {
-            det,
-            pv: Vec::new(),
-            g_base: 0,
-            scales,
-        })
-    }
-
-    /// The detector whose arithmetic the parts are scanned with.
-    pub fn detector(&self) -> &Detector {
-        &self.det
-    }
-
-    /// Scan and merge here.
-    pub fn push(&mut self, pv: &[f64]) -> Result<(), AnalyzeError> {
-        if let Some(part) = self.push_part(pv) {
-            let s = part.scan(&self.det)?;
-            self.merge(&s);
-        }
-        Ok(())
-    }
-
-    /// Add samples; a part, once enough samples are held, to be scanned and merged.
-    pub fn push_part(&mut self, pv: &[f64]) -> Option<ScanPart> {
-        self.pv.extend_from_slice(pv);
-        let m = self.det.margin();
-        (self.pv.len() >= SCAN_CHUNK + 4 * m).then(|| self.cut(false))
-    }
-
-    /// The part of all the samples held, the next part starting 2 margins before its end so
-    /// that their exact regions meet.
-    fn cut(&mut self, at_end: bool) -> ScanPart {
-        let part = ScanPart {
-            pv: self.pv.clone(),
-            g0: self.g_base,
-            at_end,
-        };
-        let m = self.det.margin();
-        let end = self.g_base + self.pv.len();
-        let keep_from = end.saturating_sub(2 * m + 1).max(self.g_base);
-        self.pv.drain(..keep_from - self.g_base);
-        self.g_base = keep_from;
-        part
-    }
-
-    /// The magnitudes of a part, merged (in the order the parts were cut).
-    pub fn merge(&mut self, scales: &Scales) {
-        self.scales.merge(scales);
-    }
-
-    /// The last part (rescanning the overlap with the one before is harmless: maxima are
-    /// idempotent), if samples are held.
-    pub fn finish_part(&mut self) -> Option<ScanPart> {
-        (!self.pv.is_empty()).then(|| self.cut(true))
-    }
-
-    /// The magnitudes merged so far.
-    pub fn into_scales(self) -> Scales {
-        self.scales
-    }
-
-    pub fn finish(mut self) -> Result<Scales, AnalyzeError> {
-        if let Some(part) = self.finish_part() {
-            let s = part.scan(&self.det)?;
-            self.merge(&s);
-        }
-        Ok(self.scales)
-    }
 }
 
 #[cfg(test)]

@@ -9,7 +9,8 @@ use std::time::Instant;
 
 use wip_analyze::config::AnalysisConfig;
 use wip_analyze::driver::{Driver, Exec};
-use wip_analyze::record::{analyze_log, fill_lint_bounds, mean_l_int_m, ScaleScan, Totals};
+use wip_analyze::record::{analyze_log, fill_lint_bounds, mean_l_int_m, Totals};
+use wip_analyze::scan::ScaleScan;
 use wip_analyze::shoot::Hammer;
 use wip_model::rng::Rng;
 use wip_model::{LcCase, Preset};
@@ -74,7 +75,8 @@ fn fuzz_streaming_detector() {
             }
             res = Ok(());
         }
-        let streamed = res.and_then(|_| st.finish()).and_then(|s| {
+        let streamed = res.and_then(|_| st.finish()).and_then(|p| {
+            let s = p.settled().expect("a pass with its scales settles");
             let mut records = s.records;
             let mean = mean_l_int_m(&records);
             fill_lint_bounds(&mut records, &s.windows, mean, &hammer, None)?;

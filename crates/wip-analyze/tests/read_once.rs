@@ -10,8 +10,8 @@ use std::path::Path;
 use wip_analyze::analyze_file;
 use wip_analyze::condition::{Conditioned, Conditioner};
 use wip_analyze::config::{AnalysisConfig, Norm};
-use wip_analyze::driver::analyze_file_with_first_pass;
 use wip_analyze::driver::Exec;
+use wip_analyze::file::analyze_file_with_first_pass;
 use wip_analyze::shoot::Hammer;
 use wip_telemetry::Channels;
 

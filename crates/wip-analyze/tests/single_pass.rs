@@ -9,7 +9,8 @@ mod common;
 use wip_analyze::analyze_file;
 use wip_analyze::condition::Conditioner;
 use wip_analyze::config::{AnalysisConfig, Norm};
-use wip_analyze::driver::{analyze_file_with_first_pass, Driver, Exec};
+use wip_analyze::driver::{Driver, Exec, Pass};
+use wip_analyze::file::analyze_file_with_first_pass;
 use wip_analyze::run::FilePartial;
 use wip_analyze::shoot::Hammer;
 use wip_telemetry::{Channels, ReadReport};
@@ -140,7 +141,7 @@ fn a_late_larger_vent_drop_removes_earlier_detections_at_the_end() {
         drv.push(item).unwrap();
     }
     assert!(drv.records().is_empty(), "accepted only at the end");
-    assert_eq!(drv.finish().unwrap(), reference.strikes);
+    assert_eq!(drv.finish().unwrap(), Pass::Settled(reference.strikes));
 }
 
 /// The trailing normalisation on a pool keeps its first pass; serially it reads once.

@@ -8,10 +8,11 @@ use common::read_log;
 use proptest::prelude::*;
 use wip_analyze::config::{AnalysisConfig, Norm};
 use wip_analyze::detect::{detect_strikes, Detector, Part, Scales};
-use wip_analyze::driver::{Driver, Exec};
+use wip_analyze::driver::{Driver, Exec, Pass};
 use wip_analyze::record::{
-    analyze_log, fill_lint_bounds, mean_l_int_m, Class, ScaleScan, StrikeRecord, Strikes, Totals,
+    analyze_log, fill_lint_bounds, mean_l_int_m, Class, StrikeRecord, Strikes, Totals,
 };
+use wip_analyze::scan::ScaleScan;
 use wip_analyze::shoot::Hammer;
 use wip_analyze::AnalyzeError;
 use wip_model::{LcCase, Preset};
@@ -86,7 +87,7 @@ fn stream(log: &Log, cfg: &AnalysisConfig, sizes: &[usize]) -> (Vec<StrikeRecord
         early.extend_from_slice(&st.records()[before..]);
         max_buffered = max_buffered.max(st.buffered());
     }
-    let (recs, totals) = finish(st.finish().unwrap());
+    let (recs, totals) = finish(settled(st.finish()));
     // Early emission needs a log of several pieces (the tracking's look-back makes them longer
     // than the 50 kHz test log).
     let det = Detector::new(log.dt, cfg).unwrap();
@@ -153,7 +154,7 @@ fn pooled(log: &Log, cfg: &AnalysisConfig, threads: usize) -> (Vec<StrikeRecord>
         let lc = log.lc.as_ref().map(|l| &l[r.clone()]);
         d.push_samples(c, &log.ph[r], lc).unwrap();
     }
-    finish(d.finish().unwrap())
+    finish(settled(d.finish()))
 }
 
 /// The single pass ([`Norm::Global`] without a first pass) in blocks cycling through `sizes`:
@@ -165,7 +166,7 @@ fn single(
     exec: Exec<'_>,
     sizes: &[usize],
 ) -> ((Vec<StrikeRecord>, Totals), bool) {
-    let run = |scales: Option<Vec<Scales>>| -> Result<Strikes, AnalyzeError> {
+    let run = |scales: Option<Vec<Scales>>| -> Result<Pass<Strikes>, AnalyzeError> {
         let mut d = Driver::new(log.dt, cfg, &hammer(), log.lc.is_some(), exec, scales)?;
         // To the end: whether the magnitudes seen settle every piece.
         d.give_up_early(false);
@@ -182,20 +183,21 @@ fn single(
         .unwrap();
     // What a pass that does not settle falls back to: the log again, normalised by the
     // magnitudes found.
-    let fallback = finish(run(Some(vec![Scales::from_global(whole.global())])).unwrap());
-    match run(None) {
-        Ok(s) => {
+    let fallback = finish(settled(run(Some(vec![Scales::from_global(
+        whole.global(),
+    )]))));
+    match run(None).unwrap() {
+        Pass::Settled(s) => {
             let s = finish(s);
             assert_eq!(s, fallback, "the single pass and its fallback");
             (s, true)
         }
-        Err(AnalyzeError::Unsettled { magnitudes, .. }) => {
+        Pass::Rerun { magnitudes, .. } => {
             // At the end: the whole log's magnitudes.
             assert_eq!(magnitudes, Some(whole.global()));
-            let again = run(Some(vec![Scales::from_global(whole.global())])).unwrap();
+            let again = settled(run(Some(vec![Scales::from_global(whole.global())])));
             (finish(again), false)
         }
-        Err(e) => panic!("{e}"),
     }
 }
 
@@ -364,7 +366,7 @@ fn live_driver_equals_whole_array_and_emits_as_soon_as_it_can() {
             }
             i = j;
         }
-        let (recs, totals) = finish(d.finish().unwrap());
+        let (recs, totals) = finish(settled(d.finish()));
         assert_eq!(recs, whole.0, "{name}");
         assert_eq!(totals, whole.1, "{name}");
         // Strikes finished only by the end of the log have no live lag.
@@ -390,4 +392,9 @@ fn live_driver_equals_whole_array_and_emits_as_soon_as_it_can() {
             "{name}: a strike came {max} s of log after its t0"
         );
     }
+}
+
+/// The strikes of a pass that must settle (its scales given, or a trailing window).
+fn settled(p: Result<Pass<Strikes>, AnalyzeError>) -> Strikes {
+    p.unwrap().settled().expect("the pass settles")
 }

@@ -24,7 +24,8 @@ mod reads;
 use std::path::{Path, PathBuf};
 
 use wip_analyze::config::AnalysisConfig;
-use wip_analyze::driver::{analyze_file_with_first_pass, Exec};
+use wip_analyze::driver::Exec;
+use wip_analyze::file::analyze_file_with_first_pass;
 use wip_analyze::shoot::Hammer;
 use wip_cli::cmd::analyze::progress::Progress;
 use wip_telemetry::Channels;

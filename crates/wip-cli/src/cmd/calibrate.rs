@@ -16,7 +16,7 @@
 //! * A `c2` at an end of the search range is a bound, not a fit: exit 1 with the reason.
 //!
 //! From the returns: each file's first 120 s, as `wip analyze` fits them
-//! (`wip_analyze::driver::calibrate_file`); a file with too few returns, or a `c2` at an end of
+//! (`wip_analyze::file::calibrate_file`); a file with too few returns, or a `c2` at an end of
 //! the fitted grid, is reported as such (exit 1).
 
 use std::path::PathBuf;
@@ -28,7 +28,7 @@ use wip_analyze::config::AnalysisConfig;
 use wip_analyze::record::{analyze_log, Class};
 
 use wip_analyze::condition::{Conditioner, Log};
-use wip_analyze::driver::calibrate_file;
+use wip_analyze::file::calibrate_file;
 use wip_analyze::run::Stats;
 use wip_analyze::selfcal::{C2_GRID_KG_S, MIN_RETURNS, PREFIX_S};
 

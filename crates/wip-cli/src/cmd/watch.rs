@@ -29,7 +29,8 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result};
 use wip_analyze::condition::{ConditionReport, Conditioner};
 use wip_analyze::config::Norm;
-use wip_analyze::driver::{calibrate_source, calibrated, drive, Driver, Exec};
+use wip_analyze::driver::{drive, Driver, Exec, Pass};
+use wip_analyze::file::{calibrate_source, calibrated};
 use wip_analyze::record::{lint_bound_j, Class, StrikeRecord, Strikes};
 use wip_analyze::run::{RunInfo, RunPartial};
 use wip_analyze::shoot::Hammer;
@@ -444,7 +445,13 @@ pub fn run(a: Args) -> Result<ExitCode> {
     if let Some(e) = failure {
         return Err(e.context("writing the strike rows"));
     }
-    let mut file = file?;
+    let mut file = match file? {
+        Pass::Settled(f) => f,
+        Pass::Rerun { pieces, of, .. } => anyhow::bail!(
+            "{}: {pieces} of {of} pieces were normalised by magnitudes that the whole log's could change, and a live source cannot be read again: follow it with `--norm window:30s`, or analyse the finished file with `wip analyze`",
+            path.display()
+        ),
+    };
     file.calibration = calibration;
     let mut code = ExitCode::SUCCESS;
     for w in file.conditioning.warnings(&file.path) {

@@ -19,19 +19,15 @@
 pub mod manifest;
 pub mod progress;
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
 
 use anyhow::{bail, Context, Result};
+use wip_analyze::batch::RunFiles;
 use wip_analyze::config::{AnalysisConfig, Norm, SelfCalibration};
-use wip_analyze::driver::Exec;
-use wip_analyze::run::{FilePartial, Run, RunInfo, RunPartial, RunSummary};
+use wip_analyze::run::{Run, RunInfo, RunSummary};
 use wip_analyze::shoot::Hammer;
-use wip_analyze::FileError;
 use wip_telemetry::units::parse_length_m;
-use wip_telemetry::Channels;
 
 use crate::out::summary::markdown;
 use crate::out::write_outputs;
@@ -326,129 +322,6 @@ fn dedupe_files(spec: &mut RunSpec) -> Vec<String> {
     warnings
 }
 
-/// Analyse every file of every run: their pieces on the pool of `--threads` workers, with
-/// `ceil(threads / 2)` files read at once (each file's reading, conditioning and cutting takes
-/// a core of its own besides the workers, so more files at once would only add their pieces'
-/// memory). Results come back in file order, whatever finished first.
-fn analyse_all(
-    runs: &[RunSpec],
-    cfg: &AnalysisConfig,
-    hammer: &Hammer,
-    pool: &rayon::ThreadPool,
-    progress: &Progress,
-) -> Result<Vec<Vec<Result<FilePartial, FileError>>>> {
-    let threads = pool.current_num_threads();
-    let jobs: Vec<(usize, &Path, &Channels)> = runs
-        .iter()
-        .enumerate()
-        .flat_map(|(r, spec)| {
-            spec.files
-                .iter()
-                .map(move |p| (r, p.as_path(), &spec.channels))
-        })
-        .collect();
-    let slots: Vec<Mutex<Option<Result<FilePartial, FileError>>>> =
-        jobs.iter().map(|_| Mutex::new(None)).collect();
-    let next = AtomicUsize::new(0);
-    let readers = threads.div_ceil(2).min(jobs.len()).max(1);
-    std::thread::scope(|s| {
-        for _ in 0..readers {
-            s.spawn(|| loop {
-                let k = next.fetch_add(1, Ordering::Relaxed);
-                let Some(&(_, path, ch)) = jobs.get(k) else {
-                    break;
-                };
-                let mut res =
-                    wip_analyze::analyze_file(path, ch, cfg, hammer, Exec::Pool(pool), progress);
-                if let Ok(out) = &mut res {
-                    progress.strikes(out.strikes.records.len() as u64);
-                    // The windows wait for the run's mean L_int on disk while later files run.
-                    if k + 1 < jobs.len() {
-                        out.strikes.spill_windows();
-                    }
-                }
-                if k + 1 < jobs.len() {
-                    crate::release_freed_memory();
-                }
-                if let Ok(mut slot) = slots[k].lock() {
-                    *slot = Some(res);
-                }
-            });
-        }
-    });
-    let mut out: Vec<Vec<Result<FilePartial, FileError>>> =
-        runs.iter().map(|_| Vec::new()).collect();
-    for (slot, &(r, _, _)) in slots.into_iter().zip(&jobs) {
-        if let Some(res) = slot.into_inner().ok().flatten() {
-            out[r].push(res);
-        }
-    }
-    Ok(out)
-}
-
-/// Report what each file of a run met on the way, and merge the files that could be analysed.
-fn finish_run(
-    spec: &RunSpec,
-    outs: Vec<Result<FilePartial, FileError>>,
-    hammer: &Hammer,
-    pool: &rayon::ThreadPool,
-    progress: &Progress,
-    failed: &mut bool,
-) -> Result<Run> {
-    let mut run = RunPartial::default();
-    for pattern in &spec.unmatched {
-        progress.println(&format!(
-            "wip: error: run `{}`: no file matches `{pattern}`",
-            spec.info.id
-        ));
-        *failed = true;
-    }
-    for res in outs {
-        match res {
-            Ok(mut out) => {
-                let path = out.path.display();
-                for w in out.conditioning.warnings(&out.path) {
-                    progress.println(&format!("wip: warning: {w}"));
-                }
-                if let Some(e) = out.error.take() {
-                    progress.println(&format!(
-                        "wip: error: {} (the {} samples before it are analysed)",
-                        super::error_text(&e.into()),
-                        out.samples
-                    ));
-                    *failed = true;
-                }
-                if !out.has_load_cell && spec.channels.load.is_some() {
-                    progress.println(&format!(
-                        "wip: {path}: no load-cell channel; E_LC left empty"
-                    ));
-                }
-                let r = &out.read;
-                if r.dropouts > 0 || !r.gaps.is_empty() || r.lost_blocks > 0 {
-                    progress.println(&format!(
-                        "wip: {path}: {} dropouts, {} gaps, {} lost blocks",
-                        r.dropouts,
-                        r.gaps.len(),
-                        r.lost_blocks
-                    ));
-                }
-                for w in r.warnings() {
-                    progress.println(&format!("wip: warning: {path}: {w}"));
-                }
-                run = run.merge(out.into());
-            }
-            Err(e) => {
-                progress.println(&format!(
-                    "wip: error: {} (file skipped)",
-                    super::error_text(&e.into())
-                ));
-                *failed = true;
-            }
-        }
-    }
-    Ok(run.finish_on(&spec.info, hammer, pool)?)
-}
-
 /// What produced the outputs: the version, the runs and their files, the settings that change
 /// results. Nothing that differs between machines or thread counts, so that the outputs stay
 /// byte-identical.
@@ -551,17 +424,35 @@ pub fn run(a: Args) -> Result<ExitCode> {
         .num_threads(threads)
         .build()
         .context("cannot start the thread pool")?;
-    let outs = analyse_all(&runs, &cfg, &hammer, &pool, &progress)?;
     let mut failed = false;
+    for spec in &runs {
+        for pattern in &spec.unmatched {
+            progress.println(&format!(
+                "wip: error: run `{}`: no file matches `{pattern}`",
+                spec.info.id
+            ));
+            failed = true;
+        }
+    }
+    let batch: Vec<RunFiles> = runs
+        .iter()
+        .map(|r| RunFiles {
+            info: r.info.clone(),
+            files: r.files.clone(),
+            channels: r.channels.clone(),
+        })
+        .collect();
+    let done = wip_analyze::analyze_batch(&batch, &cfg, &hammer, &pool, &progress);
+    failed |= done.failed;
     let mut results = Vec::new();
-    for (spec, o) in runs.iter().zip(outs) {
-        match finish_run(spec, o, &hammer, &pool, &progress, &mut failed) {
+    for (spec, r) in runs.iter().zip(done.runs) {
+        match r {
             Ok(r) => results.push(r),
             Err(e) => {
                 progress.println(&format!(
                     "wip: error: run `{}`: {}",
                     spec.info.id,
-                    super::error_text(&e)
+                    super::error_text(&e.into())
                 ));
                 failed = true;
             }

@@ -96,3 +96,28 @@ impl wip_analyze::driver::Observer for Progress {
         }
     }
 }
+
+/// A batch's notices as `wip analyze` prints them, above the bar.
+impl wip_analyze::batch::BatchObserver for Progress {
+    fn notice(&self, _run: &wip_analyze::run::RunInfo, n: wip_analyze::batch::Notice) {
+        use wip_analyze::batch::Notice;
+        let text = |e: wip_analyze::FileError| crate::cmd::error_text(&e.into());
+        let line = match n {
+            Notice::Warning(w) => format!("wip: warning: {w}"),
+            Notice::Note(t) => format!("wip: {t}"),
+            Notice::Truncated { error, samples } => format!(
+                "wip: error: {} (the {samples} samples before it are analysed)",
+                text(error)
+            ),
+            Notice::Skipped(e) => format!("wip: error: {} (file skipped)", text(e)),
+        };
+        self.println(&line);
+    }
+
+    fn file_done(&self, strikes: u64, last: bool) {
+        self.strikes(strikes);
+        if !last {
+            crate::release_freed_memory();
+        }
+    }
+}
