@@ -247,7 +247,7 @@ pub fn calibrate_source(
 > {
     let max = calibration_samples(src.header().rate_hz());
     let path = src.path().to_path_buf();
-    let (first, whole) = crate::condition::Replay::hold(src, max);
+    let (first, whole) = crate::replay::Replay::hold(src, max);
     let c = Conditioner::new(Box::new(first), channels)?;
     let cal = calibrate_log(crate::condition::Log::prefix(c, max), &path, cfg, hammer)?;
     Ok((Box::new(whole), cal))

@@ -68,6 +68,7 @@ pub mod filter;
 pub mod loadcell;
 pub mod peaks;
 pub mod record;
+pub mod replay;
 pub mod run;
 pub mod scan;
 pub mod selfcal;

@@ -194,8 +194,17 @@ fn ctrl_c_leaves_complete_outputs_of_what_was_seen() {
     let cut = text[..half].rfind('\n').unwrap() + 1;
     std::fs::write(&live, &text[..cut]).unwrap();
     let out = d.path().join("out");
+    // Without the self-calibration, which holds the first 120 s of log before the first row
+    // (the next test interrupts that hold).
     let mut child = wip()
-        .args(["watch", "--idle", "600", "--out"])
+        .args([
+            "watch",
+            "--idle",
+            "600",
+            "--self-calibration",
+            "off",
+            "--out",
+        ])
         .arg(&out)
         .arg(&live)
         .stdout(Stdio::piped())
@@ -222,6 +231,52 @@ fn ctrl_c_leaves_complete_outputs_of_what_was_seen() {
         serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(v["runs"][0]["n_total"].as_u64(), Some(printed_rows as u64));
     assert_eq!(v["provenance"]["command"], "watch");
+}
+
+/// Ctrl-C while the self-calibration holds the first 120 s of a file that stopped growing: the
+/// fit is made on what was read, and its strikes are printed and written, as `wip analyze` finds
+/// them in the same stretch.
+#[test]
+fn ctrl_c_during_the_calibration_hold_analyses_what_was_read() {
+    let d = tempfile::tempdir().unwrap();
+    let live = d.path().join("rig.csv");
+    let text = std::fs::read_to_string(root().join("testdata/rock1k.csv")).unwrap();
+    let half = text.len() / 2;
+    let cut = text[..half].rfind('\n').unwrap() + 1;
+    std::fs::write(&live, &text[..cut]).unwrap();
+    let out = d.path().join("out");
+    let child = wip()
+        .args(["watch", "--idle", "600", "--out"])
+        .arg(&out)
+        .arg(&live)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_secs(2));
+    // SAFETY: kill(2) with a valid pid and signal number.
+    unsafe {
+        libc::kill(child.id() as libc::pid_t, libc::SIGINT);
+    }
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("analysed with the hammer gauge zero"), "{err}");
+    let printed = CsvTable::read(&{
+        let p = d.path().join("printed.csv");
+        std::fs::write(&p, &o.stdout).unwrap();
+        p
+    })
+    .unwrap();
+    let (want, _, _keep) = analysed(live.to_str().unwrap());
+    assert_eq!(strikes(&printed), want, "the strikes of the stretch read");
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(v["runs"][0]["n_total"].as_u64(), Some(want.len() as u64));
+    assert!(
+        v["runs"][0]["hammer_gain_sd"].as_f64().unwrap() > 0.0,
+        "fitted"
+    );
 }
 
 #[test]

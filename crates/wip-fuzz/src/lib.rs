@@ -94,7 +94,7 @@ impl Target {
                     .num_threads(1)
                     .build()
                     .expect("a one-thread pool");
-                let hammer = wip_cli::cmd::analyze::analysis_hammer(1.75).expect("the hammer");
+                let hammer = wip_cli::cmd::options::analysis_hammer(1.75).expect("the hammer");
                 Target::Csv(Box::new(CsvAnalysis {
                     pool,
                     hammer,
@@ -180,7 +180,7 @@ impl Target {
                 read_all(input)
             }
             Target::Tdms | Target::Lvm => read_all(input),
-            Target::Manifest => match wip_cli::cmd::analyze::manifest::read(input) {
+            Target::Manifest => match wip_cli::cmd::manifest::read(input) {
                 Ok(r) => format!("ok {}", r.len()),
                 Err(e) => signature(&e),
             },

@@ -32,8 +32,8 @@ use wip_analyze::file::calibrate_file;
 use wip_analyze::run::Stats;
 use wip_analyze::selfcal::{C2_GRID_KG_S, MIN_RETURNS, PREFIX_S};
 
-use super::analyze::analysis_hammer;
-use super::analyze::manifest::ChannelArgs;
+use super::options::analysis_hammer;
+use super::options::ChannelArgs;
 
 /// Fit the hammer's viscous friction c2 (from the load cell, or from the hammer's returns after
 /// its strikes) and print the fit.

@@ -1,57 +1,12 @@
-//! `wip compare BASELINE NEW`: two `wip analyze` output directories, run by run, within stated
-//! tolerances. For CI: a regression check of the analysis against committed goldens, with a
-//! table of what moved, a Markdown job summary and a JUnit report.
-//!
-//! * The summaries are compared typed: `summary.json`'s runs deserialise into
-//!   [`RunSummary`]s, and every field is compared with its tolerance ([`tol`]): a default from
-//!   its quantity (which its name states), or `--tol FIELD=VALUE`.
-//! * The strike tables (`strikes.csv`) are compared strike by strike ([`diff`]): strikes
-//!   matched by `t0_s`, lost, added and re-classified strikes listed with their times, and the
-//!   largest per-strike energy change among the matched ones.
-//! * `wip analyze --baseline DIR` runs the same comparison on its own outputs
-//!   ([`compare_dirs`]).
+//! `wip compare BASELINE NEW`: the comparison of [`crate::compare`] on two output directories,
+//! its exit code 0 or 3 (beyond tolerance).
 
-mod diff;
-mod report;
-mod tol;
-
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::{bail, Context, Result};
-use wip_analyze::run::RunSummary;
-use wip_analyze::strikes::{read_strikes_csv, StrikeRow};
-use wip_telemetry::atomic::AtomicFile;
+use anyhow::Result;
 
-pub use tol::TolSpec;
-
-/// Exit code when something moved beyond its tolerance.
-pub const BEYOND_TOLERANCE: u8 = 3;
-
-/// The comparison's options, shared by `wip compare` and `wip analyze --baseline`.
-#[derive(Debug, Clone, Default, clap::Args)]
-pub struct CompareOpts {
-    /// Tolerance of one field, repeatable: FIELD=N% (relative), FIELD=N with a unit that fits
-    /// the field (t_hp_s_mean=0.1ms), a bare N in the field's own unit, `exact` or `ignore`.
-    /// FIELD is a summary field, t0_s (strike matching window) or strike_e_j (per-strike
-    /// energy).
-    #[arg(long = "tol", value_name = "FIELD=VALUE", value_parser = tol::parse_spec)]
-    pub tol: Vec<TolSpec>,
-    /// Also write the comparison as JUnit XML (one testsuite per run, one testcase per field
-    /// group, one failure per field beyond tolerance).
-    #[arg(long, value_name = "FILE")]
-    pub junit: Option<PathBuf>,
-    /// Also write the comparison as Markdown (for a CI job summary).
-    #[arg(long, value_name = "FILE")]
-    pub markdown: Option<PathBuf>,
-}
-
-impl CompareOpts {
-    /// True when any option is given (they mean nothing without a comparison).
-    pub fn any(&self) -> bool {
-        !self.tol.is_empty() || self.junit.is_some() || self.markdown.is_some()
-    }
-}
+use crate::compare::{compare_dirs, exit_code, CompareOpts};
 
 /// Compare two `wip analyze` output directories run by run: every summary field within its
 /// tolerance, and the strike tables strike by strike.
@@ -110,73 +65,4 @@ Examples:
 pub fn run(a: Args) -> Result<ExitCode> {
     let beyond = compare_dirs(&a.baseline, &a.new, &a.opts, a.quiet)?;
     Ok(exit_code(beyond))
-}
-
-/// 0, or [`BEYOND_TOLERANCE`].
-pub fn exit_code(beyond: bool) -> ExitCode {
-    if beyond {
-        ExitCode::from(BEYOND_TOLERANCE)
-    } else {
-        ExitCode::SUCCESS
-    }
-}
-
-#[derive(serde::Deserialize)]
-struct SummaryFile {
-    runs: Vec<RunSummary>,
-}
-
-/// The typed runs of an output directory's `summary.json`.
-fn read_summaries(dir: &Path) -> Result<Vec<RunSummary>> {
-    let path = dir.join("summary.json");
-    let text = std::fs::read_to_string(&path)
-        .with_context(|| format!("{}: cannot read", path.display()))?;
-    let file: SummaryFile = serde_json::from_str(&text)
-        .with_context(|| format!("{}: not a `wip analyze` summary", path.display()))?;
-    for (k, r) in file.runs.iter().enumerate() {
-        if file.runs[..k].iter().any(|o| o.run_id == r.run_id) {
-            bail!("{}: run `{}` appears twice", path.display(), r.run_id);
-        }
-    }
-    Ok(file.runs)
-}
-
-fn read_strikes(dir: &Path) -> Result<Vec<StrikeRow>> {
-    Ok(read_strikes_csv(&dir.join("strikes.csv"))?)
-}
-
-fn write_atomic(path: &Path, text: &str) -> Result<()> {
-    use std::io::Write;
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir)
-            .with_context(|| format!("{}: cannot create", dir.display()))?;
-    }
-    let mut f = AtomicFile::create(path)?;
-    let mut w = f.take();
-    w.write_all(text.as_bytes())
-        .with_context(|| format!("{}: write failed", path.display()))?;
-    f.commit_file(w)?;
-    Ok(())
-}
-
-/// Compare `new` against `baseline`: the table on stdout, the verdict on stderr (unless
-/// `quiet`), the JUnit and Markdown files if asked. True when something is beyond tolerance.
-/// An input that cannot be read is an error naming the file.
-pub fn compare_dirs(baseline: &Path, new: &Path, opts: &CompareOpts, quiet: bool) -> Result<bool> {
-    let (bs, ns) = (read_summaries(baseline)?, read_summaries(new)?);
-    let (bk, nk) = (read_strikes(baseline)?, read_strikes(new)?);
-    let tols = tol::Tolerances::new(&opts.tol);
-    let r = diff::compare(&bs, &bk, &ns, &nk, &tols);
-    let (bname, nname) = (baseline.display().to_string(), new.display().to_string());
-    if let Some(p) = &opts.junit {
-        write_atomic(p, &report::junit(&r, &bname, &nname))?;
-    }
-    if let Some(p) = &opts.markdown {
-        write_atomic(p, &report::markdown(&r, &bname, &nname))?;
-    }
-    print!("{}", report::table(&r));
-    if !quiet {
-        eprintln!("wip compare: {bname} -> {nname}: {}", report::verdict(&r));
-    }
-    Ok(r.n_diffs() > 0)
 }

@@ -8,7 +8,8 @@ use std::process::ExitCode;
 
 use anyhow::Result;
 
-use super::analyze::manifest::{self, ChannelArgs};
+use super::manifest;
+use super::options::ChannelArgs;
 
 /// Draw the figures of a `wip analyze` output directory (PNG and SVG, into DIR/plots).
 #[derive(Debug, clap::Args)]

@@ -38,8 +38,8 @@ use wip_analyze::strikes::{strike_row, STRIKE_COLUMNS};
 use wip_telemetry::table::{Cell, CsvTableWriter};
 use wip_telemetry::ReadReport;
 
-use super::analyze::manifest::ChannelArgs;
-use super::analyze::{parse_norm, CalibrationArgs, Method};
+use super::options::ChannelArgs;
+use super::options::{parse_norm, print_diagnostics, settings_json, CalibrationArgs, Method};
 
 /// Follow a live source and print each strike as it happens.
 #[derive(Debug, clap::Args)]
@@ -476,9 +476,9 @@ pub fn run(a: Args) -> Result<ExitCode> {
             "wip_version": env!("CARGO_PKG_VERSION"),
             "command": "watch",
             "runs": [{"run_id": id, "files": [file_name]}],
-            "settings": super::analyze::settings_json(a.method, &cfg, a.calibration.c2_kg_s()),
+            "settings": settings_json(a.method, &cfg, a.calibration.c2_kg_s()),
         });
-        super::analyze::print_diagnostics(std::slice::from_ref(&run));
+        print_diagnostics(std::slice::from_ref(&run));
         crate::out::write_outputs(out, std::slice::from_ref(&run), &provenance, true)
             .with_context(|| format!("{}: writing the outputs", out.display()))?;
         eprintln!("wip watch: outputs -> {}", out.display());

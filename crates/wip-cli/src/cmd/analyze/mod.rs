@@ -16,22 +16,24 @@
 //! * A file that cannot be read or analysed is reported and left out; the other files and runs
 //!   are complete; the exit code is then 1. Usage errors exit with 2.
 
-pub mod manifest;
 pub mod progress;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use wip_analyze::batch::RunFiles;
-use wip_analyze::config::{AnalysisConfig, Norm, SelfCalibration};
-use wip_analyze::run::{Run, RunInfo, RunSummary};
-use wip_analyze::shoot::Hammer;
+use wip_analyze::config::{AnalysisConfig, Norm};
+use wip_analyze::run::{RunInfo, RunSummary};
 use wip_telemetry::units::parse_length_m;
 
+use super::manifest::{self, RunSpec};
+use super::options::{
+    parse_norm, parse_po_psig, print_diagnostics, settings_json, CalibrationArgs, ChannelArgs,
+    Method,
+};
 use crate::out::summary::markdown;
 use crate::out::write_outputs;
-use manifest::{ChannelArgs, RunSpec};
 use progress::Progress;
 
 /// Find every strike in drill telemetry, reconstruct its energy, classify it, and total the
@@ -90,7 +92,7 @@ pub struct Args {
     #[arg(long, value_name = "DIR")]
     baseline: Option<PathBuf>,
     #[command(flatten, next_help_heading = "Comparison (with --baseline)")]
-    compare: crate::cmd::compare::CompareOpts,
+    compare: crate::compare::CompareOpts,
 }
 
 const AFTER_HELP: &str = "\
@@ -108,164 +110,6 @@ Examples:
   wip analyze run.csv --out results --norm window:30s --threads 2 --quiet
   wip analyze rig.csv --out results --vent PV --hammer PH --load LC
   wip analyze --manifest testdata/campaign.toml --out results --plots";
-
-/// The friction and the gauge zero: given, or fitted from each file.
-#[derive(Debug, Clone, clap::Args)]
-pub struct CalibrationArgs {
-    /// Viscous friction of the hammer, kg/s. Given, it is used as is; without it `tracking`
-    /// fits it from each file (self-calibration) and `paper` uses the load-cell calibration,
-    /// 1.75 (`wip calibrate` fits it on a load-cell log).
-    #[arg(long, value_name = "KG_S")]
-    pub c2: Option<f64>,
-    /// The hammer gauge's zero error, psi: what it reads at atmosphere, subtracted from every
-    /// hammer sample (`--zero hammer=0.4`). Given (with or without `--gain`), the gauge is
-    /// corrected as given; without both `tracking` fits zero and gain from each file.
-    #[arg(long, value_name = "hammer=PSI", value_parser = parse_zero)]
-    pub zero: Option<f64>,
-    /// The hammer gauge's gain error: its reading over the true pressure, divided out after the
-    /// zero (`--gain hammer=1.02`). As for `--zero`.
-    #[arg(long, value_name = "hammer=GAIN", value_parser = parse_gain)]
-    pub gain: Option<f64>,
-    /// Fit the hammer gauge's zero and gain and the friction c2 from each file's first 120 s
-    /// (the hammer's return after each strike against the drill model's), `on` (default) or
-    /// `off`. Only `--method tracking` fits; `--c2`, `--zero` and `--gain` fix their values.
-    #[arg(long, value_enum, default_value_t = OnOff::On, value_name = "on|off")]
-    pub self_calibration: OnOff,
-}
-
-/// `on` or `off`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum OnOff {
-    On,
-    Off,
-}
-
-/// The friction `c2` the paper calibrated on the load-cell rig, kg/s.
-pub const PAPER_C2_KG_S: f64 = 1.75;
-
-/// `hammer=PSI`, finite.
-pub fn parse_zero(s: &str) -> Result<f64, String> {
-    parse_gauge_value(s, "zero", "PSI", "0.4")
-}
-
-/// `hammer=GAIN`, from 0.5 to 2.
-pub fn parse_gain(s: &str) -> Result<f64, String> {
-    let g = parse_gauge_value(s, "gain", "GAIN", "1.02")?;
-    if !(0.5..=2.0).contains(&g) {
-        return Err(format!(
-            "`{s}`: a gain is the reading over the true pressure, between 0.5 and 2"
-        ));
-    }
-    Ok(g)
-}
-
-/// `hammer=VALUE` of `--zero` or `--gain`, finite.
-fn parse_gauge_value(s: &str, what: &str, unit: &str, example: &str) -> Result<f64, String> {
-    let (gauge, v) = s
-        .split_once('=')
-        .ok_or_else(|| format!("`{s}`: expected hammer={unit}, e.g. --{what} hammer={example}"))?;
-    if gauge.trim() != "hammer" {
-        return Err(format!(
-            "`{gauge}`: only the hammer gauge's {what} is applied (the vent gauge's does not enter the energies)"
-        ));
-    }
-    let x: f64 = v
-        .trim()
-        .parse()
-        .map_err(|_| format!("`{v}`: not a number"))?;
-    if !x.is_finite() {
-        return Err(format!("`{v}`: the {what} must be finite"));
-    }
-    Ok(x)
-}
-
-impl CalibrationArgs {
-    /// The friction the analysis starts from, kg/s (`--c2`, else the paper's).
-    pub fn c2_kg_s(&self) -> f64 {
-        self.c2.unwrap_or(PAPER_C2_KG_S)
-    }
-
-    /// The settings of `method` with `norm`, and the hammer the analysis starts from.
-    pub fn settings(&self, method: Method, norm: Norm) -> Result<(AnalysisConfig, Hammer)> {
-        let mut cfg = method.config(norm);
-        let fits = method == Method::Tracking && self.self_calibration == OnOff::On;
-        cfg.self_calibration = SelfCalibration {
-            fit_gauge: fits && self.zero.is_none() && self.gain.is_none(),
-            fit_c2: fits && self.c2.is_none(),
-        };
-        cfg.hammer_zero_psi = self.zero.unwrap_or(0.0);
-        cfg.hammer_gain = self.gain.unwrap_or(1.0);
-        Ok((cfg, analysis_hammer(self.c2.unwrap_or(PAPER_C2_KG_S))?))
-    }
-}
-
-/// The analysis method of `--method`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum Method {
-    /// the published method: the hammer shot from rest to each impact
-    Paper,
-    /// the hammer followed through the pressure trace, with self-calibration
-    Tracking,
-}
-
-impl Method {
-    /// The analysis settings of this method with the given normalisation.
-    pub fn config(self, norm: Norm) -> AnalysisConfig {
-        let base = match self {
-            Method::Paper => AnalysisConfig::default(),
-            Method::Tracking => AnalysisConfig::tracking(),
-        };
-        AnalysisConfig { norm, ..base }
-    }
-
-    /// As written on the command line and in the provenance.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Method::Paper => "paper",
-            Method::Tracking => "tracking",
-        }
-    }
-}
-
-/// `global` or `window:<seconds>` (`window:30s`, `window:30`).
-pub fn parse_norm(s: &str) -> Result<Norm, String> {
-    if s == "global" {
-        return Ok(Norm::Global);
-    }
-    let w = s
-        .strip_prefix("window:")
-        .ok_or_else(|| format!("`{s}`: use `global` or `window:30s`"))?;
-    let secs: f64 = w
-        .trim_end_matches('s')
-        .parse()
-        .map_err(|_| format!("`{s}`: the window is a duration in seconds, e.g. window:30s"))?;
-    if !(secs.is_finite() && secs > 0.0) {
-        return Err(format!("`{s}`: the window must be positive"));
-    }
-    Ok(Norm::Trailing { window_s: secs })
-}
-
-/// A valve opening pressure in psig: finite and above zero.
-pub fn parse_po_psig(s: &str) -> Result<f64, String> {
-    let po: f64 = s
-        .trim()
-        .parse()
-        .map_err(|_| format!("`{s}`: not a number of psig"))?;
-    if !(po.is_finite() && po > 0.0) {
-        return Err(format!(
-            "`{s}`: the valve opening pressure must be finite and > 0 psig"
-        ));
-    }
-    Ok(po)
-}
-
-/// The hammer the analysis integrates: `tab:parametersTable` geometry, the given `c2`.
-pub fn analysis_hammer(c2_kg_s: f64) -> Result<Hammer> {
-    if !(c2_kg_s.is_finite() && c2_kg_s >= 0.0) {
-        bail!("--c2 must be finite and >= 0, got {c2_kg_s}");
-    }
-    Ok(Hammer::paper(c2_kg_s)?)
-}
 
 fn usage(msg: &str) -> Result<ExitCode> {
     eprintln!("wip analyze: {msg}");
@@ -325,41 +169,6 @@ fn dedupe_files(spec: &mut RunSpec) -> Vec<String> {
 /// What produced the outputs: the version, the runs and their files, the settings that change
 /// results. Nothing that differs between machines or thread counts, so that the outputs stay
 /// byte-identical.
-/// A normalisation as written on the command line.
-pub fn norm_text(norm: &Norm) -> String {
-    match norm {
-        Norm::Global => "global".to_string(),
-        Norm::Trailing { window_s } => format!("window:{window_s}s"),
-    }
-}
-
-/// The settings that change results, for the provenance.
-pub fn settings_json(method: Method, cfg: &AnalysisConfig, c2_kg_s: f64) -> serde_json::Value {
-    let sc = cfg.self_calibration;
-    let fitted = match (sc.fit_gauge, sc.fit_c2) {
-        (true, true) => "gauge and c2",
-        (true, false) => "gauge",
-        (false, true) => "c2",
-        (false, false) => "off",
-    };
-    serde_json::json!({
-        "method": method.as_str(),
-        "norm": norm_text(&cfg.norm),
-        "c2_kg_s": c2_kg_s,
-        "self_calibration": fitted,
-    })
-}
-
-/// The runs' diagnostics ([`wip_analyze::run::RunSummary`]'s `diagnostics`) on stderr, one line
-/// each.
-pub fn print_diagnostics(runs: &[Run]) {
-    for r in runs {
-        for note in r.summary.diagnostics.iter().flat_map(|d| d.split("; ")) {
-            eprintln!("wip: warning: run `{}`: {note}", r.info.id);
-        }
-    }
-}
-
 fn provenance(
     runs: &[RunSpec],
     cfg: &AnalysisConfig,
@@ -502,12 +311,12 @@ pub fn run(a: Args) -> Result<ExitCode> {
         );
     }
     let beyond = match &a.baseline {
-        Some(b) => crate::cmd::compare::compare_dirs(b, &a.out, &a.compare, a.quiet)?,
+        Some(b) => crate::compare::compare_dirs(b, &a.out, &a.compare, a.quiet)?,
         None => false,
     };
     Ok(if failed {
         ExitCode::from(1)
     } else {
-        crate::cmd::compare::exit_code(beyond)
+        crate::compare::exit_code(beyond)
     })
 }

@@ -24,38 +24,7 @@ use serde::Deserialize;
 
 use wip_analyze::run::RunInfo;
 use wip_telemetry::units::parse_length_m;
-use wip_telemetry::{ChannelMap, Channels};
-
-/// Channel names from the command line, for logs that do not use the standard names.
-#[derive(Debug, Clone, Default, clap::Args)]
-pub struct ChannelArgs {
-    /// Vent-pressure channel (column or topic) when it is not `p_vent_psig`.
-    #[arg(long, value_name = "NAME")]
-    pub vent: Option<String>,
-    /// Hammer-pressure channel when it is not `p_hammer_psig`.
-    #[arg(long, value_name = "NAME")]
-    pub hammer: Option<String>,
-    /// Load-cell channel when it is not `f_load_n` (optional; used when present).
-    #[arg(long, value_name = "NAME")]
-    pub load: Option<String>,
-}
-
-impl ChannelArgs {
-    /// As a mapping (names only; units stay the files').
-    pub fn channels(&self) -> Channels {
-        let map = |n: &Option<String>| {
-            n.as_ref().map(|name| ChannelMap {
-                name: Some(name.clone()),
-                unit: None,
-            })
-        };
-        Channels {
-            vent: map(&self.vent),
-            hammer: map(&self.hammer),
-            load: map(&self.load),
-        }
-    }
-}
+use wip_telemetry::Channels;
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(untagged)]
