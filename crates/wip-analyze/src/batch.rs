@@ -156,10 +156,12 @@ fn finish_run<O: BatchObserver>(
         observer.notice(&spec.info, n);
     };
     let mut run = RunPartial::default();
+    let mut rates: Vec<(f64, String)> = Vec::new();
     for res in outs {
         match res {
             Ok(mut out) => {
                 let path = out.path.display().to_string();
+                rates.push((out.rate_hz, path.clone()));
                 for w in out.conditioning.warnings(&out.path) {
                     tell(Notice::Warning(w));
                 }
@@ -190,6 +192,17 @@ fn finish_run<O: BatchObserver>(
             }
             Err(e) => tell(Notice::Skipped(e)),
         }
+    }
+    if rates.iter().any(|(r, _)| *r != rates[0].0) {
+        let list: Vec<String> = rates
+            .iter()
+            .map(|(r, p)| format!("{p} at {r} Hz"))
+            .collect();
+        tell(Notice::Warning(format!(
+            "run `{}`: its files have different sample rates ({}), so the run has no one rate_hz; were they meant to be one run?",
+            spec.info.id,
+            list.join(", ")
+        )));
     }
     run.finish_on(&spec.info, hammer, pool)
 }

@@ -6,7 +6,7 @@
 //! files = ["logs/2a_*.mcap"]     # globs, relative to the manifest's folder; matched in order
 //! simulant = "sandstone"
 //! ucs_mpa = 28.75
-//! bit_od = "1.41in"              # a length with its unit, or a number in meters
+//! bit_od = "1.41in"              # a length with its unit
 //! depth = "58.3mm"               # drilled depth H_d
 //! target_po_psig = 100.0
 //! [run.channels]                 # optional: channel names and units when they differ from the standard ones
@@ -30,7 +30,7 @@ use wip_telemetry::Channels;
 #[serde(untagged)]
 enum Length {
     Text(String),
-    Meters(f64),
+    Number(f64),
 }
 
 #[derive(Debug, Deserialize)]
@@ -66,8 +66,10 @@ pub struct RunSpec {
 fn length(v: Option<Length>, what: &str, run: &str, path: &Path) -> Result<Option<f64>> {
     v.map(|l| match l {
         Length::Text(s) => parse_length_m(&s).map_err(anyhow::Error::msg),
-        Length::Meters(m) if m.is_finite() && m > 0.0 => Ok(m),
-        Length::Meters(m) => bail!("{m}: a length must be finite and positive"),
+        // A bare number could be inches or metres (1.41 read as metres is a 40-fold MSE error).
+        Length::Number(x) => {
+            bail!("{x}: a length needs its unit, as a string (\"{x}in\", \"{x}mm\" or \"{x}m\")")
+        }
     })
     .transpose()
     .with_context(|| format!("{}: run `{run}`: `{what}`", path.display()))

@@ -190,10 +190,16 @@ impl Header {
             }
         }
         let have: Vec<&str> = self.channels.iter().map(|c| c.name.as_str()).collect();
+        let close =
+            closest(name, &have).map_or(String::new(), |c| format!("; did you mean `{c}`?"));
         Err(ChannelError::Missing {
             role: role.label(),
             wanted: Self::wanted(role, mapping),
             have: have.join(", "),
+            hint: format!(
+                "{close} (a channel's name goes in `--{key} NAME`, or `{key} = \"NAME\"` under a manifest run's [run.channels])",
+                key = role.key()
+            ),
         })
     }
 
@@ -206,7 +212,43 @@ impl Header {
     }
 }
 
+/// The name of `names` closest to `wanted` (case-insensitive edit distance), when it is close:
+/// at most 2 edits, or a quarter of the name's length.
+fn closest<'a>(wanted: &str, names: &[&'a str]) -> Option<&'a str> {
+    let w: Vec<char> = wanted.to_lowercase().chars().collect();
+    let distance = |n: &str| {
+        let n: Vec<char> = n.to_lowercase().chars().collect();
+        let mut row: Vec<usize> = (0..=n.len()).collect();
+        for (i, a) in w.iter().enumerate() {
+            let mut prev = row[0];
+            row[0] = i + 1;
+            for (j, b) in n.iter().enumerate() {
+                let here = row[j + 1];
+                row[j + 1] = (prev + usize::from(a != b)).min(row[j] + 1).min(here + 1);
+                prev = here;
+            }
+        }
+        row[n.len()]
+    };
+    let limit = (w.len() / 4).max(2);
+    names
+        .iter()
+        .map(|n| (distance(n), *n))
+        .filter(|(d, _)| *d > 0 && *d <= limit)
+        .min_by_key(|(d, _)| *d)
+        .map(|(_, n)| n)
+}
+
 impl Role {
+    /// The role's key in the channel options and the manifest (`vent`, `hammer`, `load`).
+    pub fn key(self) -> &'static str {
+        match self {
+            Role::Vent => "vent",
+            Role::Hammer => "hammer",
+            Role::Load => "load",
+        }
+    }
+
     pub fn label(self) -> &'static str {
         match self {
             Role::Vent => "vent-pressure",

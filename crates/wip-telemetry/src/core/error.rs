@@ -341,11 +341,13 @@ pub enum AlignError {
 #[derive(Debug, Clone, PartialEq, Eq, Error)]
 #[non_exhaustive]
 pub enum ChannelError {
-    #[error("missing {role} channel: no {wanted} (the file has {have})")]
+    /// `hint`: the closest channel name when one is close, and where a name goes.
+    #[error("missing {role} channel: no {wanted} (the file has {have}){hint}")]
     Missing {
         role: &'static str,
         wanted: String,
         have: String,
+        hint: String,
     },
     #[error("{role} channel: `{wanted}` matches several channels ({matches}): give the full name")]
     Ambiguous {

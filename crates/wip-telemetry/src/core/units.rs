@@ -41,7 +41,7 @@ pub fn si_factor(unit: &str) -> Result<(Quantity, f64, f64), ChannelError> {
 }
 
 /// A length with its unit, to meters: `1.41in`, `1.41 in`, `58.3mm`, `3.58cm`, `0.0583m`,
-/// `0.19ft` (a bare number is meters).
+/// `0.19ft` (a bare number is refused: inches and metres are both in use).
 pub fn parse_length_m(s: &str) -> Result<f64, String> {
     let t = s.trim();
     let (num, unit) = t.split_at(number_prefix_len(t));
@@ -55,7 +55,16 @@ pub fn parse_length_m(s: &str) -> Result<f64, String> {
     }
     let x: f64 = num.trim().parse().map_err(|_| not_a_length())?;
     let factor = match unit.trim().to_ascii_lowercase().as_str() {
-        "" | "m" => 1.0,
+        // A bare number could be inches or metres: 1.41 read as metres is a 40-fold MSE error.
+        "" => {
+            return Err(format!(
+                "`{s}`: a length needs its unit ({}in, {}mm or {}m)",
+                num.trim(),
+                num.trim(),
+                num.trim()
+            ))
+        }
+        "m" => 1.0,
         "mm" => 1e-3,
         "cm" => 1e-2,
         "in" | "\"" => 0.0254,
@@ -169,7 +178,11 @@ mod tests {
         assert_eq!(unit_from_name("t_h_k"), None);
         assert!((parse_length_m("1.41in").unwrap() - 0.035814).abs() < 1e-12);
         assert!((parse_length_m(" 58.3 mm").unwrap() - 0.0583).abs() < 1e-12);
-        assert_eq!(parse_length_m("0.5").unwrap(), 0.5);
+        assert_eq!(parse_length_m("0.5m").unwrap(), 0.5);
+        assert_eq!(
+            parse_length_m("1.41").unwrap_err(),
+            "`1.41`: a length needs its unit (1.41in, 1.41mm or 1.41m)"
+        );
         assert!(parse_length_m("3 furlong")
             .unwrap_err()
             .contains("unknown length unit `furlong`"));
@@ -185,7 +198,7 @@ mod tests {
             ("38e0mm", 38e-3),
             ("1e1in", 10.0 * 0.0254),
             ("5.83e+1mm", 5.83e1 * 1e-3),
-            ("2e-2", 2e-2),
+            ("2e-2m", 2e-2),
             (".5cm", 0.5e-2),
             ("+4mm", 4e-3),
         ] {

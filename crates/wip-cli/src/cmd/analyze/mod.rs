@@ -268,6 +268,14 @@ pub fn run(a: Args) -> Result<ExitCode> {
         }
     }
     progress.finish();
+    if results.iter().all(|r| r.files.is_empty()) {
+        // Outputs of nothing would replace those of an earlier run with empty tables.
+        eprintln!(
+            "wip analyze: no file could be analysed (see above); the outputs in {} are left as they were",
+            a.out.display()
+        );
+        return Ok(ExitCode::from(1));
+    }
     print_diagnostics(&results);
     write_outputs(
         &a.out,

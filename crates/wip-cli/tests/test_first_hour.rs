@@ -1,0 +1,123 @@
+//! A new user's first mistakes with their own logs: each is said, with what to do, and none
+//! destroys an earlier result.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn wip() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_wip"));
+    c.current_dir(root());
+    c
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+/// A misspelt channel skips the only file: the good outputs of the run before stay as they were,
+/// the exit code is 1, and the message names the closest channel and where a name goes.
+#[test]
+fn a_misspelt_channel_leaves_the_earlier_outputs_and_suggests_the_name() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("out");
+    let o = wip()
+        .args(["analyze", "testdata/rock1k.csv", "--quiet", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let before = std::fs::read(out.join("strikes.csv")).unwrap();
+    let summary = std::fs::read(out.join("summary.json")).unwrap();
+    let o = wip()
+        .args([
+            "analyze",
+            "testdata/rock1k.csv",
+            "--vent",
+            "p_vnet_psig",
+            "--quiet",
+        ])
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let err = text(&o.stderr);
+    assert!(err.contains("did you mean `p_vent_psig`?"), "{err}");
+    assert!(
+        err.contains("`--vent NAME`") && err.contains("[run.channels]"),
+        "{err}"
+    );
+    assert!(err.contains("are left as they were"), "{err}");
+    assert_eq!(std::fs::read(out.join("strikes.csv")).unwrap(), before);
+    assert_eq!(std::fs::read(out.join("summary.json")).unwrap(), summary);
+}
+
+/// A length without its unit is a usage error (exit 2), on the command line and in a manifest.
+#[test]
+fn a_length_without_its_unit_is_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let o = wip()
+        .args([
+            "analyze",
+            "testdata/rock1k.csv",
+            "--bit-od",
+            "1.41",
+            "--out",
+        ])
+        .arg(d.path())
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let err = text(&o.stderr);
+    assert!(
+        err.contains("`1.41`: a length needs its unit (1.41in, 1.41mm or 1.41m)"),
+        "{err}"
+    );
+    let manifest = d.path().join("m.toml");
+    std::fs::write(
+        &manifest,
+        format!(
+            "[[run]]\nid = \"r\"\nfiles = [\"{}\"]\nbit_od = 1.41\n",
+            root().join("testdata/rock1k.csv").display()
+        ),
+    )
+    .unwrap();
+    let o = wip()
+        .args(["analyze", "--manifest"])
+        .arg(&manifest)
+        .arg("--out")
+        .arg(d.path().join("o"))
+        .output()
+        .unwrap();
+    assert_ne!(o.status.code(), Some(0));
+    let err = text(&o.stderr);
+    assert!(err.contains("a length needs its unit"), "{err}");
+    assert!(!d.path().join("o/summary.json").exists());
+}
+
+/// Files of one run at different sample rates: said, naming each file's rate.
+#[test]
+fn a_run_of_files_at_different_rates_is_warned_of() {
+    let d = tempfile::tempdir().unwrap();
+    let o = wip()
+        .args([
+            "analyze",
+            "testdata/rock1k.csv",
+            "testdata/lc50k.csv",
+            "--quiet",
+            "--out",
+        ])
+        .arg(d.path())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let err = text(&o.stderr);
+    assert!(
+        err.contains("its files have different sample rates (testdata/rock1k.csv at 1000 Hz, testdata/lc50k.csv at 50000 Hz)"),
+        "{err}"
+    );
+}
