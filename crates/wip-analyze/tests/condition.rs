@@ -137,7 +137,7 @@ fn saturation_rate_change_and_bad_channels() {
         .err()
         .unwrap()
         .to_string();
-    assert!(e.ends_with("ch.csv: missing hammer-pressure channel: no column `p_hammer_psig` or topic `/wip/hammer_pressure` (the file has p_vent_psig, f_n)"), "{e}");
+    assert!(e.ends_with("ch.csv: missing hammer-pressure channel: no column `p_hammer_psig` or topic `/wip/hammer_pressure` (the file has p_vent_psig, f_n) (a channel's name goes in `--hammer NAME`, or `hammer = \"NAME\"` under a manifest run's [run.channels])"), "{e}");
     let ch = Channels {
         hammer: Some(ChannelMap {
             name: Some("f_n".into()),

@@ -60,7 +60,9 @@ fn empty_file() {
         "{}",
         o.stderr
     );
-    assert_eq!(n(&o, "n_total"), 0);
+    // No file could be analysed: nothing is written.
+    assert!(o.summary.is_null(), "{}", o.summary);
+    assert!(o.stderr.contains("are left as they were"), "{}", o.stderr);
 }
 
 #[test]
@@ -81,7 +83,7 @@ fn missing_or_renamed_channel() {
     l[0] = l[0].replace("p_hammer_psig", "p_ham_psig");
     let o = analyze_lines("r.csv", &l, &[]);
     assert_eq!(o.code, Some(1));
-    assert!(o.stderr.contains("r.csv: missing hammer-pressure channel: no column `p_hammer_psig` or topic `/wip/hammer_pressure` (the file has p_vent_psig, p_ham_psig, f_load_n) (file skipped)"), "{}", o.stderr);
+    assert!(o.stderr.contains("r.csv: missing hammer-pressure channel: no column `p_hammer_psig` or topic `/wip/hammer_pressure` (the file has p_vent_psig, p_ham_psig, f_load_n); did you mean `p_ham_psig`? (a channel's name goes in `--hammer NAME`, or `hammer = \"NAME\"` under a manifest run's [run.channels]) (file skipped)"), "{}", o.stderr);
     // Mapped by name, the renamed channel analyses like the original.
     let m = analyze_lines("r.csv", &l, &["--hammer", "p_ham_psig"]);
     assert_eq!(m.code, Some(0));

@@ -135,7 +135,11 @@ fn a_duplicated_column_is_refused_unless_mapped_by_its_place() {
     let o = analyze_lines("dup.csv", &l, &[]);
     assert_eq!(o.code, Some(1));
     assert!(o.stderr.contains("wip: error: dup.csv: vent-pressure channel: column `p_vent_psig` or topic `/wip/vent_pressure` is in several places (column 2, column 4): name one of them in the channel mapping (`p_vent_psig (column 2)`, `p_vent_psig (column 4)`) (file skipped)"), "{}", o.stderr);
-    assert_eq!(n_total(&o), 0);
+    assert_eq!(
+        n_total(&o),
+        -1,
+        "nothing written when no file could be analysed"
+    );
     let m = analyze_lines("dup.csv", &l, &["--vent", "p_vent_psig (column 4)"]);
     assert_eq!(m.code, Some(0), "{}", m.stderr);
     same_strikes_as_reference(&m);

@@ -191,7 +191,11 @@ mod tests {
             ("ucs_mpa = 0.0", "`ucs_mpa` = 0: must be finite and > 0"),
             (
                 "bit_od = -inf",
-                "`bit_od`: -inf: a length must be finite and positive",
+                "`bit_od`: -inf: a length needs its unit, as a string (\"-infin\", \"-infmm\" or \"-infm\")",
+            ),
+            (
+                "bit_od = 1.41",
+                "`bit_od`: 1.41: a length needs its unit, as a string (\"1.41in\", \"1.41mm\" or \"1.41m\")",
             ),
         ] {
             std::fs::write(

@@ -768,7 +768,18 @@ mod tests {
         assert_eq!(h.role_index(Role::Vent, None).unwrap(), 0);
         assert_eq!(h.role_index(Role::Hammer, Some("ph")).unwrap(), 1);
         let e = h.role_index(Role::Hammer, None).unwrap_err().to_string();
-        assert_eq!(e, "missing hammer-pressure channel: no column `p_hammer_psig` or topic `/wip/hammer_pressure` (the file has p_vent_psig, ph)");
+        assert_eq!(e, "missing hammer-pressure channel: no column `p_hammer_psig` or topic `/wip/hammer_pressure` (the file has p_vent_psig, ph) (a channel's name goes in `--hammer NAME`, or `hammer = \"NAME\"` under a manifest run's [run.channels])");
+        // A close name is suggested.
+        let h = Header {
+            channels: vec![
+                Channel::from_column("p_vent_psig"),
+                Channel::from_column("p_hamer_psig"),
+            ],
+            period_ns: 1000,
+            comments: vec![],
+        };
+        let e = h.role_index(Role::Hammer, None).unwrap_err().to_string();
+        assert!(e.contains("; did you mean `p_hamer_psig`?"), "{e}");
     }
 
     #[test]
