@@ -44,9 +44,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         table.write_row(&strike_row(&run.info.id, &run.files[*f], record))?;
     }
     table.into_inner()?.flush()?;
-    eprintln!(
-        "{} strikes, E|L_int total {:.1} J",
-        run.summary.n_total, run.summary.sum_all_lint_j
-    );
+    match run.summary.sum_all_lint_j {
+        Some(e) => eprintln!("{} strikes, E|L_int total {e:.1} J", run.summary.n_total),
+        None => eprintln!("{} strikes, all abnormal", run.summary.n_total),
+    }
     Ok(())
 }

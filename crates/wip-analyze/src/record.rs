@@ -623,9 +623,25 @@ impl Totals {
             n_norm,
             n_abn: n_total - n_norm,
             n_missed,
-            sum_norm_j: records.clone().into_iter().filter_map(|r| r.e_p_j).sum(),
-            sum_all_lint_j: records.clone().into_iter().filter_map(|r| r.e_lint_j).sum(),
-            sum_all_lmax_j: records.clone().into_iter().filter_map(|r| r.e_lmax_j).sum(),
+            // An empty sum is -0.0 in Rust; `+ 0.0` makes it 0 (no `-0` is ever written).
+            sum_norm_j: records
+                .clone()
+                .into_iter()
+                .filter_map(|r| r.e_p_j)
+                .sum::<f64>()
+                + 0.0,
+            sum_all_lint_j: records
+                .clone()
+                .into_iter()
+                .filter_map(|r| r.e_lint_j)
+                .sum::<f64>()
+                + 0.0,
+            sum_all_lmax_j: records
+                .clone()
+                .into_iter()
+                .filter_map(|r| r.e_lmax_j)
+                .sum::<f64>()
+                + 0.0,
             mean_l_int_m: mean_l_int_m(records),
         }
     }

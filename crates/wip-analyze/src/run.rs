@@ -155,7 +155,8 @@ impl RunPartial {
             })
             .collect();
         let names: Vec<String> = files.iter().map(|f| f.path.display().to_string()).collect();
-        let duration_s = files.iter().map(|f| f.span_s).sum();
+        // `+ 0.0`: an empty sum is -0.0.
+        let duration_s = files.iter().map(|f| f.span_s).sum::<f64>() + 0.0;
         let samples = files.iter().map(|f| f.samples).sum();
         let rates: Vec<f64> = files.iter().map(|f| f.rate_hz).collect();
         let rate_hz = rates
@@ -181,6 +182,7 @@ impl RunPartial {
             },
         );
         summary.add_calibration(info, &calibrations, records.iter().map(|(_, r)| r));
+        summary.add_undefined_note();
         Ok(Run {
             info: info.clone(),
             files: names,
@@ -293,7 +295,9 @@ run_summary! {
     l_int_m_max: Option<f64>,
     l_int_m_std: Option<f64>,
     sum_norm_j: f64,
-    sum_all_lint_j: f64,
+    /// Undefined (null) when every strike is abnormal: their bound needs the normal strikes'
+    /// mean travel.
+    sum_all_lint_j: Option<f64>,
     sum_all_lmax_j: f64,
     /// Drilled depth `H_d`, m.
     h_d_m: Option<f64>,
@@ -365,6 +369,20 @@ impl Stats {
 }
 
 impl RunSummary {
+    /// A run whose strikes are all abnormal has no `E|L_int` bound: said in the diagnostics.
+    fn add_undefined_note(&mut self) {
+        if self.n_norm == 0 && self.n_abn > 0 {
+            let note = format!(
+                "all {} strikes are abnormal: E|L_int and mse_lint_mj_m3 are undefined (the abnormal strikes' bound needs the normal strikes' mean travel). Check the channels' units and the sample rate (wip inspect), or read E|L_max",
+                self.n_abn
+            );
+            self.diagnostics = Some(match self.diagnostics.take() {
+                Some(d) => format!("{d}; {note}"),
+                None => note,
+            });
+        }
+    }
+
     /// The self-calibration's fields: the files' applied zeros and `c_2` (means weighted by
     /// their strikes), the run energy's uncertainty and the MSE interval, and the diagnostics.
     fn add_calibration<'a>(
@@ -413,8 +431,9 @@ impl RunSummary {
         if let (Some(h), Some(od)) = (info.depth_m, info.bit_od_m) {
             let m = |e: f64| mse_mj_m3(e, h, od).ok();
             if self.n_norm > 0 {
-                self.mse_lint_lo_mj_m3 = m((self.sum_all_lint_j - 1.96 * sd).max(0.0));
-                self.mse_lint_hi_mj_m3 = m(self.sum_all_lint_j + 1.96 * sd);
+                let e = self.sum_all_lint_j.unwrap_or(0.0);
+                self.mse_lint_lo_mj_m3 = m((e - 1.96 * sd).max(0.0));
+                self.mse_lint_hi_mj_m3 = m(e + 1.96 * sd);
             }
         }
         let notes = crate::selfcal::diagnostics(files, normal, unreached);
@@ -448,7 +467,11 @@ impl RunSummary {
             (Some(h), Some(od)) => mse_mj_m3(sum, h, od).ok(),
             _ => None,
         };
-        let (mse_lint, mse_lmax) = (mse(t.sum_all_lint_j), mse(t.sum_all_lmax_j));
+        // Without a normal strike the abnormal strikes' E|L_int bound is undefined (it needs the
+        // normal strikes' mean travel), and so is the MSE under it.
+        let lint_defined = t.n_norm > 0 || t.n_abn == 0;
+        let mse_lint = mse(t.sum_all_lint_j).filter(|_| lint_defined);
+        let mse_lmax = mse(t.sum_all_lmax_j);
         let duration_s = span.duration_s;
         let rate = (duration_s > 0.0 && t.n_total > 0).then(|| t.n_total as f64 / duration_s);
         let mean_e = (t.n_total > 0).then(|| t.sum_all_lint_j / t.n_total as f64);
@@ -502,7 +525,7 @@ impl RunSummary {
             l_int_m_max: lint.max,
             l_int_m_std: lint.std,
             sum_norm_j: t.sum_norm_j,
-            sum_all_lint_j: t.sum_all_lint_j,
+            sum_all_lint_j: lint_defined.then_some(t.sum_all_lint_j),
             sum_all_lmax_j: t.sum_all_lmax_j,
             h_d_m: info.depth_m,
             bit_od_m: info.bit_od_m,

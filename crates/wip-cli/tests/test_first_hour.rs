@@ -121,3 +121,58 @@ fn a_run_of_files_at_different_rates_is_warned_of() {
         "{err}"
     );
 }
+
+/// Every strike abnormal (kPa written into `_psig` columns, the paper's method): the `E|L_int`
+/// sum and MSE are null with a note saying why, and no `-0` is written anywhere.
+#[test]
+fn an_undefined_energy_is_null_with_its_reason_never_minus_zero() {
+    let d = tempfile::tempdir().unwrap();
+    let log = d.path().join("kpa.csv");
+    let text = std::fs::read_to_string(root().join("testdata/rock1k.csv")).unwrap();
+    let lines: Vec<String> = text
+        .lines()
+        .map(|l| {
+            if l.starts_with('#') || l.starts_with("t_s") {
+                return l.to_string();
+            }
+            let mut f: Vec<String> = l.split(',').map(str::to_string).collect();
+            for v in f.iter_mut().skip(1).take(2) {
+                *v = (v.parse::<f64>().unwrap() * 6.894757).to_string();
+            }
+            f.join(",")
+        })
+        .collect();
+    std::fs::write(&log, lines.join("\n") + "\n").unwrap();
+    let out = d.path().join("out");
+    let o = wip()
+        .arg("analyze")
+        .arg(&log)
+        .args([
+            "--method", "paper", "--bit-od", "1.41in", "--depth", "58.3mm", "--quiet", "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    let r = &v["runs"][0];
+    assert_eq!(r["n_norm"], 0);
+    assert!(
+        r["sum_all_lint_j"].is_null() && r["mse_lint_mj_m3"].is_null(),
+        "{r}"
+    );
+    assert!(r["mse_lmax_mj_m3"].as_f64().unwrap() > 0.0);
+    let err = text(&o.stderr);
+    assert!(
+        err.contains("E|L_int and mse_lint_mj_m3 are undefined"),
+        "{err}"
+    );
+    for f in ["summary.json", "summary.csv", "summary.md", "strikes.csv"] {
+        let t = std::fs::read_to_string(out.join(f)).unwrap();
+        assert!(
+            !t.contains("-0,") && !t.contains("| -0 |") && !t.contains(": -0.0"),
+            "{f}"
+        );
+    }
+}
