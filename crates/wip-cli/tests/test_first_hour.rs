@@ -128,8 +128,8 @@ fn a_run_of_files_at_different_rates_is_warned_of() {
 fn an_undefined_energy_is_null_with_its_reason_never_minus_zero() {
     let d = tempfile::tempdir().unwrap();
     let log = d.path().join("kpa.csv");
-    let text = std::fs::read_to_string(root().join("testdata/rock1k.csv")).unwrap();
-    let lines: Vec<String> = text
+    let rock = std::fs::read_to_string(root().join("testdata/rock1k.csv")).unwrap();
+    let lines: Vec<String> = rock
         .lines()
         .map(|l| {
             if l.starts_with('#') || l.starts_with("t_s") {
