@@ -505,6 +505,31 @@ fn a_file_listed_twice_counts_once() {
     };
     assert_eq!(n(&once), n(&twice));
     assert_eq!(n(&once).0, Some(100));
+    // A hard link and a symbolic link are the same file too (made beside a copy, so that the
+    // hard link is on the copy's file system).
+    #[cfg(unix)]
+    {
+        let copy = d.path().join("rock.csv");
+        std::fs::copy(root().join("testdata/rock1k.csv"), &copy).unwrap();
+        let hard = d.path().join("hard.csv");
+        let soft = d.path().join("soft.csv");
+        std::fs::hard_link(&copy, &hard).unwrap();
+        std::os::unix::fs::symlink(&copy, &soft).unwrap();
+        let links = d.path().join("links");
+        let o = analyze(
+            &[
+                copy.to_str().unwrap(),
+                hard.to_str().unwrap(),
+                soft.to_str().unwrap(),
+            ],
+            &links,
+        );
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let err = String::from_utf8_lossy(&o.stderr);
+        let same = format!("is the same file as `{}`", copy.display());
+        assert_eq!(err.matches(&same).count(), 2, "{err}");
+        assert_eq!(n(&once), n(&links));
+    }
 }
 
 /// `--method tracking`: recorded in the provenance, the same strikes from the CSV and MCAP twins

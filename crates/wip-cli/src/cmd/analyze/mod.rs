@@ -140,18 +140,19 @@ fn runs_of(a: &Args) -> Result<Vec<RunSpec>> {
     }])
 }
 
-/// A file listed twice in a run (by two globs, twice on the command line, or as two paths to it)
-/// would count its strikes twice and double the run's energy and MSE: keep its first place only,
-/// and say so. Files are compared by their canonical path (a file that cannot be resolved is
-/// kept as given; opening it reports the error).
+/// A file listed twice in a run (by two globs, twice on the command line, or as two names of it:
+/// a symbolic or a hard link) would count its strikes twice and double the run's energy and MSE:
+/// keep its first place only, and say so. Files are compared by their device and inode on Unix
+/// (their canonical path elsewhere); a file that cannot be read is kept as given, and opening it
+/// reports the error.
 fn dedupe_files(spec: &mut RunSpec) -> Vec<String> {
-    let mut seen: Vec<(PathBuf, PathBuf)> = Vec::new();
+    let mut seen: Vec<(PathBuf, FileId)> = Vec::new();
     let mut warnings = Vec::new();
     spec.files.retain(|p| {
-        let Ok(canon) = std::fs::canonicalize(p) else {
+        let Some(id) = file_id(p) else {
             return true;
         };
-        if let Some((first, _)) = seen.iter().find(|(_, c)| *c == canon) {
+        if let Some((first, _)) = seen.iter().find(|(_, c)| *c == id) {
             warnings.push(format!(
                 "run `{}`: `{}` is the same file as `{}`; it is analysed once",
                 spec.info.id,
@@ -160,10 +161,27 @@ fn dedupe_files(spec: &mut RunSpec) -> Vec<String> {
             ));
             return false;
         }
-        seen.push((p.clone(), canon));
+        seen.push((p.clone(), id));
         true
     });
     warnings
+}
+
+/// What makes two paths one file.
+#[cfg(unix)]
+type FileId = (u64, u64);
+#[cfg(not(unix))]
+type FileId = PathBuf;
+
+#[cfg(unix)]
+fn file_id(p: &std::path::Path) -> Option<FileId> {
+    use std::os::unix::fs::MetadataExt;
+    std::fs::metadata(p).ok().map(|m| (m.dev(), m.ino()))
+}
+
+#[cfg(not(unix))]
+fn file_id(p: &std::path::Path) -> Option<FileId> {
+    std::fs::canonicalize(p).ok()
 }
 
 /// What produced the outputs: the version, the runs and their files, the settings that change
