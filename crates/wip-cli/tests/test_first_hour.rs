@@ -176,3 +176,60 @@ fn an_undefined_energy_is_null_with_its_reason_never_minus_zero() {
         );
     }
 }
+
+/// A plain log with channels PV, PH, LC and no units: `--vent PV:psig` names the channel and its
+/// unit on the command line, as a manifest's `{ name, unit }` does; a misspelt unit is a usage
+/// error.
+#[test]
+fn a_channel_and_its_unit_on_the_command_line() {
+    let d = tempfile::tempdir().unwrap();
+    let rig = d.path().join("rig.csv");
+    let rock = std::fs::read_to_string(root().join("testdata/rock1k.csv")).unwrap();
+    let plain: Vec<&str> = rock.lines().filter(|l| !l.starts_with('#')).collect();
+    assert!(
+        plain[0].starts_with("t_s,p_vent_psig,p_hammer_psig,f_load_n"),
+        "{}",
+        plain[0]
+    );
+    let body = plain[1..].join("\n");
+    std::fs::write(&rig, format!("t_s,PV,PH,LC\n{body}\n")).unwrap();
+    let run = |extra: &[&str], out: &str| {
+        wip()
+            .arg("analyze")
+            .arg(&rig)
+            .args(extra)
+            .args(["--quiet", "--out"])
+            .arg(d.path().join(out))
+            .output()
+            .unwrap()
+    };
+    let o = run(
+        &["--vent", "PV:psig", "--hammer", "PH:psig", "--load", "LC:N"],
+        "a",
+    );
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let o2 = wip()
+        .args(["analyze", "testdata/rock1k.csv", "--quiet", "--out"])
+        .arg(d.path().join("b"))
+        .output()
+        .unwrap();
+    assert!(o2.status.success());
+    let total = |dir: &str| {
+        let v: serde_json::Value = serde_json::from_slice(
+            &std::fs::read(d.path().join(dir).join("summary.json")).unwrap(),
+        )
+        .unwrap();
+        (
+            v["runs"][0]["n_total"].clone(),
+            v["runs"][0]["sum_all_lint_j"].clone(),
+        )
+    };
+    assert_eq!(total("a"), total("b"));
+    let o = run(&["--vent", "PV:psgi", "--hammer", "PH:psig"], "c");
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        text(&o.stderr).contains("`PV:psgi`: unknown unit `psgi`"),
+        "{}",
+        text(&o.stderr)
+    );
+}

@@ -7,35 +7,59 @@ use wip_analyze::run::Run;
 use wip_analyze::shoot::Hammer;
 use wip_telemetry::{ChannelMap, Channels};
 
-/// Channel names from the command line, for logs that do not use the standard names.
+/// Channel names (and units) from the command line, for logs that do not use the standard
+/// names: `NAME`, or `NAME:UNIT` where the file does not say the unit.
 #[derive(Debug, Clone, Default, clap::Args)]
 pub struct ChannelArgs {
-    /// Vent-pressure channel (column or topic) when it is not `p_vent_psig`.
-    #[arg(long, value_name = "NAME")]
-    pub vent: Option<String>,
-    /// Hammer-pressure channel when it is not `p_hammer_psig`.
-    #[arg(long, value_name = "NAME")]
-    pub hammer: Option<String>,
-    /// Load-cell channel when it is not `f_load_n` (optional; used when present).
-    #[arg(long, value_name = "NAME")]
-    pub load: Option<String>,
+    /// Vent-pressure channel (column or topic) when it is not `p_vent_psig`, with its unit when
+    /// the file does not give it: `PV`, `"Vent Pressure:psi"`, `PV:kPa`.
+    #[arg(long, value_name = "NAME[:UNIT]", value_parser = parse_channel)]
+    pub vent: Option<ChannelMap>,
+    /// Hammer-pressure channel when it is not `p_hammer_psig` (`NAME` or `NAME:UNIT`).
+    #[arg(long, value_name = "NAME[:UNIT]", value_parser = parse_channel)]
+    pub hammer: Option<ChannelMap>,
+    /// Load-cell channel when it is not `f_load_n` (optional; used when present; `NAME` or
+    /// `NAME:UNIT`, N or lbf).
+    #[arg(long, value_name = "NAME[:UNIT]", value_parser = parse_channel)]
+    pub load: Option<ChannelMap>,
 }
 
 impl ChannelArgs {
-    /// As a mapping (names only; units stay the files').
+    /// As a mapping (the units given, else the files').
     pub fn channels(&self) -> Channels {
-        let map = |n: &Option<String>| {
-            n.as_ref().map(|name| ChannelMap {
-                name: Some(name.clone()),
-                unit: None,
-            })
-        };
         Channels {
-            vent: map(&self.vent),
-            hammer: map(&self.hammer),
-            load: map(&self.load),
+            vent: self.vent.clone(),
+            hammer: self.hammer.clone(),
+            load: self.load.clone(),
         }
     }
+}
+
+/// `NAME` or `NAME:UNIT`: a suffix after the last `:` that is a unit (psig, psia, psi, kPa, bar,
+/// Pa, N, lbf) is the unit; a short word there that is not one is an error (a misspelt unit
+/// would otherwise become part of the name); anything else is the name.
+pub fn parse_channel(s: &str) -> Result<ChannelMap, String> {
+    if let Some((name, unit)) = s.rsplit_once(':') {
+        let unit = unit.trim();
+        if !name.trim().is_empty() {
+            if wip_telemetry::units::si_factor(unit).is_ok() {
+                return Ok(ChannelMap {
+                    name: Some(name.trim().to_string()),
+                    unit: Some(unit.to_string()),
+                });
+            }
+            if !unit.is_empty() && unit.len() <= 5 && unit.chars().all(|c| c.is_ascii_alphabetic())
+            {
+                return Err(format!(
+                    "`{s}`: unknown unit `{unit}` (pressure: psig, psia, psi, kPa, bar, Pa; force: N, lbf)"
+                ));
+            }
+        }
+    }
+    Ok(ChannelMap {
+        name: Some(s.to_string()),
+        unit: None,
+    })
 }
 
 /// The friction and the gauge zero: given, or fitted from each file.
