@@ -233,3 +233,53 @@ fn a_channel_and_its_unit_on_the_command_line() {
         text(&o.stderr)
     );
 }
+
+/// A CSV header with the units in brackets, as LVM and DAQ exports write them: read as the
+/// units, as `Time (s)` is.
+#[test]
+fn units_in_brackets_in_a_csv_header() {
+    let d = tempfile::tempdir().unwrap();
+    let rig = d.path().join("daq.csv");
+    let rock = std::fs::read_to_string(root().join("testdata/rock1k.csv")).unwrap();
+    let plain: Vec<&str> = rock.lines().filter(|l| !l.starts_with('#')).collect();
+    let body = plain[1..].join("\n");
+    std::fs::write(
+        &rig,
+        format!("Time (s),Vent Pressure (psi),Hammer Pressure [psi],Load (N)\n{body}\n"),
+    )
+    .unwrap();
+    let o = wip()
+        .arg("analyze")
+        .arg(&rig)
+        .args([
+            "--vent",
+            "Vent Pressure (psi)",
+            "--hammer",
+            "Hammer Pressure [psi]",
+            "--load",
+            "Load (N)",
+            "--quiet",
+            "--out",
+        ])
+        .arg(d.path().join("a"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let o2 = wip()
+        .args(["analyze", "testdata/rock1k.csv", "--quiet", "--out"])
+        .arg(d.path().join("b"))
+        .output()
+        .unwrap();
+    assert!(o2.status.success());
+    let total = |dir: &str| {
+        let v: serde_json::Value = serde_json::from_slice(
+            &std::fs::read(d.path().join(dir).join("summary.json")).unwrap(),
+        )
+        .unwrap();
+        (
+            v["runs"][0]["n_total"].clone(),
+            v["runs"][0]["sum_all_lint_j"].clone(),
+        )
+    };
+    assert_eq!(total("a"), total("b"));
+}

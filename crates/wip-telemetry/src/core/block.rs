@@ -72,16 +72,17 @@ pub struct Channel {
 
 impl Channel {
     /// A channel known by its CSV column name: the standard topics for the standard columns, `/wip/<name>`
-    /// otherwise; unit from the name's suffix.
+    /// otherwise; unit from a bracket at the name's end (`Vent Pressure (psi)`, `PV [kPa]`), else
+    /// from its suffix (`p_vent_psig`).
     pub fn from_column(name: &str) -> Self {
         let topic =
             Role::of_column(name).map_or_else(|| format!("/wip/{name}"), |r| r.topic().to_string());
         Self {
             name: name.to_string(),
             topic,
-            unit: crate::core::units::unit_from_name(name)
-                .unwrap_or("")
-                .to_string(),
+            unit: crate::core::units::unit_in_name(name)
+                .or_else(|| crate::core::units::unit_from_name(name).map(str::to_string))
+                .unwrap_or_default(),
             sensor: String::new(),
         }
     }

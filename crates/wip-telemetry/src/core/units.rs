@@ -112,6 +112,22 @@ fn number_prefix_len(s: &str) -> usize {
     i
 }
 
+/// A unit in brackets at the end of a channel name: `Pressure (psig)`, `F [N]`.
+pub fn unit_in_name(name: &str) -> Option<String> {
+    let n = name.trim_end();
+    for (open, close) in [('(', ')'), ('[', ']')] {
+        if let Some(body) = n.strip_suffix(close) {
+            if let Some(i) = body.rfind(open) {
+                let u = body[i + 1..].trim();
+                if !u.is_empty() {
+                    return Some(u.to_string());
+                }
+            }
+        }
+    }
+    None
+}
+
 /// The unit implied by a column name's suffix (`p_vent_psig` -> psig, `f_load_n` -> N).
 pub fn unit_from_name(name: &str) -> Option<&'static str> {
     let lower = name.to_ascii_lowercase();
@@ -176,6 +192,9 @@ mod tests {
         assert_eq!(unit_from_name("p_vent_psig"), Some("psig"));
         assert_eq!(unit_from_name("f_load_n"), Some("N"));
         assert_eq!(unit_from_name("t_h_k"), None);
+        assert_eq!(unit_in_name("Vent Pressure (psi)").as_deref(), Some("psi"));
+        assert_eq!(unit_in_name("Hammer [kPa] ").as_deref(), Some("kPa"));
+        assert_eq!(unit_in_name("Load cell"), None);
         assert!((parse_length_m("1.41in").unwrap() - 0.035814).abs() < 1e-12);
         assert!((parse_length_m(" 58.3 mm").unwrap() - 0.0583).abs() < 1e-12);
         assert_eq!(parse_length_m("0.5m").unwrap(), 0.5);

@@ -30,7 +30,7 @@ use crate::core::error::{ErrorKind, LvmKind, Position, Result, TelemetryError};
 use crate::core::range::TimeRange;
 use crate::core::rows::RowBlocks;
 use crate::core::text::{text_start, LineLimit};
-use crate::core::units::unit_from_name;
+use crate::core::units::{unit_from_name, unit_in_name};
 
 use rows::LvmRows;
 
@@ -40,22 +40,6 @@ pub struct LvmSource {
     header: Header,
     rows: LvmRows,
     blocks: RowBlocks,
-}
-
-/// A unit in brackets at the end of a channel name: `Pressure (psig)`, `F [N]`.
-fn unit_in_name(name: &str) -> Option<String> {
-    let n = name.trim_end();
-    for (open, close) in [('(', ')'), ('[', ']')] {
-        if let Some(body) = n.strip_suffix(close) {
-            if let Some(i) = body.rfind(open) {
-                let u = body[i + 1..].trim();
-                if !u.is_empty() {
-                    return Some(u.to_string());
-                }
-            }
-        }
-    }
-    None
 }
 
 impl LvmSource {
