@@ -283,3 +283,17 @@ fn units_in_brackets_in_a_csv_header() {
     };
     assert_eq!(total("a"), total("b"));
 }
+
+/// `wip simulate` telemetry without a truth table, into a folder that does not exist yet.
+#[test]
+fn simulate_makes_its_folder_and_needs_no_truth() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("new/deeper/rock.csv");
+    let o = wip()
+        .args(["simulate", "--scenario", "rock", "--strikes", "3", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert!(std::fs::metadata(&out).unwrap().len() > 1000);
+}

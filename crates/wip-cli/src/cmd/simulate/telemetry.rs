@@ -43,7 +43,7 @@ pub(super) struct TelemetryArgs {
     /// Run N cycles (at most 1000000) and write telemetry (--out) and per-strike truth (--truth).
     #[arg(long, value_name = "N", conflicts_with = "plot", value_parser = parse_strikes)]
     pub(super) strikes: Option<usize>,
-    /// Per-strike truth table for --strikes (.csv or .parquet).
+    /// Per-strike truth table for --strikes (.csv or .parquet; optional). Folders are made.
     #[arg(
         long,
         value_name = "FILE",
@@ -332,9 +332,7 @@ pub(super) fn run(
         params.mdot_in_kg_s = SCENARIO_MDOT_IN_KG_S;
     }
     let params = drill.apply(params)?;
-    let Some(truth_path) = &args.truth else {
-        bail!("--strikes needs --truth FILE for the per-strike truth table")
-    };
+    let truth_path = args.truth.as_ref();
     if n == 0 {
         bail!("--strikes 0: nothing to simulate");
     }
@@ -441,8 +439,20 @@ pub(super) fn run(
     // Both files are created (in their temporary form, stale ones of a killed run removed)
     // before the run, so that a path that cannot be written fails at once; the truth is staged
     // complete before the telemetry is renamed into place, and renamed right after it.
-    AtomicFile::remove_stale(truth_path);
-    let mut truth = TableWriter::create(truth_path, &TRUTH_SCHEMA, &comments, &[])?;
+    // The outputs' folders are made, as `wip analyze` makes its `--out`.
+    for p in [truth_path, out.out.as_ref()].into_iter().flatten() {
+        if let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir)
+                .map_err(|e| anyhow::anyhow!("{}: cannot create the folder: {e}", dir.display()))?;
+        }
+    }
+    let mut truth = match truth_path {
+        Some(t) => {
+            AtomicFile::remove_stale(t);
+            Some(TableWriter::create(t, &TRUTH_SCHEMA, &comments, &[])?)
+        }
+        None => None,
+    };
     let mut sink = TraceSink::new(
         out.out.as_ref(),
         &comments,
@@ -455,12 +465,19 @@ pub(super) fn run(
     let started = std::time::Instant::now();
     let run = simulate_cycles(&model, &cfg, &mut inputs, &mut |s| sink.push(s))?;
     let wall = started.elapsed().as_secs_f64();
-    for s in &run.strikes {
-        truth.write_row(&truth_row(s))?;
-    }
-    let truth = truth.finish_staged()?;
+    let truth = match truth.as_mut() {
+        Some(t) => {
+            for s in &run.strikes {
+                t.write_row(&truth_row(s))?;
+            }
+            truth.map(|t| t.finish_staged()).transpose()?
+        }
+        None => None,
+    };
     let rows = sink.finish()?;
-    truth.commit()?;
+    if let Some(t) = truth {
+        t.commit()?;
+    }
     let struck: Vec<&StrikeTruth> = run.strikes.iter().filter(|s| s.t_h_s.is_some()).collect();
     let mean_e = struck.iter().map(|s| s.e_strike_j).sum::<f64>() / struck.len().max(1) as f64;
     if out.json {
@@ -478,7 +495,9 @@ pub(super) fn run(
             n as f64 / run.t_end_s,
             run.strikes.iter().filter(|s| s.abnormal).count()
         );
-        println!("  truth -> {}", truth_path.display());
+        if let Some(t) = truth_path {
+            println!("  truth -> {}", t.display());
+        }
         if let Some(path) = &out.out {
             println!(
                 "  telemetry: {rows} samples at {} Hz -> {}",
