@@ -18,6 +18,39 @@ fn text(b: &[u8]) -> String {
     String::from_utf8_lossy(b).into_owned()
 }
 
+/// `n_total` and `sum_all_lint_j` of the first run in `dir`'s summary.
+fn totals(dir: &Path) -> (serde_json::Value, serde_json::Value) {
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
+    (
+        v["runs"][0]["n_total"].clone(),
+        v["runs"][0]["sum_all_lint_j"].clone(),
+    )
+}
+
+/// The committed rock log's totals, as `wip analyze` finds them with its defaults.
+fn reference_totals(dir: &Path) -> (serde_json::Value, serde_json::Value) {
+    let o = wip()
+        .args(["analyze", "testdata/rock1k.csv", "--quiet", "--out"])
+        .arg(dir)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    totals(dir)
+}
+
+/// The committed rock log's samples under another header (its comment lines left out).
+fn rock_with_header(path: &Path, header: &str) {
+    let rock = std::fs::read_to_string(root().join("testdata/rock1k.csv")).unwrap();
+    let plain: Vec<&str> = rock.lines().filter(|l| !l.starts_with('#')).collect();
+    assert!(
+        plain[0].starts_with("t_s,p_vent_psig,p_hammer_psig,f_load_n"),
+        "{}",
+        plain[0]
+    );
+    std::fs::write(path, format!("{header}\n{}\n", plain[1..].join("\n"))).unwrap();
+}
+
 /// A misspelt channel skips the only file: the good outputs of the run before stay as they were,
 /// the exit code is 1, and the message names the closest channel and where a name goes.
 #[test]
@@ -184,15 +217,7 @@ fn an_undefined_energy_is_null_with_its_reason_never_minus_zero() {
 fn a_channel_and_its_unit_on_the_command_line() {
     let d = tempfile::tempdir().unwrap();
     let rig = d.path().join("rig.csv");
-    let rock = std::fs::read_to_string(root().join("testdata/rock1k.csv")).unwrap();
-    let plain: Vec<&str> = rock.lines().filter(|l| !l.starts_with('#')).collect();
-    assert!(
-        plain[0].starts_with("t_s,p_vent_psig,p_hammer_psig,f_load_n"),
-        "{}",
-        plain[0]
-    );
-    let body = plain[1..].join("\n");
-    std::fs::write(&rig, format!("t_s,PV,PH,LC\n{body}\n")).unwrap();
+    rock_with_header(&rig, "t_s,PV,PH,LC");
     let run = |extra: &[&str], out: &str| {
         wip()
             .arg("analyze")
@@ -208,23 +233,10 @@ fn a_channel_and_its_unit_on_the_command_line() {
         "a",
     );
     assert!(o.status.success(), "{}", text(&o.stderr));
-    let o2 = wip()
-        .args(["analyze", "testdata/rock1k.csv", "--quiet", "--out"])
-        .arg(d.path().join("b"))
-        .output()
-        .unwrap();
-    assert!(o2.status.success());
-    let total = |dir: &str| {
-        let v: serde_json::Value = serde_json::from_slice(
-            &std::fs::read(d.path().join(dir).join("summary.json")).unwrap(),
-        )
-        .unwrap();
-        (
-            v["runs"][0]["n_total"].clone(),
-            v["runs"][0]["sum_all_lint_j"].clone(),
-        )
-    };
-    assert_eq!(total("a"), total("b"));
+    assert_eq!(
+        totals(&d.path().join("a")),
+        reference_totals(&d.path().join("b"))
+    );
     let o = run(&["--vent", "PV:psgi", "--hammer", "PH:psig"], "c");
     assert_eq!(o.status.code(), Some(2));
     assert!(
@@ -240,14 +252,10 @@ fn a_channel_and_its_unit_on_the_command_line() {
 fn units_in_brackets_in_a_csv_header() {
     let d = tempfile::tempdir().unwrap();
     let rig = d.path().join("daq.csv");
-    let rock = std::fs::read_to_string(root().join("testdata/rock1k.csv")).unwrap();
-    let plain: Vec<&str> = rock.lines().filter(|l| !l.starts_with('#')).collect();
-    let body = plain[1..].join("\n");
-    std::fs::write(
+    rock_with_header(
         &rig,
-        format!("Time (s),Vent Pressure (psi),Hammer Pressure [psi],Load (N)\n{body}\n"),
-    )
-    .unwrap();
+        "Time (s),Vent Pressure (psi),Hammer Pressure [psi],Load (N)",
+    );
     let o = wip()
         .arg("analyze")
         .arg(&rig)
@@ -265,23 +273,10 @@ fn units_in_brackets_in_a_csv_header() {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", text(&o.stderr));
-    let o2 = wip()
-        .args(["analyze", "testdata/rock1k.csv", "--quiet", "--out"])
-        .arg(d.path().join("b"))
-        .output()
-        .unwrap();
-    assert!(o2.status.success());
-    let total = |dir: &str| {
-        let v: serde_json::Value = serde_json::from_slice(
-            &std::fs::read(d.path().join(dir).join("summary.json")).unwrap(),
-        )
-        .unwrap();
-        (
-            v["runs"][0]["n_total"].clone(),
-            v["runs"][0]["sum_all_lint_j"].clone(),
-        )
-    };
-    assert_eq!(total("a"), total("b"));
+    assert_eq!(
+        totals(&d.path().join("a")),
+        reference_totals(&d.path().join("b"))
+    );
 }
 
 /// `wip simulate` telemetry without a truth table, into a folder that does not exist yet.

@@ -241,7 +241,7 @@ fn errors_are_clear_and_exit_codes_distinct() {
         ),
         (&["simulate", "--set", "m_h_kg=-1"], "m_h_kg"),
         (&["simulate", "--sweep", "po=1:2"], "START:STOP:STEP"),
-        (&["simulate", "--strikes", "2"], "--truth"),
+        (&["simulate", "--strikes", "2"], "give at least one"),
         (
             &["simulate", "--params", "/nonexistent/p.toml"],
             "/nonexistent/p.toml",

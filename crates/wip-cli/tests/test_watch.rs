@@ -145,6 +145,17 @@ fn piped_logs_give_the_strikes_of_the_finished_log() {
     }
 }
 
+/// The first half of the committed rock log (27 s), as `DIR/rig.csv`: a file that stopped
+/// growing.
+fn half_rock_log(dir: &Path) -> PathBuf {
+    let live = dir.join("rig.csv");
+    let text = std::fs::read_to_string(root().join("testdata/rock1k.csv")).unwrap();
+    let half = text.len() / 2;
+    let cut = text[..half].rfind('\n').unwrap() + 1;
+    std::fs::write(&live, &text[..cut]).unwrap();
+    live
+}
+
 /// A file another process appends to (a CSV row by row, an MCAP byte range by byte range with
 /// its summary section last) gives the strikes of the finished file.
 #[test]
@@ -188,11 +199,7 @@ fn a_growing_file_is_followed() {
 #[test]
 fn ctrl_c_leaves_complete_outputs_of_what_was_seen() {
     let d = tempfile::tempdir().unwrap();
-    let live = d.path().join("rig.csv");
-    let text = std::fs::read_to_string(root().join("testdata/rock1k.csv")).unwrap();
-    let half = text.len() / 2;
-    let cut = text[..half].rfind('\n').unwrap() + 1;
-    std::fs::write(&live, &text[..cut]).unwrap();
+    let live = half_rock_log(d.path());
     let out = d.path().join("out");
     // Without the self-calibration, which holds the first 120 s of log before the first row
     // (the next test interrupts that hold).
@@ -239,11 +246,7 @@ fn ctrl_c_leaves_complete_outputs_of_what_was_seen() {
 #[test]
 fn ctrl_c_during_the_calibration_hold_analyses_what_was_read() {
     let d = tempfile::tempdir().unwrap();
-    let live = d.path().join("rig.csv");
-    let text = std::fs::read_to_string(root().join("testdata/rock1k.csv")).unwrap();
-    let half = text.len() / 2;
-    let cut = text[..half].rfind('\n').unwrap() + 1;
-    std::fs::write(&live, &text[..cut]).unwrap();
+    let live = half_rock_log(d.path());
     let out = d.path().join("out");
     let child = wip()
         .args(["watch", "--idle", "600", "--out"])

@@ -333,6 +333,9 @@ pub(super) fn run(
     }
     let params = drill.apply(params)?;
     let truth_path = args.truth.as_ref();
+    if truth_path.is_none() && out.out.is_none() {
+        bail!("--strikes writes telemetry (--out FILE), a truth table (--truth FILE) or both: give at least one");
+    }
     if n == 0 {
         bail!("--strikes 0: nothing to simulate");
     }
