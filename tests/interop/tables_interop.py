@@ -2,7 +2,8 @@
 """Our result tables open with the defaults of the readers engineers use.
 
 1. `strikes.csv` with Python's `csv`, `polars.read_csv()` and `pandas.read_csv()`, all with
-   default arguments: the 20 contract columns in order, one row per strike, the same numbers.
+   default arguments: the 20 contract columns in order and the appended `e_p_sd_j`, one row
+   per strike, the same numbers.
 2. `strikes.parquet` with `polars.read_parquet()`: the same rows, and the provenance (wip
    version, inputs, settings) in the file's key-value metadata under `wip`.
 3. `summary.csv` with `pandas.read_csv()` and `summary.json` with `json`: one record per run,
@@ -26,13 +27,15 @@ OUT = Path(tempfile.mkdtemp(prefix="wip-tables-"))
 COLUMNS = [
     "run_id", "file", "strike", "t0_s", "t_se_s", "pv_t0_psig", "t_pkh_s", "ph_peak_psig",
     "t_hp_s", "t_close_s", "t_hlc_s", "class", "reason", "y0_m", "l_int_m", "e_p_j",
-    "e_lint_j", "e_lmax_j", "e_lc_j", "shoot_iters",
+    "e_lint_j", "e_lmax_j", "e_lc_j", "shoot_iters", "e_p_sd_j",
 ]
 
 
 def analyse():
     r = subprocess.run(
-        [WIP, "analyze", "--manifest", "testdata/campaign.toml", "--out", str(OUT), "--quiet"],
+        # The paper's method: its campaign has abnormal strikes, whose empty cells are checked.
+        [WIP, "analyze", "--manifest", "testdata/campaign.toml", "--out", str(OUT), "--quiet",
+         "--method", "paper"],
         capture_output=True, text=True,
     )
     if r.returncode != 0:
