@@ -309,3 +309,27 @@ fn tdms_and_lvm_are_not_followed() {
         );
     }
 }
+
+/// A file that does not exist yet is waited for (with a message), then followed.
+#[test]
+fn a_file_that_does_not_exist_yet_is_waited_for() {
+    let d = tempfile::tempdir().unwrap();
+    let late = d.path().join("late.csv");
+    let child = wip()
+        .args(["watch", "--idle", "3", "--self-calibration", "off"])
+        .arg(&late)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    let staged = d.path().join("staged.csv");
+    std::fs::copy(root().join("testdata/rock1k.csv"), &staged).unwrap();
+    std::fs::rename(&staged, &late).unwrap();
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("does not exist yet: waiting for it"), "{err}");
+    let rows = String::from_utf8_lossy(&o.stdout).lines().count();
+    assert_eq!(rows, 1 + 100, "the header and the log's strikes");
+}

@@ -110,6 +110,23 @@ fn catch_ctrl_c() {
     }
 }
 
+/// A file that does not exist yet is waited for, as `tail -F` does: until it appears, Ctrl-C, or
+/// `idle` without it (then opening it reports the error).
+fn wait_for(source: &str, idle: Duration) {
+    let path = std::path::Path::new(source);
+    if source == "-" || path.exists() {
+        return;
+    }
+    eprintln!(
+        "wip watch: {source} does not exist yet: waiting for it (at most --idle {} s; Ctrl-C stops)",
+        idle.as_secs_f64()
+    );
+    let start = Instant::now();
+    while !path.exists() && !STOP.load(Ordering::SeqCst) && start.elapsed() < idle {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
 fn usage(msg: &str) -> Result<ExitCode> {
     eprintln!("wip watch: {msg}");
     eprintln!("Try `wip watch --help`.");
@@ -183,6 +200,10 @@ struct Console {
 
 /// The window of the abnormal share, s of log.
 const SHARE_WINDOW_S: f64 = 60.0;
+
+/// Strikes the window must hold before its abnormal share is warned of (about 11 s of log at
+/// the drill's 1.8 strikes/s): a share of three strikes is no trend.
+const SHARE_MIN_STRIKES: usize = 20;
 
 /// The abnormal share must fall this far below `--warn-abnormal` before the warning is called
 /// off, so that a share hovering at the threshold does not flap.
@@ -276,7 +297,7 @@ impl Console {
             self.recent.pop_front();
         }
         let share = self.share();
-        if !self.alarm && share > self.warn_abnormal && self.recent.len() >= 5 {
+        if !self.alarm && share > self.warn_abnormal && self.recent.len() >= SHARE_MIN_STRIKES {
             self.alarm = true;
             let text = format!(
                 "wip: warning: at t = {:.1} s, {:.1} % of the strikes of the last 60 s are abnormal (above {:.0} %): check the valve's control magnet",
@@ -374,6 +395,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
         stop: &STOP,
         idle: Duration::from_secs_f64(a.idle),
     };
+    wait_for(&a.source, follow.idle);
     let src = wip_telemetry::follow::open(&a.source, follow)?;
     // The self-calibration holds the first 120 s of log (or all of a shorter one) and fits the
     // hammer gauge and c2 to them, as `wip analyze` does; the strikes follow from the start.
