@@ -292,3 +292,22 @@ fn simulate_makes_its_folder_and_needs_no_truth() {
     assert!(o.status.success(), "{}", text(&o.stderr));
     assert!(std::fs::metadata(&out).unwrap().len() > 1000);
 }
+
+/// The README's table of the main job is made of rows of the committed golden of the default
+/// (what `wip analyze --manifest testdata/campaign.toml` prints).
+#[test]
+fn the_readme_table_is_the_goldens() {
+    let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
+    let golden =
+        std::fs::read_to_string(root().join("testdata/golden-default/summary.md")).unwrap();
+    let main_job =
+        &readme[readme.find("## The main job").unwrap()..readme.find("## The tests").unwrap()];
+    let rows: Vec<&str> = main_job.lines().filter(|l| l.starts_with("| `")).collect();
+    assert!(rows.len() >= 5, "{rows:?}");
+    for row in rows {
+        assert!(
+            golden.lines().any(|g| g == row),
+            "README row not in the golden: {row}"
+        );
+    }
+}
