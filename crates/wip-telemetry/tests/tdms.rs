@@ -400,6 +400,51 @@ fn data_type_change_between_segments() {
     assert_eq!(r.report.samples, 10);
 }
 
+/// A property that defines a channel's samples (its clock, unit or scale) changing in a later
+/// segment is refused, naming the channel, the property and the segment; the samples before it
+/// stay read. The same value stated again is no change.
+#[test]
+fn a_property_that_changes_in_a_later_segment_is_refused() {
+    let d = tempfile::tempdir().unwrap();
+    for (prop, value, from, to) in [
+        ("wf_increment", Prop::F64(5e-4), "0.001", "0.0005"),
+        ("unit_string", Prop::Str("kPa"), "psig", "kPa"),
+    ] {
+        let mut segs = segments();
+        let objs = [
+            obj(&pv_path(), Index::New(F64, 5), vec![(prop, value)]),
+            obj(&ph_path(), Index::Same, vec![]),
+        ];
+        segs[1] = segment(
+            TOC_META_DATA | TOC_RAW_DATA,
+            Some(&objs),
+            &contiguous(&cols(10, 15), false),
+        );
+        let p = write(d.path(), "prop.tdms", &segs);
+        let r = open_all(&p);
+        let m = message(&p, &r);
+        assert!(
+            m.contains(&format!("channel `Pressures/PV`: property `{prop}` changes from {from} to {to} in segment 1")),
+            "{m}"
+        );
+        assert_eq!(r.report.samples, 10, "{prop}");
+    }
+    // Restated unchanged: read as before.
+    let mut segs = segments();
+    let objs = [
+        obj(&pv_path(), Index::New(F64, 5), waveform("psig")),
+        obj(&ph_path(), Index::Same, vec![]),
+    ];
+    segs[1] = segment(
+        TOC_META_DATA | TOC_RAW_DATA,
+        Some(&objs),
+        &contiguous(&cols(10, 15), false),
+    );
+    let p = write(d.path(), "same.tdms", &segs);
+    let r = open_all(&p);
+    assert!(r.error.is_none(), "{:?}", r.error);
+}
+
 /// A channel with fewer values in a segment continues in the next one (a TDMS channel is one
 /// array); at the end of the file the shorter channel is padded with dropouts.
 #[test]

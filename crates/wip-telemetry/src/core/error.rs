@@ -264,6 +264,14 @@ pub enum TdmsKind {
     Daqmx { channel: String },
     #[error("channel `{channel}`: {detail}: log scaled data")]
     Scaling { channel: String, detail: String },
+    #[error("channel `{channel}`: property `{property}` changes from {from} to {to} in segment {segment}; wip reads one value of it per channel: export the stretches before and after the change as separate files")]
+    PropertyChange {
+        channel: String,
+        property: String,
+        segment: u64,
+        from: String,
+        to: String,
+    },
     #[error("channel `{channel}` changes data type from {from} to {to} in segment {segment}")]
     TypeChange {
         channel: String,

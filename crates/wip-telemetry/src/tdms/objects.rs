@@ -28,12 +28,32 @@ impl Obj {
         self.props.iter().find(|(k, _)| k == key).map(|(_, v)| v)
     }
 
-    fn set_prop(&mut self, key: String, value: Prop) {
+    /// Set a property. One that defines the channel's samples (its clock, unit or scaling) may
+    /// not change once set: the samples before the change would be read with the new value, or
+    /// those after it with the old one. The previous value is returned when it changes.
+    fn set_prop(&mut self, key: String, value: Prop) -> Option<(String, Prop, Prop)> {
         match self.props.iter_mut().find(|(k, _)| *k == key) {
-            Some(p) => p.1 = value,
-            None => self.props.push((key, value)),
+            Some(p) => {
+                let changed = (p.1 != value && defines_samples(&key))
+                    .then(|| (key.clone(), p.1.clone(), value.clone()));
+                p.1 = value;
+                changed
+            }
+            None => {
+                self.props.push((key, value));
+                None
+            }
         }
     }
+}
+
+/// The properties that define how a channel's raw values become samples: its clock, its unit and
+/// its NI scaling.
+fn defines_samples(key: &str) -> bool {
+    matches!(
+        key,
+        "wf_increment" | "unit_string" | "NI_Scaling_Status" | "NI_Number_Of_Scales"
+    ) || (key.starts_with("NI_Scale[") && !key.ends_with("_Descriptor"))
 }
 
 /// An object path `/'Group'/'Channel'` as its components (quotes doubled inside names).
@@ -200,7 +220,18 @@ impl Objects {
                 let (key, value) = r.map_err(|e| {
                     Box::new((at, bad(format!("object {k} `{}`: {e}", self.objs[id].name))))
                 })?;
-                self.objs[id].set_prop(key, value);
+                if let Some((property, from, to)) = self.objs[id].set_prop(key, value) {
+                    return Err(Box::new((
+                        at,
+                        TdmsKind::PropertyChange {
+                            channel: self.objs[id].name.clone(),
+                            property,
+                            segment: seg,
+                            from: from.show(),
+                            to: to.show(),
+                        },
+                    )));
+                }
             }
         }
         self.list = list;
