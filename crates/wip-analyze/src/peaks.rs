@@ -140,7 +140,7 @@ impl<'a> BlockMin<'a> {
         let (mut best, mut at) = (f64::INFINITY, a);
         let mut i = a;
         while i <= b {
-            if i % Self::B == 0 && i + Self::B - 1 <= b {
+            if i.is_multiple_of(Self::B) && i + Self::B - 1 <= b {
                 let (m, first, _) = self.mins[i / Self::B];
                 if m < best {
                     (best, at) = (m, first);

@@ -52,7 +52,7 @@ impl Spec {
 
 /// Sample `i` of channel `c`: a wave, a dropout every 997th sample.
 fn value(c: usize, i: usize) -> f64 {
-    if (i + c) % 997 == 0 {
+    if (i + c).is_multiple_of(997) {
         f64::NAN
     } else {
         100.0 * (c + 1) as f64 + (i as f64 * 0.003).sin() * 40.0

@@ -151,7 +151,7 @@ impl TableWriter {
                         _ => bail!("internal: cell type does not match its column"),
                     }
                 }
-                if self.rows % BATCH_ROWS as u64 == 0 {
+                if self.rows.is_multiple_of(BATCH_ROWS as u64) {
                     self.flush_parquet()?;
                 }
             }
