@@ -67,13 +67,13 @@ pub const MIN_RETURNS: usize = 8;
 const TEMPLATE_RATE_HZ: f64 = 10_000.0;
 const FIT_RATE_HZ: f64 = 2_000.0;
 
-/// The fitted window: from 40 ms before the lift-off to 180 ms after it.
+/// The fitted window: from 40 ms before the lift-off to 250 ms after it.
 const PRE_S: f64 = 0.04;
 const POST_S: f64 = 0.25;
 
 /// Where a return is sought: the lift-off between 50 and 350 ms after the strike's `t0`; the
-/// samples from 60 ms after `t0` (the valve closed, the hammer on the bit) to 5 ms before the
-/// next strike's `t0`, at most 500 ms.
+/// samples from 60 ms after `t0` (the valve closed, the hammer on the bit) to 650 ms after it,
+/// or to `BEFORE_NEXT_S` before the next strike's `t0` if that comes first.
 const LIFT_OFF_FROM_S: f64 = 0.05;
 const LIFT_OFF_TO_S: f64 = 0.35;
 const RETURN_FROM_S: f64 = 0.06;
