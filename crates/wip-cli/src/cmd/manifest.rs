@@ -104,7 +104,17 @@ pub fn read(path: &Path) -> Result<Vec<RunSpec>> {
             let (mut files, mut unmatched) = (Vec::new(), Vec::new());
             for pattern in &r.files {
                 let full = dir.join(pattern);
-                let pat = full.to_string_lossy();
+                // The folder is a path, not a pattern: a folder named `camp[1]` must not match
+                // `camp1`.
+                let pat = if Path::new(pattern).is_absolute() || dir.as_os_str().is_empty() {
+                    pattern.clone()
+                } else {
+                    format!(
+                        "{}{}{pattern}",
+                        glob::Pattern::escape(&dir.to_string_lossy()),
+                        std::path::MAIN_SEPARATOR
+                    )
+                };
                 let mut hits: Vec<PathBuf> = glob::glob(&pat)
                     .with_context(|| {
                         format!("{}: run `{}`: bad glob `{pattern}`", path.display(), r.id)
@@ -113,7 +123,7 @@ pub fn read(path: &Path) -> Result<Vec<RunSpec>> {
                     .collect();
                 hits.sort();
                 if hits.is_empty() {
-                    unmatched.push(pat.into_owned());
+                    unmatched.push(full.to_string_lossy().into_owned());
                 }
                 files.extend(hits);
             }
@@ -152,6 +162,22 @@ mod tests {
             runs[0].channels.load.as_ref().unwrap().name.as_deref(),
             Some("f_load_n")
         );
+    }
+
+    /// A manifest in a folder whose name is a glob pattern (`camp[1]`) matches its own files,
+    /// not those of a folder the pattern matches (`camp1`).
+    #[test]
+    fn the_manifests_folder_is_a_path_not_a_pattern() {
+        let d = tempfile::tempdir().unwrap();
+        for dir in ["camp[1]", "camp1"] {
+            std::fs::create_dir(d.path().join(dir)).unwrap();
+        }
+        std::fs::write(d.path().join("camp[1]/a.csv"), "t_s\n").unwrap();
+        std::fs::write(d.path().join("camp1/b.csv"), "t_s\n").unwrap();
+        let m = d.path().join("camp[1]/m.toml");
+        std::fs::write(&m, "[[run]]\nid = \"r\"\nfiles = [\"*.csv\"]\n").unwrap();
+        let runs = read(&m).unwrap();
+        assert_eq!(runs[0].files, [d.path().join("camp[1]/a.csv")]);
     }
 
     #[test]
