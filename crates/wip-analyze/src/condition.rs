@@ -201,7 +201,7 @@ pub struct Conditioner {
 }
 
 impl Conditioner {
-    /// Open a file (CSV or MCAP).
+    /// Open a file (CSV, MCAP, TDMS or LVM).
     pub fn open(path: &Path, channels: &Channels) -> Result<Self, FileError> {
         Self::open_range(path, channels, (None, None))
     }

@@ -31,7 +31,8 @@ pub enum Command {
     /// Find every strike in telemetry files or a campaign, reconstruct its energy, and write
     /// per-strike tables and per-run summaries (MSE).
     Analyze(cmd::analyze::Args),
-    /// Fit the hammer's viscous friction c2 from load-cell logs (tab:ErrorStatistics layout).
+    /// Fit the hammer's viscous friction c2 (and the hammer gauge's zero and gain) from the
+    /// hammer's returns after its strikes, or c2 from load-cell logs (tab:ErrorStatistics layout).
     Calibrate(cmd::calibrate::Args),
     /// Draw the figures of a `wip analyze` output directory (PNG and SVG).
     Plot(cmd::plot::Args),

@@ -311,3 +311,24 @@ fn the_readme_table_is_the_goldens() {
         );
     }
 }
+
+/// `wip --help` names every command in its first line, and its command list has every command.
+#[test]
+fn the_help_names_every_command() {
+    let o = wip().arg("--help").output().unwrap();
+    let help = text(&o.stdout);
+    let first = help.lines().next().unwrap();
+    let commands: Vec<&str> = help
+        .lines()
+        .skip_while(|l| !l.starts_with("Commands:"))
+        .skip(1)
+        .take_while(|l| l.starts_with("  "))
+        .filter_map(|l| l.split_whitespace().next())
+        .filter(|c| *c != "help")
+        .collect();
+    assert_eq!(commands.len(), 9, "{help}");
+    for c in commands {
+        assert!(first.contains(c), "`{c}` is not named in: {first}");
+    }
+    assert!(first.contains("CSV, MCAP, TDMS, LVM"), "{first}");
+}
