@@ -611,6 +611,19 @@ pub fn diagnostics(
                 c.hammer_zero_psi.value, c.hammer_zero_psi.sd, f.returns
             ));
         }
+        if f.hammer_gain.value <= GAIN_RANGE.0 || f.hammer_gain.value >= GAIN_RANGE.1 {
+            out.push(format!(
+                "{path}: the hammer gauge's fitted gain is at the end of the range fitted ({:.2}): a bound, not a fit. A gain this far from 1 is likely a unit error (kPa read as psi reads 6.9 times the pressure, bar 0.069 times): give the unit (`--hammer NAME:kPa`, or `unit` in the manifest)",
+                f.hammer_gain.value
+            ));
+        }
+        let p_atm_psi = wip_telemetry::units::P_ATM_PA / PA_PER_PSI;
+        if (f.hammer_zero_psi.value - p_atm_psi).abs() < 1.5 {
+            out.push(format!(
+                "{path}: the hammer gauge reads {:+.2} psi at atmosphere, about one atmosphere: absolute pressures in a gauge (psig) column? Give the unit psia (`--hammer NAME:psia`, or `unit` in the manifest)",
+                f.hammer_zero_psi.value
+            ));
+        }
         if c.hammer_gain.sd > 0.0 && (c.hammer_gain.value - 1.0).abs() >= GAIN_NOTE {
             out.push(format!(
                 "{path}: the hammer gauge reads {:.3} ± {:.3} times the pressure (fitted to {} strike returns) and this gain was divided out (`--gain hammer=1` analyses without it)",

@@ -161,21 +161,7 @@ fn a_run_of_files_at_different_rates_is_warned_of() {
 fn an_undefined_energy_is_null_with_its_reason_never_minus_zero() {
     let d = tempfile::tempdir().unwrap();
     let log = d.path().join("kpa.csv");
-    let rock = std::fs::read_to_string(root().join("testdata/rock1k.csv")).unwrap();
-    let lines: Vec<String> = rock
-        .lines()
-        .map(|l| {
-            if l.starts_with('#') || l.starts_with("t_s") {
-                return l.to_string();
-            }
-            let mut f: Vec<String> = l.split(',').map(str::to_string).collect();
-            for v in f.iter_mut().skip(1).take(2) {
-                *v = (v.parse::<f64>().unwrap() * 6.894757).to_string();
-            }
-            f.join(",")
-        })
-        .collect();
-    std::fs::write(&log, lines.join("\n") + "\n").unwrap();
+    rock_pressures_through(&log, |_, p| p * 6.894757);
     let out = d.path().join("out");
     let o = wip()
         .arg("analyze")
@@ -331,4 +317,60 @@ fn the_help_names_every_command() {
         assert!(first.contains(c), "`{c}` is not named in: {first}");
     }
     assert!(first.contains("CSV, MCAP, TDMS, LVM"), "{first}");
+}
+
+/// The committed rock log with its pressure columns (vent, hammer) passed through `f`.
+fn rock_pressures_through(path: &Path, f: impl Fn(usize, f64) -> f64) {
+    let rock = std::fs::read_to_string(root().join("testdata/rock1k.csv")).unwrap();
+    let lines: Vec<String> = rock
+        .lines()
+        .map(|l| {
+            if l.starts_with('#') || l.starts_with("t_s") {
+                return l.to_string();
+            }
+            let mut cells: Vec<String> = l.split(',').map(str::to_string).collect();
+            for (k, v) in cells.iter_mut().enumerate().skip(1).take(2) {
+                *v = f(k, v.parse::<f64>().unwrap()).to_string();
+            }
+            cells.join(",")
+        })
+        .collect();
+    std::fs::write(path, lines.join("\n") + "\n").unwrap();
+}
+
+/// Pressures in the wrong unit are named as the likely cause: kPa in `_psig` columns (the
+/// hammer gauge's fitted gain at its bound), absolute pressures in them (its zero one
+/// atmosphere, which the self-calibration also subtracts).
+#[test]
+fn pressures_in_the_wrong_unit_are_named() {
+    let d = tempfile::tempdir().unwrap();
+    let kpa = d.path().join("kpa.csv");
+    rock_pressures_through(&kpa, |_, p| p * 6.894757);
+    let o = wip()
+        .arg("analyze")
+        .arg(&kpa)
+        .args(["--quiet", "--out"])
+        .arg(d.path().join("k"))
+        .output()
+        .unwrap();
+    let err = text(&o.stderr);
+    assert!(
+        err.contains("likely a unit error") && err.contains("NAME:kPa"),
+        "{err}"
+    );
+    let abs = d.path().join("abs.csv");
+    rock_pressures_through(&abs, |k, p| if k == 2 { p + 14.696 } else { p });
+    let o = wip()
+        .arg("analyze")
+        .arg(&abs)
+        .args(["--quiet", "--out"])
+        .arg(d.path().join("a"))
+        .output()
+        .unwrap();
+    let err = text(&o.stderr);
+    assert!(
+        err.contains("absolute pressures in a gauge (psig) column?"),
+        "{err}"
+    );
+    assert_eq!(totals(&d.path().join("a")).0, 100);
 }
