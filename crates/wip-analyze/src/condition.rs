@@ -43,6 +43,17 @@ pub const BRIDGE_MAX: usize = 2;
 /// A pressure (psig) or force (N) beyond this is read as a dropout.
 pub const IMPLAUSIBLE: f64 = 1e7;
 
+/// A gauge's reading with its zero error `zero` subtracted and its gain error `gain` divided out
+/// (each skipped when it is exact, so that an uncorrected gauge's samples stay bit for bit).
+pub fn gauge_corrected(reading: f64, zero: f64, gain: f64) -> f64 {
+    let u = if zero != 0.0 { reading - zero } else { reading };
+    if gain != 1.0 {
+        u / gain
+    } else {
+        u
+    }
+}
+
 /// This many gaps in a row, each after at most two samples, are a change of the sample rate.
 pub const RATE_CHANGE_GAPS: usize = 8;
 
@@ -382,9 +393,7 @@ impl Conditioner {
         let (z, g) = (self.zero[k], self.gain[k]);
         x.iter()
             .map(|v| {
-                let u = (v + o) * s;
-                let u = if z != 0.0 { u - z } else { u };
-                let u = if g != 1.0 { u / g } else { u };
+                let u = gauge_corrected((v + o) * s, z, g);
                 if u.abs() > IMPLAUSIBLE {
                     self.report.implausible += 1;
                     f64::NAN

@@ -292,24 +292,11 @@ fn calibrate_log(
         hammer_gain: 1.0,
         ..*cfg
     };
-    let records = if log.pv_psig.len() >= 5 {
-        crate::record::analyze_log(
-            &log.pv_psig,
-            &log.ph_psig,
-            None,
-            log.dt_s,
-            log.t_start_s,
-            hammer,
-            &raw,
-        )
+    // The strikes' starts are all the fit needs: the detection alone, not the strikes' analysis.
+    let t0: Vec<usize> = crate::detect::detect_strikes(&log.pv_psig, &log.ph_psig, log.dt_s, &raw)
         .map_err(analysis)?
-        .0
-    } else {
-        Vec::new()
-    };
-    let t0: Vec<usize> = records
         .iter()
-        .map(|r| ((r.t0_s - log.t_start_s) / log.dt_s).round().max(0.0) as usize)
+        .map(|d| d.i0)
         .collect();
     let templates = selfcal::Templates::paper().map_err(analysis)?;
     let sc = cfg.self_calibration;
@@ -351,7 +338,7 @@ fn calibrate_log(
         hammer_zero_psi: zero,
         hammer_gain: gain,
         c2_kg_s: c2,
-        strikes_seen: records.len(),
+        strikes_seen: t0.len(),
     })
 }
 

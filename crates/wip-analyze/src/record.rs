@@ -618,30 +618,18 @@ impl Totals {
             .into_iter()
             .filter(|r| r.l_int_m.is_some())
             .count();
+        // An empty sum is -0.0 in Rust; `+ 0.0` makes it 0 (no `-0` is ever written).
+        let sum = |e: fn(&StrikeRecord) -> Option<f64>| {
+            records.clone().into_iter().filter_map(e).sum::<f64>() + 0.0
+        };
         Totals {
             n_total,
             n_norm,
             n_abn: n_total - n_norm,
             n_missed,
-            // An empty sum is -0.0 in Rust; `+ 0.0` makes it 0 (no `-0` is ever written).
-            sum_norm_j: records
-                .clone()
-                .into_iter()
-                .filter_map(|r| r.e_p_j)
-                .sum::<f64>()
-                + 0.0,
-            sum_all_lint_j: records
-                .clone()
-                .into_iter()
-                .filter_map(|r| r.e_lint_j)
-                .sum::<f64>()
-                + 0.0,
-            sum_all_lmax_j: records
-                .clone()
-                .into_iter()
-                .filter_map(|r| r.e_lmax_j)
-                .sum::<f64>()
-                + 0.0,
+            sum_norm_j: sum(|r| r.e_p_j),
+            sum_all_lint_j: sum(|r| r.e_lint_j),
+            sum_all_lmax_j: sum(|r| r.e_lmax_j),
             mean_l_int_m: mean_l_int_m(records),
         }
     }
@@ -665,14 +653,7 @@ pub fn analyze_log(
     let ph = if z != 0.0 || g != 1.0 {
         zeroed = ph
             .iter()
-            .map(|p| {
-                let u = if z != 0.0 { p - z } else { *p };
-                if g != 1.0 {
-                    u / g
-                } else {
-                    u
-                }
-            })
+            .map(|&p| crate::condition::gauge_corrected(p, z, g))
             .collect();
         &zeroed
     } else {

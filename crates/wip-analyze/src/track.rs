@@ -330,11 +330,11 @@ pub fn track(hammer: &Hammer, exhaust: Exhaust, ph_pa: &[f64], dt_s: f64, i0: us
     let early_n = (EARLY_IMPACT_S / dt_s).ceil() as usize;
     for (i, w) in ph_pa.windows(2).enumerate() {
         if i == i0 {
+            out.still_s = (i0 - moved) as f64 * dt_s;
+            (out.y0_m, out.v0_mps) = (t.y_m, t.v_mps);
             if let Some((t_s, imp, y_min)) =
                 early.filter(|e| e.0 >= ((i0 - early_n.min(i0)) as f64 * dt_s))
             {
-                out.still_s = (i0 - moved) as f64 * dt_s;
-                (out.y0_m, out.v0_mps) = (t.y_m, t.v_mps);
                 out.impact = Some(Impact {
                     t_s: t_s - i0 as f64 * dt_s,
                     ..imp
@@ -342,8 +342,6 @@ pub fn track(hammer: &Hammer, exhaust: Exhaust, ph_pa: &[f64], dt_s: f64, i0: us
                 out.y_min_m = y_min;
                 return out;
             }
-            out.still_s = (i0 - moved) as f64 * dt_s;
-            (out.y0_m, out.v0_mps) = (t.y_m, t.v_mps);
             t.y_min_m = t.y_m;
             t.v2_dt = 0.0;
         }

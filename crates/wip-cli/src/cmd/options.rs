@@ -246,11 +246,13 @@ pub fn settings_json(method: Method, cfg: &AnalysisConfig, c2_kg_s: f64) -> serd
 }
 
 /// The runs' diagnostics ([`wip_analyze::run::RunSummary`]'s `diagnostics`) on stderr, one line
-/// each.
-pub fn print_diagnostics(runs: &[Run]) {
+/// each, but for those `printed` already.
+pub fn print_diagnostics(runs: &[Run], printed: &[String]) {
     for r in runs {
         for note in r.summary.diagnostics.iter().flat_map(|d| d.split("; ")) {
-            eprintln!("wip: warning: run `{}`: {note}", r.info.id);
+            if !printed.iter().any(|p| p == note) {
+                eprintln!("wip: warning: run `{}`: {note}", r.info.id);
+            }
         }
     }
 }

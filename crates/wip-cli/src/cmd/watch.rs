@@ -399,6 +399,8 @@ pub fn run(a: Args) -> Result<ExitCode> {
     let src = wip_telemetry::follow::open(&a.source, follow)?;
     // The self-calibration holds the first 120 s of log (or all of a shorter one) and fits the
     // hammer gauge and c2 to them, as `wip analyze` does; the strikes follow from the start.
+    // The calibration's notes printed as it ends, not repeated with the run's at the end.
+    let mut printed: Vec<String> = Vec::new();
     let (src, calibration, cfg, hammer) = if cfg.self_calibration.any() {
         if std::io::stderr().is_terminal() {
             eprintln!(
@@ -421,7 +423,8 @@ pub fn run(a: Args) -> Result<ExitCode> {
                 f.returns
             ),
             None => {
-                for note in wip_analyze::selfcal::diagnostics(&[(path, cal.clone())], 0, 0) {
+                printed = wip_analyze::selfcal::diagnostics(&[(path, cal.clone())], 0, 0);
+                for note in &printed {
                     eprintln!("wip: warning: {note}");
                 }
             }
@@ -500,7 +503,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
             "runs": [{"run_id": id, "files": [file_name]}],
             "settings": settings_json(a.method, &cfg, a.calibration.c2_kg_s()),
         });
-        print_diagnostics(std::slice::from_ref(&run));
+        print_diagnostics(std::slice::from_ref(&run), &printed);
         crate::out::write_outputs(out, std::slice::from_ref(&run), &provenance, true)
             .with_context(|| format!("{}: writing the outputs", out.display()))?;
         eprintln!("wip watch: outputs -> {}", out.display());

@@ -294,7 +294,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
         );
         return Ok(ExitCode::from(1));
     }
-    print_diagnostics(&results);
+    print_diagnostics(&results, &[]);
     write_outputs(
         &a.out,
         &results,
