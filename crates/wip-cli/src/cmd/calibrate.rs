@@ -30,10 +30,10 @@ use wip_analyze::record::{analyze_log, Class};
 use wip_analyze::condition::{Conditioner, Log};
 use wip_analyze::file::calibrate_file;
 use wip_analyze::run::Stats;
-use wip_analyze::selfcal::{C2_GRID_KG_S, MIN_RETURNS, PREFIX_S};
+use wip_analyze::selfcal::{MIN_RETURNS, PREFIX_S};
 
-use super::options::analysis_hammer;
 use super::options::ChannelArgs;
+use super::options::{analysis_hammer, PAPER_C2_KG_S};
 
 /// Fit the hammer's viscous friction c2 (from the load cell, or from the hammer's returns after
 /// its strikes) and print the fit.
@@ -54,7 +54,7 @@ pub struct Args {
     #[arg(long, value_enum, default_value_t = Source::Auto)]
     from: Source,
     /// c2 used to pick the normal strikes (`load-cell`), or to start from (`returns`), kg/s.
-    #[arg(long, default_value_t = 1.75, value_name = "KG_S")]
+    #[arg(long, default_value_t = PAPER_C2_KG_S, value_name = "KG_S")]
     c2: f64,
     #[command(flatten)]
     channels: ChannelArgs,
@@ -103,7 +103,6 @@ pub fn run(a: Args) -> Result<ExitCode> {
 fn from_returns(a: &Args, ch: &wip_telemetry::Channels) -> Result<ExitCode> {
     let cfg = AnalysisConfig::calibrated_tracking();
     let hammer = analysis_hammer(a.c2)?;
-    let (lo, hi) = (C2_GRID_KG_S[0], C2_GRID_KG_S[C2_GRID_KG_S.len() - 1]);
     let mut code = ExitCode::SUCCESS;
     let mut rows = Vec::new();
     for f in &a.files {
@@ -120,17 +119,13 @@ fn from_returns(a: &Args, ch: &wip_telemetry::Channels) -> Result<ExitCode> {
             );
             continue;
         };
-        if fit.c2_at_bound {
-            eprintln!(
-                "wip calibrate: {name}: c2 is at the end of the range fitted ({lo}–{hi} kg/s): a bound, not a fit; the hammer's returns do not ring down like the model's (another drill, or a slow hammer gauge)"
-            );
-            code = ExitCode::from(1);
+        // What the fit says about the data (a bound, a misfit, a gain or zero that points to a
+        // unit error), as `wip analyze` reports it.
+        for note in wip_analyze::selfcal::diagnostics(&[(name.clone(), cal.clone())], 0, 0) {
+            eprintln!("wip calibrate: warning: {note}");
         }
-        if fit.misfit() {
-            eprintln!(
-                "wip calibrate: warning: {name}: the returns differ from the model's by {:.3} psi rms, beyond the gauge's noise ({:.3} psi): the model does not describe this drill well",
-                fit.rms_residual_psi, fit.rms_noise_psi
-            );
+        if fit.c2_at_bound {
+            code = ExitCode::from(1);
         }
         if !a.json {
             println!(
@@ -211,9 +206,10 @@ fn from_load_cell(a: &Args, ch: &wip_telemetry::Channels) -> Result<ExitCode> {
     if fit.at_bound {
         let (lo, hi) = C2_SEARCH_KG_S;
         eprintln!(
-            "wip calibrate: c2 = {} kg/s is an end of the range searched ({lo}–{hi} kg/s): a bound, not a fit. The load cell's strike velocities at {:.0} Hz do not constrain c2 (a log of 10 kHz or more does); `--from returns` fits c2 from the hammer's returns instead",
+            "wip calibrate: c2 = {} kg/s is an end of the range searched ({lo}–{hi} kg/s): a bound, not a fit. The load cell's strike velocities at {:.0} Hz do not constrain c2 (a log of {} kHz or more does); `--from returns` fits c2 from the hammer's returns instead",
             fit.c2_kg_s,
-            1.0 / dt
+            1.0 / dt,
+            LOAD_CELL_MIN_RATE_HZ / 1e3
         );
         return Ok(ExitCode::from(1));
     }

@@ -30,7 +30,6 @@ use crate::core::error::{ErrorKind, LvmKind, Position, Result, TelemetryError};
 use crate::core::range::TimeRange;
 use crate::core::rows::RowBlocks;
 use crate::core::text::{text_start, LineLimit};
-use crate::core::units::{unit_from_name, unit_in_name};
 
 use rows::LvmRows;
 
@@ -101,15 +100,12 @@ impl LvmSource {
             .iter()
             .enumerate()
             .map(|(j, name)| {
+                // The unit label, else what the name says (`Channel::from_column`).
                 let mut ch = Channel::from_column(name);
                 let label = rows.unit_label(j);
-                ch.unit = if !label.is_empty() {
-                    label
-                } else {
-                    unit_in_name(name)
-                        .or_else(|| unit_from_name(name).map(str::to_string))
-                        .unwrap_or_default()
-                };
+                if !label.is_empty() {
+                    ch.unit = label;
+                }
                 ch
             })
             .collect();

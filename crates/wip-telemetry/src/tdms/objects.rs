@@ -28,13 +28,18 @@ impl Obj {
         self.props.iter().find(|(k, _)| k == key).map(|(_, v)| v)
     }
 
-    /// Set a property. One that defines the channel's samples (its clock, unit or scaling) may
+    /// Set a property. One that defines a channel's samples (its clock, unit or scaling) may
     /// not change once set: the samples before the change would be read with the new value, or
     /// those after it with the old one. The previous value is returned when it changes.
     fn set_prop(&mut self, key: String, value: Prop) -> Option<(String, Prop, Prop)> {
         match self.props.iter_mut().find(|(k, _)| *k == key) {
             Some(p) => {
-                let changed = (p.1 != value && defines_samples(&key))
+                // A number restated is compared by its bits (NaN restated is no change).
+                let same = match (&p.1, &value) {
+                    (Prop::Num(a), Prop::Num(b)) => a.to_bits() == b.to_bits(),
+                    (a, b) => a == b,
+                };
+                let changed = (!same && self.depth == 2 && defines_samples(&key))
                     .then(|| (key.clone(), p.1.clone(), value.clone()));
                 p.1 = value;
                 changed
