@@ -20,11 +20,18 @@ def wip(*args):
     return r
 
 
+UNIT_SUFFIXES = [("_psig", "psig"), ("_psia", "psia"), ("_psi", "psi"), ("_kpa", "kPa"),
+                 ("_bar", "bar"), ("_pa", "Pa"), ("_lbf", "lbf"), ("_n", "N")]
+
+
 def read_csv(path):
-    """A CSV that wip wrote: channel metadata (`# wip.channel:` lines), header, and the rows as
-    floats (NaN for empty cells)."""
+    """A CSV that wip wrote or reads: channel metadata (`# wip.channel:` lines of its sidecar
+    `NAME.csv.meta` or before its header; a channel without one has the unit its name's suffix
+    gives, as in wip), header, and the rows as floats (NaN for empty cells)."""
     meta, header, rows = {}, None, []
-    for line in Path(path).read_text().splitlines():
+    side = Path(str(path) + ".meta")
+    lines = side.read_text().splitlines() if side.exists() else []
+    for line in lines + Path(path).read_text().splitlines():
         if line.startswith("# wip.channel: "):
             name, *kv = line[len("# wip.channel: "):].split(";")
             meta[name.strip()] = dict(p.strip().split("=", 1) for p in kv)
@@ -34,6 +41,9 @@ def read_csv(path):
             header = line.split(",")
         else:
             rows.append([float(c) if c else math.nan for c in line.split(",")])
+    for name in header[1:]:
+        unit = next((u for s, u in UNIT_SUFFIXES if name.lower().endswith(s)), "")
+        meta.setdefault(name, {"unit": unit})
     return meta, header, rows
 
 

@@ -7,7 +7,16 @@
 2. `strikes.parquet` with `polars.read_parquet()`: the same rows, and the provenance (wip
    version, inputs, settings) in the file's key-value metadata under `wip`.
 3. `summary.csv` with `pandas.read_csv()` and `summary.json` with `json`: one record per run,
-   the provenance at the top of the JSON.
+   the provenance at the top of the JSON; `summary.json`'s runs as a table in the one call
+   docs/outputs.md gives for pandas and for polars.
+4. `strikes.parquet` with `pandas.read_parquet()` (pyarrow); a run without a strike writes an
+   empty table that keeps its column types.
+5. `wip simulate`'s telemetry and truth CSVs with `polars.read_csv()` and `pandas.read_csv()`
+   defaults (the header first, the metadata in the sidecar `NAME.csv.meta`), and wip reads the
+   log the same with its metadata before the header.
+
+Run with the newest and with the oldest polars, pandas and pyarrow the project supports
+(tests/interop/requirements*.txt; scripts/test runs both).
 
 Usage: tables_interop.py PATH_TO_WIP_BINARY. Prints `tables: N passed, N failed`.
 """
@@ -86,8 +95,11 @@ def test_parquet_rows_and_provenance():
     csv_df = polars.read_csv(OUT / "strikes.csv")
     assert df.height == csv_df.height
     assert df["e_lint_j"].to_list() == csv_df["e_lint_j"].to_list()
-    meta = polars.read_parquet_metadata(OUT / "strikes.parquet")
-    prov = json.loads(meta["wip"])
+    if hasattr(polars, "read_parquet_metadata"):
+        prov = json.loads(polars.read_parquet_metadata(OUT / "strikes.parquet")["wip"])
+    else:  # polars before 1.2: the key-value metadata through pyarrow
+        import pyarrow.parquet
+        prov = json.loads(pyarrow.parquet.read_metadata(OUT / "strikes.parquet").metadata[b"wip"])
     assert prov["command"] == "analyze" and prov["wip_version"], prov
     assert [r["run_id"] for r in prov["runs"]] == ["lc50k", "rock1k"], prov
 
@@ -102,11 +114,81 @@ def test_summaries():
     assert [r["n_total"] for r in j["runs"]] == [6, 100]
 
 
+def test_summary_json_as_a_table():
+    # The calls docs/outputs.md gives.
+    pd_runs = pandas.DataFrame(pandas.read_json(OUT / "summary.json", typ="series")["runs"])
+    pl_runs = polars.read_json(OUT / "summary.json").select(polars.col("runs").explode()).unnest("runs")
+    for df in (pd_runs, pl_runs):
+        assert list(df["run_id"]) == ["lc50k", "rock1k"], list(df["run_id"])
+        assert list(df["n_total"]) == [6, 100]
+    j = json.loads((OUT / "summary.json").read_text())
+    assert pl_runs["sum_all_lint_j"].to_list() == [r["sum_all_lint_j"] for r in j["runs"]]
+    assert pd_runs["e_p_j_mean"].tolist() == [r["e_p_j_mean"] for r in j["runs"]]
+
+
+def test_pandas_read_parquet():
+    df = pandas.read_parquet(OUT / "strikes.parquet")
+    assert list(df.columns) == COLUMNS, list(df.columns)
+    want = polars.read_parquet(OUT / "strikes.parquet")
+    assert len(df) == want.height == 106
+    assert str(df["e_lint_j"].dtype) == "float64" and str(df["strike"].dtype) == "int64"
+    assert df["e_lint_j"].tolist() == want["e_lint_j"].to_list()
+    abn = df[df["class"] == "abnormal"]
+    assert len(abn) > 0 and abn["e_p_j"].isna().all()
+
+
+def test_an_empty_table_keeps_its_types():
+    # A steady log: the valve never opens, no strike.
+    log = OUT / "steady.csv"
+    with open(log, "w") as f:
+        f.write("t_s,p_vent_psig,p_hammer_psig\n")
+        for i in range(20000):
+            f.write(f"{i / 1000},{90 + 0.01 * (i % 7)},{0.02 * (i % 5)}\n")
+    out = OUT / "steady_out"
+    r = subprocess.run([WIP, "analyze", log, "--out", out, "--quiet"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    full = polars.read_parquet(OUT / "strikes.parquet")
+    empty = polars.read_parquet(out / "strikes.parquet")
+    assert empty.height == 0 and empty.schema == full.schema, (empty.schema, full.schema)
+    pd_empty = pandas.read_parquet(out / "strikes.parquet")
+    assert len(pd_empty) == 0 and str(pd_empty["e_p_j"].dtype) == "float64", pd_empty.dtypes
+    assert list(pandas.read_csv(out / "strikes.csv").columns) == COLUMNS
+
+
+def test_simulated_csvs_open_with_defaults():
+    tele, truth = OUT / "sim" / "tele.csv", OUT / "sim" / "truth.csv"
+    r = subprocess.run([WIP, "simulate", "--po", "100", "--strikes", "4", "--rate", "2000",
+                        "--out", tele, "--truth", truth], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    for f in (tele, truth):
+        assert not f.read_text().startswith("#"), f"{f}: the header comes first"
+        assert Path(str(f) + ".meta").read_text().startswith("# wip "), "the metadata beside it"
+    pl_t, pd_t = polars.read_csv(tele), pandas.read_csv(tele)
+    assert pl_t.columns[:3] == ["t_s", "p_vent_psig", "p_hammer_psig"], pl_t.columns
+    assert list(pd_t.columns) == pl_t.columns
+    assert pl_t["p_vent_psig"].dtype == polars.Float64 and str(pd_t["p_vent_psig"].dtype) == "float64"
+    assert pl_t.height == len(pd_t) > 2000
+    pl_h, pd_h = polars.read_csv(truth), pandas.read_csv(truth)
+    assert pl_h.height == len(pd_h) == 4 and pl_h["e_strike_j"].dtype == polars.Float64
+    # wip reads the same log with its metadata in the file, before the header.
+    one = OUT / "sim" / "one_file.csv"
+    one.write_text(Path(str(tele) + ".meta").read_text() + tele.read_text())
+    rows = []
+    for f, d in ((tele, "a"), (one, "b")):
+        r = subprocess.run([WIP, "analyze", f, "--run-id", "s", "--out", OUT / "sim" / d, "--quiet"],
+                           capture_output=True, text=True)
+        assert r.returncode == 0, r.stderr
+        rows.append([l.split(",", 2)[2] for l in (OUT / "sim" / d / "strikes.csv").read_text().splitlines()])
+    assert rows[0] == rows[1] and len(rows[0]) >= 4, rows
+
+
 def main():
     analyse()
     tests = [
         test_python_csv, test_polars_read_csv_defaults, test_pandas_read_csv_defaults,
-        test_parquet_rows_and_provenance, test_summaries,
+        test_parquet_rows_and_provenance, test_summaries, test_summary_json_as_a_table,
+        test_pandas_read_parquet, test_an_empty_table_keeps_its_types,
+        test_simulated_csvs_open_with_defaults,
     ]
     return run("tables", tests)
 

@@ -34,8 +34,12 @@ struct Csv {
     rows: Vec<Vec<u64>>,
 }
 
+/// A CSV and its sidecar (`NAME.csv.meta`, read first, as wip reads it).
 fn read_csv(path: &Path) -> Csv {
-    let text = std::fs::read_to_string(path).unwrap();
+    let mut side = path.as_os_str().to_owned();
+    side.push(".meta");
+    let text = std::fs::read_to_string(&side).unwrap_or_default()
+        + &std::fs::read_to_string(path).unwrap();
     let mut comments = vec![];
     let mut lines = text.lines();
     let header = loop {
@@ -143,6 +147,11 @@ fn csv_mcap_csv_is_bit_exact_with_metadata() {
         std::fs::read(&back).unwrap(),
         std::fs::read(&again).unwrap()
     );
+    let meta = |f: &Path| std::fs::read(d.path().join(format!("{}.meta", f.display()))).unwrap();
+    assert_eq!(meta(&back), meta(&again), "the sidecars too");
+    // The CSV itself opens with any reader's defaults: its first line is the header.
+    let text = std::fs::read_to_string(&back).unwrap();
+    assert!(text.starts_with("t_s,p_vent_kpa,"), "{}", &text[..80]);
 }
 
 fn simulated_mcap(dir: &Path, rate: &str) -> PathBuf {

@@ -873,10 +873,8 @@ fn a_killed_simulate_leaves_temporary_files_the_next_run_removes() {
         .map(String::from)
     };
     let read = || {
-        (
-            std::fs::read(d.path().join("tele.csv")).unwrap(),
-            std::fs::read(d.path().join("truth.csv")).unwrap(),
-        )
+        ["tele.csv", "tele.csv.meta", "truth.csv", "truth.csv.meta"]
+            .map(|f| std::fs::read(d.path().join(f)).unwrap())
     };
     assert!(wip_in(d.path(), &args("2").each_ref().map(String::as_str))
         .status
@@ -903,7 +901,8 @@ fn a_killed_simulate_leaves_temporary_files_the_next_run_removes() {
         libc::kill(pid as i32, libc::SIGKILL);
     }
     let _ = child.wait();
-    let mut left = vec!["tele.csv".to_string(), "truth.csv".to_string()];
+    let outputs = ["tele.csv", "tele.csv.meta", "truth.csv", "truth.csv.meta"];
+    let mut left: Vec<String> = outputs.map(String::from).to_vec();
     left.extend(temps.iter().cloned());
     left.sort();
     assert_eq!(
@@ -915,6 +914,6 @@ fn a_killed_simulate_leaves_temporary_files_the_next_run_removes() {
     assert!(wip_in(d.path(), &args("2").each_ref().map(String::as_str))
         .status
         .success());
-    assert_eq!(files_in(d.path()), ["tele.csv", "truth.csv"]);
+    assert_eq!(files_in(d.path()), outputs);
     assert!(read() == old, "the same run writes the same bytes");
 }

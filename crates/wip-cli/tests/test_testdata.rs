@@ -26,11 +26,15 @@ fn testdata_regenerates_byte_for_byte() {
     );
     for f in [
         "lc50k.csv",
+        "lc50k.csv.meta",
         "lc50k.mcap",
         "lc50k_truth.csv",
+        "lc50k_truth.csv.meta",
         "rock1k.csv",
+        "rock1k.csv.meta",
         "rock1k.mcap",
         "rock1k_truth.csv",
+        "rock1k_truth.csv.meta",
     ] {
         let committed = std::fs::read(root().join(f)).unwrap();
         let fresh = std::fs::read(dir.path().join(f)).unwrap();

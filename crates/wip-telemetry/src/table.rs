@@ -87,6 +87,8 @@ pub struct CsvTableWriter<W: std::io::Write = BufWriter<File>> {
     target: PathBuf,
     w: csv::Writer<W>,
     columns: usize,
+    /// The `#` lines of the table's sidecar.
+    meta: Vec<String>,
     /// A row's cell texts, back to back, and where each ends.
     text: String,
     ends: Vec<usize>,
@@ -97,16 +99,14 @@ impl CsvTableWriter {
         Self::with_comments(path, columns, &[])
     }
 
-    /// A table whose header is preceded by `# ` comment lines.
+    /// A table with `comments` in its sidecar (`NAME.csv.meta`, [`crate::csv::sidecar`]): the
+    /// table itself starts with its header.
     pub fn with_comments(path: &Path, columns: &[&str], comments: &[String]) -> Result<Self> {
-        use std::io::Write;
         let mut file = AtomicFile::create(path)?;
-        let mut w = file.take();
-        for c in comments {
-            writeln!(w, "# {c}").map_err(|e| TelemetryError::io(path, "write failed", e))?;
-        }
+        let w = file.take();
         let mut t = CsvTableWriter::new(w, columns, path)?;
         t.file = Some(file);
+        t.meta = comments.to_vec();
         Ok(t)
     }
 
@@ -117,7 +117,8 @@ impl CsvTableWriter {
             TelemetryError::io(&self.target, "write failed", std::io::Error::from(kind))
         })?;
         match self.file.take() {
-            Some(f) => f.stage_file(inner),
+            Some(f) => Ok(crate::csv::sidecar::stage(&self.target, &self.meta)?
+                .then(f.stage_file(inner)?)),
             None => Err(TelemetryError::new(
                 &self.target,
                 Position::File,
@@ -139,6 +140,7 @@ impl<W: std::io::Write> CsvTableWriter<W> {
             target,
             w,
             columns: columns.len(),
+            meta: Vec::new(),
             text: String::new(),
             ends: Vec::new(),
         })

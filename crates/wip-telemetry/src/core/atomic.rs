@@ -54,27 +54,54 @@ impl AtomicFile {
     }
 }
 
-/// A complete temporary file, synced, waiting for its rename ([`Staged::commit`]); dropped
-/// uncommitted, it is removed. Staging several files and then committing them together keeps the
-/// window in which a kill leaves a mix of old and new files to the renames alone.
+/// Complete temporary files, synced, waiting for their renames ([`Staged::commit`]); dropped
+/// uncommitted, they are removed. Staging several files and then committing them together keeps
+/// the window in which a kill leaves a mix of old and new files to the renames alone.
 pub struct Staged {
-    tmp: PathBuf,
-    target: PathBuf,
+    /// In commit order: a temporary file to rename onto its target, or (no temporary file) a
+    /// target to remove.
+    steps: Vec<(Option<PathBuf>, PathBuf)>,
 }
 
 impl Staged {
+    /// A commit that removes `target` if it is there.
+    pub fn removal(target: &Path) -> Self {
+        Self {
+            steps: vec![(None, target.to_path_buf())],
+        }
+    }
+
+    /// `self`'s steps, then `next`'s, in one commit.
+    pub fn then(mut self, mut next: Staged) -> Self {
+        self.steps.append(&mut next.steps);
+        self
+    }
+
     pub fn commit(mut self) -> Result<()> {
-        std::fs::rename(&self.tmp, &self.target)
-            .map_err(|e| TelemetryError::io(&self.target, "cannot rename into place", e))?;
-        self.tmp = PathBuf::new();
+        for (tmp, target) in self.steps.iter_mut() {
+            match tmp.take() {
+                Some(t) => {
+                    if let Err(e) = std::fs::rename(&t, &*target) {
+                        let _ = std::fs::remove_file(&t);
+                        return Err(TelemetryError::io(target, "cannot rename into place", e));
+                    }
+                }
+                None => match std::fs::remove_file(&*target) {
+                    Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                        return Err(TelemetryError::io(target, "cannot remove", e));
+                    }
+                    _ => {}
+                },
+            }
+        }
         Ok(())
     }
 }
 
 impl Drop for Staged {
     fn drop(&mut self) {
-        if !self.tmp.as_os_str().is_empty() {
-            let _ = std::fs::remove_file(&self.tmp);
+        for t in self.steps.iter().filter_map(|(tmp, _)| tmp.as_ref()) {
+            let _ = std::fs::remove_file(t);
         }
     }
 }
@@ -100,8 +127,7 @@ impl AtomicFile {
 
     fn staged(&mut self) -> Staged {
         Staged {
-            tmp: std::mem::take(&mut self.tmp),
-            target: self.target.clone(),
+            steps: vec![(Some(std::mem::take(&mut self.tmp)), self.target.clone())],
         }
     }
 

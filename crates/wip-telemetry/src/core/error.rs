@@ -161,6 +161,9 @@ pub enum ErrorKind {
     /// An LVM file.
     #[error(transparent)]
     Lvm(#[from] LvmKind),
+    /// The metadata file beside a CSV (`NAME.csv.meta`).
+    #[error("{0}")]
+    Sidecar(String),
 
     // Writing
     #[error("write failed: {0}")]

@@ -73,10 +73,23 @@ pub(super) struct Preamble {
 }
 
 /// Read the comments and the header row from `br` (past a BOM of `bom`), up to the first data
-/// row.
-pub(super) fn read_preamble<R: BufRead>(path: &Path, br: &mut R, bom: bool) -> Result<Preamble> {
+/// row; `sidecar` holds the `#` lines of the file's sidecar (without their `#`), which come
+/// before the file's own (a `wip.channel` line of the file wins over the sidecar's).
+pub(super) fn read_preamble<R: BufRead>(
+    path: &Path,
+    br: &mut R,
+    bom: bool,
+    sidecar: &[String],
+) -> Result<Preamble> {
     let mut comments = Vec::new();
     let mut metas = Vec::new();
+    let mut side_metas = Vec::new();
+    for c in sidecar {
+        match parse_channel_meta(c) {
+            Some(m) => side_metas.push(m),
+            None => comments.push(c.clone()),
+        }
+    }
     let mut line_no = 0u64;
     let mut header_bytes = if bom { 3u64 } else { 0 };
     let mut line = String::new();
@@ -107,6 +120,7 @@ pub(super) fn read_preamble<R: BufRead>(path: &Path, br: &mut R, bom: bool) -> R
         }
         break (l.to_string(), line.ends_with("\r\n"));
     };
+    metas.append(&mut side_metas);
     let separator = detect_separator(&header_row);
     let names: Vec<String> = csv::ReaderBuilder::new()
         .has_headers(false)

@@ -6,7 +6,8 @@
 //! quoted header names and a time column in milliseconds (`t_ms`) are read; CR-only line ends
 //! are refused with a message that says what to do.
 //!
-//! Metadata conventions (written by `wip`, read back exactly):
+//! Metadata conventions (written by `wip` into the sidecar `NAME.csv.meta`, [`sidecar`], and
+//! read back exactly from it or from `#` lines before the header):
 //! * `# wip.channel: NAME; unit=UNIT; sensor=TEXT; topic=TOPIC` describes one column;
 //! * every other `#` line is free text, kept in order.
 //!
@@ -26,6 +27,7 @@
 mod header;
 mod plain;
 mod rows;
+pub mod sidecar;
 mod sink;
 
 use std::fs::File;
@@ -117,7 +119,8 @@ impl CsvSource {
         let range_ns = range.ns(path)?;
         let mut br = BufReader::with_capacity(1 << 20, LineLimit::new(reader));
         let bom = text_start(path, &mut br)?;
-        let preamble = read_preamble(path, &mut br, bom)?;
+        let side = sidecar::read_lines(path)?;
+        let preamble = read_preamble(path, &mut br, bom, &side)?;
         let mut rows = CsvRows::new(path, br, &preamble, range_ns);
         let Preamble {
             comments,

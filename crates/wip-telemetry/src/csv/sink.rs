@@ -1,4 +1,5 @@
-//! The CSV telemetry writer: `# wip.channel` metadata, the header row, one row per sample.
+//! The CSV telemetry writer: the header row, one row per sample; the comments and the channel
+//! metadata in the sidecar ([`super::sidecar`]).
 
 use std::fs::File;
 use std::io::Write;
@@ -8,11 +9,14 @@ use crate::core::atomic::AtomicFile;
 use crate::core::block::{Block, Header};
 use crate::core::error::{Result, TelemetryError};
 
-use super::header::{CHANNEL_TAG, TIME_COLUMN};
+use super::header::TIME_COLUMN;
+use super::sidecar;
 
 /// Streaming CSV telemetry writer (atomic: nothing appears under the name until `finish`).
 pub struct CsvSink {
     file: AtomicFile,
+    /// The `#` lines of the sidecar.
+    meta: Vec<String>,
     w: std::io::BufWriter<File>,
     period_ns: i64,
     line: String,
@@ -23,26 +27,13 @@ impl CsvSink {
         let mut file = AtomicFile::create(path)?;
         let mut w = file.take();
         let io = |e: std::io::Error| TelemetryError::io(path, "write failed", e);
-        for c in &header.comments {
-            writeln!(w, "# {c}").map_err(io)?;
-        }
-        for ch in &header.channels {
-            writeln!(
-                w,
-                "# {CHANNEL_TAG} {}; unit={}; sensor={}; topic={}",
-                ch.name,
-                ch.unit,
-                ch.sensor.replace(';', ","),
-                ch.topic
-            )
-            .map_err(io)?;
-        }
         let names: Vec<&str> = std::iter::once(TIME_COLUMN)
             .chain(header.channels.iter().map(|c| c.name.as_str()))
             .collect();
         writeln!(w, "{}", names.join(",")).map_err(io)?;
         Ok(Self {
             file,
+            meta: sidecar::header_lines(header),
             w,
             period_ns: header.period_ns as i64,
             line: String::with_capacity(256),
@@ -70,7 +61,10 @@ impl CsvSink {
         Ok(())
     }
 
+    /// Complete the file and its sidecar and rename both into place (the sidecar first).
     pub fn finish(self) -> Result<()> {
-        self.file.commit_file(self.w)
+        let target = self.file.target().to_path_buf();
+        let data = self.file.stage_file(self.w)?;
+        sidecar::stage(&target, &self.meta)?.then(data).commit()
     }
 }
