@@ -374,3 +374,45 @@ fn pressures_in_the_wrong_unit_are_named() {
     );
     assert_eq!(totals(&d.path().join("a")).0, 100);
 }
+
+/// `wip plot` from another folder and without the channel options: it finds the log from the
+/// folder the analysis ran in and reads it with the channel mapping the analysis recorded.
+#[test]
+fn plot_works_from_any_folder_with_the_recorded_mapping() {
+    let d = tempfile::tempdir().unwrap();
+    let (logs, elsewhere) = (d.path().join("logs"), d.path().join("elsewhere"));
+    std::fs::create_dir_all(&logs).unwrap();
+    std::fs::create_dir_all(&elsewhere).unwrap();
+    rock_with_header(&logs.join("rig.csv"), "t_s,PV,PH,LC");
+    let o = wip()
+        .current_dir(&logs)
+        .args([
+            "analyze", "rig.csv", "--vent", "PV:psig", "--hammer", "PH:psig",
+        ])
+        .args(["--load", "LC:N", "--out", "../res", "--quiet"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.path().join("res/summary.json")).unwrap()).unwrap();
+    let ch = &v["provenance"]["runs"][0]["channels"];
+    assert_eq!(
+        ch["vent"],
+        serde_json::json!({"name": "PV", "unit": "psig"})
+    );
+    assert_eq!(ch["load"], serde_json::json!({"name": "LC", "unit": "N"}));
+    assert_eq!(v["provenance"]["runs"][0]["files"][0], "rig.csv");
+    assert!(
+        v["provenance"].get("folder").is_none(),
+        "summary.json is the same on every machine"
+    );
+    let o = wip()
+        .current_dir(&elsewhere)
+        .args(["plot", "../res"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let listed = text(&o.stdout);
+    assert!(listed.contains("rig_overview.png"), "{listed}");
+    assert!(d.path().join("res/plots/rig_overview.png").is_file());
+}

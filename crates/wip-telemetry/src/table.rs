@@ -117,8 +117,9 @@ impl CsvTableWriter {
             TelemetryError::io(&self.target, "write failed", std::io::Error::from(kind))
         })?;
         match self.file.take() {
-            Some(f) => Ok(crate::csv::sidecar::stage(&self.target, &self.meta)?
-                .then(f.stage_file(inner)?)),
+            Some(f) => Ok(
+                crate::csv::sidecar::stage(&self.target, &self.meta)?.then(f.stage_file(inner)?)
+            ),
             None => Err(TelemetryError::new(
                 &self.target,
                 Position::File,

@@ -1,7 +1,8 @@
 //! `wip plot DIR`: the figures of an existing `wip analyze` output directory, into
 //! `DIR/plots/` as PNG and SVG. The strikes come from `strikes.parquet` (by column name) and
-//! `summary.json`; the strike windows are read again from the logs named in them: give the
-//! channel mapping if the logs do not use the standard names.
+//! `summary.json`; the strike windows are read again from the logs named in them, found from the
+//! folder and with the channel mapping the analysis recorded (a manifest or channel options
+//! override the mapping).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -19,7 +20,7 @@ use super::options::ChannelArgs;
 pub struct Args {
     /// The output directory of `wip analyze`.
     dir: PathBuf,
-    /// The campaign manifest the directory came from (for its channel mappings).
+    /// A campaign manifest whose channel mappings replace the recorded ones.
     #[arg(long, value_name = "TOML")]
     manifest: Option<PathBuf>,
     #[command(flatten)]
@@ -32,11 +33,15 @@ pub fn run(a: Args) -> Result<ExitCode> {
         None => vec![],
     };
     let flags = a.channels.channels();
+    let given = flags != wip_telemetry::Channels::default();
     let files = crate::plot::analysis::plot_dir(&a.dir, &|id| {
+        if given {
+            return Some(flags.clone());
+        }
         specs
             .iter()
             .find(|r| r.info.id == id)
-            .map_or_else(|| flags.clone(), |r| r.channels.clone())
+            .map(|r| r.channels.clone())
     })?;
     for f in &files {
         println!("{}", f.display());

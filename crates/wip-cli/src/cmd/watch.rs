@@ -500,7 +500,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
         let provenance = serde_json::json!({
             "wip_version": env!("CARGO_PKG_VERSION"),
             "command": "watch",
-            "runs": [{"run_id": id, "files": [file_name]}],
+            "runs": [{"run_id": id, "files": [file_name], "channels": channels}],
             "settings": settings_json(a.method, &cfg, a.calibration.c2_kg_s()),
         });
         print_diagnostics(std::slice::from_ref(&run), &printed);

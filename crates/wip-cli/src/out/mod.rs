@@ -38,6 +38,17 @@ fn write_text(path: &Path, text: &str) -> Result<Staged> {
 /// are removed first. `provenance` (version, inputs, settings) goes into `summary.json` and the
 /// Parquet file's key-value metadata (key `wip`). With `side_by_side` the two strike tables are
 /// written on two threads (each formats every value; the files do not depend on the order).
+/// The provenance with `folder`: the absolute folder the files' relative names are relative to
+/// (the working folder), so that `wip plot` finds the logs from any folder. Only the Parquet
+/// file's copy has it: `summary.json` stays the same on every machine.
+fn with_folder(provenance: &serde_json::Value) -> serde_json::Value {
+    let mut p = provenance.clone();
+    if let (Some(m), Ok(cwd)) = (p.as_object_mut(), std::env::current_dir()) {
+        m.insert("folder".into(), cwd.display().to_string().into());
+    }
+    p
+}
+
 pub fn write_outputs(
     dir: &Path,
     runs: &[Run],
@@ -48,7 +59,7 @@ pub fn write_outputs(
     for name in OUTPUTS {
         AtomicFile::remove_stale(&dir.join(name));
     }
-    let meta = [("wip".to_string(), provenance.to_string())];
+    let meta = [("wip".to_string(), with_folder(provenance).to_string())];
     let table = |name: &str| {
         let mut t = TableWriter::create(&dir.join(name), &STRIKE_COLUMNS, &[], &meta)?;
         for run in runs {

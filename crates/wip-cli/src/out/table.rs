@@ -294,6 +294,24 @@ pub fn read_strikes_parquet(path: &Path) -> Result<Vec<StrikeRow>> {
         .map_err(|(i, what)| anyhow::anyhow!("{}: row {i}: {what}", path.display()))
 }
 
+/// The provenance in a strike table's Parquet metadata (key `wip`), if it has one.
+pub fn read_parquet_provenance(path: &Path) -> Result<Option<serde_json::Value>> {
+    use polars::prelude::{ParquetReader, SerReader};
+    let file =
+        std::fs::File::open(path).with_context(|| format!("{}: cannot open", path.display()))?;
+    let mut r = ParquetReader::new(file);
+    let meta = r
+        .get_metadata()
+        .with_context(|| format!("{}: not a readable Parquet file", path.display()))?;
+    let text = meta
+        .key_value_metadata
+        .iter()
+        .flatten()
+        .find(|kv| kv.key == "wip")
+        .and_then(|kv| kv.value.clone());
+    Ok(text.and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok()))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -41,6 +41,8 @@ use crate::out::table::read_strikes_parquet;
 pub struct Run {
     pub id: String,
     pub strikes: Vec<StrikeRow>,
+    /// The channel mapping the run was analysed with.
+    pub channels: Channels,
     pub ucs_mpa: Option<f64>,
     pub mse_lint: Option<f64>,
     pub mse_lmax: Option<f64>,
@@ -100,18 +102,19 @@ pub fn file_stem_of(id: &str) -> String {
 }
 
 impl Run {
-    fn new(summary: &RunSummary, strikes: Vec<StrikeRow>) -> Self {
+    fn new(summary: &RunSummary, strikes: Vec<StrikeRow>, channels: Channels) -> Self {
         Self {
             id: summary.run_id.clone(),
             strikes: drawable(strikes),
+            channels,
             ucs_mpa: summary.ucs_mpa,
             mse_lint: summary.mse_lint_mj_m3,
             mse_lmax: summary.mse_lmax_mj_m3,
         }
     }
 
-    /// A run analysed in this process.
-    pub fn of(run: &wip_analyze::run::Run) -> Self {
+    /// A run analysed in this process with `channels`.
+    pub fn of(run: &wip_analyze::run::Run, channels: Channels) -> Self {
         let rows = run
             .records
             .iter()
@@ -121,14 +124,34 @@ impl Run {
                 record: r.clone(),
             })
             .collect();
-        Self::new(&run.summary, rows)
+        Self::new(&run.summary, rows, channels)
     }
 }
 
 /// Read an analysis output directory: `strikes.parquet` by column name, `summary.json` into
-/// typed summaries.
+/// typed summaries. The channel mappings come from the provenance, and the logs' relative names
+/// are taken from the folder it records (the one `wip analyze` ran in), so that the figures can
+/// be drawn from any folder.
 pub fn read_outputs(dir: &Path) -> Result<Vec<Run>> {
-    let strikes = read_strikes_parquet(&dir.join("strikes.parquet"))?;
+    let parquet = dir.join("strikes.parquet");
+    let mut strikes = read_strikes_parquet(&parquet)?;
+    let prov = crate::out::table::read_parquet_provenance(&parquet)?.unwrap_or_default();
+    if let Some(folder) = prov["folder"].as_str() {
+        for s in &mut strikes {
+            if Path::new(&s.file).is_relative() {
+                s.file = Path::new(folder).join(&s.file).display().to_string();
+            }
+        }
+    }
+    let recorded = |id: &str| -> Channels {
+        prov["runs"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .find(|r| r["run_id"] == id)
+            .and_then(|r| serde_json::from_value(r["channels"].clone()).ok())
+            .unwrap_or_default()
+    };
     let sp = dir.join("summary.json");
     #[derive(serde::Deserialize)]
     struct SummaryFile {
@@ -147,7 +170,7 @@ pub fn read_outputs(dir: &Path) -> Result<Vec<Run>> {
                 .filter(|s| s.run_id == r.run_id)
                 .cloned()
                 .collect();
-            Run::new(r, rows)
+            Run::new(r, rows, recorded(&r.run_id))
         })
         .collect())
 }
@@ -519,7 +542,9 @@ impl Figure for MseUcs<'_> {
 
 /// Write every figure of the output directory `dir` into `dir/plots/`; `channels` gives each
 /// run's channel mapping (by run id). Returns the files written.
-pub fn plot_dir(dir: &Path, channels: &dyn Fn(&str) -> Channels) -> Result<Vec<PathBuf>> {
+/// Draw the figures of the output directory `dir` into `dir/plots/`; `channels` may override a
+/// run's recorded channel mapping (by run id).
+pub fn plot_dir(dir: &Path, channels: &dyn Fn(&str) -> Option<Channels>) -> Result<Vec<PathBuf>> {
     plot(dir, &read_outputs(dir)?, channels)
 }
 
@@ -529,17 +554,24 @@ pub fn plot_runs(
     runs: &[wip_analyze::run::Run],
     channels: &dyn Fn(&str) -> Channels,
 ) -> Result<Vec<PathBuf>> {
-    let runs: Vec<Run> = runs.iter().map(Run::of).collect();
-    plot(dir, &runs, channels)
+    let runs: Vec<Run> = runs
+        .iter()
+        .map(|r| Run::of(r, channels(&r.info.id)))
+        .collect();
+    plot(dir, &runs, &|_| None)
 }
 
-fn plot(dir: &Path, runs: &[Run], channels: &dyn Fn(&str) -> Channels) -> Result<Vec<PathBuf>> {
+fn plot(
+    dir: &Path,
+    runs: &[Run],
+    channels: &dyn Fn(&str) -> Option<Channels>,
+) -> Result<Vec<PathBuf>> {
     let out = dir.join("plots");
     std::fs::create_dir_all(&out).with_context(|| format!("{}: cannot create", out.display()))?;
     let mut files = Vec::new();
     for run in runs {
         let id = &run.id;
-        let ch = &channels(id);
+        let ch = &channels(id).unwrap_or_else(|| run.channels.clone());
         let safe = file_stem_of(id);
         let stem = |name: &str| out.join(format!("{safe}_{name}"));
         if let Some(first) = run.strikes.first() {

@@ -2,7 +2,7 @@
 //! pressure and the load cell ([`Channels`]), and the conversion of blocks to SI
 //! ([`SiConverter`]).
 
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 use crate::core::block::{Block, Header, Role};
 use crate::core::error::ChannelError;
@@ -40,20 +40,25 @@ impl SiConverter {
 }
 
 /// A channel's name (CSV column or MCAP topic) and unit, overriding the file's.
-#[derive(Debug, Clone, Default, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct ChannelMap {
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub name: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub unit: Option<String>,
 }
 
 /// Where a file keeps the drill's channels, when it does not use the standard names
 /// (`p_vent_psig`, `p_hammer_psig`, `f_load_n` or their topics).
-#[derive(Debug, Clone, Default, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Channels {
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub vent: Option<ChannelMap>,
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub hammer: Option<ChannelMap>,
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub load: Option<ChannelMap>,
 }
 

@@ -32,7 +32,8 @@ pub(super) fn read_lines(path: &Path) -> Result<Vec<String>> {
     if !side.is_file() {
         return Ok(vec![]);
     }
-    let file = std::fs::File::open(&side).map_err(|e| TelemetryError::io(&side, "cannot open", e))?;
+    let file =
+        std::fs::File::open(&side).map_err(|e| TelemetryError::io(&side, "cannot open", e))?;
     let mut text = String::new();
     BufReader::new(file)
         .take(MAX_SIDECAR_BYTES + 1)
@@ -120,7 +121,11 @@ mod tests {
         let lines = header_lines(&h);
         assert_eq!(lines.len(), 2, "{lines:?}");
         assert_eq!(lines[0], "rig 2");
-        assert!(lines[1].starts_with("wip.channel: Vent; unit=kPa;"), "{}", lines[1]);
+        assert!(
+            lines[1].starts_with("wip.channel: Vent; unit=kPa;"),
+            "{}",
+            lines[1]
+        );
     }
 
     #[test]
@@ -129,7 +134,10 @@ mod tests {
         let csv = dir.path().join("a.csv");
         std::fs::write(sidecar_path(&csv), "# ok\n\n0.0,1,2\n").unwrap();
         let e = read_lines(&csv).unwrap_err().to_string();
-        assert!(e.contains("a.csv.meta:3") && e.contains("not a `#` line"), "{e}");
+        assert!(
+            e.contains("a.csv.meta:3") && e.contains("not a `#` line"),
+            "{e}"
+        );
         std::fs::write(sidecar_path(&csv), "# ok\r\n#  two\n").unwrap();
         assert_eq!(read_lines(&csv).unwrap(), vec!["ok", " two"]);
     }

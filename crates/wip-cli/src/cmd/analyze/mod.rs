@@ -184,9 +184,9 @@ fn file_id(p: &std::path::Path) -> Option<FileId> {
     std::fs::canonicalize(p).ok()
 }
 
-/// What produced the outputs: the version, the runs and their files, the settings that change
-/// results. Nothing that differs between machines or thread counts, so that the outputs stay
-/// byte-identical.
+/// What produced the outputs: the version, the runs with their files and channel mappings, the
+/// settings that change results. Nothing that differs between machines or thread counts, so that
+/// the outputs stay byte-identical (the Parquet file's copy adds the folder, [`crate::out`]).
 fn provenance(
     runs: &[RunSpec],
     cfg: &AnalysisConfig,
@@ -199,6 +199,7 @@ fn provenance(
         "runs": runs.iter().map(|r| serde_json::json!({
             "run_id": r.info.id,
             "files": r.files.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
+            "channels": r.channels,
         })).collect::<Vec<_>>(),
         "settings": settings_json(method, cfg, c2_kg_s),
     })

@@ -406,7 +406,9 @@ pub(super) fn run(
     };
     let mut comments = header_comments(preset, &params, rate, args.seed, &format!("{n} cycles"));
     // Options by the names they are given on the command line.
-    let name = |v: Option<clap::builder::PossibleValue>| v.map_or("none".into(), |v| v.get_name().to_string());
+    let name = |v: Option<clap::builder::PossibleValue>| {
+        v.map_or("none".into(), |v| v.get_name().to_string())
+    };
     comments.push(format!(
         "scenario {}, sensors {}; per-cycle scatter: p_o sd {po_scatter} psi, t_close sd {tc_scatter} ms (truncated at 3 sd); abnormal share {abnormal}",
         name(args.scenario.and_then(|s| s.to_possible_value())),
