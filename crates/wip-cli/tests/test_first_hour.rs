@@ -416,3 +416,38 @@ fn plot_works_from_any_folder_with_the_recorded_mapping() {
     assert!(listed.contains("rig_overview.png"), "{listed}");
     assert!(d.path().join("res/plots/rig_overview.png").is_file());
 }
+
+/// The long commands show a progress bar on a terminal (a pseudo-terminal from util-linux's
+/// `script`) and none when stderr is a file or a pipe.
+#[test]
+fn long_commands_show_progress_on_a_terminal() {
+    if Command::new("script").arg("--version").output().is_err() {
+        eprintln!("SKIPPED long_commands_show_progress_on_a_terminal: no `script` (util-linux) to make a terminal");
+        return;
+    }
+    let d = tempfile::tempdir().unwrap();
+    let bin = env!("CARGO_BIN_EXE_wip");
+    let on_terminal = |cmd: String| {
+        let o = Command::new("script")
+            .current_dir(d.path())
+            .args(["-qec", &cmd, "/dev/null"])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{cmd}: {}", text(&o.stderr));
+        text(&o.stdout)
+    };
+    let sim = on_terminal(format!(
+        "{bin} simulate --scenario rock --strikes 300 --rate 1000 --out t.csv"
+    ));
+    assert!(sim.contains("/300 cycles, ETA"), "{sim}");
+    let conv = on_terminal(format!("{bin} convert t.csv t.mcap"));
+    assert!(conv.contains(" MiB, ETA"), "{conv}");
+    let cal = on_terminal(format!("{bin} calibrate t.csv"));
+    assert!(cal.contains("/1 files, ETA"), "{cal}");
+    let plain = Command::new(bin)
+        .current_dir(d.path())
+        .args(["convert", "t.csv", "u.mcap"])
+        .output()
+        .unwrap();
+    assert!(!text(&plain.stderr).contains("ETA"), "{}", text(&plain.stderr));
+}

@@ -34,6 +34,7 @@ use wip_analyze::selfcal::{MIN_RETURNS, PREFIX_S};
 
 use super::options::ChannelArgs;
 use super::options::{analysis_hammer, PAPER_C2_KG_S};
+use super::progress::{Bar, Count};
 
 /// Fit the hammer's viscous friction c2 (from the load cell, or from the hammer's returns after
 /// its strikes) and print the fit.
@@ -105,14 +106,16 @@ fn from_returns(a: &Args, ch: &wip_telemetry::Channels) -> Result<ExitCode> {
     let hammer = analysis_hammer(a.c2)?;
     let mut code = ExitCode::SUCCESS;
     let mut rows = Vec::new();
+    let bar = Bar::new(a.files.len() as u64, Count::Items("files"), false);
     for f in &a.files {
         let cal = calibrate_file(f, ch, &cfg, &hammer)?;
+        bar.inc(1);
         let name = f.display().to_string();
         let Some(fit) = cal.fit else {
-            eprintln!(
+            bar.line(&format!(
                 "wip calibrate: {name}: no fit: {} strikes in its first {PREFIX_S} s, and {MIN_RETURNS} returns of at least 0.3 s are needed (a longer log, or one with fewer strikes in quick succession)",
                 cal.strikes_seen
-            );
+            ));
             code = ExitCode::from(1);
             rows.push(
                 serde_json::json!({"file": name, "fit": null, "strikes_seen": cal.strikes_seen}),
@@ -122,13 +125,13 @@ fn from_returns(a: &Args, ch: &wip_telemetry::Channels) -> Result<ExitCode> {
         // What the fit says about the data (a bound, a misfit, a gain or zero that points to a
         // unit error), as `wip analyze` reports it.
         for note in wip_analyze::selfcal::diagnostics(&[(name.clone(), cal.clone())], 0, 0) {
-            eprintln!("wip calibrate: warning: {note}");
+            bar.line(&format!("wip calibrate: warning: {note}"));
         }
         if fit.c2_at_bound {
             code = ExitCode::from(1);
         }
         if !a.json {
-            println!(
+            bar.suspend(|| println!(
                 "{name}: c2 = {:.3} ± {:.3} kg/s{}, hammer gauge zero {:+.3} ± {:.3} psi, gain {:.4} ± {:.4}, from {} strike returns in the first {PREFIX_S} s ({} left out; residual {:.3} psi rms, the gauge's noise {:.3})",
                 fit.c2_kg_s.value,
                 fit.c2_kg_s.sd,
@@ -141,7 +144,7 @@ fn from_returns(a: &Args, ch: &wip_telemetry::Channels) -> Result<ExitCode> {
                 fit.rejected,
                 fit.rms_residual_psi,
                 fit.rms_noise_psi
-            );
+            ));
         }
         let est =
             |e: wip_analyze::selfcal::Estimate| serde_json::json!({"value": e.value, "sd": e.sd});
@@ -169,7 +172,9 @@ fn from_load_cell(a: &Args, ch: &wip_telemetry::Channels) -> Result<ExitCode> {
     let select = analysis_hammer(a.c2)?;
     let mut logs = Vec::new();
     let mut strikes = Vec::new();
+    let bar = Bar::new(a.files.len() as u64, Count::Items("files"), false);
     for f in &a.files {
+        bar.inc(1);
         let Log {
             dt_s: dt,
             pv_psig: pv,
@@ -198,6 +203,7 @@ fn from_load_cell(a: &Args, ch: &wip_telemetry::Channels) -> Result<ExitCode> {
         );
         logs.push((dt, pv, ph, lc));
     }
+    bar.finish();
     let dt = logs[0].0;
     if strikes.is_empty() {
         bail!("no normal strike seen by the load cell in these files: nothing to calibrate on");

@@ -16,6 +16,8 @@ use std::process::ExitCode;
 
 use anyhow::Result;
 
+use super::progress::{Bar, Count};
+
 use wip_telemetry::units::si_factor;
 use wip_telemetry::{
     open as open_telemetry, Format, Header, Role, Sink, TimeRange, GRID_TOLERANCE,
@@ -122,11 +124,15 @@ pub fn run(a: Args) -> Result<ExitCode> {
     let to_mcap = Format::for_output(&a.output)? == Format::Mcap;
     let mut sink = Sink::create_with(&a.output, &header, a.encoding.into())?;
     let mut failure = None;
+    let size = std::fs::metadata(&a.input).map_or(0, |m| m.len());
+    let bar = Bar::new(size, Count::Bytes, a.quiet || size == 0);
     loop {
+        bar.set(src.bytes_read());
         match src.next_block() {
             Ok(Some(_)) if to_mcap && src.report().first_resync.is_some() => {
                 let r = src.report().first_resync.unwrap_or_else(|| unreachable!());
                 drop(sink);
+                bar.finish();
                 eprintln!(
                     "wip: error: {}:{}: the row at t = {} s is {} s off the sample grid (more than {} % of the {} ns period): an MCAP file has one sample grid, so converting would move it; nothing was written (convert to CSV, which keeps the time, or fix the time column)",
                     a.input.display(),
@@ -139,8 +145,12 @@ pub fn run(a: Args) -> Result<ExitCode> {
                 return Ok(ExitCode::from(1));
             }
             Ok(Some(b)) => sink.write_block(&b)?,
-            Ok(None) => break,
+            Ok(None) => {
+                bar.finish();
+                break;
+            }
             Err(e) => {
+                bar.finish();
                 failure = Some(e);
                 break;
             }

@@ -7,6 +7,7 @@ pub mod manifest;
 pub mod mse;
 pub mod options;
 pub mod plot;
+pub mod progress;
 pub mod simulate;
 pub mod watch;
 

@@ -183,7 +183,6 @@ impl Rows {
 /// What the operator sees on stderr: warnings as they happen and the status line.
 struct Console {
     status: bool,
-    started: Instant,
     last_draw: Option<Instant>,
     warn_abnormal: f64,
     alarm: bool,
@@ -191,12 +190,13 @@ struct Console {
     recent: VecDeque<(f64, bool)>,
     n: usize,
     n_abn: usize,
-    sum_e_p: f64,
-    n_e_p: usize,
     last_e_p: Option<f64>,
     sum_pv: f64,
     seen: (usize, u64, bool, u64),
 }
+
+/// Widest status line, characters: an 80-column terminal does not wrap it.
+const STATUS_COLUMNS: usize = 79;
 
 /// The window of the abnormal share, s of log.
 const SHARE_WINDOW_S: f64 = 60.0;
@@ -213,15 +213,12 @@ impl Console {
     fn new(warn_abnormal: f64) -> Self {
         Self {
             status: std::io::stderr().is_terminal(),
-            started: Instant::now(),
             last_draw: None,
             warn_abnormal,
             alarm: false,
             recent: VecDeque::new(),
             n: 0,
             n_abn: 0,
-            sum_e_p: 0.0,
-            n_e_p: 0,
             last_e_p: None,
             sum_pv: 0.0,
             seen: (0, 0, false, 0),
@@ -283,10 +280,6 @@ impl Console {
         self.n += 1;
         self.n_abn += abnormal as usize;
         self.sum_pv += r.pv_t0_psig;
-        if let Some(e) = r.e_p_j {
-            self.sum_e_p += e;
-            self.n_e_p += 1;
-        }
         self.last_e_p = r.e_p_j.or(r.e_lint_j);
         self.recent.push_back((r.t0_s, abnormal));
         while self
@@ -336,26 +329,41 @@ impl Console {
             return;
         }
         self.last_draw = Some(Instant::now());
+        eprint!("\r\x1b[K{}", self.status_text(log_s));
+        let _ = std::io::stderr().flush();
+    }
+
+    /// The status line: the log time, the strikes and their rate, the last `E_p`, the abnormal
+    /// share, and the mean `p_v(t0)` if the line stays within [`STATUS_COLUMNS`] (the means of
+    /// the energies are in the summary printed at the end).
+    fn status_text(&self, log_s: f64) -> String {
         let rate = if log_s > 0.0 {
             self.n as f64 / log_s
         } else {
             0.0
         };
-        let f = |x: Option<f64>| x.map_or("–".to_string(), |v| format!("{v:.2}"));
-        let mean_e = (self.n_e_p > 0).then(|| self.sum_e_p / self.n_e_p as f64);
+        let f = |x: Option<f64>| x.map_or("–".to_string(), |v| format!("{v:.1}"));
         let mean_pv = (self.n > 0).then(|| self.sum_pv / self.n as f64);
-        eprint!(
-            "\r\x1b[K{:>9.1} s log ({:.0} s wall) | {} strikes, {:.2}/s | E_p last {} J, mean {} J | abnormal (60 s) {:.0} % | p_v(t0) mean {} psig",
-            log_s,
-            self.started.elapsed().as_secs_f64(),
-            self.n,
-            rate,
-            f(self.last_e_p),
-            f(mean_e),
-            100.0 * self.share(),
-            f(mean_pv)
-        );
-        let _ = std::io::stderr().flush();
+        let parts = [
+            format!("{log_s:.1} s"),
+            format!("{} strikes {rate:.2}/s", self.n),
+            format!("E_p {} J", f(self.last_e_p)),
+            format!("abnormal {:.0} %", 100.0 * self.share()),
+            format!("p_v(t0) {} psig", f(mean_pv)),
+        ];
+        let mut line = String::new();
+        for p in parts {
+            let more = if line.is_empty() {
+                p.clone()
+            } else {
+                format!("{line} | {p}")
+            };
+            if more.chars().count() > STATUS_COLUMNS && !line.is_empty() {
+                break;
+            }
+            line = more;
+        }
+        line
     }
 
     fn done(&mut self) {
@@ -509,4 +517,33 @@ pub fn run(a: Args) -> Result<ExitCode> {
         eprintln!("wip watch: outputs -> {}", out.display());
     }
     Ok(code)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A day of log with a million strikes and three-digit energies still fits 80 columns; a
+    /// short one shows every field.
+    #[test]
+    fn the_status_line_fits_80_columns() {
+        let mut c = Console::new(0.5);
+        (c.n, c.sum_pv) = (1_568_010, 1.568e8);
+        c.last_e_p = Some(110.62);
+        c.recent.push_back((0.0, true));
+        let long = c.status_text(864_000.0);
+        assert!(long.chars().count() <= 79, "{long} ({})", long.len());
+        assert_eq!(
+            long,
+            "864000.0 s | 1568010 strikes 1.81/s | E_p 110.6 J | abnormal 100 %"
+        );
+        let mut c = Console::new(0.5);
+        (c.n, c.sum_pv) = (3, 290.0);
+        c.last_e_p = Some(10.0);
+        let short = c.status_text(2.0);
+        assert_eq!(
+            short,
+            "2.0 s | 3 strikes 1.50/s | E_p 10.0 J | abnormal 0 % | p_v(t0) 96.7 psig"
+        );
+    }
 }

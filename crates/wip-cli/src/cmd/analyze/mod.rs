@@ -16,8 +16,6 @@
 //! * A file that cannot be read or analysed is reported and left out; the other files and runs
 //!   are complete; the exit code is then 1. Usage errors exit with 2.
 
-pub mod progress;
-
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -32,9 +30,9 @@ use super::options::{
     parse_norm, parse_po_psig, print_diagnostics, settings_json, CalibrationArgs, ChannelArgs,
     Method,
 };
+use super::progress::Progress;
 use crate::out::summary::markdown;
 use crate::out::write_outputs;
-use progress::Progress;
 
 /// Find every strike in drill telemetry, reconstruct its energy, classify it, and total the
 /// runs (MSE under both abnormal-strike bounds).

@@ -22,6 +22,7 @@ use wip_telemetry::atomic::AtomicFile;
 
 use super::trace::{n_trace_channels, TraceArgs, TraceSink, DEFAULT_RATE_HZ, MAX_TRACE_SAMPLES};
 use super::{header_comments, DrillArgs, OutputArgs};
+use crate::cmd::progress::{Bar, Count};
 use crate::out::table::{Cell, Kind, TableWriter};
 
 /// Seed of the scatter when `--seed` is not given; every file `wip simulate` writes records it.
@@ -471,7 +472,13 @@ pub(super) fn run(
         n_trace_channels(trace.channels),
     )?;
     let started = std::time::Instant::now();
-    let run = simulate_cycles(&model, &cfg, &mut inputs, &mut |s| sink.push(s))?;
+    let bar = Bar::new(n as u64, Count::Items("cycles"), false);
+    let mut counted = |k: usize| {
+        bar.set(k as u64);
+        inputs(k)
+    };
+    let run = simulate_cycles(&model, &cfg, &mut counted, &mut |s| sink.push(s))?;
+    bar.finish();
     let wall = started.elapsed().as_secs_f64();
     let truth = match truth.as_mut() {
         Some(t) => {
