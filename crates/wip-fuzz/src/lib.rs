@@ -27,7 +27,7 @@ use wip_analyze::config::AnalysisConfig;
 use wip_analyze::driver::Exec;
 use wip_analyze::file::analyze_file_with_first_pass;
 use wip_analyze::shoot::Hammer;
-use wip_cli::cmd::analyze::progress::Progress;
+use wip_cli::cmd::progress::Progress;
 use wip_telemetry::Channels;
 
 pub use engine::{fuzz_with, PATH_TOKENS, TOKENS};
