@@ -449,5 +449,60 @@ fn long_commands_show_progress_on_a_terminal() {
         .args(["convert", "t.csv", "u.mcap"])
         .output()
         .unwrap();
-    assert!(!text(&plain.stderr).contains("ETA"), "{}", text(&plain.stderr));
+    assert!(
+        !text(&plain.stderr).contains("ETA"),
+        "{}",
+        text(&plain.stderr)
+    );
+}
+
+/// Runs of different ids: `wip compare` names the runs that paired with nothing and the option
+/// that pairs them; `--pair BASE=NEW` compares them; a pair naming no run is an error.
+#[test]
+fn compare_pairs_runs_of_different_ids() {
+    let d = tempfile::tempdir().unwrap();
+    let new = d.path().join("new");
+    std::fs::create_dir_all(&new).unwrap();
+    let golden = root().join("testdata/golden");
+    let summary = std::fs::read_to_string(golden.join("summary.json")).unwrap();
+    std::fs::write(
+        new.join("summary.json"),
+        summary.replace("\"rock1k\"", "\"rock-run-2\""),
+    )
+    .unwrap();
+    let strikes = std::fs::read_to_string(golden.join("strikes.csv")).unwrap();
+    let renamed: Vec<String> = strikes
+        .lines()
+        .map(|l| match l.strip_prefix("rock1k,") {
+            Some(rest) => format!("rock-run-2,{rest}"),
+            None => l.to_string(),
+        })
+        .collect();
+    std::fs::write(new.join("strikes.csv"), renamed.join("\n") + "\n").unwrap();
+    let compare = |extra: &[&str]| {
+        wip()
+            .args(["compare", "testdata/golden"])
+            .arg(&new)
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let o = compare(&[]);
+    assert_eq!(o.status.code(), Some(3));
+    assert!(text(&o.stderr).contains("wip compare: runs pair by run_id, and these paired with none: in the baseline rock1k, in the new outputs rock-run-2; --pair rock1k=rock-run-2 compares two runs of different ids"), "{}", text(&o.stderr));
+    let o = compare(&["--pair", "rock1k=rock-run-2"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+    assert!(
+        text(&o.stderr).contains("all within tolerance (2 runs, 116 fields, 106 strikes matched)"),
+        "{}",
+        text(&o.stderr)
+    );
+    let o = compare(&["--pair", "rock1k=nope"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        text(&o.stderr).contains("--pair rock1k=nope: the new outputs (")
+            && text(&o.stderr).contains(") have no run `nope` (their runs: lc50k, rock-run-2)"),
+        "{}",
+        text(&o.stderr)
+    );
 }

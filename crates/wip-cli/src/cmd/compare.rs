@@ -25,7 +25,8 @@ pub struct Args {
 }
 
 const AFTER_HELP: &str = "\
-Runs are matched by run_id. Every summary field is compared; what moved beyond its tolerance
+Runs are matched by run_id, or as --pair BASE=NEW says (runs of different ids; repeatable);
+runs that pair with nothing are named on stderr. Every summary field is compared; what moved beyond its tolerance
 is printed as a table (run, field, baseline, new, change, tolerance). Nothing is printed on
 stdout when everything is within tolerance.
 
@@ -60,6 +61,7 @@ Examples:
   wip compare testdata/golden results
   wip compare testdata/golden results --tol e_p_j_mean=0.5% --tol t_hp_s_mean=0.1ms
   wip compare testdata/golden results --junit results/junit.xml --markdown results/compare.md
+  wip compare old_results new_results --pair rock1k=rock-run-2
   wip analyze --manifest testdata/campaign.toml --out results --baseline testdata/golden";
 
 pub fn run(a: Args) -> Result<ExitCode> {

@@ -458,42 +458,58 @@ fn compare_strikes(
     (diffs, matched)
 }
 
-/// Compare the runs of both sides, run by run, baseline order first.
+/// Compare the runs of both sides, run by run, baseline order first: a baseline run with the
+/// new run `pairs` names for it, or else with the new run of its id. A run reported under two
+/// ids is named `BASE=NEW`.
 pub fn compare(
     base: &[RunSummary],
     base_strikes: &[StrikeRow],
     new: &[RunSummary],
     new_strikes: &[StrikeRow],
     tols: &Tolerances,
+    pairs: &[(String, String)],
 ) -> Report {
+    let partner = |b: &'_ str| partner_of(pairs, b).map(str::to_string);
+    let paired_new = |n: &str| {
+        base.iter()
+            .any(|b| partner(&b.run_id).as_deref() == Some(n))
+    };
     let mut runs = Vec::new();
     let (mut fields_checked, mut strikes_matched) = (0, 0);
     for b in base {
         let mut checked = BTreeMap::new();
-        let Some(n) = new.iter().find(|n| n.run_id == b.run_id) else {
+        let Some(n) = partner(&b.run_id).and_then(|id| new.iter().find(|n| n.run_id == id)) else {
             runs.push(one_side(&b.run_id, Presence::BaselineOnly));
             continue;
         };
+        let label = if n.run_id == b.run_id {
+            b.run_id.clone()
+        } else {
+            format!("{}={}", b.run_id, n.run_id)
+        };
         let mut diffs = compare_fields(b, n, tols, &mut checked);
         let (sd, matched) = compare_strikes(
-            &b.run_id,
+            &label,
             (b, &rows_of(base_strikes, &b.run_id)),
-            (n, &rows_of(new_strikes, &b.run_id)),
+            (n, &rows_of(new_strikes, &n.run_id)),
             tols,
         );
         diffs.extend(sd);
+        for d in &mut diffs {
+            d.run.clone_from(&label);
+        }
         fields_checked += checked.values().sum::<usize>();
         strikes_matched += matched;
         checked.insert(Group::Strikes, matched);
         runs.push(RunReport {
-            run: b.run_id.clone(),
+            run: label,
             presence: Presence::Both,
             checked,
             diffs,
         });
     }
     for n in new {
-        if !base.iter().any(|b| b.run_id == n.run_id) {
+        if !paired_new(&n.run_id) {
             runs.push(one_side(&n.run_id, Presence::NewOnly));
         }
     }
@@ -501,6 +517,15 @@ pub fn compare(
         runs,
         fields_checked,
         strikes_matched,
+    }
+}
+
+/// The new run a baseline run `b` is compared with: the one `pairs` names, or else the one of
+/// its id (unless that id is paired explicitly with another baseline run).
+fn partner_of<'a>(pairs: &'a [(String, String)], b: &'a str) -> Option<&'a str> {
+    match pairs.iter().find(|(pb, _)| pb == b) {
+        Some((_, n)) => Some(n.as_str()),
+        None => (!pairs.iter().any(|(_, pn)| pn == b)).then_some(b),
     }
 }
 
@@ -527,6 +552,17 @@ fn one_side(run: &str, p: Presence) -> RunReport {
             tolerance: "exact".into(),
             detail: format!("run {run} is {where_}"),
         }],
+    }
+}
+
+impl Report {
+    /// The runs of one side that paired with none of the other's.
+    pub fn unpaired(&self, side: Presence) -> Vec<&str> {
+        self.runs
+            .iter()
+            .filter(|r| r.presence == side)
+            .map(|r| r.run.as_str())
+            .collect()
     }
 }
 

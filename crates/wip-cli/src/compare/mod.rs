@@ -44,12 +44,30 @@ pub struct CompareOpts {
     /// Also write the comparison as Markdown (for a CI job summary).
     #[arg(long, value_name = "FILE")]
     pub markdown: Option<PathBuf>,
+    /// Compare the baseline's run BASE with the new outputs' run NEW (runs of other ids),
+    /// repeatable; the other runs pair by run_id.
+    #[arg(long, value_name = "BASE=NEW", value_parser = parse_pair)]
+    pub pair: Vec<(String, String)>,
+}
+
+fn parse_pair(s: &str) -> std::result::Result<(String, String), String> {
+    match s.split_once('=') {
+        Some((b, n)) if !b.trim().is_empty() && !n.trim().is_empty() => {
+            Ok((b.trim().to_string(), n.trim().to_string()))
+        }
+        _ => Err(format!(
+            "`{s}`: give the two run ids as BASE=NEW (the baseline's run, then the new one)"
+        )),
+    }
 }
 
 impl CompareOpts {
     /// True when any option is given (they mean nothing without a comparison).
     pub fn any(&self) -> bool {
-        !self.tol.is_empty() || self.junit.is_some() || self.markdown.is_some()
+        !self.tol.is_empty()
+            || self.junit.is_some()
+            || self.markdown.is_some()
+            || !self.pair.is_empty()
     }
 }
 
@@ -107,7 +125,20 @@ pub fn compare_dirs(baseline: &Path, new: &Path, opts: &CompareOpts, quiet: bool
     let (bs, ns) = (read_summaries(baseline)?, read_summaries(new)?);
     let (bk, nk) = (read_strikes(baseline)?, read_strikes(new)?);
     let tols = tol::Tolerances::new(&opts.tol);
-    let r = diff::compare(&bs, &bk, &ns, &nk, &tols);
+    for (b, n) in &opts.pair {
+        for (id, runs, side, dir) in [(b, &bs, "baseline", baseline), (n, &ns, "new outputs", new)]
+        {
+            if !runs.iter().any(|r| &r.run_id == id) {
+                let ids: Vec<&str> = runs.iter().map(|r| r.run_id.as_str()).collect();
+                bail!(
+                    "--pair {b}={n}: the {side} ({}) have no run `{id}` (their runs: {})",
+                    dir.display(),
+                    ids.join(", ")
+                );
+            }
+        }
+    }
+    let r = diff::compare(&bs, &bk, &ns, &nk, &tols, &opts.pair);
     let (bname, nname) = (baseline.display().to_string(), new.display().to_string());
     if let Some(p) = &opts.junit {
         write_atomic(p, &report::junit(&r, &bname, &nname))?;
@@ -118,6 +149,30 @@ pub fn compare_dirs(baseline: &Path, new: &Path, opts: &CompareOpts, quiet: bool
     print!("{}", report::table(&r));
     if !quiet {
         eprintln!("wip compare: {bname} -> {nname}: {}", report::verdict(&r));
+        let (b, n) = (
+            r.unpaired(diff::Presence::BaselineOnly),
+            r.unpaired(diff::Presence::NewOnly),
+        );
+        if !b.is_empty() || !n.is_empty() {
+            let list = |v: &[&str]| {
+                if v.is_empty() {
+                    "none".to_string()
+                } else {
+                    v.join(", ")
+                }
+            };
+            let hint = match (b.first(), n.first()) {
+                (Some(x), Some(y)) => {
+                    format!("; --pair {x}={y} compares two runs of different ids")
+                }
+                _ => String::new(),
+            };
+            eprintln!(
+                "wip compare: runs pair by run_id, and these paired with none: in the baseline {}, in the new outputs {}{hint}",
+                list(&b),
+                list(&n)
+            );
+        }
     }
     Ok(r.n_diffs() > 0)
 }
