@@ -316,7 +316,41 @@ fn the_help_names_every_command() {
     for c in commands {
         assert!(first.contains(c), "`{c}` is not named in: {first}");
     }
-    assert!(first.contains("CSV, MCAP, TDMS, LVM"), "{first}");
+    use wip_telemetry::Format;
+    let all: Vec<&str> = Format::ALL.iter().map(|f| f.name()).collect();
+    assert!(first.contains(&all.join(", ")), "{first}");
+    // Each command that reads telemetry names every format it reads, in the help's words; those
+    // that write or follow name the formats written.
+    let read = format!(
+        "{} or {}",
+        all[..all.len() - 1].join(", "),
+        all[all.len() - 1]
+    );
+    let written: Vec<&str> = Format::ALL
+        .iter()
+        .filter(|f| f.is_written())
+        .map(|f| f.name())
+        .collect();
+    let written = written.join(" or ");
+    for (cmd, want) in [
+        ("analyze", vec![read.clone()]),
+        ("inspect", vec![read.clone()]),
+        ("calibrate", vec![read.clone()]),
+        ("convert", vec![format!("{read}) to {written}")]),
+        ("watch", vec![format!("a {written} file being written")]),
+    ] {
+        let o = wip().args([cmd, "--help"]).output().unwrap();
+        let help = text(&o.stdout);
+        for w in want {
+            assert!(
+                help.contains(&w),
+                "`wip {cmd} --help` does not say `{w}`:\n{help}"
+            );
+        }
+    }
+    let sim = text(&wip().args(["simulate", "--help"]).output().unwrap().stdout);
+    let examples = sim.split("Examples:\n").nth(1).unwrap_or_default();
+    assert!(examples.starts_with("  wip simulate --po 100 "), "{sim}");
 }
 
 /// The committed rock log with its pressure columns (vent, hammer) passed through `f`.

@@ -18,6 +18,24 @@ pub enum Format {
 }
 
 impl Format {
+    /// Every format `wip` reads.
+    pub const ALL: [Format; 4] = [Format::Csv, Format::Mcap, Format::Tdms, Format::Lvm];
+
+    /// The format's name as the help and the messages give it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Format::Csv => "CSV",
+            Format::Mcap => "MCAP",
+            Format::Tdms => "TDMS",
+            Format::Lvm => "LVM",
+        }
+    }
+
+    /// Whether `wip` writes the format (and can follow a file of it as it grows).
+    pub fn is_written(self) -> bool {
+        matches!(self, Format::Csv | Format::Mcap)
+    }
+
     /// The format of an existing file: MCAP by its magic, TDMS by `TDSm` (or `TDSh`, an index
     /// file, refused when read), LVM by its first line `LabVIEW Measurement`; else by the
     /// extension `.tdms` or `.lvm` (so that the reader says what is wrong), else CSV.
@@ -72,8 +90,8 @@ impl Format {
         {
             Some("mcap") => Ok(Format::Mcap),
             Some("csv") => Ok(Format::Csv),
-            Some("tdms") => Err(err(ErrorKind::ReadOnlyFormat { format: "TDMS" })),
-            Some("lvm") => Err(err(ErrorKind::ReadOnlyFormat { format: "LVM" })),
+            Some("tdms") => Err(err(ErrorKind::ReadOnlyFormat { format: Format::Tdms.name() })),
+            Some("lvm") => Err(err(ErrorKind::ReadOnlyFormat { format: Format::Lvm.name() })),
             _ => Err(err(ErrorKind::UnknownFormat)),
         }
     }

@@ -37,6 +37,18 @@ use wip_model::{EnergyClosure, Params, Preset, PA_PER_PSI};
 ///   wip simulate --reproduce
 ///   wip simulate --preset calibrated --strikes 20 --rate 50000 --truth truth.csv --out run.csv
 ///
+const AFTER_HELP: &str = "\
+Examples:
+  wip simulate --po 100                                  one strike at 100 psig, a readable summary
+  wip simulate --preset calibrated-1b --json             one strike of the calibrated drill as JSON
+  wip simulate --set c2_kg_s=3 --po 90                   any parameter, one at a time
+  wip simulate --sweep p_o_psig=30:100:5                 a sweep: table and power-law exponents
+  wip simulate --reproduce                               the paper's model results (exit 1 if a row misses)
+  wip simulate --scenario rock --strikes 100 --out rock.csv --truth rock_truth.csv
+                                                         a synthetic rock-test log and its truth
+  wip simulate --scenario rock --strikes 100 --gauge hammer:zero=0.5 --out z.csv
+                                                         the same through a hammer gauge 0.5 psi off";
+
 /// Rules clap enforces (usage error, exit status 2), each declared on the flag it restricts:
 /// * `--sweep`, `--reproduce` and `--strikes` exclude each other (group `mode`);
 /// * `--reproduce` runs the tabulated parameters and writes no file: besides `--json` it takes
@@ -50,6 +62,7 @@ use wip_model::{EnergyClosure, Params, Preset, PA_PER_PSI};
 #[derive(Debug, clap::Args)]
 #[command(verbatim_doc_comment)]
 #[command(group(ArgGroup::new("mode").args(["sweep", "reproduce", "strikes"]).multiple(false)))]
+#[command(after_help = AFTER_HELP)]
 pub struct Args {
     #[command(flatten)]
     drill: DrillArgs,
