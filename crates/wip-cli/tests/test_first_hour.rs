@@ -540,3 +540,29 @@ fn compare_pairs_runs_of_different_ids() {
         text(&o.stderr)
     );
 }
+
+/// A write that fails (here a file-size limit, `ulimit -f`, with SIGXFSZ ignored so that the
+/// write returns EFBIG) is reported under the output's name, never its hidden temporary file's,
+/// and leaves nothing behind.
+#[test]
+fn a_failed_write_names_the_output_not_its_temporary_file() {
+    let d = tempfile::tempdir().unwrap();
+    let bin = env!("CARGO_BIN_EXE_wip");
+    let o = Command::new("bash")
+        .current_dir(d.path())
+        .args(["-c", &format!("trap '' XFSZ; ulimit -f 100; {bin} simulate --scenario rock --strikes 100 --out t.csv --truth truth.csv")])
+        .output()
+        .unwrap();
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("wip: error: t.csv: write failed: File too large"),
+        "{err}"
+    );
+    assert!(!err.contains(".tmp-"), "{err}");
+    assert_eq!(
+        std::fs::read_dir(d.path()).unwrap().count(),
+        0,
+        "nothing left behind"
+    );
+}

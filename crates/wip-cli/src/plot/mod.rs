@@ -66,17 +66,24 @@ pub fn save(fig: &impl Figure, stem: &Path) -> Result<[PathBuf; 2]> {
         ))
     };
     let (tp, ts) = (tmp(&png, "png"), tmp(&svg, "svg"));
-    {
-        let root = BitMapBackend::new(&tp, SIZE).into_drawing_area();
-        root.fill(&WHITE).map_err(pe)?;
-        fig.draw(&root)?;
-        root.present().map_err(pe)?;
-    }
-    {
+    let drawn = (|| -> Result<()> {
+        {
+            let root = BitMapBackend::new(&tp, SIZE).into_drawing_area();
+            root.fill(&WHITE).map_err(pe)?;
+            fig.draw(&root)?;
+            root.present().map_err(pe)?;
+        }
         let root = SVGBackend::new(&ts, SIZE).into_drawing_area();
         root.fill(&WHITE).map_err(pe)?;
         fig.draw(&root)?;
-        root.present().map_err(pe)?;
+        root.present().map_err(pe)
+    })();
+    // Messages name the figure, never its temporary file, and leave none behind.
+    if let Err(e) = drawn {
+        for t in [&tp, &ts] {
+            let _ = std::fs::remove_file(t);
+        }
+        return Err(e.context(format!("{}: cannot draw the figure", png.display())));
     }
     for (t, p) in [(&tp, &png), (&ts, &svg)] {
         std::fs::rename(t, p)

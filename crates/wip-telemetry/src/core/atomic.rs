@@ -30,7 +30,9 @@ impl AtomicFile {
             name.to_string_lossy(),
             std::process::id()
         ));
-        let file = File::create(&tmp).map_err(|e| TelemetryError::io(&tmp, "cannot create", e))?;
+        // Messages name the target: the temporary file is an implementation detail.
+        let file =
+            File::create(&tmp).map_err(|e| TelemetryError::io(target, "cannot create", e))?;
         Ok(Self {
             target: target.to_path_buf(),
             tmp,
@@ -111,9 +113,9 @@ impl AtomicFile {
     pub fn stage_file(mut self, w: BufWriter<File>) -> Result<Staged> {
         let file = w
             .into_inner()
-            .map_err(|e| TelemetryError::io(&self.tmp, "write failed", e.into_error()))?;
+            .map_err(|e| TelemetryError::io(&self.target, "write failed", e.into_error()))?;
         file.sync_all()
-            .map_err(|e| TelemetryError::io(&self.tmp, "sync failed", e))?;
+            .map_err(|e| TelemetryError::io(&self.target, "sync failed", e))?;
         Ok(self.staged())
     }
 
@@ -121,7 +123,7 @@ impl AtomicFile {
     pub fn stage_synced(mut self, handle: &File) -> Result<Staged> {
         handle
             .sync_all()
-            .map_err(|e| TelemetryError::io(&self.tmp, "sync failed", e))?;
+            .map_err(|e| TelemetryError::io(&self.target, "sync failed", e))?;
         Ok(self.staged())
     }
 

@@ -90,8 +90,12 @@ impl Format {
         {
             Some("mcap") => Ok(Format::Mcap),
             Some("csv") => Ok(Format::Csv),
-            Some("tdms") => Err(err(ErrorKind::ReadOnlyFormat { format: Format::Tdms.name() })),
-            Some("lvm") => Err(err(ErrorKind::ReadOnlyFormat { format: Format::Lvm.name() })),
+            Some("tdms") => Err(err(ErrorKind::ReadOnlyFormat {
+                format: Format::Tdms.name(),
+            })),
+            Some("lvm") => Err(err(ErrorKind::ReadOnlyFormat {
+                format: Format::Lvm.name(),
+            })),
             _ => Err(err(ErrorKind::UnknownFormat)),
         }
     }
