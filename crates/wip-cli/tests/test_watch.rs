@@ -198,6 +198,51 @@ fn a_growing_file_is_followed() {
 /// Ctrl-C while following a file with `--out`: the outputs are complete for what was seen.
 #[test]
 fn ctrl_c_leaves_complete_outputs_of_what_was_seen() {
+    stopped_by_a_signal_leaves_complete_outputs(libc::SIGINT);
+}
+
+/// SIGTERM (a service manager stopping it) is handled like Ctrl-C.
+#[test]
+fn sigterm_leaves_complete_outputs_of_what_was_seen() {
+    stopped_by_a_signal_leaves_complete_outputs(libc::SIGTERM);
+}
+
+/// Standard output closing (`wip watch … | head`) stops it like Ctrl-C: the outputs of what was
+/// read are written, exit 0.
+#[test]
+fn a_closed_stdout_leaves_complete_outputs() {
+    let d = tempfile::tempdir().unwrap();
+    let live = half_rock_log(d.path());
+    let out = d.path().join("out");
+    let mut child = wip()
+        .args([
+            "watch",
+            "--idle",
+            "600",
+            "--self-calibration",
+            "off",
+            "--out",
+        ])
+        .arg(&out)
+        .arg(&live)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("wip watch: standard output closed: stopping, as on Ctrl-C"),
+        "{err}"
+    );
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    assert!(v["runs"][0]["n_total"].as_u64().unwrap() > 0, "{v}");
+}
+
+fn stopped_by_a_signal_leaves_complete_outputs(signal: libc::c_int) {
     let d = tempfile::tempdir().unwrap();
     let live = half_rock_log(d.path());
     let out = d.path().join("out");
@@ -226,7 +271,7 @@ fn ctrl_c_leaves_complete_outputs_of_what_was_seen() {
     }
     // SAFETY: kill(2) with a valid pid and signal number.
     unsafe {
-        libc::kill(child.id() as libc::pid_t, libc::SIGINT);
+        libc::kill(child.id() as libc::pid_t, signal);
     }
     let rest: Vec<String> = lines.map(Result::unwrap).collect();
     let o = child.wait_with_output().unwrap();

@@ -65,6 +65,11 @@ Examples:
   wip analyze --manifest testdata/campaign.toml --out results --baseline testdata/golden";
 
 pub fn run(a: Args) -> Result<ExitCode> {
+    if let Some(msg) = crate::compare::report_clash(&a.opts, &[&a.baseline, &a.new]) {
+        eprintln!("wip compare: {msg}");
+        eprintln!("Try `wip compare --help`.");
+        return Ok(ExitCode::from(2));
+    }
     let beyond = compare_dirs(&a.baseline, &a.new, &a.opts, a.quiet)?;
     Ok(exit_code(beyond))
 }

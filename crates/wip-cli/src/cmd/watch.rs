@@ -83,31 +83,45 @@ Examples:
 Exit code 0, or 1 if the source could not be read to its end (what was seen is still written
 with --out), 2 for a usage error.";
 
-/// Set by the first Ctrl-C: the source then ends, and the outputs are written.
+/// Set by the first Ctrl-C or SIGTERM, or when standard output closes: the source then ends,
+/// and the outputs are written.
 static STOP: AtomicBool = AtomicBool::new(false);
 
-extern "C" fn on_sigint(_: libc::c_int) {
+extern "C" fn on_stop(sig: libc::c_int) {
     STOP.store(true, Ordering::SeqCst);
-    // A second Ctrl-C kills the process as usual.
+    // A second one kills the process as usual.
     // SAFETY: `signal` is async-signal-safe; SIG_DFL is a valid disposition.
     unsafe {
-        libc::signal(libc::SIGINT, libc::SIG_DFL);
+        libc::signal(sig, libc::SIG_DFL);
     }
 }
 
-/// Ctrl-C stops the input instead of the process. Installed without `SA_RESTART`, so that a read
-/// blocked on a pipe returns and the follower sees the flag.
-fn catch_ctrl_c() {
+/// Ctrl-C (SIGINT) and SIGTERM stop the input instead of the process, and a closed standard
+/// output (`| head`) is an error of the write (SIGPIPE ignored) that stops it the same way.
+/// Installed without `SA_RESTART`, so that a read blocked on a pipe returns and the follower
+/// sees the flag.
+fn catch_stops() {
     #[cfg(unix)]
     // SAFETY: the handler only stores an atomic and resets the disposition, both
-    // async-signal-safe; the sigaction struct is zeroed and then filled in.
+    // async-signal-safe; the sigaction struct is zeroed and then filled in; SIG_IGN is a valid
+    // disposition.
     unsafe {
         let mut sa: libc::sigaction = std::mem::zeroed();
-        sa.sa_sigaction = on_sigint as *const () as libc::sighandler_t;
+        sa.sa_sigaction = on_stop as *const () as libc::sighandler_t;
         libc::sigemptyset(&mut sa.sa_mask);
         sa.sa_flags = 0;
         libc::sigaction(libc::SIGINT, &sa, std::ptr::null_mut());
+        libc::sigaction(libc::SIGTERM, &sa, std::ptr::null_mut());
+        libc::signal(libc::SIGPIPE, libc::SIG_IGN);
     }
+}
+
+/// Whether `e` is a write to a standard output that has closed.
+fn broken_pipe(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        c.downcast_ref::<std::io::Error>()
+            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+    })
 }
 
 /// A file that does not exist yet is waited for, as `tail -F` does: until it appears, Ctrl-C, or
@@ -194,6 +208,9 @@ struct Console {
     sum_pv: f64,
     seen: (usize, u64, bool, u64),
 }
+
+/// Longest `--idle`, s: a year.
+const MAX_IDLE_S: f64 = 3.2e7;
 
 /// Widest status line, characters: an 80-column terminal does not wrap it.
 const STATUS_COLUMNS: usize = 79;
@@ -393,11 +410,13 @@ pub fn run(a: Args) -> Result<ExitCode> {
     if !(a.warn_abnormal.is_finite() && (0.0..=1.0).contains(&a.warn_abnormal)) {
         return usage("--warn-abnormal is a fraction from 0 to 1");
     }
-    if !(a.idle.is_finite() && a.idle > 0.0) {
-        return usage("--idle must be a positive number of seconds");
+    if !(a.idle.is_finite() && a.idle > 0.0 && a.idle <= MAX_IDLE_S) {
+        return usage(&format!(
+            "--idle must be a positive number of seconds, at most {MAX_IDLE_S:e} (a year)"
+        ));
     }
     let (cfg, hammer) = a.calibration.settings(a.method, a.norm)?;
-    catch_ctrl_c();
+    catch_stops();
     let channels = a.channels.channels();
     let follow = wip_telemetry::follow::Follow {
         stop: &STOP,
@@ -459,15 +478,22 @@ pub fn run(a: Args) -> Result<ExitCode> {
     let mut console = Console::new(a.warn_abnormal);
     let file_name = path.display().to_string();
     let mut failure: Option<anyhow::Error> = None;
+    let mut stdout_closed = false;
     let file = drive(c, d, &(), |new, strikes, cond| {
         console.events(&path, cond.read_report(), &cond.report());
         let first = strikes.records.len() - new.len();
         for (k, r) in new.iter().enumerate() {
             let live = live_record(r, first + k, strikes, &hammer);
             console.strike(&live);
-            if failure.is_none() {
-                if let Err(e) = rows.write(&strike_row(&id, &file_name, &live)) {
-                    failure = Some(e);
+            if failure.is_none() && !stdout_closed {
+                match rows.write(&strike_row(&id, &file_name, &live)) {
+                    Err(e) if broken_pipe(&e) => {
+                        stdout_closed = true;
+                        STOP.store(true, Ordering::SeqCst);
+                        console.line("wip watch: standard output closed: stopping, as on Ctrl-C");
+                    }
+                    Err(e) => failure = Some(e),
+                    Ok(()) => {}
                 }
             }
         }

@@ -71,6 +71,49 @@ impl CompareOpts {
     }
 }
 
+/// What names one file: the canonical folder and the name (the folder as written, made
+/// absolute, while it does not exist yet).
+pub fn file_key(p: &Path) -> PathBuf {
+    let abs = std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
+    match (abs.parent(), abs.file_name()) {
+        (Some(dir), Some(name)) => dir.canonicalize().map_or(abs.clone(), |d| d.join(name)),
+        _ => abs,
+    }
+}
+
+/// A report file (`--junit`, `--markdown`) must not be one of the files of the compared
+/// folders `dirs`, nor the other report: the message for the usage error.
+pub fn report_clash(opts: &CompareOpts, dirs: &[&Path]) -> Option<String> {
+    let reports = [("--junit", &opts.junit), ("--markdown", &opts.markdown)];
+    for (flag, path) in reports
+        .iter()
+        .filter_map(|(f, p)| p.as_ref().map(|p| (f, p)))
+    {
+        let key = file_key(path);
+        for dir in dirs {
+            if let Some(name) = crate::out::OUTPUTS
+                .iter()
+                .find(|n| file_key(&dir.join(n)) == key)
+            {
+                return Some(format!(
+                    "{flag} {} is the {name} of {}: the report would overwrite it (write it elsewhere)",
+                    path.display(),
+                    dir.display()
+                ));
+            }
+        }
+    }
+    if let (Some(j), Some(m)) = (&opts.junit, &opts.markdown) {
+        if file_key(j) == file_key(m) {
+            return Some(format!(
+                "--junit and --markdown both name {}: give two files",
+                j.display()
+            ));
+        }
+    }
+    None
+}
+
 /// 0, or [`BEYOND_TOLERANCE`].
 pub fn exit_code(beyond: bool) -> ExitCode {
     if beyond {

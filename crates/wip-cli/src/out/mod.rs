@@ -22,6 +22,9 @@ pub const OUTPUTS: [&str; 5] = [
     "summary.md",
 ];
 
+/// The file in an output folder that the commit of [`write_outputs`] holds locked.
+pub const LOCK: &str = ".wip-outputs.lock";
+
 fn write_text(path: &Path, text: &str) -> Result<Staged> {
     use std::io::Write;
     let mut f = AtomicFile::create(path)?;
@@ -93,8 +96,20 @@ pub fn write_outputs(
         &dir.join("summary.md"),
         &summary::markdown(&summaries),
     )?);
+    // Two runs into one folder: one's renames wait for the other's, so that the folder holds
+    // the five files of one run, never a mix.
+    let lock_path = dir.join(LOCK);
+    let lock = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&lock_path)
+        .with_context(|| format!("{}: cannot create", lock_path.display()))?;
+    lock.lock()
+        .with_context(|| format!("{}: cannot lock", lock_path.display()))?;
     for s in staged {
         s.commit()?;
     }
+    drop(lock);
     Ok(())
 }

@@ -212,15 +212,18 @@ pub fn run(a: Args) -> Result<ExitCode> {
     }
     if a.baseline.is_none() && a.compare.any() {
         return usage(
-            "--tol, --junit and --markdown belong to the comparison: give --baseline DIR",
+            "--tol, --pair, --junit and --markdown belong to the comparison: give --baseline DIR",
         );
     }
-    if let (Some(Ok(b)), Ok(o)) = (
-        a.baseline.as_ref().map(|b| b.canonicalize()),
-        a.out.canonicalize(),
-    ) {
-        if b == o {
-            return usage("--baseline is the --out directory: the analysis would overwrite it");
+    if let Some(b) = &a.baseline {
+        use crate::compare::file_key;
+        if file_key(b) == file_key(&a.out) {
+            return usage(
+                "--baseline is the --out directory: the analysis would overwrite it and compare its outputs with themselves",
+            );
+        }
+        if let Some(msg) = crate::compare::report_clash(&a.compare, &[b, &a.out]) {
+            return usage(&msg);
         }
     }
     let mut runs = runs_of(&a)?;

@@ -1,0 +1,164 @@
+//! Hostile use of the live and CI commands: options that would panic, compare a folder with
+//! itself, overwrite an input, or mix two runs' outputs are refused or made safe.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn wip(args: &[&str], dir: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_wip"))
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn an_idle_beyond_a_year_is_a_usage_error() {
+    let rock = root().join("testdata/rock1k.csv");
+    let o = wip(
+        &["watch", rock.to_str().unwrap(), "--idle", "1e20"],
+        &root(),
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains(
+            "wip watch: --idle must be a positive number of seconds, at most 3.2e7 (a year)"
+        ),
+        "{}",
+        stderr(&o)
+    );
+}
+
+/// `--baseline` naming the `--out` folder, even one that does not exist yet (the outputs would
+/// be compared with themselves and pass), is a usage error.
+#[test]
+fn a_baseline_that_is_the_output_folder_is_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let rock = root().join("testdata/rock1k.csv");
+    let o = wip(
+        &[
+            "analyze",
+            rock.to_str().unwrap(),
+            "--out",
+            "fresh",
+            "--baseline",
+            "./fresh/",
+        ],
+        d.path(),
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("--baseline is the --out directory: the analysis would overwrite it and compare its outputs with themselves"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!d.path().join("fresh").exists());
+}
+
+/// A report file that is one of the compared folders' files, or both reports in one file, is a
+/// usage error and nothing is touched.
+#[test]
+fn a_report_may_not_overwrite_an_input_or_an_output() {
+    let d = tempfile::tempdir().unwrap();
+    let base = d.path().join("base");
+    std::fs::create_dir_all(&base).unwrap();
+    for f in ["summary.json", "strikes.csv"] {
+        std::fs::copy(root().join("testdata/golden").join(f), base.join(f)).unwrap();
+    }
+    let before = std::fs::read(base.join("strikes.csv")).unwrap();
+    let o = wip(
+        &["compare", "base", "base", "--junit", "base/strikes.csv"],
+        d.path(),
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("--junit base/strikes.csv is the strikes.csv of base: the report would overwrite it (write it elsewhere)"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(std::fs::read(base.join("strikes.csv")).unwrap(), before);
+    let o = wip(
+        &[
+            "compare",
+            "base",
+            "base",
+            "--junit",
+            "r.xml",
+            "--markdown",
+            "./r.xml",
+        ],
+        d.path(),
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("--junit and --markdown both name r.xml: give two files"),
+        "{}",
+        stderr(&o)
+    );
+    let rock = root().join("testdata/rock1k.csv");
+    let o = wip(
+        &[
+            "analyze",
+            rock.to_str().unwrap(),
+            "--out",
+            "res",
+            "--baseline",
+            "base",
+            "--markdown",
+            "res/summary.md",
+        ],
+        d.path(),
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("--markdown res/summary.md is the summary.md of res"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+/// The renames that put a run's outputs in place wait while another run holds the folder's
+/// lock, so that two runs into one folder leave the five files of one of them, never a mix.
+#[test]
+fn the_outputs_are_committed_under_the_folders_lock() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    let lock = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(out.join(".wip-outputs.lock"))
+        .unwrap();
+    lock.lock().unwrap();
+    let rock = root().join("testdata/rock1k.csv");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_wip"))
+        .args(["analyze", "--quiet", "--method", "paper", "--out"])
+        .arg(&out)
+        .arg(&rock)
+        .spawn()
+        .unwrap();
+    // Long enough for the analysis of a 55 s log; it then waits at the commit.
+    std::thread::sleep(std::time::Duration::from_secs(5));
+    assert!(child.try_wait().unwrap().is_none(), "it waits for the lock");
+    assert!(!out.join("summary.json").exists(), "nothing renamed yet");
+    drop(lock);
+    assert!(child.wait().unwrap().success());
+    for f in [
+        "strikes.csv",
+        "strikes.parquet",
+        "summary.json",
+        "summary.csv",
+        "summary.md",
+    ] {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+}
