@@ -162,3 +162,65 @@ fn the_outputs_are_committed_under_the_folders_lock() {
         assert!(out.join(f).is_file(), "{f}");
     }
 }
+
+/// `wip compare` on a `summary.json` or `strikes.csv` that is no file (`/dev/zero`, a FIFO) or
+/// a summary beyond its cap: an error naming it, at once (it used to read 2 GB, or hang).
+#[test]
+fn compare_refuses_inputs_that_are_not_files_or_too_large() {
+    let d = tempfile::tempdir().unwrap();
+    let (a, b) = (d.path().join("a"), d.path().join("b"));
+    for dir in [&a, &b] {
+        std::fs::create_dir_all(dir).unwrap();
+        for f in ["summary.json", "strikes.csv"] {
+            std::fs::copy(root().join("testdata/golden").join(f), dir.join(f)).unwrap();
+        }
+    }
+    let swap = |name: &str, with: &dyn Fn(&Path)| {
+        let p = a.join(name);
+        std::fs::remove_file(&p).unwrap();
+        with(&p);
+    };
+    swap("summary.json", &|p| {
+        std::os::unix::fs::symlink("/dev/zero", p).unwrap()
+    });
+    let started = std::time::Instant::now();
+    let o = wip(&["compare", "a", "b"], d.path());
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("a/summary.json: not a regular file (a summary is one)"),
+        "{}",
+        stderr(&o)
+    );
+    swap("summary.json", &|p| {
+        assert!(Command::new("mkfifo").arg(p).status().unwrap().success())
+    });
+    let o = wip(&["compare", "a", "b"], d.path());
+    assert!(
+        stderr(&o).contains("a/summary.json: not a regular file"),
+        "{}",
+        stderr(&o)
+    );
+    swap("summary.json", &|p| {
+        let f = std::fs::File::create(p).unwrap();
+        f.set_len(65 << 20).unwrap();
+    });
+    let o = wip(&["compare", "a", "b"], d.path());
+    assert!(
+        stderr(&o).contains("a/summary.json: larger than 64 MiB: not a `wip analyze` summary"),
+        "{}",
+        stderr(&o)
+    );
+    swap("summary.json", &|p| {
+        std::fs::copy(root().join("testdata/golden/summary.json"), p).unwrap();
+    });
+    swap("strikes.csv", &|p| {
+        std::os::unix::fs::symlink("/dev/zero", p).unwrap()
+    });
+    let o = wip(&["compare", "a", "b"], d.path());
+    assert!(
+        stderr(&o).contains("a/strikes.csv: not a regular file (a strike table is one)"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(started.elapsed().as_secs() < 20);
+}

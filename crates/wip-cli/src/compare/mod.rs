@@ -123,28 +123,20 @@ pub fn exit_code(beyond: bool) -> ExitCode {
     }
 }
 
-#[derive(serde::Deserialize)]
-struct SummaryFile {
-    runs: Vec<RunSummary>,
-}
-
 /// The typed runs of an output directory's `summary.json`.
 fn read_summaries(dir: &Path) -> Result<Vec<RunSummary>> {
-    let path = dir.join("summary.json");
-    let text = std::fs::read_to_string(&path)
-        .with_context(|| format!("{}: cannot read", path.display()))?;
-    let file: SummaryFile = serde_json::from_str(&text)
-        .with_context(|| format!("{}: not a `wip analyze` summary", path.display()))?;
-    for (k, r) in file.runs.iter().enumerate() {
-        if file.runs[..k].iter().any(|o| o.run_id == r.run_id) {
-            bail!("{}: run `{}` appears twice", path.display(), r.run_id);
-        }
-    }
-    Ok(file.runs)
+    crate::out::summary::read_runs(&dir.join("summary.json"))
 }
 
 fn read_strikes(dir: &Path) -> Result<Vec<StrikeRow>> {
-    Ok(read_strikes_csv(&dir.join("strikes.csv"))?)
+    let path = dir.join("strikes.csv");
+    if std::fs::metadata(&path).is_ok_and(|m| !m.is_file()) {
+        bail!(
+            "{}: not a regular file (a strike table is one)",
+            path.display()
+        );
+    }
+    Ok(read_strikes_csv(&path)?)
 }
 
 fn write_atomic(path: &Path, text: &str) -> Result<()> {

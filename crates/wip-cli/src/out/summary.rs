@@ -5,6 +5,46 @@
 use wip_analyze::run::{RunSummary, Value};
 use wip_telemetry::table::{Cell, CsvTableWriter};
 
+/// Largest `summary.json` read back, bytes (a summary is about 3 kB a run).
+pub const MAX_SUMMARY_BYTES: u64 = 64 << 20;
+
+/// The runs of a `summary.json` (`wip compare`, `wip plot`): a regular file of at most
+/// [`MAX_SUMMARY_BYTES`], each run once.
+pub fn read_runs(path: &std::path::Path) -> anyhow::Result<Vec<RunSummary>> {
+    use anyhow::{bail, Context};
+    use std::io::Read;
+    let meta =
+        std::fs::metadata(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    if !meta.is_file() {
+        bail!("{}: not a regular file (a summary is one)", path.display());
+    }
+    let mut text = String::new();
+    std::fs::File::open(path)
+        .with_context(|| format!("{}: cannot read", path.display()))?
+        .take(MAX_SUMMARY_BYTES + 1)
+        .read_to_string(&mut text)
+        .with_context(|| format!("{}: cannot read", path.display()))?;
+    if text.len() as u64 > MAX_SUMMARY_BYTES {
+        bail!(
+            "{}: larger than {} MiB: not a `wip analyze` summary",
+            path.display(),
+            MAX_SUMMARY_BYTES >> 20
+        );
+    }
+    #[derive(serde::Deserialize)]
+    struct SummaryFile {
+        runs: Vec<RunSummary>,
+    }
+    let file: SummaryFile = serde_json::from_str(&text)
+        .with_context(|| format!("{}: not a `wip analyze` summary", path.display()))?;
+    for (k, r) in file.runs.iter().enumerate() {
+        if file.runs[..k].iter().any(|o| o.run_id == r.run_id) {
+            bail!("{}: run `{}` appears twice", path.display(), r.run_id);
+        }
+    }
+    Ok(file.runs)
+}
+
 /// A number for people: 4 significant digits, scientific below 1e-3.
 pub fn human(x: f64) -> String {
     if x == 0.0 || !x.is_finite() {

@@ -152,17 +152,8 @@ pub fn read_outputs(dir: &Path) -> Result<Vec<Run>> {
             .and_then(|r| serde_json::from_value(r["channels"].clone()).ok())
             .unwrap_or_default()
     };
-    let sp = dir.join("summary.json");
-    #[derive(serde::Deserialize)]
-    struct SummaryFile {
-        runs: Vec<RunSummary>,
-    }
-    let summary: SummaryFile = serde_json::from_str(
-        &std::fs::read_to_string(&sp).with_context(|| format!("{}: cannot read", sp.display()))?,
-    )
-    .with_context(|| format!("{}: not a wip summary", sp.display()))?;
-    Ok(summary
-        .runs
+    let runs = crate::out::summary::read_runs(&dir.join("summary.json"))?;
+    Ok(runs
         .iter()
         .map(|r| {
             let rows = strikes
