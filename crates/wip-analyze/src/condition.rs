@@ -279,7 +279,8 @@ impl Conditioner {
             }
         }
         let period_ns = h.period_ns as i64;
-        let rate_hz = 1e9 / period_ns.max(1) as f64;
+        // From the period as read (a period beyond i64 nanoseconds is a rate far below the range).
+        let rate_hz = 1e9 / h.period_ns.max(1) as f64;
         if !(RATE_RANGE_HZ.0..=RATE_RANGE_HZ.1).contains(&rate_hz) {
             return Err(FileError::RateOutOfRange { path, rate_hz });
         }

@@ -122,7 +122,7 @@ pub enum FileError {
         path: PathBuf,
         error: wip_telemetry::ChannelError,
     },
-    #[error("{}: sample rate {rate_hz} Hz is outside what the analysis accepts ({} Hz to {} Hz)", path.display(), condition::RATE_RANGE_HZ.0, condition::RATE_RANGE_HZ.1)]
+    #[error("{}: sample rate {} Hz is outside what the analysis accepts ({} Hz to {} Hz)", path.display(), hz_text(*rate_hz), condition::RATE_RANGE_HZ.0, condition::RATE_RANGE_HZ.1)]
     RateOutOfRange { path: PathBuf, rate_hz: f64 },
     #[error("{}: the sample rate changes near t = {t_s} s (from {from_hz} Hz to about {to_hz:.0} Hz): split the file at the change", path.display())]
     RateChange {
@@ -140,4 +140,13 @@ pub enum FileError {
         #[source]
         error: AnalyzeError,
     },
+}
+
+/// A rate for a message: plain between 1 Hz and 10 MHz, else in scientific notation.
+fn hz_text(rate_hz: f64) -> String {
+    if (1.0..1e7).contains(&rate_hz) {
+        format!("{rate_hz}")
+    } else {
+        format!("{rate_hz:e}")
+    }
 }

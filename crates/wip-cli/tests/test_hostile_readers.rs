@@ -740,3 +740,32 @@ fn a_named_pipe_is_refused_without_hanging() {
     drop(r);
     writer.join().unwrap();
 }
+
+/// An LVM `Delta_X` of 1e10 s: the rate it means, 1e-10 Hz, is named (the period overflowed
+/// into "1000000000 Hz").
+#[test]
+fn an_absurd_lvm_period_is_named_as_its_rate() {
+    let d = tempfile::tempdir().unwrap();
+    let mut s = String::from(
+        "LabVIEW Measurement\t\nWriter_Version\t2\nReader_Version\t2\nSeparator\tTab\n\
+         Decimal_Separator\t.\nMulti_Headings\tNo\nX_Columns\tOne\nTime_Pref\tRelative\n\
+         ***End_of_Header***\t\n\t\nChannels\t2\t\nSamples\t100\t100\t\n\
+         X_Dimension\tTime\tTime\t\nX0\t0.0\t0.0\t\nDelta_X\t1e10\t1e10\t\n\
+         ***End_of_Header***\t\nX_Value\tPV\tPH\tComment\n",
+    );
+    for i in 0..100 {
+        s.push_str(&format!("{}\t90.0\t0.5\n", i as f64 * 1e10));
+    }
+    std::fs::write(d.path().join("dx.lvm"), s).unwrap();
+    let (code, _, err) = wip(
+        d.path(),
+        &[
+            "analyze", "dx.lvm", "--out", "o", "--vent", "PV:psig", "--hammer", "PH:psig",
+        ],
+    );
+    assert_eq!(code, Some(1), "{err}");
+    assert!(
+        err.contains("dx.lvm: sample rate 1e-10 Hz is outside what the analysis accepts (10 Hz to 1000000 Hz) (file skipped)"),
+        "{err}"
+    );
+}
