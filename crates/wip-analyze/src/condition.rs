@@ -89,9 +89,18 @@ pub struct ConditionReport {
     /// The hammer pressure's maximum, psig, and how many flat runs of at least 3 samples sit on it.
     pub ph_max_psig: f64,
     pub ph_flat_tops: usize,
+    /// Sums and counts of the finite samples of the vent, hammer and load-cell channels (psig,
+    /// psig, N), for their means.
+    pub sums: [(f64, u64); 3],
 }
 
 impl ConditionReport {
+    /// The mean of channel `k` (0 vent, 1 hammer, 2 load cell), if it has finite samples.
+    pub fn mean(&self, k: usize) -> Option<f64> {
+        let (s, n) = self.sums[k];
+        (n > 0).then(|| s / n as f64)
+    }
+
     /// True when the hammer gauge looks saturated.
     pub fn saturated(&self) -> bool {
         self.ph_flat_tops >= 3
@@ -119,9 +128,31 @@ impl ConditionReport {
                 self.ph_max_psig, self.ph_flat_tops
             ));
         }
+        // The vent chamber is charged to near the opening pressure between strikes and the
+        // hammer chamber vented to near 0 psig: on average the vent reads far above the hammer.
+        if let (Some(v), Some(h)) = (self.mean(0), self.mean(1)) {
+            if h > v + SWAP_MARGIN_PSI {
+                w.push(format!(
+                    "{p}: the vent pressure averages {v:.1} psig and the hammer pressure {h:.1} psig, but the vent chamber rests near the opening pressure and the hammer chamber near 0 psig: the two channels look swapped (name them with --vent and --hammer, or the manifest's [run.channels])"
+                ));
+            }
+        }
+        // The weight on bit presses the load cell: its force is positive between strikes.
+        if let Some(f) = self.mean(2).filter(|f| *f < -LOAD_SIGN_MARGIN_N) {
+            w.push(format!(
+                "{p}: the load cell averages {f:.1} N, but the weight on bit presses it (a positive force): its sign looks inverted, and its strike energies are wrong (--gain load=-1 reads it the other way round)"
+            ));
+        }
         w
     }
 }
+
+/// How far, psi, the hammer's mean pressure must lie above the vent's for the two channels to be
+/// called swapped (on the paper's drill the vent averages about 90 psig, the hammer a few).
+const SWAP_MARGIN_PSI: f64 = 10.0;
+
+/// How far below 0 N the load cell's mean force must lie for its sign to be called inverted.
+const LOAD_SIGN_MARGIN_N: f64 = 5.0;
 
 /// Flat tops at the hammer pressure's maximum.
 #[derive(Debug, Clone)]
@@ -356,12 +387,13 @@ impl Conditioner {
         self.src.set_block_len(samples.max(MIN_BLOCK));
     }
 
-    /// Correct every hammer sample (after the unit conversion) for the hammer gauge's zero
-    /// error `zero_psi` and gain error `gain`: `(p - zero) / gain`. Call it before the first
-    /// [`Conditioner::next`].
-    pub fn set_hammer_gauge(&mut self, zero_psi: f64, gain: f64) {
-        self.zero[1] = zero_psi;
-        self.gain[1] = gain;
+    /// Correct every sample (after the unit conversion) for the gauge errors of `cfg`: the
+    /// hammer gauge's zero and gain, `(p - zero) / gain`, and the load cell's gain (`-1` for a
+    /// cell wired the other way round). Call it before the first [`Conditioner::next`].
+    pub fn set_gauges(&mut self, cfg: &crate::config::AnalysisConfig) {
+        self.zero[1] = cfg.hammer_zero_psi;
+        self.gain[1] = cfg.hammer_gain;
+        self.gain[2] = cfg.load_gain;
     }
 
     /// The file has a load-cell channel (read unless [`Conditioner::open_vent`]).
@@ -410,8 +442,22 @@ impl Conditioner {
     #[allow(clippy::should_implement_trait)] // fallible, and the error ends the stream
     pub fn next(&mut self) -> Result<Option<Conditioned>, FileError> {
         let out = self.next_bridged()?;
-        if let Some(Conditioned::Samples { ph_psig, .. }) = &out {
+        if let Some(Conditioned::Samples {
+            pv_psig,
+            ph_psig,
+            f_lc_n,
+        }) = &out
+        {
             self.saturation.push(ph_psig);
+            for (k, v) in [Some(pv_psig), Some(ph_psig), f_lc_n.as_ref()]
+                .into_iter()
+                .enumerate()
+            {
+                for x in v.into_iter().flatten().filter(|x| x.is_finite()) {
+                    self.report.sums[k].0 += x;
+                    self.report.sums[k].1 += 1;
+                }
+            }
         }
         Ok(out)
     }

@@ -170,6 +170,9 @@ pub struct AnalysisConfig {
     /// standard uncertainty as for the zero.
     pub hammer_gain: f64,
     pub hammer_gain_sd: f64,
+    /// The load cell's gain (reading over true force, default 1): `-1` reads a cell wired the
+    /// other way round.
+    pub load_gain: f64,
 }
 
 impl Default for AnalysisConfig {
@@ -195,6 +198,7 @@ impl Default for AnalysisConfig {
             hammer_gain: 1.0,
             hammer_gain_sd: 0.0,
             c2_sd_kg_s: 0.0,
+            load_gain: 1.0,
         }
     }
 }

@@ -456,7 +456,7 @@ fn second_pass(
     scales: Option<Vec<Scales>>,
 ) -> Result<Pass<FilePartial>, FileError> {
     let mut c = Conditioner::open(path, channels)?;
-    c.set_hammer_gauge(cfg.hammer_zero_psi, cfg.hammer_gain);
+    c.set_gauges(cfg);
     read_for(&mut c, exec);
     let d =
         Driver::new(c.dt_s(), cfg, hammer, c.has_load_cell(), exec, scales).map_err(|error| {

@@ -110,7 +110,8 @@ fn an_error_only_the_full_read_meets_leaves_the_analysis_of_its_prefix() {
         true
     });
     let cut = common::edited_rock1k(d.path(), "cut.csv", 1, |i, _| i < bad_row);
-    let line = 11 + bad_row;
+    // The header is line 1, row 0 line 2.
+    let line = 2 + bad_row;
     let vent = Conditioner::open_vent(&bad, &Channels::default()).unwrap();
     assert_eq!(stream(vent).end, None, "the vent read goes to the end");
     let hammer = Hammer::paper(1.75).unwrap();

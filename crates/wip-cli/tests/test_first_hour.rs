@@ -566,3 +566,68 @@ fn a_failed_write_names_the_output_not_its_temporary_file() {
         "nothing left behind"
     );
 }
+
+/// The rock log with its columns rearranged: `cols` gives, for each output column after `t_s`,
+/// the source column and a factor.
+fn rock_columns(path: &Path, cols: [(usize, f64); 3]) {
+    let rock = std::fs::read_to_string(root().join("testdata/rock1k.csv")).unwrap();
+    let mut lines = rock.lines();
+    let mut out = vec![lines.next().unwrap().to_string()];
+    for l in lines {
+        let c: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
+        let row: Vec<String> = std::iter::once(c[0].to_string())
+            .chain(cols.iter().map(|&(k, f)| (c[k] * f).to_string()))
+            .collect();
+        out.push(row.join(","));
+    }
+    std::fs::write(path, out.join("\n") + "\n").unwrap();
+}
+
+/// What the physics makes certain: the vent chamber rests far above the hammer chamber, and the
+/// weight on bit presses the load cell. Swapped pressures and an inverted cell are named with
+/// the option that fixes them, and `--gain load=-1` restores the load cell's energies.
+#[test]
+fn swapped_pressures_and_an_inverted_load_cell_are_named() {
+    let d = tempfile::tempdir().unwrap();
+    let swapped = d.path().join("swapped.csv");
+    rock_columns(&swapped, [(2, 1.0), (1, 1.0), (3, 1.0)]);
+    let o = wip()
+        .args(["analyze", "--quiet", "--out"])
+        .arg(d.path().join("a"))
+        .arg(&swapped)
+        .output()
+        .unwrap();
+    assert!(text(&o.stderr).contains("swapped.csv: the vent pressure averages 4.8 psig and the hammer pressure 73.2 psig, but the vent chamber rests near the opening pressure and the hammer chamber near 0 psig: the two channels look swapped (name them with --vent and --hammer, or the manifest's [run.channels])"), "{}", text(&o.stderr));
+    let inverted = d.path().join("inverted.csv");
+    rock_columns(&inverted, [(1, 1.0), (2, 1.0), (3, -1.0)]);
+    let run = |extra: &[&str], out: &str| {
+        let o = wip()
+            .args(["analyze", "--quiet", "--out"])
+            .arg(d.path().join(out))
+            .arg(&inverted)
+            .args(extra)
+            .output()
+            .unwrap();
+        let v: serde_json::Value = serde_json::from_slice(
+            &std::fs::read(d.path().join(out).join("summary.json")).unwrap(),
+        )
+        .unwrap();
+        let strikes = std::fs::read_to_string(d.path().join(out).join("strikes.csv")).unwrap();
+        let e_lc0 = strikes
+            .lines()
+            .nth(1)
+            .unwrap()
+            .split(',')
+            .nth(18)
+            .unwrap()
+            .to_string();
+        (text(&o.stderr), v, e_lc0)
+    };
+    let (err, _, e_lc0) = run(&[], "b");
+    assert!(err.contains("inverted.csv: the load cell averages -37.4 N, but the weight on bit presses it (a positive force): its sign looks inverted, and its strike energies are wrong (--gain load=-1 reads it the other way round)"), "{err}");
+    assert_ne!(e_lc0, "8.238548951048953");
+    let (err, v, e_lc0) = run(&["--gain", "load=-1"], "c");
+    assert!(!err.contains("sign looks inverted"), "{err}");
+    assert_eq!(e_lc0, "8.238548951048953", "the committed log's first E_LC");
+    assert_eq!(v["provenance"]["settings"]["load_gain"], -1.0);
+}

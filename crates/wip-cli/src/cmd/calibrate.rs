@@ -206,7 +206,22 @@ fn from_load_cell(a: &Args, ch: &wip_telemetry::Channels) -> Result<ExitCode> {
     bar.finish();
     let dt = logs[0].0;
     if strikes.is_empty() {
-        bail!("no normal strike seen by the load cell in these files: nothing to calibrate on");
+        // A cell wired the other way round reads the weight on bit as a negative force.
+        let (sum, n) = logs
+            .iter()
+            .flat_map(|l| l.3.iter().filter(|x| x.is_finite()))
+            .fold((0.0, 0u64), |(s, n), x| (s + x, n + 1));
+        let sign = if n > 0 && sum / (n as f64) < 0.0 {
+            format!(
+                " (the load cell averages {:.1} N: the weight on bit presses it, a positive force, so its sign looks inverted; turn its polarity around, or multiply the column by -1)",
+                sum / n as f64
+            )
+        } else {
+            String::new()
+        };
+        bail!(
+            "no normal strike seen by the load cell in these files: nothing to calibrate on{sign}"
+        );
     }
     let fit = calibrate_c2(&select, &strikes, dt)?;
     if fit.at_bound {

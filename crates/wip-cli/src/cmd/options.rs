@@ -75,10 +75,11 @@ pub struct CalibrationArgs {
     /// corrected as given; without both `tracking` fits zero and gain from each file.
     #[arg(long, value_name = "hammer=PSI", value_parser = parse_zero)]
     pub zero: Option<f64>,
-    /// The hammer gauge's gain error: its reading over the true pressure, divided out after the
-    /// zero (`--gain hammer=1.02`). As for `--zero`.
-    #[arg(long, value_name = "hammer=GAIN", value_parser = parse_gain)]
-    pub gain: Option<f64>,
+    /// A gauge's gain error: its reading over the true value, divided out after the zero,
+    /// repeatable. `hammer=GAIN` (`--gain hammer=1.02`; as for `--zero`); `load=-1` reads a load
+    /// cell wired the other way round (its force falls during the strikes).
+    #[arg(long, value_name = "hammer|load=GAIN", value_parser = parse_gain)]
+    pub gain: Vec<(Gauge, f64)>,
     /// Fit the hammer gauge's zero and gain and the friction c2 from each file's first 120 s
     /// (the hammer's return after each strike against the drill model's), `on` (default) or
     /// `off`. Only `--method tracking` fits; `--c2`, `--zero` and `--gain` fix their values.
@@ -101,15 +102,34 @@ pub fn parse_zero(s: &str) -> Result<f64, String> {
     parse_gauge_value(s, "zero", "PSI", "0.4")
 }
 
-/// `hammer=GAIN`, from 0.5 to 2.
-pub fn parse_gain(s: &str) -> Result<f64, String> {
+/// A gauge whose gain `--gain` sets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Gauge {
+    Hammer,
+    Load,
+}
+
+/// `hammer=GAIN` (0.5 to 2) or `load=GAIN` (0.5 to 2 in size, either sign).
+pub fn parse_gain(s: &str) -> Result<(Gauge, f64), String> {
+    if let Some(v) = s.strip_prefix("load=") {
+        let g: f64 = v
+            .trim()
+            .parse()
+            .map_err(|_| format!("`{v}`: not a number"))?;
+        if !(0.5..=2.0).contains(&g.abs()) {
+            return Err(format!(
+                "`{s}`: a gain is the reading over the true force, between 0.5 and 2 in size (-1 for a cell wired the other way round)"
+            ));
+        }
+        return Ok((Gauge::Load, g));
+    }
     let g = parse_gauge_value(s, "gain", "GAIN", "1.02")?;
     if !(0.5..=2.0).contains(&g) {
         return Err(format!(
             "`{s}`: a gain is the reading over the true pressure, between 0.5 and 2"
         ));
     }
-    Ok(g)
+    Ok((Gauge::Hammer, g))
 }
 
 /// `hammer=VALUE` of `--zero` or `--gain`, finite.
@@ -118,8 +138,13 @@ fn parse_gauge_value(s: &str, what: &str, unit: &str, example: &str) -> Result<f
         .split_once('=')
         .ok_or_else(|| format!("`{s}`: expected hammer={unit}, e.g. --{what} hammer={example}"))?;
     if gauge.trim() != "hammer" {
+        let also = if what == "gain" {
+            " and the load cell's (`load=-1`)"
+        } else {
+            ""
+        };
         return Err(format!(
-            "`{gauge}`: only the hammer gauge's {what} is applied (the vent gauge's does not enter the energies)"
+            "`{gauge}`: only the hammer gauge's {what}{also} is applied (the vent gauge's does not enter the energies)"
         ));
     }
     let x: f64 = v
@@ -133,6 +158,15 @@ fn parse_gauge_value(s: &str, what: &str, unit: &str, example: &str) -> Result<f
 }
 
 impl CalibrationArgs {
+    /// The gain `--gain` gives `gauge` (the last one given).
+    fn gain_of(&self, gauge: Gauge) -> Option<f64> {
+        self.gain
+            .iter()
+            .rev()
+            .find(|(g, _)| *g == gauge)
+            .map(|(_, v)| *v)
+    }
+
     /// The friction the analysis starts from, kg/s (`--c2`, else the paper's).
     pub fn c2_kg_s(&self) -> f64 {
         self.c2.unwrap_or(PAPER_C2_KG_S)
@@ -143,11 +177,12 @@ impl CalibrationArgs {
         let mut cfg = method.config(norm);
         let fits = method == Method::Tracking && self.self_calibration == OnOff::On;
         cfg.self_calibration = SelfCalibration {
-            fit_gauge: fits && self.zero.is_none() && self.gain.is_none(),
+            fit_gauge: fits && self.zero.is_none() && self.gain_of(Gauge::Hammer).is_none(),
             fit_c2: fits && self.c2.is_none(),
         };
         cfg.hammer_zero_psi = self.zero.unwrap_or(0.0);
-        cfg.hammer_gain = self.gain.unwrap_or(1.0);
+        cfg.hammer_gain = self.gain_of(Gauge::Hammer).unwrap_or(1.0);
+        cfg.load_gain = self.gain_of(Gauge::Load).unwrap_or(1.0);
         Ok((cfg, analysis_hammer(self.c2.unwrap_or(PAPER_C2_KG_S))?))
     }
 }
@@ -237,12 +272,16 @@ pub fn settings_json(method: Method, cfg: &AnalysisConfig, c2_kg_s: f64) -> serd
         (false, true) => "c2",
         (false, false) => "off",
     };
-    serde_json::json!({
+    let mut v = serde_json::json!({
         "method": method.as_str(),
         "norm": norm_text(&cfg.norm),
         "c2_kg_s": c2_kg_s,
         "self_calibration": fitted,
-    })
+    });
+    if cfg.load_gain != 1.0 {
+        v["load_gain"] = cfg.load_gain.into();
+    }
+    v
 }
 
 /// The runs' diagnostics ([`wip_analyze::run::RunSummary`]'s `diagnostics`) on stderr, one line

@@ -461,7 +461,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
         (src, None, cfg, hammer)
     };
     let mut c = Conditioner::new(src, &channels)?;
-    c.set_hammer_gauge(cfg.hammer_zero_psi, cfg.hammer_gain);
+    c.set_gauges(&cfg);
     let path = c.path().to_path_buf();
     let id = a.run_id.clone().unwrap_or_else(|| {
         if a.source == "-" {
