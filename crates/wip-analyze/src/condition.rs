@@ -43,6 +43,18 @@ pub const BRIDGE_MAX: usize = 2;
 /// A pressure (psig) or force (N) beyond this is read as a dropout.
 pub const IMPLAUSIBLE: f64 = 1e7;
 
+/// A vent-pressure excursion of at most [`GLITCH_MAX`] samples that leaves the line between its
+/// two neighbours by more than this, psi, all on one side, while the neighbours differ by less
+/// than half of it, is a glitch of the instrument, read as dropouts. The vent chamber's pressure
+/// changes smoothly (it falls over about 10 ms when the valve opens, and recharges over a
+/// second), so such a step out and back is no pressure; left in, one glitch would set the whole
+/// log's derivative normalisation and hide strikes a minute away.
+pub const GLITCH_PSI: f64 = 25.0;
+pub const GLITCH_MAX: usize = 2;
+
+/// Most glitch times a report keeps.
+const GLITCH_TIMES: usize = 5;
+
 /// A gauge's reading with its zero error `zero` subtracted and its gain error `gain` divided out
 /// (each skipped when it is exact, so that an uncorrected gauge's samples stay bit for bit).
 pub fn gauge_corrected(reading: f64, zero: f64, gain: f64) -> f64 {
@@ -92,6 +104,10 @@ pub struct ConditionReport {
     /// Sums and counts of the finite samples of the vent, hammer and load-cell channels (psig,
     /// psig, N), for their means.
     pub sums: [(f64, u64); 3],
+    /// Vent-pressure glitches read as dropouts ([`GLITCH_PSI`]), and the times of the first
+    /// few, s.
+    pub glitches: u64,
+    pub glitch_times_s: Vec<f64>,
 }
 
 impl ConditionReport {
@@ -120,6 +136,23 @@ impl ConditionReport {
             w.push(format!(
                 "{p}: {} values beyond ±{IMPLAUSIBLE:e} (psig or N) read as dropouts",
                 self.implausible
+            ));
+        }
+        if self.glitches > 0 {
+            let times: Vec<String> = self
+                .glitch_times_s
+                .iter()
+                .map(|t| format!("{t:.3} s"))
+                .collect();
+            let more = if self.glitches as usize > times.len() {
+                ", …"
+            } else {
+                ""
+            };
+            w.push(format!(
+                "{p}: {} glitches of the vent pressure (a step of more than {GLITCH_PSI} psi out and back within {GLITCH_MAX} samples, at t = {}{more}) read as dropouts",
+                self.glitches,
+                times.join(", ")
             ));
         }
         if self.saturated() {
@@ -213,6 +246,41 @@ fn bridge(x: &mut [f64], before: &Option<f64>) -> u64 {
     filled
 }
 
+/// Replace the glitches ([`GLITCH_PSI`]) of the vent samples `x` by NaN, `before` the sample
+/// handed out before them (if valid): excursions starting at every sample but the last
+/// [`GLITCH_MAX`] (those wait for their neighbours). Returns where each glitch starts.
+fn unglitch(x: &mut [f64], before: Option<f64>) -> Vec<usize> {
+    let n = x.len();
+    let mut found = Vec::new();
+    let mut i = 0;
+    while i + GLITCH_MAX < n {
+        let left = if i == 0 { before } else { Some(x[i - 1]) };
+        let Some(a) = left.filter(|v| v.is_finite()) else {
+            i += 1;
+            continue;
+        };
+        let len = (1..=GLITCH_MAX).find(|&len| {
+            let b = x[i + len];
+            if !b.is_finite() || (b - a).abs() >= 0.5 * GLITCH_PSI {
+                return false;
+            }
+            let dev = |k: usize| x[i + k] - (a + (b - a) * (k + 1) as f64 / (len + 1) as f64);
+            let up = (0..len).all(|k| dev(k) > GLITCH_PSI);
+            let down = (0..len).all(|k| dev(k) < -GLITCH_PSI);
+            up || down
+        });
+        match len {
+            Some(len) => {
+                x[i..i + len].fill(f64::NAN);
+                found.push(i);
+                i += len;
+            }
+            None => i += 1,
+        }
+    }
+    found
+}
+
 /// Conditioned samples of a telemetry source, streamed ([`Conditioner::next`]).
 pub struct Conditioner {
     path: PathBuf,
@@ -225,6 +293,9 @@ pub struct Conditioner {
     /// handed out.
     held: [Vec<f64>; 3],
     last_valid: [Option<f64>; 3],
+    /// The current segment's start, s, and the samples of it handed out (for glitch times).
+    segment_t0_s: f64,
+    handed_out: u64,
     deferred_err: Option<FileError>,
     deferred_seg: Option<Conditioned>,
     /// Block channel of vent, hammer, load cell (`None` when absent or not read), and each
@@ -346,6 +417,8 @@ impl Conditioner {
             },
             held: [Vec::new(), Vec::new(), Vec::new()],
             last_valid: [None; 3],
+            segment_t0_s: 0.0,
+            handed_out: 0,
             deferred_err: None,
             deferred_seg: None,
             idx,
@@ -442,6 +515,13 @@ impl Conditioner {
     #[allow(clippy::should_implement_trait)] // fallible, and the error ends the stream
     pub fn next(&mut self) -> Result<Option<Conditioned>, FileError> {
         let out = self.next_bridged()?;
+        match &out {
+            Some(Conditioned::Segment { t_start_s }) => {
+                (self.segment_t0_s, self.handed_out) = (*t_start_s, 0);
+            }
+            Some(Conditioned::Samples { pv_psig, .. }) => self.handed_out += pv_psig.len() as u64,
+            None => {}
+        }
         if let Some(Conditioned::Samples {
             pv_psig,
             ph_psig,
@@ -493,6 +573,17 @@ impl Conditioner {
                             None => {}
                         }
                     }
+                    // Glitches first: each sample but the last GLITCH_MAX, whose right-hand
+                    // neighbours the next block brings (they are held back below).
+                    let found = unglitch(&mut h[0], self.last_valid[0]);
+                    let dt_s = self.period_ns as f64 * 1e-9;
+                    for i in found {
+                        self.report.glitches += 1;
+                        if self.report.glitch_times_s.len() < GLITCH_TIMES {
+                            let t = self.segment_t0_s + (self.handed_out + i as u64) as f64 * dt_s;
+                            self.report.glitch_times_s.push(t);
+                        }
+                    }
                     for (ch, last) in h.iter_mut().zip(self.last_valid.iter()) {
                         if !ch.is_empty() {
                             self.report.bridged += bridge(ch, last);
@@ -512,7 +603,8 @@ impl Conditioner {
                             None => 0,
                         })
                         .max()
-                        .unwrap_or(0);
+                        .unwrap_or(0)
+                        .max(GLITCH_MAX.min(n));
                     if hold == n {
                         continue;
                     }

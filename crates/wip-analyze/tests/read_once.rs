@@ -97,14 +97,14 @@ fn the_vent_alone_is_conditioned_as_in_the_full_read() {
 fn an_error_only_the_full_read_meets_leaves_the_analysis_of_its_prefix() {
     let d = tempfile::tempdir().unwrap();
     // A bad hammer cell a third of the way in, and the log cut just before it. After the bad
-    // cell, a vent spike the vent read meets: with its magnitude in the scales no strike would
-    // be found.
+    // cell, 10 ms of vent pressure at 3000 psig that the vent read meets (longer than a glitch
+    // the conditioning removes): with its magnitude in the scales no strike would be found.
     let bad_row = 18_000;
     let bad = common::edited_rock1k(d.path(), "bad_hammer.csv", 1, |i, c| {
         if i == bad_row {
             c[2] = "x".into();
         }
-        if i == 30_000 {
+        if (30_000..30_010).contains(&i) {
             c[1] = "3000".into();
         }
         true

@@ -98,12 +98,13 @@ fn one_read_gives_the_result_of_two() {
 #[test]
 fn a_late_larger_vent_drop_removes_earlier_detections_at_the_end() {
     let d = tempfile::tempdir().unwrap();
-    // Six copies of rock1k (330 s, three pool pieces at 1 kHz) and near the end a vent spike to
-    // 3000 psig: its derivatives are far larger than the strikes', so under the whole log's
-    // magnitudes the earlier pieces lose their vent peaks, and their strikes, which the pieces
-    // normalised by the magnitudes seen so far had found.
+    // Six copies of rock1k (330 s, three pool pieces at 1 kHz) and near the end 10 ms of vent
+    // pressure at 3000 psig (longer than a glitch the conditioning removes): its derivatives are
+    // far larger than the strikes', so under the whole log's magnitudes the earlier pieces lose
+    // their vent peaks, and their strikes, which the pieces normalised by the magnitudes seen so
+    // far had found.
     let spiked = common::edited_rock1k(d.path(), "spiked.csv", 6, |i, c| {
-        if i == 300_000 {
+        if (300_000..300_010).contains(&i) {
             c[1] = "3000".into();
         }
         true

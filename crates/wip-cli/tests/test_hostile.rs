@@ -917,3 +917,29 @@ fn a_killed_simulate_leaves_temporary_files_the_next_run_removes() {
     assert_eq!(files_in(d.path()), outputs);
     assert!(read() == old, "the same run writes the same bytes");
 }
+
+/// One-sample glitches of the vent pressure (+200 psi at t = 5 s, +150 psi at 20 s, −150 psi
+/// at 30 s) are read as dropouts and named with their times: the strikes are the intact log's,
+/// with both methods (one glitch used to set the whole log's normalisation: 0 strikes).
+#[test]
+fn vent_glitches_do_not_move_strikes_elsewhere() {
+    let mut lines = rock_lines();
+    for (row, dp) in [(5000, 200.0), (20_000, 150.0), (30_000, -150.0)] {
+        let mut c: Vec<String> = lines[row + 1].split(',').map(String::from).collect();
+        c[1] = (c[1].parse::<f64>().unwrap() + dp).to_string();
+        lines[row + 1] = c.join(",");
+    }
+    for method in ["paper", "tracking"] {
+        let args = ["--method", method];
+        let o = analyze_lines("glitch.csv", &lines, &args);
+        let r = analyze_lines("rock.csv", &rock_lines(), &args);
+        assert!(o.stderr.contains("glitch.csv: 3 glitches of the vent pressure (a step of more than 25 psi out and back within 2 samples, at t = 5.000 s, 20.000 s, 30.000 s) read as dropouts"), "{}", o.stderr);
+        assert_eq!(n(&o, "n_total"), 100);
+        let strip = |s: &[Vec<String>]| s.iter().map(|r| r[2..].to_vec()).collect::<Vec<_>>();
+        assert_eq!(
+            strip(&o.strikes),
+            strip(&r.strikes),
+            "{method}: the intact log's strikes"
+        );
+    }
+}
