@@ -18,6 +18,7 @@ Usage: mcap_interop.py PATH_TO_WIP_BINARY. Prints `interop: N passed, N failed`.
 import io
 import json
 import math
+import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -27,7 +28,7 @@ from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 from mcap_protobuf.decoder import DecoderFactory
 from mcap_protobuf.writer import Writer as ProtobufWriter
-from harness import read_csv, run, wip
+from harness import WIP, read_csv, run, wip
 
 TMP = Path(tempfile.mkdtemp(prefix="wip-interop-"))
 SCHEMA = {
@@ -65,8 +66,9 @@ def make_log():
     return csv
 
 
-def sample_block_class():
-    """`wip.SampleBlock` as the profile defines it, built here from a descriptor of our own."""
+def sample_block_class(values_type=descriptor_pb2.FieldDescriptorProto.TYPE_DOUBLE):
+    """`wip.SampleBlock` as the profile defines it (or with `values` of another type), built here
+    from a descriptor of our own."""
     fdp = descriptor_pb2.FileDescriptorProto(
         name="wip/sample_block.proto", package="wip", syntax="proto3",
         dependency=["google/protobuf/timestamp.proto"])
@@ -75,7 +77,7 @@ def sample_block_class():
     m.field.add(name="timestamp", number=1, type=F.TYPE_MESSAGE, label=F.LABEL_OPTIONAL,
                 type_name=".google.protobuf.Timestamp")
     m.field.add(name="sample_period_ns", number=2, type=F.TYPE_UINT64, label=F.LABEL_OPTIONAL)
-    m.field.add(name="values", number=3, type=F.TYPE_DOUBLE, label=F.LABEL_REPEATED)
+    m.field.add(name="values", number=3, type=values_type, label=F.LABEL_REPEATED)
     pool = descriptor_pool.DescriptorPool()
     pool.AddSerializedFile(timestamp_pb2.DESCRIPTOR.serialized_pb)
     pool.Add(fdp)
@@ -96,10 +98,10 @@ def blocks(csv, block=1000):
             yield name, meta.get(name, {}), seq, t_ns, period_ns, [r[c + 1] for r in chunk]
 
 
-def python_writes_protobuf(csv, out):
+def python_writes_protobuf(csv, out, values_type=descriptor_pb2.FieldDescriptorProto.TYPE_DOUBLE):
     """Protobuf messages serialised by Python, in an MCAP written by `mcap`'s writer with the
     profile's schema record and channel metadata."""
-    cls, fds = sample_block_class()
+    cls, fds = sample_block_class(values_type)
     _, header, rows = read_csv(csv)
     period_ns = round((rows[1][0] - rows[0][0]) * 1e9)
     with open(out, "wb") as f:
@@ -262,6 +264,23 @@ def test_python_detects_flipped_byte():
     raise AssertionError("a flipped byte went unnoticed")
 
 
+def test_a_float_descriptor_is_refused_naming_the_field():
+    # `repeated float values`, which the official decoder reads as floats: wip checks the
+    # descriptor and names the field rather than reading the floats' bytes as doubles.
+    csv = TMP / "twin.csv" if (TMP / "twin.csv").exists() else make_log()
+    out = TMP / "float_values.mcap"
+    python_writes_protobuf(csv, out, descriptor_pb2.FieldDescriptorProto.TYPE_FLOAT)
+    with open(out, "rb") as f:
+        r = make_reader(f, decoder_factories=[DecoderFactory()])
+        _, _, _, block = next(r.iter_decoded_messages())
+        assert len(block.values) == 1000, "the official decoder reads the floats"
+    res = subprocess.run([WIP, "analyze", out, "--out", TMP / "float_out", "--quiet"],
+                         capture_output=True, text=True)
+    assert res.returncode == 1, res.stderr
+    want = "schema `wip.SampleBlock`: it declares field 3 (`values`) as repeated float; the profile's is repeated double (write the values as repeated double, or convert the file)"
+    assert want in res.stderr, res.stderr
+
+
 def main():
     tests = [
         test_python_written_reads_like_csv_and_wip_mcap,
@@ -269,6 +288,7 @@ def main():
         test_python_decodes_wip_protobuf_mcap,
         test_python_reads_wip_json_mcap_with_crcs,
         test_python_detects_flipped_byte,
+        test_a_float_descriptor_is_refused_naming_the_field,
     ]
     return run("interop", tests)
 

@@ -197,6 +197,12 @@ pub enum McapKind {
         profile: &'static str,
         schema_name: &'static str,
     },
+    #[error("channel `{topic}`: schema `{schema}`: {detail}")]
+    SchemaFields {
+        topic: String,
+        schema: String,
+        detail: String,
+    },
     #[error("channel `{topic}` message {sequence}: not a {schema_name}: {detail}")]
     BadMessage {
         topic: String,

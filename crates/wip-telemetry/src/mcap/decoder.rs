@@ -59,6 +59,13 @@ pub(super) enum Event {
 }
 
 /// Reads the records of a file, has its chunks checked and decompressed, and decodes messages:
+/// What is wrong with the descriptor of a protobuf `wip.SampleBlock` schema, if anything.
+pub(super) fn schema_problem(name: &str, encoding: &str, data: &[u8]) -> Option<String> {
+    (name == SCHEMA_NAME && encoding == proto::ENCODING)
+        .then(|| proto::check_schema(data).err())
+        .flatten()
+}
+
 /// the part of [`McapSource`] that reads ahead of the messages taken. Its schemas, channels and
 /// read offset are those as of the last record taken, so the source reads them from it.
 ///
@@ -99,7 +106,9 @@ pub(super) struct Decoder {
     /// of its end: where errors are placed and what the reader has read as of that record.
     record_at: u64,
     pub(super) offset: u64,
-    pub(super) schemas: HashMap<u16, (String, String)>,
+    /// Name, encoding, and what is wrong with a protobuf schema's descriptor
+    /// ([`proto::check_schema`]), by schema id.
+    pub(super) schemas: HashMap<u16, (String, String, Option<String>)>,
     pub(super) channels: HashMap<u16, ChannelRec>,
     /// Channel ids whose messages are checked and counted, not decoded
     /// ([`BlockSource::select`]).
@@ -403,9 +412,10 @@ impl Decoder {
                     },
                 ))
             }
-            Record::Schema { header, .. } => {
+            Record::Schema { header, data } => {
+                let problem = schema_problem(&header.name, &header.encoding, &data);
                 self.schemas
-                    .insert(header.id, (header.name, header.encoding));
+                    .insert(header.id, (header.name, header.encoding, problem));
                 Ok(None)
             }
             Record::Channel(c) => {
@@ -426,7 +436,14 @@ impl Decoder {
                 channel_id: h.channel_id,
             })
         })?;
-        let (sname, senc) = self.schemas.get(&ch.schema_id).cloned().unwrap_or_default();
+        let (sname, senc, problem) = self.schemas.get(&ch.schema_id).cloned().unwrap_or_default();
+        if let Some(detail) = problem {
+            return Err(self.err(McapKind::SchemaFields {
+                topic: ch.topic.clone(),
+                schema: sname,
+                detail,
+            }));
+        }
         let Some(encoding) = profile_encoding(&sname, &senc, &ch.encoding) else {
             return Err(self.err(McapKind::WrongSchema {
                 topic: ch.topic.clone(),

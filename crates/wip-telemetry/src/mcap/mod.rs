@@ -237,7 +237,7 @@ impl McapSource {
             self.decoder
                 .schemas
                 .get(&c.schema_id)
-                .is_some_and(|(n, e)| profile_encoding(n, e, &c.encoding).is_some())
+                .is_some_and(|(n, e, _)| profile_encoding(n, e, &c.encoding).is_some())
         };
         let mut defined: Vec<u16> = self
             .decoder
@@ -450,8 +450,8 @@ impl McapSource {
         let dec = &mut self.decoder;
         for rec in recs {
             match rec {
-                Rec::Schema(id, name, enc) => {
-                    dec.schemas.insert(id, (name, enc));
+                Rec::Schema(id, name, enc, problem) => {
+                    dec.schemas.insert(id, (name, enc, problem));
                 }
                 Rec::Channel(id, c) => {
                     dec.channels.insert(id, c);

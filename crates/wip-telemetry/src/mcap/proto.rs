@@ -285,6 +285,129 @@ fn decode_with(
     Ok((m, count_all))
 }
 
+/// The name of a `FieldDescriptorProto.Type`.
+fn type_name(ty: u64) -> &'static str {
+    match ty {
+        1 => "double",
+        2 => "float",
+        3 => "int64",
+        4 => "uint64",
+        5 => "int32",
+        6 => "fixed64",
+        7 => "fixed32",
+        8 => "bool",
+        9 => "string",
+        10 => "group",
+        11 => "message",
+        12 => "bytes",
+        13 => "uint32",
+        14 => "enum",
+        15 => "sfixed32",
+        16 => "sfixed64",
+        17 => "sint32",
+        18 => "sint64",
+        _ => "unknown",
+    }
+}
+
+/// The length-delimited fields `number` of the message `b`, and whether it parsed.
+fn len_fields(b: &[u8], number: u64) -> Result<Vec<&[u8]>, String> {
+    let mut w = Wire { b, at: 0 };
+    let mut out = Vec::new();
+    while !w.done() {
+        let (f, wt) = w.tag()?;
+        if f == number && wt == LEN {
+            let n = w.varint()?;
+            out.push(w.take(n)?);
+        } else {
+            w.skip(wt)?;
+        }
+    }
+    Ok(out)
+}
+
+/// The varint field `number` of the message `b` (its last value), if present.
+fn varint_field(b: &[u8], number: u64) -> Result<Option<u64>, String> {
+    let mut w = Wire { b, at: 0 };
+    let mut v = None;
+    while !w.done() {
+        let (f, wt) = w.tag()?;
+        if f == number && wt == VARINT {
+            v = Some(w.varint()?);
+        } else {
+            w.skip(wt)?;
+        }
+    }
+    Ok(v)
+}
+
+fn text_field(b: &[u8], number: u64) -> Result<String, String> {
+    Ok(len_fields(b, number)?
+        .last()
+        .map(|t| String::from_utf8_lossy(t).into_owned())
+        .unwrap_or_default())
+}
+
+/// Check a protobuf schema's data (a `FileDescriptorSet`) against the profile's message: it must
+/// declare `wip.SampleBlock` with field 1 a `google.protobuf.Timestamp`, field 2 a `uint64` and
+/// field 3 a `repeated double`, what [`decode`] reads. The error names the field and what it
+/// declares instead.
+pub fn check_schema(data: &[u8]) -> Result<(), String> {
+    let bad = |e: String| format!("its descriptor does not parse ({e})");
+    for file in len_fields(data, 1).map_err(bad)? {
+        if text_field(file, 2).map_err(bad)? != "wip" {
+            continue;
+        }
+        for msg in len_fields(file, 4).map_err(bad)? {
+            if text_field(msg, 1).map_err(bad)? != "SampleBlock" {
+                continue;
+            }
+            let fields = len_fields(msg, 2).map_err(bad)?;
+            let want: [(u64, &str, u64, bool); 3] = [
+                (1, "timestamp", TYPE_MESSAGE, false),
+                (2, "sample_period_ns", TYPE_UINT64, false),
+                (3, "values", TYPE_DOUBLE, true),
+            ];
+            for (number, name, ty, repeated) in want {
+                let Some(f) = fields
+                    .iter()
+                    .find(|f| varint_field(f, 3).ok().flatten() == Some(number))
+                else {
+                    return Err(format!("it declares no field {number} (`{name}`)"));
+                };
+                let got_ty = varint_field(f, 5).map_err(bad)?.unwrap_or(0);
+                let got_rep = varint_field(f, 4).map_err(bad)? == Some(LABEL_REPEATED);
+                let type_ok = got_ty == ty
+                    && (ty != TYPE_MESSAGE
+                        || text_field(f, 6).map_err(bad)?.trim_start_matches('.')
+                            == "google.protobuf.Timestamp");
+                if !type_ok || got_rep != repeated {
+                    let declared = format!(
+                        "{}{}",
+                        if got_rep { "repeated " } else { "" },
+                        if got_ty == TYPE_MESSAGE {
+                            text_field(f, 6).map_err(bad)?
+                        } else {
+                            type_name(got_ty).to_string()
+                        }
+                    );
+                    let expected = match number {
+                        1 => "google.protobuf.Timestamp",
+                        2 => "uint64",
+                        _ => "repeated double",
+                    };
+                    return Err(format!(
+                        "it declares field {number} (`{}`) as {declared}; the profile's is {expected} (write the values as {expected}, or convert the file)",
+                        text_field(f, 1).map_err(bad)?
+                    ));
+                }
+            }
+            return Ok(());
+        }
+    }
+    Err("its descriptor has no message `wip.SampleBlock`".into())
+}
+
 // The schema: descriptor.proto's field numbers and enum values.
 const LABEL_OPTIONAL: u64 = 1;
 const LABEL_REPEATED: u64 = 3;
@@ -403,6 +526,64 @@ pub fn file_descriptor_set() -> Vec<u8> {
 
 #[cfg(test)]
 mod tests {
+
+    /// Our own descriptor is the profile's; one whose `values` are `repeated float` (which the
+    /// official decoder reads as floats) is refused naming the field.
+    #[test]
+    fn the_descriptor_is_checked_field_by_field() {
+        assert_eq!(check_schema(&file_descriptor_set()), Ok(()));
+        let with_values = |ty: u64, label: u64| {
+            let block = file(
+                "wip/sample_block.proto",
+                "wip",
+                &[],
+                "SampleBlock",
+                &[
+                    field(
+                        "timestamp",
+                        "timestamp",
+                        1,
+                        LABEL_OPTIONAL,
+                        TYPE_MESSAGE,
+                        Some(".google.protobuf.Timestamp"),
+                        false,
+                    ),
+                    field(
+                        "sample_period_ns",
+                        "samplePeriodNs",
+                        2,
+                        LABEL_OPTIONAL,
+                        TYPE_UINT64,
+                        None,
+                        false,
+                    ),
+                    field("values", "values", 3, label, ty, None, true),
+                ],
+            );
+            let mut set = Vec::new();
+            put_bytes(&mut set, 1, &block);
+            set
+        };
+        assert_eq!(
+            check_schema(&with_values(TYPE_DOUBLE, LABEL_REPEATED)),
+            Ok(())
+        );
+        assert_eq!(
+            check_schema(&with_values(2, LABEL_REPEATED)),
+            Err("it declares field 3 (`values`) as repeated float; the profile's is repeated double (write the values as repeated double, or convert the file)".into())
+        );
+        assert_eq!(
+            check_schema(&with_values(TYPE_DOUBLE, LABEL_OPTIONAL)),
+            Err("it declares field 3 (`values`) as double; the profile's is repeated double (write the values as repeated double, or convert the file)".into())
+        );
+        let e = check_schema(b"\x0a\x05\x12").unwrap_err();
+        assert!(e.starts_with("its descriptor does not parse ("), "{e}");
+        assert_eq!(
+            check_schema(&[]),
+            Err("its descriptor has no message `wip.SampleBlock`".into())
+        );
+    }
+
     use super::*;
 
     #[test]

@@ -11,7 +11,8 @@ use super::decoder::ChannelRec;
 use super::profile::RECORD_LIMIT;
 
 pub(super) enum Rec {
-    Schema(u16, String, String),
+    /// Id, name, encoding and what is wrong with a protobuf descriptor.
+    Schema(u16, String, String, Option<String>),
     Channel(u16, ChannelRec),
 }
 
@@ -61,8 +62,14 @@ pub(super) fn read_summary(f: &mut File) -> Option<Summary> {
         let end = i.checked_add(9)?.checked_add(l)?;
         let body = buf.get(i + 9..end)?;
         match mcap::parse_record(op, body).ok()? {
-            Record::Schema { header, .. } => {
-                recs.push(Rec::Schema(header.id, header.name, header.encoding))
+            Record::Schema { header, data } => {
+                let problem = super::decoder::schema_problem(&header.name, &header.encoding, &data);
+                recs.push(Rec::Schema(
+                    header.id,
+                    header.name,
+                    header.encoding,
+                    problem,
+                ))
             }
             Record::Channel(c) => recs.push(Rec::Channel(c.id, c.into())),
             Record::ChunkIndex(ci) => chunks.push((
