@@ -378,3 +378,61 @@ fn a_file_that_does_not_exist_yet_is_waited_for() {
     let rows = String::from_utf8_lossy(&o.stdout).lines().count();
     assert_eq!(rows, 1 + 100, "the header and the log's strikes");
 }
+
+/// A followed file truncated under the reader and written on (logrotate's `copytruncate`, with
+/// a writer that appends and with one that writes at its old offset, leaving the file sparse):
+/// said, and read on from its start: every strike of the log is printed.
+#[test]
+fn a_truncated_file_is_read_on_from_its_start() {
+    for appends in [true, false] {
+        let d = tempfile::tempdir().unwrap();
+        let live = d.path().join("rig.csv");
+        let text = std::fs::read_to_string(root().join("testdata/rock1k.csv")).unwrap();
+        let cut = text[..text.len() / 2].rfind('\n').unwrap() + 1;
+        std::fs::write(&live, &text[..cut]).unwrap();
+        let mut f = std::fs::OpenOptions::new()
+            .write(!appends)
+            .append(appends)
+            .open(&live)
+            .unwrap();
+        if !appends {
+            use std::io::Seek;
+            f.seek(std::io::SeekFrom::End(0)).unwrap();
+        }
+        let child = wip()
+            .args(["watch", "--idle", "2", "--self-calibration", "off"])
+            .arg(&live)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(1500));
+        // The copy is taken elsewhere; the file is emptied and the writer goes on.
+        std::fs::OpenOptions::new()
+            .write(true)
+            .open(&live)
+            .unwrap()
+            .set_len(0)
+            .unwrap();
+        // The writer goes on at its pace (the reader looks every 20 ms; a file refilled beyond
+        // what was read before it looks is not seen to be truncated).
+        std::thread::sleep(Duration::from_millis(300));
+        for piece in text[cut..].as_bytes().chunks(64 * 1024) {
+            f.write_all(piece).unwrap();
+            f.flush().unwrap();
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let o = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "{err}");
+        assert!(
+            err.contains("rig.csv was truncated under the reader (logrotate's copytruncate?): reading on from its start"),
+            "{err}"
+        );
+        let rows = String::from_utf8_lossy(&o.stdout).lines().count() - 1;
+        assert_eq!(
+            rows, 100,
+            "appends {appends}: every strike of the log\n{err}"
+        );
+    }
+}

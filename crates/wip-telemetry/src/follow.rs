@@ -5,11 +5,17 @@
 //! ends at its end of file. The format (CSV or MCAP) is recognised from the first bytes, which
 //! are then read again, so nothing is lost on a pipe; a TDMS or LVM file is refused (its
 //! readers need the finished file).
+//!
+//! A followed file that shrinks below what was read (logrotate's `copytruncate`) is read on from
+//! its start, counted in [`Follow::truncations`]: a writer that appends goes on there, and one
+//! that writes at its old offset leaves the file sparse, so the NUL bytes before its new data are
+//! skipped.
 
 use std::fs::File;
 use std::io::{Cursor, Read};
+use std::io::{Seek, SeekFrom};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use crate::core::block::BlockSource;
@@ -26,6 +32,9 @@ pub struct Follow {
     pub stop: &'static AtomicBool,
     /// A followed file that has not grown for this long has ended.
     pub idle: Duration,
+    /// How many times the followed file was truncated under the reader (read from outside, to
+    /// say so).
+    pub truncations: &'static AtomicU64,
 }
 
 /// How long a waiting reader sleeps between looks at the file.
@@ -36,15 +45,35 @@ struct Tail {
     file: File,
     follow: Follow,
     last_growth: Instant,
+    /// Bytes read from the file since its start (or its last truncation).
+    pos: u64,
+    /// After a truncation: NUL bytes (a sparse start) are skipped until the first other byte.
+    skip_nul: bool,
 }
 
 impl Read for Tail {
     fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
         loop {
             match self.file.read(buf) {
-                Ok(0) => {}
+                Ok(0) => {
+                    if self.file.metadata().is_ok_and(|m| m.len() < self.pos) {
+                        self.file.seek(SeekFrom::Start(0))?;
+                        (self.pos, self.skip_nul) = (0, true);
+                        self.follow.truncations.fetch_add(1, Ordering::SeqCst);
+                        continue;
+                    }
+                }
                 Ok(n) => {
+                    self.pos += n as u64;
                     self.last_growth = Instant::now();
+                    if self.skip_nul {
+                        let Some(k) = buf[..n].iter().position(|&b| b != 0) else {
+                            continue;
+                        };
+                        self.skip_nul = false;
+                        buf.copy_within(k..n, 0);
+                        return Ok(n - k);
+                    }
                     return Ok(n);
                 }
                 Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
@@ -92,6 +121,8 @@ pub fn open(source: &str, follow: Follow) -> Result<Box<dyn BlockSource>> {
                 file,
                 follow,
                 last_growth: Instant::now(),
+                pos: 0,
+                skip_nul: false,
             }),
         )
     };

@@ -23,7 +23,7 @@ use std::collections::VecDeque;
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
@@ -82,6 +82,9 @@ Examples:
 
 Exit code 0, or 1 if the source could not be read to its end (what was seen is still written
 with --out), 2 for a usage error.";
+
+/// Truncations of the followed file seen by its reader.
+static TRUNCATIONS: AtomicU64 = AtomicU64::new(0);
 
 /// Set by the first Ctrl-C or SIGTERM, or when standard output closes: the source then ends,
 /// and the outputs are written.
@@ -421,6 +424,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
     let follow = wip_telemetry::follow::Follow {
         stop: &STOP,
         idle: Duration::from_secs_f64(a.idle),
+        truncations: &TRUNCATIONS,
     };
     wait_for(&a.source, follow.idle);
     let src = wip_telemetry::follow::open(&a.source, follow)?;
@@ -479,8 +483,17 @@ pub fn run(a: Args) -> Result<ExitCode> {
     let file_name = path.display().to_string();
     let mut failure: Option<anyhow::Error> = None;
     let mut stdout_closed = false;
+    let mut truncations_told = 0;
     let file = drive(c, d, &(), |new, strikes, cond| {
         console.events(&path, cond.read_report(), &cond.report());
+        let cut = TRUNCATIONS.load(Ordering::SeqCst);
+        if cut > truncations_told {
+            truncations_told = cut;
+            console.line(&format!(
+                "wip: warning: {} was truncated under the reader (logrotate's copytruncate?): reading on from its start",
+                path.display()
+            ));
+        }
         let first = strikes.records.len() - new.len();
         for (k, r) in new.iter().enumerate() {
             let live = live_record(r, first + k, strikes, &hammer);
