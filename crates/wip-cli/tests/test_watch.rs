@@ -417,7 +417,7 @@ fn a_truncated_file_is_read_on_from_its_start() {
         // The writer goes on at its pace (the reader looks every 20 ms; a file refilled beyond
         // what was read before it looks is not seen to be truncated).
         std::thread::sleep(Duration::from_millis(300));
-        for piece in text[cut..].as_bytes().chunks(64 * 1024) {
+        for piece in text.as_bytes()[cut..].chunks(64 * 1024) {
             f.write_all(piece).unwrap();
             f.flush().unwrap();
             std::thread::sleep(Duration::from_millis(20));
