@@ -95,8 +95,9 @@ impl From<FilePartial> for RunPartial {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Run {
     pub info: RunInfo,
-    /// The files analysed, as given.
+    /// The files analysed, as given, and each one's sample rate, Hz.
     pub files: Vec<String>,
+    pub rates_hz: Vec<f64>,
     pub records: Vec<(usize, StrikeRecord)>,
     pub totals: Totals,
     pub summary: RunSummary,
@@ -186,6 +187,7 @@ impl RunPartial {
         Ok(Run {
             info: info.clone(),
             files: names,
+            rates_hz: rates,
             records,
             totals,
             summary,

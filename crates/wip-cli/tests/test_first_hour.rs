@@ -153,6 +153,13 @@ fn a_run_of_files_at_different_rates_is_warned_of() {
         err.contains("its files have different sample rates (testdata/rock1k.csv at 1000 Hz, testdata/lc50k.csv at 50000 Hz)"),
         "{err}"
     );
+    // The provenance gives each file's rate.
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.path().join("summary.json")).unwrap()).unwrap();
+    assert_eq!(
+        v["provenance"]["runs"][0]["rate_hz"],
+        serde_json::json!({"testdata/rock1k.csv": 1000.0, "testdata/lc50k.csv": 50000.0})
+    );
 }
 
 /// Every strike abnormal (kPa written into `_psig` columns, the paper's method): the `E|L_int`

@@ -547,7 +547,12 @@ pub fn run(a: Args) -> Result<ExitCode> {
         let provenance = serde_json::json!({
             "wip_version": env!("CARGO_PKG_VERSION"),
             "command": "watch",
-            "runs": [{"run_id": id, "files": [file_name], "channels": channels}],
+            "runs": [{
+                "run_id": id,
+                "files": [file_name],
+                "rate_hz": run.files.iter().zip(&run.rates_hz).map(|(f, &hz)| (f.clone(), hz.into())).collect::<serde_json::Map<String, serde_json::Value>>(),
+                "channels": channels,
+            }],
             "settings": settings_json(a.method, &cfg, a.calibration.c2_kg_s()),
         });
         print_diagnostics(std::slice::from_ref(&run), &printed);

@@ -187,16 +187,27 @@ fn file_id(p: &std::path::Path) -> Option<FileId> {
 /// the outputs stay byte-identical (the Parquet file's copy adds the folder, [`crate::out`]).
 fn provenance(
     runs: &[RunSpec],
+    results: &[wip_analyze::run::Run],
     cfg: &AnalysisConfig,
     method: Method,
     c2_kg_s: f64,
 ) -> serde_json::Value {
+    // Each analysed file's sample rate, by its name as given.
+    let rates = |id: &str| -> serde_json::Map<String, serde_json::Value> {
+        results
+            .iter()
+            .filter(|r| r.info.id == id)
+            .flat_map(|r| r.files.iter().zip(&r.rates_hz))
+            .map(|(f, &hz)| (f.clone(), hz.into()))
+            .collect()
+    };
     serde_json::json!({
         "wip_version": env!("CARGO_PKG_VERSION"),
         "command": "analyze",
         "runs": runs.iter().map(|r| serde_json::json!({
             "run_id": r.info.id,
             "files": r.files.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
+            "rate_hz": rates(&r.info.id),
             "channels": r.channels,
         })).collect::<Vec<_>>(),
         "settings": settings_json(method, cfg, c2_kg_s),
@@ -300,7 +311,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
     write_outputs(
         &a.out,
         &results,
-        &provenance(&runs, &cfg, a.method, hammer.c2_kg_s),
+        &provenance(&runs, &results, &cfg, a.method, hammer.c2_kg_s),
         pool.current_num_threads() > 1,
     )?;
     if a.plots {
