@@ -16,8 +16,10 @@
 //! curve as a template. For every strike of the calibration stretch (the first
 //! [`PREFIX_S`] of a file) whose return is not cut by the next strike, it finds the time shift and
 //! the pressure offset that fit each template best (least squares, on the log averaged to
-//! about 2 kHz). The offset is the gauge's zero error; the template that fits best (a parabola
-//! through the grid's costs) gives `c_2`. Uncertainties are the jackknife's over the strikes.
+//! about 2 kHz; the shift searched over 300 ms for the grid's middle template and a few ms
+//! around its best for the others). The offset is the gauge's zero error; the template that fits
+//! best (a parabola through the grid's costs) gives `c_2`. Uncertainties are the jackknife's over
+//! the strikes.
 //!
 //! What it does not see: a gain error of the hammer gauge moves the fitted zero by
 //! `(gain - 1) x 2.2 psi` and the fitted `c_2` a little (a 3 % gain: 0.07 psi, about 0.2 kg/s);
@@ -266,78 +268,139 @@ fn returns(ph_psig: &[f64], dt_s: f64, t0: &[usize]) -> Vec<Return> {
     out
 }
 
-/// The best fit of one template to one return, `p = gain x template + zero` by least squares
-/// at each time shift: `(sum of squared residuals, samples, zero, gain)`.
-fn fit_return(r: &Return, tpl: &Template) -> Option<Fit> {
+/// Coarse and fine steps of the shift search, s, and how many fine steps it takes either side
+/// of the best coarse shift.
+const COARSE_STEP_S: f64 = 1e-3;
+const FINE_STEP_S: f64 = 1e-4;
+const FINE_STEPS: i32 = 10;
+
+/// The lift-offs whose whole fitted window lies in the return `r`: `(lo, hi)`, s after its `t0`.
+fn shift_range(r: &Return) -> Option<(f64, f64)> {
     let t_first = r.t_s[0];
     let t_last = *r.t_s.last()?;
-    // Lift-offs whose whole window lies in the return.
     let lo = LIFT_OFF_FROM_S.max(t_first + PRE_S);
     let hi = LIFT_OFF_TO_S.min(t_last - POST_S);
-    if hi < lo {
+    (hi >= lo).then_some((lo, hi))
+}
+
+/// The fit `p = gain x template + zero` by least squares with the template's lift-off at
+/// `shift_s` after the return's `t0`.
+fn fit_at(r: &Return, tpl: &Template, shift_s: f64) -> Option<Fit> {
+    let s = shift_s;
+    let a = r.t_s.partition_point(|&t| t < s - PRE_S);
+    let b = r.t_s.partition_point(|&t| t <= s + POST_S);
+    if b < a + 10 {
         return None;
     }
-    let eval = |s: f64| -> Option<Fit> {
-        let a = r.t_s.partition_point(|&t| t < s - PRE_S);
-        let b = r.t_s.partition_point(|&t| t <= s + POST_S);
-        if b < a + 10 {
-            return None;
-        }
-        let n = (b - a) as f64;
-        let (mut sx, mut sxx, mut sy, mut sxy, mut syy) = (0.0, 0.0, 0.0, 0.0, 0.0);
-        for i in a..b {
-            let (x, y) = (tpl.at(r.t_s[i] - s), r.p_psig[i]);
-            sx += x;
-            sxx += x * x;
-            sy += y;
-            sxy += x * y;
-            syy += y * y;
-        }
-        let det = n * sxx - sx * sx;
-        let gain = if det > 1e-12 * n * sxx {
-            ((n * sxy - sx * sy) / det).clamp(GAIN_RANGE.0, GAIN_RANGE.1)
-        } else {
-            1.0
-        };
-        let zero = (sy - gain * sx) / n;
-        let cost = syy - 2.0 * gain * sxy - 2.0 * zero * sy
-            + gain * gain * sxx
-            + 2.0 * gain * zero * sx
-            + n * zero * zero;
-        Some(Fit {
-            cost,
-            samples: b - a,
-            zero,
-            gain,
-            shift_s: s,
-        })
+    let n = (b - a) as f64;
+    let (mut sx, mut sxx, mut sy, mut sxy, mut syy) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for i in a..b {
+        let (x, y) = (tpl.at(r.t_s[i] - s), r.p_psig[i]);
+        sx += x;
+        sxx += x * x;
+        sy += y;
+        sxy += x * y;
+        syy += y * y;
+    }
+    let det = n * sxx - sx * sx;
+    let gain = if det > 1e-12 * n * sxx {
+        ((n * sxy - sx * sy) / det).clamp(GAIN_RANGE.0, GAIN_RANGE.1)
+    } else {
+        1.0
     };
-    // Coarse steps of 1 ms, then 0.1 ms around the best; compared by mean square, as the
-    // window's sample count can differ by one between shifts.
+    let zero = (sy - gain * sx) / n;
+    let cost = syy - 2.0 * gain * sxy - 2.0 * zero * sy
+        + gain * gain * sxx
+        + 2.0 * gain * zero * sx
+        + n * zero * zero;
+    Some(Fit {
+        cost,
+        samples: b - a,
+        zero,
+        gain,
+        shift_s: s,
+        coarse_step: 0,
+    })
+}
+
+/// The best fit of one template to one return over the shifts of the return's
+/// [`shift_range`]: the coarse steps `lo + k COARSE_STEP_S` for the `k` of `coarse` (all of
+/// them when `None`), then the fine steps around the best. Fits are compared by mean square, as
+/// the window's sample count can differ by one between shifts.
+fn fit_return(
+    r: &Return,
+    tpl: &Template,
+    coarse: Option<std::ops::RangeInclusive<usize>>,
+) -> Option<Fit> {
+    let (lo, hi) = shift_range(r)?;
     let better = |a: &Option<Fit>, e: &Fit| match a {
         None => true,
         Some(b) => e.cost / (e.samples as f64) < b.cost / (b.samples as f64),
     };
     let mut best: Option<Fit> = None;
-    let steps = ((hi - lo) / 1e-3).floor() as usize;
-    for k in 0..=steps {
-        let s = lo + k as f64 * 1e-3;
-        if let Some(e) = eval(s) {
+    let steps = ((hi - lo) / COARSE_STEP_S).floor() as usize;
+    let (k_from, k_to) = coarse.map_or((0, steps), |c| (*c.start(), (*c.end()).min(steps)));
+    for k in k_from..=k_to {
+        let s = lo + k as f64 * COARSE_STEP_S;
+        if let Some(e) = fit_at(r, tpl, s) {
             if better(&best, &e) {
-                best = Some(e);
+                best = Some(Fit {
+                    coarse_step: k,
+                    ..e
+                });
             }
         }
     }
-    let s0 = best?.shift_s;
-    for k in -10..=10 {
-        let s = (s0 + k as f64 * 1e-4).clamp(lo, hi);
-        if let Some(e) = eval(s) {
+    let (s0, k0) = best.map(|b| (b.shift_s, b.coarse_step))?;
+    for k in -FINE_STEPS..=FINE_STEPS {
+        let s = (s0 + k as f64 * FINE_STEP_S).clamp(lo, hi);
+        if let Some(e) = fit_at(r, tpl, s) {
             if better(&best, &e) {
-                best = Some(e);
+                best = Some(Fit {
+                    coarse_step: k0,
+                    ..e
+                });
             }
         }
     }
     best
+}
+
+/// How many coarse steps either side of the middle template's best shift the other templates'
+/// coarse searches span (their best shifts lie within 4 ms of its on the bench's and the
+/// robustness matrix's clean returns, the c2 grid's ends furthest), and either side of the whole
+/// stack's best shift a jackknife replicate's (which leaving out one of the returns moves by far
+/// less than a step).
+const NEAR_STEPS: usize = 8;
+const JACK_STEPS: usize = 2;
+
+/// Every template's fit to one return. Without `near`: the middle template's over all the shifts,
+/// the others' over [`NEAR_STEPS`] coarse steps either side of its best (the templates are all
+/// cut at their lift-off, so their best shifts are close); with `near` (fits of each template to
+/// a return much like this one), each template's over [`JACK_STEPS`] either side of its fit's.
+fn fit_templates(r: &Return, templates: &Templates, near: Option<&[Fit]>) -> Option<Vec<Fit>> {
+    let window = |k: usize, w: usize| Some(k.saturating_sub(w)..=k + w);
+    match near {
+        Some(near) => templates
+            .curves
+            .iter()
+            .zip(near)
+            .map(|(t, f)| fit_return(r, t, window(f.coarse_step, JACK_STEPS)))
+            .collect(),
+        None => {
+            let mid = templates.curves.len() / 2;
+            let m = fit_return(r, &templates.curves[mid], None)?;
+            (0..templates.curves.len())
+                .map(|j| {
+                    if j == mid {
+                        Some(m)
+                    } else {
+                        fit_return(r, &templates.curves[j], window(m.coarse_step, NEAR_STEPS))
+                    }
+                })
+                .collect()
+        }
+    }
 }
 
 /// One template's fit to one return.
@@ -349,6 +412,8 @@ struct Fit {
     gain: f64,
     /// The lift-off's time after the strike's `t0`, s.
     shift_s: f64,
+    /// The coarse step of [`fit_return`] the fine search started from.
+    coarse_step: usize,
 }
 
 /// The vertex of the parabola through three points, if it opens upwards and lies between the
@@ -438,13 +503,10 @@ pub fn fit(
             })
             .unwrap_or(0)
     };
-    let fit_one = |r: &Return| -> Option<Vec<Fit>> {
-        templates.curves.iter().map(|t| fit_return(r, t)).collect()
-    };
     // Each return on its own, every template.
-    let (rs, fits): (Vec<Return>, Vec<Vec<Fit>>) = returns(ph_psig, dt_s, t0)
+    let (rs, mut fits): (Vec<Return>, Vec<Vec<Fit>>) = returns(ph_psig, dt_s, t0)
         .into_par_iter()
-        .filter_map(|r| fit_one(&r).map(|f| (r, f)))
+        .filter_map(|r| fit_templates(&r, templates, None).map(|f| (r, f)))
         .unzip();
     if fits.len() < MIN_RETURNS {
         return None;
@@ -458,6 +520,15 @@ pub fn fit(
     // disturbance) are dropped: those whose mean square residual at this first fit exceeds
     // OUTLIER_RATIO times the median's.
     let j0 = nearest(best(&totals(&fits)).0);
+    // The shifts and residuals at j0 from a search over all the shifts (which the middle
+    // template's fits have already).
+    if j0 != g / 2 {
+        fits.par_iter_mut().zip(&rs).for_each(|(f, r)| {
+            if let Some(e) = fit_return(r, &templates.curves[j0], None) {
+                f[j0] = e;
+            }
+        });
+    }
     let ms = |f: &[Fit]| f[j0].cost / f[j0].samples.max(1) as f64;
     let mut sorted: Vec<f64> = fits.iter().map(|f| ms(f)).collect();
     sorted.sort_by(f64::total_cmp);
@@ -501,7 +572,7 @@ pub fn fit(
         return None;
     }
     let sum: Vec<f64> = (0..m).map(|i| full.iter().map(|v| v[i]).sum()).collect();
-    let stack_fit = |skip: Option<usize>| -> Option<(Vec<Fit>, f64, bool)> {
+    let stack_fit = |skip: Option<usize>, near: Option<&[Fit]>| -> Option<(Vec<Fit>, f64, bool)> {
         let k = if skip.is_some() { n - 1 } else { n } as f64;
         let p: Vec<f64> = (0..m)
             .map(|i| (sum[i] - skip.map_or(0.0, |s| full[s][i])) / k)
@@ -510,11 +581,11 @@ pub fn fit(
             t_s: grid.clone(),
             p_psig: p,
         };
-        let f = fit_one(&r)?;
+        let f = fit_templates(&r, templates, near)?;
         let (c2, at_bound) = best(&f.iter().map(|e| e.cost).collect::<Vec<_>>());
         Some((f, c2, at_bound))
     };
-    let (f, c2, at_bound) = stack_fit(None)?;
+    let (f, c2, at_bound) = stack_fit(None, None)?;
     let at =
         |f: &[Fit], c2: f64, v: fn(&Fit) -> f64| on_grid(&f.iter().map(v).collect::<Vec<_>>(), c2);
     let zero_of: fn(&Fit) -> f64 = |f| f.zero;
@@ -523,7 +594,7 @@ pub fn fit(
     let jack: Vec<(f64, f64, f64)> = (0..n)
         .into_par_iter()
         .filter_map(|k| {
-            let (f, c, _) = stack_fit(Some(k))?;
+            let (f, c, _) = stack_fit(Some(k), Some(&f))?;
             Some((c, at(&f, c, zero_of), at(&f, c, gain_of)))
         })
         .collect();
