@@ -11,7 +11,7 @@
 //! its time. Its ringing is damped by `c_2` (on the model, the first swing is 0.42 psi at
 //! `c_2 = 1` kg/s and 0.29 psi at 3 kg/s), and its level is fixed by the statics.
 //!
-//! The analysis runs the drill model ([`wip_model::simulate_cycles`], with the analysis's
+//! The analysis runs the drill model ([`wip_model::simulate_cycles_states`], with the analysis's
 //! assumed drill, not the log's) once for each `c_2` of [`C2_GRID_KG_S`] and keeps each return
 //! curve as a template. For every strike of the calibration stretch (the first
 //! [`PREFIX_S`] of a file) whose return is not cut by the next strike, it finds the time shift and
@@ -33,7 +33,7 @@ use std::sync::OnceLock;
 
 use rayon::prelude::*;
 
-use wip_model::{simulate_cycles, CycleConfig, CycleInputs, Drill, Params, PA_PER_PSI};
+use wip_model::{simulate_cycles_states, CycleConfig, CycleInputs, Drill, Params, PA_PER_PSI};
 
 use crate::AnalyzeError;
 
@@ -164,7 +164,7 @@ pub struct Templates {
 }
 
 impl Templates {
-    /// Run the model for each `c_2` of the grid (three cycles each, recharging slowly enough that
+    /// Run the model for each `c_2` of the grid (two cycles each, recharging slowly enough that
     /// each return is complete before the next opening) and cut each return curve at its
     /// lift-off.
     pub fn from_params(params: &Params) -> Result<Self, AnalyzeError> {
@@ -193,7 +193,7 @@ impl Templates {
     }
 }
 
-/// The second strike's return in a three-cycle run of `params`.
+/// The second strike's return in a two-cycle run of `params`.
 fn return_curve(params: Params) -> Result<Template, AnalyzeError> {
     let p_atm_pa = params.p_atm_pa;
     let drill = Drill::new(params).map_err(AnalyzeError::Model)?;
@@ -204,10 +204,12 @@ fn return_curve(params: Params) -> Result<Template, AnalyzeError> {
         ..Default::default()
     };
     let (mut t, mut p, mut y) = (vec![], vec![], vec![]);
-    let run = simulate_cycles(&drill, &cfg, &mut |_| nominal, &mut |s| {
-        t.push(s.t_s);
-        p.push((s.p_h_pa - p_atm_pa) / PA_PER_PSI);
-        y.push(s.y_m);
+    // The state alone is sampled: `p_h` and `y` are in it, and the diagnostics of a full sample
+    // would cost a root search each in the rest phase.
+    let run = simulate_cycles_states(&drill, &cfg, &mut |_| nominal, &mut |t_s, x| {
+        t.push(t_s);
+        p.push((drill.p_h_pa(x) - p_atm_pa) / PA_PER_PSI);
+        y.push(x[wip_model::drill::ix::Y]);
     })
     .map_err(|_| AnalyzeError::BadSignal("the drill model did not run for the templates"))?;
     let bad = AnalyzeError::BadSignal("the drill model's strike has no return to fit");

@@ -136,6 +136,28 @@ pub fn simulate_cycles(
     inputs: &mut dyn FnMut(usize) -> CycleInputs,
     sink: &mut dyn FnMut(&Sample),
 ) -> Result<CycleRun, ModelError> {
+    let sampler = cfg.sample_rate_hz.map(|r| Sampler::new(r, sink));
+    run_cycles(drill, cfg, inputs, sampler)
+}
+
+/// [`simulate_cycles`] with a trace of the state alone, `sink(t, x)` on the same grid: the same
+/// run and the same states as [`simulate_cycles`]'s samples, without their diagnostics.
+pub fn simulate_cycles_states(
+    drill: &Drill,
+    cfg: &CycleConfig,
+    inputs: &mut dyn FnMut(usize) -> CycleInputs,
+    sink: &mut dyn FnMut(f64, &State),
+) -> Result<CycleRun, ModelError> {
+    let sampler = cfg.sample_rate_hz.map(|r| Sampler::states(r, sink));
+    run_cycles(drill, cfg, inputs, sampler)
+}
+
+fn run_cycles(
+    drill: &Drill,
+    cfg: &CycleConfig,
+    inputs: &mut dyn FnMut(usize) -> CycleInputs,
+    mut sampler: Option<Sampler<'_>>,
+) -> Result<CycleRun, ModelError> {
     if let Some(r) = cfg.sample_rate_hz {
         if !(r.is_finite() && r > 0.0) {
             return Err(ModelError::Option {
@@ -148,7 +170,6 @@ pub fn simulate_cycles(
     let p = &drill.params;
     let open_solver = model_solver(drill, cfg.rtol, f64::INFINITY)?;
     let closed_solver = model_solver(drill, cfg.rtol, cfg.max_step_closed_s)?;
-    let mut sampler = cfg.sample_rate_hz.map(|r| Sampler::new(r, sink));
     let mut stats = Stats::default();
     let mut truths = Vec::with_capacity(cfg.n_cycles);
     let l_max = drill.l_max_m;
@@ -393,6 +414,30 @@ mod tests {
                 "pv(t0) {}",
                 w[1].pv_t0_pa
             );
+        }
+    }
+
+    /// The state trace is the samples' states, bit for bit, and the run the same.
+    #[test]
+    fn state_trace_is_the_samples_state() {
+        let d = Drill::new(Preset::Calibrated(LcCase::A1).params()).unwrap();
+        let nominal = CycleInputs::nominal(&d);
+        let cfg = CycleConfig {
+            n_cycles: 2,
+            sample_rate_hz: Some(5000.0),
+            ..Default::default()
+        };
+        let mut samples = vec![];
+        let a = simulate_cycles(&d, &cfg, &mut |_| nominal, &mut |s| samples.push(*s)).unwrap();
+        let mut states = vec![];
+        let b = simulate_cycles_states(&d, &cfg, &mut |_| nominal, &mut |t, x| {
+            states.push((t, d.p_h_pa(x), x[ix::Y], x[ix::P_V]))
+        })
+        .unwrap();
+        assert_eq!(a.strikes, b.strikes);
+        assert_eq!(samples.len(), states.len());
+        for (s, x) in samples.iter().zip(&states) {
+            assert_eq!((s.t_s, s.p_h_pa, s.y_m, s.p_v_pa), *x);
         }
     }
 

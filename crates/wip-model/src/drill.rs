@@ -202,6 +202,11 @@ impl Drill {
         out
     }
 
+    /// The hammer chamber's pressure in state `x`, `eq:ppiston`.
+    pub fn p_h_pa(&self, x: &State) -> f64 {
+        x[ix::RHO_0H] * self.params.gas.r_j_kgk * x[ix::T_H]
+    }
+
     /// Diagnostics without touching the cached quasi-steady guess, so that sampling a run
     /// cannot change its integration by a single bit.
     pub fn diagnose(&self, t: f64, x: &State, r: &Regime) -> Diagnostics {
@@ -245,7 +250,7 @@ impl Drill {
             x[ix::T_H],
         );
         // Hammer chamber thermodynamics: rho_h = rho_0h, eq:ppiston.
-        let p_h = rho_h * gas.r_j_kgk * t_h;
+        let p_h = self.p_h_pa(x);
         let (v_h, v_h_dot, v_e, v_e_dot) = volumes(
             r.contact,
             y,

@@ -32,7 +32,10 @@ pub mod strike;
 pub mod trace;
 pub mod valve;
 
-pub use cycles::{simulate_cycles, CycleConfig, CycleInputs, CycleRun, ExhaustPolicy, StrikeTruth};
+pub use cycles::{
+    simulate_cycles, simulate_cycles_states, CycleConfig, CycleInputs, CycleRun, ExhaustPolicy,
+    StrikeTruth,
+};
 pub use drill::{Drill, ExhaustMode, Opening, Regime, State};
 pub use gas::Gas;
 pub use hammer::Contact;

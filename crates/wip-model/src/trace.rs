@@ -18,11 +18,20 @@ pub struct Sample {
     pub a_v1_m2: f64,
 }
 
+/// What a [`Sampler`] hands on at each of its times.
+enum Sink<'s> {
+    /// The model's signals ([`sample`]).
+    Samples(&'s mut dyn FnMut(&Sample)),
+    /// The state alone, `(t, x)`: no diagnostics are evaluated (in the quasi-steady rest phase
+    /// each costs a root search), so it is much cheaper.
+    States(&'s mut dyn FnMut(f64, &State)),
+}
+
 /// Emits samples at `t = n / rate` for every `n` whose time falls in an accepted step.
 pub struct Sampler<'s> {
     rate_hz: f64,
     next_n: u64,
-    sink: &'s mut dyn FnMut(&Sample),
+    sink: Sink<'s>,
 }
 
 impl<'s> Sampler<'s> {
@@ -30,7 +39,23 @@ impl<'s> Sampler<'s> {
         Self {
             rate_hz,
             next_n: 0,
-            sink,
+            sink: Sink::Samples(sink),
+        }
+    }
+
+    /// A sampler of the state alone on the same grid.
+    pub fn states(rate_hz: f64, sink: &'s mut dyn FnMut(f64, &State)) -> Self {
+        Self {
+            rate_hz,
+            next_n: 0,
+            sink: Sink::States(sink),
+        }
+    }
+
+    fn emit(&mut self, drill: &Drill, t: f64, x: &State, r: &Regime) {
+        match &mut self.sink {
+            Sink::Samples(f) => f(&sample(drill, t, x, r)),
+            Sink::States(f) => f(t, x),
         }
     }
 
@@ -41,7 +66,7 @@ impl<'s> Sampler<'s> {
     /// Emit the sample at the start time if it lies on the grid (`t = 0`).
     pub fn start(&mut self, drill: &Drill, t: f64, x: &State, r: &Regime) {
         if self.next_n == 0 && t <= 0.0 {
-            (self.sink)(&sample(drill, t, x, r));
+            self.emit(drill, t, x, r);
             self.next_n = 1;
         }
     }
@@ -55,7 +80,7 @@ impl<'s> Sampler<'s> {
             }
             if t >= st.t_old {
                 let x = st.eval(t);
-                (self.sink)(&sample(drill, t, &x, r));
+                self.emit(drill, t, &x, r);
             }
             self.next_n += 1;
         }
