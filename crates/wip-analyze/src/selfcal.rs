@@ -369,10 +369,13 @@ fn fit_return(
 }
 
 /// How many coarse steps either side of the middle template's best shift the other templates'
-/// coarse searches span (their best shifts lie within 4 ms of its on the bench's and the
-/// robustness matrix's clean returns, the c2 grid's ends furthest), and either side of the whole
-/// stack's best shift a jackknife replicate's (which leaving out one of the returns moves by far
-/// less than a step).
+/// coarse searches span, and either side of the whole stack's best shift a jackknife
+/// replicate's (which leaving out one of the returns moves by far less than a step). On the
+/// bench's logs and the robustness matrix's with 0.15 psi of gauge noise, the templates' best
+/// shifts over all the shifts lie within 8 ms of the middle one's (mostly 3 to 5 ms, the c2
+/// grid's ends furthest); on returns with 0.4 psi a far template's best can lie beyond, which
+/// only raises that template's cost a little (the template the stack is aligned with is searched
+/// over all the shifts again).
 const NEAR_STEPS: usize = 8;
 const JACK_STEPS: usize = 2;
 
