@@ -462,28 +462,10 @@ fn file(name: &str, package: &str, deps: &[&str], message: &str, fields: &[Vec<u
     out
 }
 
-/// The schema data: a `FileDescriptorSet` of `wip/sample_block.proto` and
-/// `google/protobuf/timestamp.proto`.
-pub fn file_descriptor_set() -> Vec<u8> {
-    let timestamp = file(
-        "google/protobuf/timestamp.proto",
-        "google.protobuf",
-        &[],
-        "Timestamp",
-        &[
-            field(
-                "seconds",
-                "seconds",
-                1,
-                LABEL_OPTIONAL,
-                TYPE_INT64,
-                None,
-                false,
-            ),
-            field("nanos", "nanos", 2, LABEL_OPTIONAL, TYPE_INT32, None, false),
-        ],
-    );
-    let block = file(
+/// `wip/sample_block.proto` with `values` of type `values_ty` and label `values_label` (the
+/// profile's: `TYPE_DOUBLE`, `LABEL_REPEATED`).
+fn sample_block_file(values_ty: u64, values_label: u64) -> Vec<u8> {
+    file(
         "wip/sample_block.proto",
         "wip",
         &["google/protobuf/timestamp.proto"],
@@ -507,17 +489,33 @@ pub fn file_descriptor_set() -> Vec<u8> {
                 None,
                 false,
             ),
+            field("values", "values", 3, values_label, values_ty, None, true),
+        ],
+    )
+}
+
+/// The schema data: a `FileDescriptorSet` of `wip/sample_block.proto` and
+/// `google/protobuf/timestamp.proto`.
+pub fn file_descriptor_set() -> Vec<u8> {
+    let timestamp = file(
+        "google/protobuf/timestamp.proto",
+        "google.protobuf",
+        &[],
+        "Timestamp",
+        &[
             field(
-                "values",
-                "values",
-                3,
-                LABEL_REPEATED,
-                TYPE_DOUBLE,
+                "seconds",
+                "seconds",
+                1,
+                LABEL_OPTIONAL,
+                TYPE_INT64,
                 None,
-                true,
+                false,
             ),
+            field("nanos", "nanos", 2, LABEL_OPTIONAL, TYPE_INT32, None, false),
         ],
     );
+    let block = sample_block_file(TYPE_DOUBLE, LABEL_REPEATED);
     let mut set = Vec::new();
     put_bytes(&mut set, 1, &timestamp);
     put_bytes(&mut set, 1, &block);
@@ -533,35 +531,8 @@ mod tests {
     fn the_descriptor_is_checked_field_by_field() {
         assert_eq!(check_schema(&file_descriptor_set()), Ok(()));
         let with_values = |ty: u64, label: u64| {
-            let block = file(
-                "wip/sample_block.proto",
-                "wip",
-                &[],
-                "SampleBlock",
-                &[
-                    field(
-                        "timestamp",
-                        "timestamp",
-                        1,
-                        LABEL_OPTIONAL,
-                        TYPE_MESSAGE,
-                        Some(".google.protobuf.Timestamp"),
-                        false,
-                    ),
-                    field(
-                        "sample_period_ns",
-                        "samplePeriodNs",
-                        2,
-                        LABEL_OPTIONAL,
-                        TYPE_UINT64,
-                        None,
-                        false,
-                    ),
-                    field("values", "values", 3, label, ty, None, true),
-                ],
-            );
             let mut set = Vec::new();
-            put_bytes(&mut set, 1, &block);
+            put_bytes(&mut set, 1, &sample_block_file(ty, label));
             set
         };
         assert_eq!(
