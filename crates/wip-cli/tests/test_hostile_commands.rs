@@ -224,3 +224,72 @@ fn compare_refuses_inputs_that_are_not_files_or_too_large() {
     );
     assert!(started.elapsed().as_secs() < 20);
 }
+
+/// A manifest's `**` glob over a folder holding earlier outputs leaves wip's own files out (with
+/// a warning), and one through two symbolic links back up the tree stops at its cap with an
+/// error instead of running without end.
+#[test]
+fn a_manifest_glob_skips_wips_outputs_and_stops_in_a_symlink_loop() {
+    let d = tempfile::tempdir().unwrap();
+    std::fs::create_dir_all(d.path().join("logs")).unwrap();
+    std::fs::copy(
+        root().join("testdata/rock1k.csv"),
+        d.path().join("logs/rock1k.csv"),
+    )
+    .unwrap();
+    std::fs::write(
+        d.path().join("m.toml"),
+        "[[run]]\nid = \"r\"\nfiles = [\"**/*.csv\"]\n",
+    )
+    .unwrap();
+    let first = wip(
+        &[
+            "analyze",
+            "--manifest",
+            "m.toml",
+            "--out",
+            "results",
+            "--quiet",
+        ],
+        d.path(),
+    );
+    assert!(first.status.success(), "{}", stderr(&first));
+    let again = wip(
+        &[
+            "analyze",
+            "--manifest",
+            "m.toml",
+            "--out",
+            "results",
+            "--quiet",
+        ],
+        d.path(),
+    );
+    assert!(again.status.success(), "{}", stderr(&again));
+    assert!(
+        stderr(&again).contains("run `r`: `**/*.csv` matches 2 files that wip writes (results/strikes.csv, results/summary.csv): left out"),
+        "{}",
+        stderr(&again)
+    );
+    std::os::unix::fs::symlink(".", d.path().join("logs/a")).unwrap();
+    std::os::unix::fs::symlink(".", d.path().join("logs/b")).unwrap();
+    let started = std::time::Instant::now();
+    let o = wip(
+        &[
+            "analyze",
+            "--manifest",
+            "m.toml",
+            "--out",
+            "results",
+            "--quiet",
+        ],
+        d.path(),
+    );
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("run `r`: `**/*.csv` matches more than 100000 files (a symbolic link that points back up the folder tree makes `**` endless): name the files more narrowly"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(started.elapsed().as_secs() < 60);
+}

@@ -87,6 +87,24 @@ fn positive(v: Option<f64>, what: &str, run: &str, path: &Path) -> Result<Option
     }
 }
 
+/// Most files one glob of a manifest may match.
+pub const MAX_GLOB_FILES: usize = 100_000;
+
+/// Whether `p` is a file `wip` writes: an output of `wip analyze` or `wip watch`
+/// ([`crate::out::OUTPUTS`]), a CSV's metadata sidecar, an output folder's lock, a figure.
+fn written_by_wip(p: &Path) -> bool {
+    let name = p
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    crate::out::OUTPUTS.contains(&name.as_str())
+        || name == crate::out::LOCK
+        || name.ends_with(".csv.meta")
+        || p.parent()
+            .and_then(|d| d.file_name())
+            .is_some_and(|d| d == "plots")
+}
+
 /// Read a manifest; file globs are resolved relative to its folder.
 pub fn read(path: &Path) -> Result<Vec<RunSpec>> {
     let text = std::fs::read_to_string(path)
@@ -120,7 +138,29 @@ pub fn read(path: &Path) -> Result<Vec<RunSpec>> {
                         format!("{}: run `{}`: bad glob `{pattern}`", path.display(), r.id)
                     })?
                     .filter_map(Result::ok)
+                    .take(MAX_GLOB_FILES + 1)
                     .collect();
+                if hits.len() > MAX_GLOB_FILES {
+                    bail!(
+                        "{}: run `{}`: `{pattern}` matches more than {MAX_GLOB_FILES} files (a symbolic link that points back up the folder tree makes `**` endless): name the files more narrowly",
+                        path.display(),
+                        r.id
+                    );
+                }
+                // What wip writes is no telemetry: its outputs, their sidecars and locks.
+                let (ours, logs): (Vec<PathBuf>, Vec<PathBuf>) =
+                    hits.into_iter().partition(|h| written_by_wip(h));
+                if !ours.is_empty() {
+                    eprintln!(
+                        "wip: warning: {}: run `{}`: `{pattern}` matches {} files that wip writes ({}{}): left out",
+                        path.display(),
+                        r.id,
+                        ours.len(),
+                        ours.iter().take(3).map(|p| p.display().to_string()).collect::<Vec<_>>().join(", "),
+                        if ours.len() > 3 { ", …" } else { "" }
+                    );
+                }
+                hits = logs;
                 hits.sort();
                 if hits.is_empty() {
                     unmatched.push(full.to_string_lossy().into_owned());
