@@ -17,8 +17,10 @@ For each committed test log (testdata/rock1k.csv, testdata/lc50k.csv):
 Usage: tdms_interop.py [PATH_TO_WIP_BINARY] (default target/debug/wip).
 Prints `tdms: N passed, N failed` and exits 1 on a failure.
 """
+import json
 import math
 import struct
+import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -26,7 +28,7 @@ from pathlib import Path
 import numpy as np
 from nptdms import ChannelObject, GroupObject, RootObject, TdmsFile, TdmsWriter
 import harness
-from harness import run, wip
+from harness import WIP, run, wip
 
 ROOT = Path(__file__).resolve().parents[2]
 TMP = Path(tempfile.mkdtemp(prefix="wip-tdms-interop-"))
@@ -261,8 +263,38 @@ def test_interleaved_incremental(log):
     assert len(a) > 2 and a == b, f"strike tables differ ({len(a)} vs {len(b)} lines)"
 
 
+def test_start_offsets_that_do_not_overlap():
+    # npTDMS writes the rock log with the hammer channel's wf_start_offset at 1e8 s: the channels
+    # never overlap, which is an error naming the channel (it made a 1e8 s run of 0 strikes); a
+    # load cell 0.5 s late is that channel's dropouts, and the log keeps its strikes.
+    meta, header, cols = read_csv(ROOT / "testdata" / "rock1k.csv")
+    units = [meta[n]["unit"] for n in header[1:]]
+    for lag_s, late in ((1e8, "p_hammer_psig"), (0.5, "f_load_n")):
+        ok = lag_s < 1
+        out = TMP / f"rock-lag{lag_s:g}.tdms"
+        with TdmsWriter(str(out)) as w:
+            objs = [RootObject({"name": "lag"}), GroupObject("Rig")]
+            for k, name in enumerate(header[1:]):
+                props = waveform(0.001, units[k], cols.shape[1])
+                if name == late:
+                    props["wf_start_offset"] = lag_s
+                objs.append(ChannelObject("Rig", name, cols[k + 1], properties=props))
+            w.write_segment(objs)
+        r = subprocess.run([WIP, "analyze", out, "--out", TMP / f"lag-{lag_s:g}", "--quiet"],
+                           capture_output=True, text=True)
+        if ok:
+            assert r.returncode == 0, r.stderr
+            s = json.loads((TMP / f"lag-{lag_s:g}" / "summary.json").read_text())["runs"][0]
+            assert s["n_total"] == 100, s["n_total"]
+        else:
+            assert r.returncode == 1, r.stderr
+            want = "channel `Rig/p_hammer_psig`: starts 100000000 s after the start of `Rig/p_vent_psig`, after its first 55119 samples end (wf_start_offset or wf_start_time): the channels do not overlap in time; export them with one start, or fix the offsets (file skipped)"
+            assert want in r.stderr, r.stderr
+
+
 def main():
     tests = [(t, log) for log in LOGS for t in (test_float64, test_int16, test_interleaved_incremental)]
+    tests.append(test_start_offsets_that_do_not_overlap)
     return run("tdms", tests)
 
 

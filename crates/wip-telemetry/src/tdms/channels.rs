@@ -191,6 +191,7 @@ pub(super) fn build(objects: &Objects, plan: &SegPlan) -> Result<FileChannels, T
             return Err(TdmsKind::NoData);
         };
         header.period_ns = p;
+        overlap(objects, &timed, &start_ns, p)?;
     }
     // Comments: the file's properties and the start time.
     if let Some(r) = objects.iter().find(|o| o.depth == 0) {
@@ -303,6 +304,42 @@ fn start_times(
         *s = rel as i64;
     }
     Ok(all.then_some(origin))
+}
+
+/// The channels of the first segment with data must overlap in time: a start offset that puts
+/// one channel after the end of another's first chunk, and more than [`MAX_START_LAG_S`] after
+/// its start (a `wf_start_offset` of 1e8 s), would make a run of a hundred million seconds
+/// without a strike. A shorter lag is read as the late channel's dropouts.
+/// Longest lag between two channels' starts read as dropouts when they do not overlap, s.
+pub const MAX_START_LAG_S: f64 = 60.0;
+
+fn overlap(
+    objects: &Objects,
+    timed: &[&SegChan],
+    start_ns: &[i64],
+    period_ns: u64,
+) -> Result<(), TdmsKind> {
+    let end =
+        |k: usize| start_ns[k].saturating_add((timed[k].n as i64).saturating_mul(period_ns as i64));
+    let (Some(late), Some(early)) = (
+        (0..timed.len()).max_by_key(|&k| start_ns[k]),
+        (0..timed.len()).min_by_key(|&k| end(k)),
+    ) else {
+        return Ok(());
+    };
+    let lag_ns = start_ns[late] - start_ns[early];
+    if start_ns[late] >= end(early) && lag_ns as f64 > MAX_START_LAG_S * 1e9 {
+        return Err(TdmsKind::Timing {
+            channel: objects[timed[late].obj].name.clone(),
+            what: format!(
+                "starts {} s after the start of `{}`, after its first {} samples end (wf_start_offset or wf_start_time): the channels do not overlap in time; export them with one start, or fix the offsets",
+                lag_ns as f64 * 1e-9,
+                objects[timed[early].obj].name,
+                timed[early].n
+            ),
+        });
+    }
+    Ok(())
 }
 
 /// `wip inspect` lines: groups with their channels, units, types and scales.
