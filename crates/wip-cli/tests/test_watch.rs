@@ -436,3 +436,37 @@ fn a_truncated_file_is_read_on_from_its_start() {
         );
     }
 }
+
+/// A CSV on standard input cut within its last record: the cut line is left out, with a
+/// warning, wherever the cut falls (it was an error, or a shorter number read silently).
+#[test]
+fn a_record_cut_at_the_end_of_stdin_is_left_out() {
+    let text = std::fs::read(root().join("testdata/rock1k.csv")).unwrap();
+    // Cut after a line end, in a number, and after a number's first digits.
+    for (cut, samples, warned) in [
+        (300_000, 14102, false),
+        (300_003, 14102, true),
+        (299_990, 14101, true),
+    ] {
+        let mut child = wip()
+            .args(["watch", "-", "--self-calibration", "off"])
+            .stdin(Stdio::piped())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        child.stdin.take().unwrap().write_all(&text[..cut]).unwrap();
+        let o = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "{cut}: {err}");
+        assert!(
+            err.contains(&format!("wip watch: {samples} samples")),
+            "{cut}: {err}"
+        );
+        assert_eq!(
+            err.contains("<stdin>: the input ends within a line (its last record cut): that line is left out"),
+            warned,
+            "{cut}: {err}"
+        );
+    }
+}

@@ -9,7 +9,8 @@
 //! A followed file that shrinks below what was read (logrotate's `copytruncate`) is read on from
 //! its start, counted in [`Follow::truncations`]: a writer that appends goes on there, and one
 //! that writes at its old offset leaves the file sparse, so the NUL bytes before its new data are
-//! skipped.
+//! skipped. A CSV source is read in whole lines: a last line without its line end (a record cut
+//! by the end of the input) is left out, and [`Follow::cut_line`] set.
 
 use std::fs::File;
 use std::io::{Cursor, Read};
@@ -35,6 +36,8 @@ pub struct Follow {
     /// How many times the followed file was truncated under the reader (read from outside, to
     /// say so).
     pub truncations: &'static AtomicU64,
+    /// Set when a CSV source ended within a line (its last record cut: left out).
+    pub cut_line: &'static AtomicBool,
 }
 
 /// How long a waiting reader sleeps between looks at the file.
@@ -85,6 +88,47 @@ impl Read for Tail {
                 return Ok(0);
             }
             std::thread::sleep(POLL);
+        }
+    }
+}
+
+/// A CSV source's bytes in whole lines: what follows the last line end is held back, and left out
+/// when the source ends there (a record cut by the end of the input would otherwise be read as
+/// a shorter number, or as a row of too few fields).
+struct WholeLines {
+    inner: Box<dyn Read + Send>,
+    /// Complete lines read and not yet handed out, from `at`.
+    ready: Vec<u8>,
+    at: usize,
+    /// Bytes after the last line end.
+    partial: Vec<u8>,
+    cut: &'static AtomicBool,
+}
+
+impl Read for WholeLines {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        loop {
+            if self.at < self.ready.len() {
+                let n = buf.len().min(self.ready.len() - self.at);
+                buf[..n].copy_from_slice(&self.ready[self.at..self.at + n]);
+                self.at += n;
+                return Ok(n);
+            }
+            let mut chunk = vec![0u8; buf.len().max(64 * 1024)];
+            let n = self.inner.read(&mut chunk)?;
+            if n == 0 {
+                if self.partial.iter().any(|b| !b.is_ascii_whitespace()) {
+                    self.cut.store(true, Ordering::SeqCst);
+                }
+                self.partial.clear();
+                return Ok(0);
+            }
+            self.partial.extend_from_slice(&chunk[..n]);
+            if let Some(last) = self.partial.iter().rposition(|&b| b == b'\n') {
+                let rest = self.partial.split_off(last + 1);
+                self.ready = std::mem::replace(&mut self.partial, rest);
+                self.at = 0;
+            }
         }
     }
 }
@@ -144,7 +188,20 @@ pub fn open(source: &str, follow: Follow) -> Result<Box<dyn BlockSource>> {
     let reader: Box<dyn Read + Send> = Box::new(Cursor::new(magic).chain(reader));
     Ok(match format {
         Format::Mcap => Box::new(McapSource::from_reader(reader, &name)?),
-        Format::Csv => Box::new(CsvSource::from_reader(reader, &name, TimeRange::ALL)?),
+        Format::Csv => {
+            let lines = WholeLines {
+                inner: reader,
+                ready: Vec::new(),
+                at: 0,
+                partial: Vec::new(),
+                cut: follow.cut_line,
+            };
+            Box::new(CsvSource::from_reader(
+                Box::new(lines),
+                &name,
+                TimeRange::ALL,
+            )?)
+        }
         Format::Tdms | Format::Lvm => {
             return Err(TelemetryError::new(
                 &name,

@@ -83,6 +83,9 @@ Examples:
 Exit code 0, or 1 if the source could not be read to its end (what was seen is still written
 with --out), 2 for a usage error.";
 
+/// Set when the CSV source ended within a line.
+static CUT_LINE: AtomicBool = AtomicBool::new(false);
+
 /// Truncations of the followed file seen by its reader.
 static TRUNCATIONS: AtomicU64 = AtomicU64::new(0);
 
@@ -425,6 +428,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
         stop: &STOP,
         idle: Duration::from_secs_f64(a.idle),
         truncations: &TRUNCATIONS,
+        cut_line: &CUT_LINE,
     };
     wait_for(&a.source, follow.idle);
     let src = wip_telemetry::follow::open(&a.source, follow)?;
@@ -516,6 +520,12 @@ pub fn run(a: Args) -> Result<ExitCode> {
     console.done();
     if let Some(e) = failure {
         return Err(e.context("writing the strike rows"));
+    }
+    if CUT_LINE.load(Ordering::SeqCst) {
+        eprintln!(
+            "wip: warning: {}: the input ends within a line (its last record cut): that line is left out",
+            path.display()
+        );
     }
     let mut file = match file? {
         Pass::Settled(f) => f,
