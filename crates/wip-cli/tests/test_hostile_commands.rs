@@ -293,3 +293,52 @@ fn a_manifest_glob_skips_wips_outputs_and_stops_in_a_symlink_loop() {
     );
     assert!(started.elapsed().as_secs() < 60);
 }
+
+/// `wip compare` of a baseline of many strikes against none: the table lists 5 of the lost
+/// strikes and the JUnit failure 100, each with the count of the rest (a million lost strikes
+/// made a 38 MB JUnit file).
+#[test]
+fn a_report_lists_a_bounded_number_of_strikes() {
+    let d = tempfile::tempdir().unwrap();
+    let (a, b) = (d.path().join("a"), d.path().join("b"));
+    std::fs::create_dir_all(&a).unwrap();
+    std::fs::create_dir_all(&b).unwrap();
+    let golden = std::fs::read_to_string(root().join("testdata/golden/strikes.csv")).unwrap();
+    let mut lines = golden.lines();
+    let header = lines.next().unwrap().to_string();
+    let rock: Vec<&str> = lines.filter(|l| l.starts_with("rock1k,")).collect();
+    let mut big = vec![header.clone()];
+    for rep in 0..30 {
+        for l in &rock {
+            let mut c: Vec<String> = l.split(',').map(String::from).collect();
+            c[2] = (big.len() - 1).to_string();
+            c[3] = (c[3].parse::<f64>().unwrap() + rep as f64 * 60.0).to_string();
+            big.push(c.join(","));
+        }
+    }
+    std::fs::write(a.join("strikes.csv"), big.join("\n") + "\n").unwrap();
+    std::fs::write(b.join("strikes.csv"), header + "\n").unwrap();
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(root().join("testdata/golden/summary.json")).unwrap(),
+    )
+    .unwrap();
+    let mut one = summary.clone();
+    one["runs"] = serde_json::json!([summary["runs"][1]]);
+    for dir in [&a, &b] {
+        std::fs::write(dir.join("summary.json"), one.to_string()).unwrap();
+    }
+    let o = wip(&["compare", "a", "b", "--junit", "j.xml"], d.path());
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    let n = big.len() - 1;
+    let table = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        table.contains(&format!("{n} lost: ")) && table.contains(&format!("; … {} more", n - 5)),
+        "{table}"
+    );
+    let junit = std::fs::read_to_string(d.path().join("j.xml")).unwrap();
+    assert!(
+        junit.contains(&format!("; … {} more</failure>", n - 100)),
+        "{junit}"
+    );
+    assert!(junit.len() < 20_000, "{} bytes", junit.len());
+}

@@ -269,15 +269,18 @@ fn when(r: &StrikeRow, multi_file: bool) -> String {
 /// At most this many strikes are listed in a table cell; the JUnit detail lists them all.
 const LISTED: usize = 5;
 
-fn listing(items: &[String]) -> String {
+/// Most strikes a difference's detail (the JUnit failure's text) lists.
+const DETAIL_LISTED: usize = 100;
+
+fn listing(items: &[String], total: usize, max: usize) -> String {
     let mut s = items
         .iter()
-        .take(LISTED)
+        .take(max)
         .cloned()
         .collect::<Vec<_>>()
         .join("; ");
-    if items.len() > LISTED {
-        s.push_str(&format!("; … {} more", items.len() - LISTED));
+    if total > max.min(items.len()) {
+        s.push_str(&format!("; … {} more", total - max.min(items.len())));
     }
     s
 }
@@ -379,6 +382,7 @@ fn compare_strikes(
         }
         let items: Vec<String> = rows
             .iter()
+            .take(DETAIL_LISTED)
             .map(|r| {
                 format!(
                     "{} ({}, {})",
@@ -392,18 +396,23 @@ fn compare_strikes(
             field,
             count(base.1),
             count(new.1),
-            format!("{} {what}: {}", rows.len(), listing(&items)),
+            format!(
+                "{} {what}: {}",
+                rows.len(),
+                listing(&items, rows.len(), LISTED)
+            ),
             &window,
             format!(
                 "strikes of the {side} without a partner within {window}: {}: {}",
                 rows.len(),
-                items.join("; ")
+                listing(&items, rows.len(), DETAIL_LISTED)
             ),
         ));
     }
     if !reclass.is_empty() {
         let items: Vec<String> = reclass
             .iter()
+            .take(DETAIL_LISTED)
             .map(|(p, q)| {
                 format!(
                     "{} {} → {}",
@@ -417,12 +426,16 @@ fn compare_strikes(
             "strikes re-classified",
             class_counts(base.1),
             class_counts(new.1),
-            format!("{} re-classified: {}", reclass.len(), listing(&items)),
+            format!(
+                "{} re-classified: {}",
+                reclass.len(),
+                listing(&items, reclass.len(), LISTED)
+            ),
             "exact",
             format!(
                 "{} matched strikes changed class: {}",
                 reclass.len(),
-                items.join("; ")
+                listing(&items, reclass.len(), DETAIL_LISTED)
             ),
         ));
     }
