@@ -166,7 +166,20 @@ impl StrikeColumns {
 /// Read a `strikes.csv` back, by column name. A class or reason that is not ours, or a
 /// missing number, is an error naming the line.
 pub fn read_strikes_csv(path: &std::path::Path) -> Result<Vec<StrikeRow>, TelemetryError> {
-    let t = CsvTable::read(path)?;
+    let mut out = Vec::new();
+    // In batches: a million strikes are never held as text whole.
+    CsvTable::read_in_batches(path, READ_BATCH_ROWS, &mut |t| {
+        out.extend(rows_of(&t)?);
+        Ok(())
+    })?;
+    Ok(out)
+}
+
+/// Rows of a strike table read at a time ([`read_strikes_csv`]).
+const READ_BATCH_ROWS: usize = 65_536;
+
+/// The strike rows of one batch of a strike table.
+fn rows_of(t: &CsvTable) -> Result<Vec<StrikeRow>, TelemetryError> {
     let text = |name: &str| -> Result<Vec<Option<String>>, TelemetryError> {
         Ok(t.strs(name)?
             .into_iter()
@@ -195,8 +208,8 @@ pub fn read_strikes_csv(path: &std::path::Path) -> Result<Vec<StrikeRow>, Teleme
     cols.e_p_sd_j = t.f64s("e_p_sd_j").unwrap_or_default();
     cols.rows().map_err(|(i, what)| {
         TelemetryError::new(
-            path,
-            wip_telemetry::Position::Line(i as u64 + 2),
+            &t.path,
+            wip_telemetry::Position::Line(i as u64 + t.first_line),
             wip_telemetry::ErrorKind::Csv(what),
         )
     })

@@ -208,10 +208,29 @@ pub struct CsvTable {
     pub path: PathBuf,
     pub columns: Vec<String>,
     pub rows: Vec<Vec<String>>,
+    /// The file line of `rows[0]` (2 unless the table is a later batch,
+    /// [`CsvTable::read_in_batches`]).
+    pub first_line: u64,
 }
 
 impl CsvTable {
     pub fn read(path: &Path) -> Result<Self> {
+        let mut whole = None;
+        Self::read_in_batches(path, usize::MAX, &mut |t| {
+            whole = Some(t);
+            Ok(())
+        })?;
+        Ok(whole.unwrap_or_else(|| unreachable!("a table is handed over at least once")))
+    }
+
+    /// Read the table `batch` rows at a time, each batch handed to `f` as a table of its own
+    /// (with the header's columns; `first_line` its first row's line), so that a large table is
+    /// never held as text whole. A table without rows is handed over once, empty.
+    pub fn read_in_batches(
+        path: &Path,
+        batch: usize,
+        f: &mut dyn FnMut(CsvTable) -> Result<()>,
+    ) -> Result<()> {
         let file = File::open(path).map_err(|e| TelemetryError::io(path, "cannot open", e))?;
         let mut r = csv::ReaderBuilder::new()
             .comment(Some(b'#'))
@@ -224,21 +243,32 @@ impl CsvTable {
                 _ => TelemetryError::new(path, Position::Line(line), ErrorKind::Csv(text)),
             }
         };
-        let columns = r
+        let columns: Vec<String> = r
             .headers()
             .map_err(csv_err)?
             .iter()
             .map(str::to_string)
             .collect();
-        let mut rows = Vec::new();
+        let table = |rows, first_line| CsvTable {
+            path: path.to_path_buf(),
+            columns: columns.clone(),
+            rows,
+            first_line,
+        };
+        let (mut rows, mut first_line, mut handed) = (Vec::new(), 2u64, false);
         for rec in r.records() {
             rows.push(rec.map_err(csv_err)?.iter().map(str::to_string).collect());
+            if rows.len() >= batch {
+                let n = rows.len() as u64;
+                f(table(std::mem::take(&mut rows), first_line))?;
+                first_line += n;
+                handed = true;
+            }
         }
-        Ok(Self {
-            path: path.to_path_buf(),
-            columns,
-            rows,
-        })
+        if !rows.is_empty() || !handed {
+            f(table(rows, first_line))?;
+        }
+        Ok(())
     }
 
     /// Index of a column, or an error naming it and the file.
@@ -269,7 +299,7 @@ impl CsvTable {
                 s.parse::<f64>().map(Some).map_err(|_| {
                     TelemetryError::new(
                         &self.path,
-                        Position::Line(i as u64 + 2),
+                        Position::Line(i as u64 + self.first_line),
                         ErrorKind::BadCell {
                             column: name.to_string(),
                             text: s.to_string(),
@@ -294,6 +324,25 @@ impl CsvTable {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Batches hand over every row once, in order, and an error in a later batch names its
+    /// line in the file.
+    #[test]
+    fn batches_keep_the_rows_and_their_lines() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("t.csv");
+        std::fs::write(&p, "a,b\n1,x\n2,y\n3,z\nbad,w\n5,v\n").unwrap();
+        let mut seen = Vec::new();
+        CsvTable::read_in_batches(&p, 2, &mut |t| {
+            seen.push((t.first_line, t.strs("b").unwrap().join("")));
+            Ok(())
+        })
+        .unwrap();
+        assert_eq!(seen, [(2, "xy".into()), (4, "zw".into()), (6, "v".into())]);
+        let e = CsvTable::read_in_batches(&p, 2, &mut |t| t.f64s("a").map(drop)).unwrap_err();
+        assert!(e.to_string().contains("t.csv:5:"), "{e}");
+        assert_eq!(CsvTable::read(&p).unwrap().rows.len(), 5);
+    }
 
     /// Floats parse back bit for bit; missing values are empty cells; the header is the first
     /// line; the reader finds columns by name.
