@@ -292,8 +292,24 @@ def test_start_offsets_that_do_not_overlap():
             assert want in r.stderr, r.stderr
 
 
+def test_many_channels_are_read_in_linear_time():
+    # 160,000 channels of two samples (a 13.6 MB file) took 17 s and 1.4 GB: the object list
+    # was searched once per object. The missing-channel message lists 30 names and the count.
+    out = TMP / "wide.tdms"
+    with TdmsWriter(str(out)) as w:
+        w.write_segment([ChannelObject("G", f"c{i}", np.zeros(2), properties={"wf_increment": 0.001})
+                         for i in range(160_000)])
+    import time
+    t0 = time.perf_counter()
+    r = subprocess.run([WIP, "inspect", out], capture_output=True, text=True)
+    took = time.perf_counter() - t0
+    assert took < 10, f"{took:.1f} s"
+    assert "G/c29, … 159970 more) (a channel's name goes in `--vent NAME`" in r.stdout + r.stderr, (r.stdout + r.stderr)[:2000]
+
+
 def main():
     tests = [(t, log) for log in LOGS for t in (test_float64, test_int16, test_interleaved_incremental)]
+    tests.append(test_many_channels_are_read_in_linear_time)
     tests.append(test_start_offsets_that_do_not_overlap)
     return run("tdms", tests)
 

@@ -88,6 +88,9 @@ impl Channel {
     }
 }
 
+/// Most channel names a missing-channel message lists.
+pub const LISTED_CHANNELS: usize = 30;
+
 /// The name a reader gives one of several channels of the same name (or topic): the name and
 /// its place in the file, `p_vent_psig (column 4)`, `/wip/vent_pressure (channel id 3)`.
 pub fn with_place(name: &str, place: &str) -> String {
@@ -193,10 +196,20 @@ impl Header {
         let have: Vec<&str> = self.channels.iter().map(|c| c.name.as_str()).collect();
         let close =
             closest(name, &have).map_or(String::new(), |c| format!("; did you mean `{c}`?"));
+        // A wide file's list is cut: the message names what there is, not every channel.
+        let mut listed = have
+            .iter()
+            .take(LISTED_CHANNELS)
+            .copied()
+            .collect::<Vec<_>>()
+            .join(", ");
+        if have.len() > LISTED_CHANNELS {
+            listed.push_str(&format!(", … {} more", have.len() - LISTED_CHANNELS));
+        }
         Err(ChannelError::Missing {
             role: role.label(),
             wanted: Self::wanted(role, mapping),
-            have: have.join(", "),
+            have: listed,
             hint: format!(
                 "{close} (a channel's name goes in `--{key} NAME`, or `{key} = \"NAME\"` under a manifest run's [run.channels])",
                 key = role.key()

@@ -128,6 +128,10 @@ impl Objects {
         } else {
             self.list.clone()
         };
+        // Where each object sits in the list (a search of the list per object would make a
+        // file of many channels quadratic).
+        let mut place: std::collections::HashMap<usize, usize> =
+            list.iter().enumerate().map(|(i, (o, _))| (*o, i)).collect();
         let n_objects = m.u32().map_err(|e| Box::new((0, bad(e))))?;
         for k in 0..n_objects {
             let at = m.pos;
@@ -208,9 +212,12 @@ impl Objects {
                     true
                 }
             };
-            match list.iter_mut().find(|(o, _)| *o == id) {
-                Some(e) => e.1 = has,
-                None => list.push((id, has)),
+            match place.get(&id) {
+                Some(&i) => list[i].1 = has,
+                None => {
+                    place.insert(id, list.len());
+                    list.push((id, has));
+                }
             }
             let at = m.pos;
             let n_props = m.u32().map_err(|e| Box::new((at, bad(e))))?;
