@@ -307,8 +307,40 @@ def test_many_channels_are_read_in_linear_time():
     assert "G/c29, … 159970 more) (a channel's name goes in `--vent NAME`" in r.stdout + r.stderr, (r.stdout + r.stderr)[:2000]
 
 
+def test_an_unclosed_middle_segment_stops_the_reading_there():
+    # Three npTDMS segments of the rock log, the middle one's next-segment offset then set to
+    # "unknown" (all ones), as an interrupted write leaves it: the first segment is analysed and
+    # the error names the segment (the later lead-in was read as samples and the file lost).
+    meta, header, cols = read_csv(ROOT / "testdata" / "rock1k.csv")
+    units = [meta[n]["unit"] for n in header[1:]]
+    out = TMP / "unclosed.tdms"
+    n = cols.shape[1]
+    k = n // 3
+    with TdmsWriter(str(out)) as w:
+        for s in range(3):
+            part = slice(s * k, (s + 1) * k if s < 2 else n)
+            objs = []
+            for c, name in enumerate(header[1:]):
+                props = waveform(0.001, units[c], k) if s == 0 else {}
+                objs.append(ChannelObject("Rig", name, cols[c + 1][part], properties=props))
+            w.write_segment(objs)
+    b = bytearray(out.read_bytes())
+    s1 = 28 + struct.unpack("<Q", bytes(b[12:20]))[0]
+    assert b[s1:s1 + 4] == b"TDSm"
+    b[s1 + 12:s1 + 20] = b"\xff" * 8
+    out.write_bytes(bytes(b))
+    r = subprocess.run([WIP, "analyze", out, "--out", TMP / "unclosed-out", "--quiet"],
+                       capture_output=True, text=True)
+    assert r.returncode == 1, r.stderr
+    want = f"unclosed.tdms (byte {s1}): segment 1: it is marked unclosed (its length unknown, as an interrupted write leaves it), but another segment starts at byte"
+    assert want in r.stderr and f"re-export the file to read past it (the {k} samples before it are analysed)" in r.stderr, r.stderr
+    s = json.loads((TMP / "unclosed-out" / "summary.json").read_text())["runs"][0]
+    assert s["samples"] == k and s["n_total"] > 25, s
+
+
 def main():
     tests = [(t, log) for log in LOGS for t in (test_float64, test_int16, test_interleaved_incremental)]
+    tests.append(test_an_unclosed_middle_segment_stops_the_reading_there)
     tests.append(test_many_channels_are_read_in_linear_time)
     tests.append(test_start_offsets_that_do_not_overlap)
     return run("tdms", tests)

@@ -94,6 +94,21 @@ impl TdmsFile {
         self.stats.interleaved_segments += u64::from(lead.interleaved());
         self.stats.big_endian_segments += u64::from(lead.big_endian());
         self.read_object_list(start, seg, &lead)?;
+        // A segment left unclosed by its writer runs to the end of the file; a segment after
+        // it (a write that went on after the interruption) would be read as its samples.
+        if bounds.unclosed {
+            if let Some(at) = self.find_lead_in(bounds.raw_start)? {
+                return Err(self.err_at(
+                    start,
+                    TdmsKind::BadSegment {
+                        segment: seg,
+                        what: format!(
+                            "it is marked unclosed (its length unknown, as an interrupted write leaves it), but another segment starts at byte {at}: re-export the file to read past it"
+                        ),
+                    },
+                ));
+            }
+        }
         // The next segment, unless this one runs to (or past) the end of the file.
         self.next_offset = (!bounds.unclosed && bounds.end < self.len).then_some(bounds.end);
         let chans = lead
@@ -102,6 +117,29 @@ impl TdmsFile {
         SegPlan::new((seg, start), &lead, &bounds, chans, &self.objects, self.len)
             .map(Some)
             .map_err(|k| self.err_at(start, k))
+    }
+
+    /// The first lead-in (`TDSm` and a TDMS version, 4712 or 4713) at or after byte `from`, read
+    /// 1 MiB at a time.
+    fn find_lead_in(&mut self, from: u64) -> Result<Option<u64>> {
+        const STEP: u64 = 1 << 20;
+        let mut at = from;
+        while at + LEAD_IN <= self.len {
+            let n = (self.len - at).min(STEP + LEAD_IN) as usize;
+            self.read_at(at, n)?;
+            for i in 0..n.saturating_sub(LEAD_IN as usize - 1) {
+                let b = &self.buf[i..];
+                if b.starts_with(b"TDSm") {
+                    let v = [b[8], b[9], b[10], b[11]];
+                    let version = |x: u32| x == 4712 || x == 4713;
+                    if version(u32::from_le_bytes(v)) || version(u32::from_be_bytes(v)) {
+                        return Ok(Some(at + i as u64));
+                    }
+                }
+            }
+            at += STEP;
+        }
+        Ok(None)
     }
 
     /// The lead-in of segment `seg` at byte `start`.
