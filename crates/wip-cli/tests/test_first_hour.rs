@@ -638,3 +638,64 @@ fn swapped_pressures_and_an_inverted_load_cell_are_named() {
     assert_eq!(e_lc0, "8.238548951048953", "the committed log's first E_LC");
     assert_eq!(v["provenance"]["settings"]["load_gain"], -1.0);
 }
+
+/// `wip inspect` and `wip convert` take the channel options too: inspect says whether the
+/// mapping finds the channels (with the unit given), and convert writes the unit given into the
+/// output, so that the converted file analyses with names alone.
+#[test]
+fn inspect_and_convert_take_a_channel_and_its_unit() {
+    let d = tempfile::tempdir().unwrap();
+    let rig = d.path().join("rig.csv");
+    rock_with_header(&rig, "t_s,PV,PH,LC");
+    let inspect = wip()
+        .arg("inspect")
+        .arg(&rig)
+        .args(["--vent", "PV:kPa", "--hammer", "PH:psig"])
+        .output()
+        .unwrap();
+    let out = text(&inspect.stdout);
+    assert!(
+        out.contains("vent-pressure: `PV` [kPa]") && out.contains("hammer-pressure: `PH` [psig]"),
+        "{out}"
+    );
+    let conv = d.path().join("conv.csv");
+    let o = wip()
+        .arg("convert")
+        .arg(&rig)
+        .arg(&conv)
+        .args([
+            "--vent", "PV:psig", "--hammer", "PH:psig", "--load", "LC:N", "--quiet",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let meta = std::fs::read_to_string(d.path().join("conv.csv.meta")).unwrap();
+    assert!(meta.contains("# wip.channel: PV; unit=psig;"), "{meta}");
+    let o = wip()
+        .args(["analyze", "--quiet", "--out"])
+        .arg(d.path().join("a"))
+        .arg(&conv)
+        .args(["--vent", "PV", "--hammer", "PH", "--load", "LC"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert_eq!(
+        totals(&d.path().join("a")),
+        reference_totals(&d.path().join("b"))
+    );
+    let o = wip()
+        .arg("convert")
+        .arg(&rig)
+        .arg(d.path().join("x.csv"))
+        .args(["--vent", "Nope:psig"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        text(&o.stderr).contains(
+            "rig.csv: missing vent-pressure channel: no `Nope` (the file has PV, PH, LC)"
+        ),
+        "{}",
+        text(&o.stderr)
+    );
+}

@@ -16,23 +16,43 @@ use std::process::ExitCode;
 
 use anyhow::Result;
 
+use super::options::ChannelArgs;
 use super::progress::{Bar, Count};
 
 use wip_telemetry::units::si_factor;
 use wip_telemetry::{
-    open as open_telemetry, Format, Header, Role, Sink, TimeRange, GRID_TOLERANCE,
+    open as open_telemetry, ChannelMap, Channels, Format, Header, Role, Sink, TimeRange,
+    GRID_TOLERANCE,
 };
 
-/// One line per drill channel: which column carries it and whether its unit converts to SI.
-/// The load cell is optional.
-pub fn analysability(h: &Header) -> Vec<String> {
+/// The mapping of `role` in `channels`, if it names one.
+fn mapped(channels: &Channels, role: Role) -> Option<&ChannelMap> {
+    match role {
+        Role::Vent => channels.vent.as_ref(),
+        Role::Hammer => channels.hammer.as_ref(),
+        Role::Load => channels.load.as_ref(),
+    }
+}
+
+/// One line per drill channel under the mapping `channels`: which column carries it and whether
+/// its unit (the mapping's, else the file's) converts to SI. The load cell is optional.
+pub fn analysability(h: &Header, channels: &Channels) -> Vec<String> {
     Role::ALL
         .iter()
-        .map(|&role| match h.role_index(role, None) {
+        .map(|&role| {
+            let m = mapped(channels, role);
+            (
+                role,
+                m,
+                h.role_index(role, m.and_then(|m| m.name.as_deref())),
+            )
+        })
+        .map(|(role, m, found)| match found {
             Ok(i) => {
                 let c = &h.channels[i];
-                match si_factor(&c.unit) {
-                    Ok(_) => format!("{}: `{}` [{}]", role.label(), c.name, c.unit),
+                let unit = m.and_then(|m| m.unit.as_deref()).unwrap_or(&c.unit);
+                match si_factor(unit) {
+                    Ok(_) => format!("{}: `{}` [{unit}]", role.label(), c.name),
                     Err(e) => format!("{}: `{}`: {e}", role.label(), c.name),
                 }
             }
@@ -53,6 +73,10 @@ pub fn analysability(h: &Header) -> Vec<String> {
 pub struct Args {
     /// Input file (CSV, MCAP, TDMS or LVM, recognised by content).
     input: PathBuf,
+    /// A drill channel's unit where the input does not give it (`--vent "Untitled:psig"`):
+    /// written into the output's channel metadata. The name must be the input's.
+    #[command(flatten)]
+    channels: ChannelArgs,
     /// Output file; the format follows the extension (.csv or .mcap).
     output: PathBuf,
     /// Keep samples from this time on (s, on the log's clock).
@@ -120,7 +144,19 @@ pub fn run(a: Args) -> Result<ExitCode> {
         }
         Err(e) => return Err(e.into()),
     };
-    let header = src.header().clone();
+    let mut header = src.header().clone();
+    let mapping = a.channels.channels();
+    for role in Role::ALL {
+        let Some(m) = mapped(&mapping, role) else {
+            continue;
+        };
+        let i = header
+            .role_index(role, m.name.as_deref())
+            .map_err(|e| anyhow::anyhow!("{}: {e}", a.input.display()))?;
+        if let Some(u) = &m.unit {
+            header.channels[i].unit.clone_from(u);
+        }
+    }
     let to_mcap = Format::for_output(&a.output)? == Format::Mcap;
     let mut sink = Sink::create_with(&a.output, &header, a.encoding.into())?;
     let mut failure = None;
@@ -204,7 +240,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
                 GRID_TOLERANCE * 100.0
             );
         }
-        for line in analysability(&header) {
+        for line in analysability(&header, &mapping) {
             eprintln!("  {line}");
         }
     }

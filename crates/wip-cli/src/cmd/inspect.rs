@@ -28,6 +28,10 @@ pub struct Args {
     /// Print one JSON object per file.
     #[arg(long)]
     json: bool,
+    /// Where the drill's channels are when they do not use the standard names (as for
+    /// `wip analyze`): the analysis lines say whether the mapping finds them.
+    #[command(flatten)]
+    channels: super::options::ChannelArgs,
 }
 
 /// Peak resident set size of this process in bytes (Linux `VmHWM`; `None` elsewhere).
@@ -73,7 +77,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
             (Some(f), Some(l)) => (l - f) as f64 * 1e-9,
             _ => 0.0,
         };
-        let checks = super::convert::analysability(h);
+        let checks = super::convert::analysability(h, &a.channels.channels());
         let facts = src.describe();
         if a.json {
             let v = serde_json::json!({
