@@ -242,29 +242,22 @@ fn a_manifest_glob_skips_wips_outputs_and_stops_in_a_symlink_loop() {
         "[[run]]\nid = \"r\"\nfiles = [\"**/*.csv\"]\n",
     )
     .unwrap();
-    let first = wip(
-        &[
-            "analyze",
-            "--manifest",
-            "m.toml",
-            "--out",
-            "results",
-            "--quiet",
-        ],
-        d.path(),
-    );
+    let analyze = || {
+        wip(
+            &[
+                "analyze",
+                "--manifest",
+                "m.toml",
+                "--out",
+                "results",
+                "--quiet",
+            ],
+            d.path(),
+        )
+    };
+    let first = analyze();
     assert!(first.status.success(), "{}", stderr(&first));
-    let again = wip(
-        &[
-            "analyze",
-            "--manifest",
-            "m.toml",
-            "--out",
-            "results",
-            "--quiet",
-        ],
-        d.path(),
-    );
+    let again = analyze();
     assert!(again.status.success(), "{}", stderr(&again));
     assert!(
         stderr(&again).contains("run `r`: `**/*.csv` matches 2 files that wip writes (results/strikes.csv, results/summary.csv): left out"),
@@ -274,17 +267,7 @@ fn a_manifest_glob_skips_wips_outputs_and_stops_in_a_symlink_loop() {
     std::os::unix::fs::symlink(".", d.path().join("logs/a")).unwrap();
     std::os::unix::fs::symlink(".", d.path().join("logs/b")).unwrap();
     let started = std::time::Instant::now();
-    let o = wip(
-        &[
-            "analyze",
-            "--manifest",
-            "m.toml",
-            "--out",
-            "results",
-            "--quiet",
-        ],
-        d.path(),
-    );
+    let o = analyze();
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(
         stderr(&o).contains("run `r`: `**/*.csv` matches more than 100000 files (a symbolic link that points back up the folder tree makes `**` endless): name the files more narrowly"),
