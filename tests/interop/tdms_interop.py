@@ -269,7 +269,7 @@ def test_start_offsets_that_do_not_overlap():
     # load cell 0.5 s late is that channel's dropouts, and the log keeps its strikes.
     meta, header, cols = read_csv(ROOT / "testdata" / "rock1k.csv")
     units = [meta[n]["unit"] for n in header[1:]]
-    for lag_s, late in ((1e8, "p_hammer_psig"), (0.5, "f_load_n")):
+    for lag_s, late in ((1e8, "p_hammer_psig"), (0.5, "f_load_n"), (0.0005, "f_load_n")):
         ok = lag_s < 1
         out = TMP / f"rock-lag{lag_s:g}.tdms"
         with TdmsWriter(str(out)) as w:
@@ -286,6 +286,10 @@ def test_start_offsets_that_do_not_overlap():
             assert r.returncode == 0, r.stderr
             s = json.loads((TMP / f"lag-{lag_s:g}" / "summary.json").read_text())["runs"][0]
             assert s["n_total"] == 100, s["n_total"]
+            if lag_s < 0.001:
+                # Half a period off the grid: read from the nearest sample, with a note (the
+                # file was lost: "off the sample grid").
+                assert "channel `Rig/f_load_n` starts 0.5 ms off the sample grid of the others (wf_start_offset or wf_start_time): read from the nearest sample, +0.5 ms" in r.stderr, r.stderr
         else:
             assert r.returncode == 1, r.stderr
             want = "channel `Rig/p_hammer_psig`: starts 100000000 s after the start of `Rig/p_vent_psig`, after its first 55119 samples end (wf_start_offset or wf_start_time): the channels do not overlap in time; export them with one start, or fix the offsets (file skipped)"

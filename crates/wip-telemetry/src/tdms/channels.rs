@@ -46,6 +46,8 @@ pub(super) struct FileChannels {
     pub(super) time: Option<TimeChannel>,
     /// Per channel: time of its first sample, ns on the file's clock.
     pub(super) start_ns: Vec<i64>,
+    /// Notes for the read report (starts moved onto the sample grid).
+    pub(super) notes: Vec<String>,
     /// `wip inspect` lines: groups with their channels, units, types and scales.
     pub(super) describe: Vec<String>,
 }
@@ -179,6 +181,7 @@ pub(super) fn build(objects: &Objects, plan: &SegPlan) -> Result<FileChannels, T
     }
     // Start times: relative to the earliest channel; ignored unless every channel has one.
     let mut start_ns = vec![0; header.channels.len()];
+    let mut notes = Vec::new();
     let mut start_origin = None;
     if time.is_none() {
         let timed: Vec<&SegChan> = plan
@@ -192,6 +195,7 @@ pub(super) fn build(objects: &Objects, plan: &SegPlan) -> Result<FileChannels, T
         };
         header.period_ns = p;
         overlap(objects, &timed, &start_ns, p)?;
+        notes = onto_grid(objects, &timed, &mut start_ns, p);
     }
     // Comments: the file's properties and the start time.
     if let Some(r) = objects.iter().find(|o| o.depth == 0) {
@@ -213,6 +217,7 @@ pub(super) fn build(objects: &Objects, plan: &SegPlan) -> Result<FileChannels, T
         types,
         time,
         start_ns,
+        notes,
         describe,
     })
 }
@@ -310,6 +315,33 @@ fn start_times(
 /// one channel after the end of another's first chunk, and more than [`MAX_START_LAG_S`] after
 /// its start (a `wf_start_offset` of 1e8 s), would make a run of a hundred million seconds
 /// without a strike. A shorter lag is read as the late channel's dropouts.
+/// Move each channel's start onto the sample grid of the earliest one (the nearest sample), with
+/// a note per channel moved: a start half a period off (a `wf_start_offset` of 0.5 ms at 1 kHz)
+/// has no place on one grid, and the channels are aligned by sample.
+fn onto_grid(
+    objects: &Objects,
+    timed: &[&SegChan],
+    start_ns: &mut [i64],
+    period_ns: u64,
+) -> Vec<String> {
+    let p = period_ns as i64;
+    let mut notes = Vec::new();
+    for (k, s) in start_ns.iter_mut().enumerate() {
+        let off = s.rem_euclid(p);
+        if off != 0 {
+            let moved = if 2 * off >= p { p - off } else { -off };
+            *s += moved;
+            notes.push(format!(
+                "channel `{}` starts {} ms off the sample grid of the others (wf_start_offset or wf_start_time): read from the nearest sample, {:+} ms",
+                objects[timed[k].obj].name,
+                off as f64 * 1e-6,
+                moved as f64 * 1e-6
+            ));
+        }
+    }
+    notes
+}
+
 /// Longest lag between two channels' starts read as dropouts when they do not overlap, s.
 pub const MAX_START_LAG_S: f64 = 60.0;
 

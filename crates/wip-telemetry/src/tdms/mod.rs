@@ -120,6 +120,7 @@ impl TdmsSource {
         if src.ch.header.period_ns > 0 {
             src.start_aligner();
         }
+        src.aligner.report.notes.append(&mut src.ch.notes);
         if src.ch.time.is_some() {
             src.find_clock()?;
         }
