@@ -202,7 +202,12 @@ pub fn analyze_file(
     if !cfg.self_calibration.any() {
         return analyze_file_as_set(path, channels, cfg, hammer, exec, observer);
     }
-    let cal = calibrate_file(path, channels, cfg, hammer)?;
+    // On the analysis pool when there is one, so that the fit's parallel parts use its threads
+    // (one with `--threads 1`), not rayon's global pool.
+    let cal = match exec {
+        Exec::Pool(pool) => pool.install(|| calibrate_file(path, channels, cfg, hammer)),
+        _ => calibrate_file(path, channels, cfg, hammer),
+    }?;
     let (cfg, hammer) = calibrated(cfg, hammer, &cal);
     let p = analyze_file_as_set(path, channels, &cfg, &hammer, exec, observer)?;
     Ok(FilePartial {
