@@ -117,6 +117,12 @@ impl ConditionReport {
         (n > 0).then(|| s / n as f64)
     }
 
+    /// The load cell's mean force, N, when it says the cell is wired the other way round: the
+    /// weight on bit presses the cell, so its force is positive between strikes.
+    pub fn inverted_load_n(&self) -> Option<f64> {
+        self.mean(2).filter(|f| *f < -LOAD_SIGN_MARGIN_N)
+    }
+
     /// True when the hammer gauge looks saturated.
     pub fn saturated(&self) -> bool {
         self.ph_flat_tops >= 3
@@ -170,8 +176,7 @@ impl ConditionReport {
                 ));
             }
         }
-        // The weight on bit presses the load cell: its force is positive between strikes.
-        if let Some(f) = self.mean(2).filter(|f| *f < -LOAD_SIGN_MARGIN_N) {
+        if let Some(f) = self.inverted_load_n() {
             w.push(format!(
                 "{p}: the load cell averages {f:.1} N, but the weight on bit presses it (a positive force): its sign looks inverted, and its strike energies are wrong (--gain load=-1 reads it the other way round)"
             ));
@@ -732,6 +737,8 @@ pub struct Log {
     pub pv_psig: Vec<f64>,
     pub ph_psig: Vec<f64>,
     pub f_lc_n: Option<Vec<f64>>,
+    /// What the conditioning did and saw (dropouts bridged, the channels' means).
+    pub report: ConditionReport,
 }
 
 impl Log {
@@ -743,12 +750,14 @@ impl Log {
             pv_psig: Vec::new(),
             ph_psig: Vec::new(),
             f_lc_n: c.has_load_cell().then(Vec::new),
+            report: ConditionReport::default(),
         };
         let mut started = false;
         while let Some(item) = c.next()? {
             match item {
                 Conditioned::Segment { t_start_s } => {
                     if started {
+                        log.report = c.report();
                         return Ok((log, Some(t_start_s)));
                     }
                     log.t_start_s = t_start_s;
@@ -767,6 +776,7 @@ impl Log {
                 }
             }
         }
+        log.report = c.report();
         Ok((log, None))
     }
 
@@ -779,6 +789,7 @@ impl Log {
             pv_psig: Vec::new(),
             ph_psig: Vec::new(),
             f_lc_n: None,
+            report: ConditionReport::default(),
         };
         while let Ok(Some(item)) = c.next() {
             match item {
@@ -800,6 +811,7 @@ impl Log {
                 }
             }
         }
+        log.report = c.report();
         log
     }
 

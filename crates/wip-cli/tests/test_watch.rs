@@ -207,14 +207,10 @@ fn sigterm_leaves_complete_outputs_of_what_was_seen() {
     stopped_by_a_signal_leaves_complete_outputs(libc::SIGTERM);
 }
 
-/// Standard output closing (`wip watch … | head`) stops it like Ctrl-C: the outputs of what was
-/// read are written, exit 0.
-#[test]
-fn a_closed_stdout_leaves_complete_outputs() {
-    let d = tempfile::tempdir().unwrap();
-    let live = half_rock_log(d.path());
-    let out = d.path().join("out");
-    let mut child = wip()
+/// `wip watch` following `live` (waiting up to 600 s for growth) without the self-calibration,
+/// writing `--out out`; its stdout and stderr piped.
+fn watch_with_out(live: &Path, out: &Path) -> std::process::Child {
+    wip()
         .args([
             "watch",
             "--idle",
@@ -223,12 +219,22 @@ fn a_closed_stdout_leaves_complete_outputs() {
             "off",
             "--out",
         ])
-        .arg(&out)
-        .arg(&live)
+        .arg(out)
+        .arg(live)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
-        .unwrap();
+        .unwrap()
+}
+
+/// Standard output closing (`wip watch … | head`) stops it like Ctrl-C: the outputs of what was
+/// read are written, exit 0.
+#[test]
+fn a_closed_stdout_leaves_complete_outputs() {
+    let d = tempfile::tempdir().unwrap();
+    let live = half_rock_log(d.path());
+    let out = d.path().join("out");
+    let mut child = watch_with_out(&live, &out);
     drop(child.stdout.take());
     let o = child.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
@@ -248,21 +254,7 @@ fn stopped_by_a_signal_leaves_complete_outputs(signal: libc::c_int) {
     let out = d.path().join("out");
     // Without the self-calibration, which holds the first 120 s of log before the first row
     // (the next test interrupts that hold).
-    let mut child = wip()
-        .args([
-            "watch",
-            "--idle",
-            "600",
-            "--self-calibration",
-            "off",
-            "--out",
-        ])
-        .arg(&out)
-        .arg(&live)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut child = watch_with_out(&live, &out);
     let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
     let header = lines.next().unwrap().unwrap();
     assert!(header.starts_with("run_id,file,strike,t0_s"), "{header}");

@@ -102,6 +102,8 @@ struct WholeLines {
     at: usize,
     /// Bytes after the last line end.
     partial: Vec<u8>,
+    /// The buffer reads from `inner` go to.
+    chunk: Vec<u8>,
     cut: &'static AtomicBool,
 }
 
@@ -114,8 +116,7 @@ impl Read for WholeLines {
                 self.at += n;
                 return Ok(n);
             }
-            let mut chunk = vec![0u8; buf.len().max(64 * 1024)];
-            let n = self.inner.read(&mut chunk)?;
+            let n = self.inner.read(&mut self.chunk)?;
             if n == 0 {
                 if self.partial.iter().any(|b| !b.is_ascii_whitespace()) {
                     self.cut.store(true, Ordering::SeqCst);
@@ -123,7 +124,7 @@ impl Read for WholeLines {
                 self.partial.clear();
                 return Ok(0);
             }
-            self.partial.extend_from_slice(&chunk[..n]);
+            self.partial.extend_from_slice(&self.chunk[..n]);
             if let Some(last) = self.partial.iter().rposition(|&b| b == b'\n') {
                 let rest = self.partial.split_off(last + 1);
                 self.ready = std::mem::replace(&mut self.partial, rest);
@@ -194,6 +195,7 @@ pub fn open(source: &str, follow: Follow) -> Result<Box<dyn BlockSource>> {
                 ready: Vec::new(),
                 at: 0,
                 partial: Vec::new(),
+                chunk: vec![0; 64 * 1024],
                 cut: follow.cut_line,
             };
             Box::new(CsvSource::from_reader(

@@ -172,6 +172,7 @@ fn from_load_cell(a: &Args, ch: &wip_telemetry::Channels) -> Result<ExitCode> {
     let select = analysis_hammer(a.c2)?;
     let mut logs = Vec::new();
     let mut strikes = Vec::new();
+    let mut inverted = None;
     let bar = Bar::new(a.files.len() as u64, Count::Items("files"), false);
     for f in &a.files {
         bar.inc(1);
@@ -180,8 +181,10 @@ fn from_load_cell(a: &Args, ch: &wip_telemetry::Channels) -> Result<ExitCode> {
             pv_psig: pv,
             ph_psig: ph,
             f_lc_n: lc,
+            report,
             ..
         } = Log::read(f, ch)?;
+        inverted = inverted.or(report.inverted_load_n());
         let Some(lc) = lc else {
             bail!(
                 "{}: no load-cell channel (`f_load_n`, or --load NAME)",
@@ -207,18 +210,11 @@ fn from_load_cell(a: &Args, ch: &wip_telemetry::Channels) -> Result<ExitCode> {
     let dt = logs[0].0;
     if strikes.is_empty() {
         // A cell wired the other way round reads the weight on bit as a negative force.
-        let (sum, n) = logs
-            .iter()
-            .flat_map(|l| l.3.iter().filter(|x| x.is_finite()))
-            .fold((0.0, 0u64), |(s, n), x| (s + x, n + 1));
-        let sign = if n > 0 && sum / (n as f64) < 0.0 {
+        let sign = inverted.map_or(String::new(), |f| {
             format!(
-                " (the load cell averages {:.1} N: the weight on bit presses it, a positive force, so its sign looks inverted; turn its polarity around, or multiply the column by -1)",
-                sum / n as f64
+                " (the load cell averages {f:.1} N: the weight on bit presses it, a positive force, so its sign looks inverted; turn its polarity around, or multiply the column by -1)"
             )
-        } else {
-            String::new()
-        };
+        });
         bail!(
             "no normal strike seen by the load cell in these files: nothing to calibrate on{sign}"
         );

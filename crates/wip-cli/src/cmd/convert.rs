@@ -21,18 +21,8 @@ use super::progress::{Bar, Count};
 
 use wip_telemetry::units::si_factor;
 use wip_telemetry::{
-    open as open_telemetry, ChannelMap, Channels, Format, Header, Role, Sink, TimeRange,
-    GRID_TOLERANCE,
+    open as open_telemetry, Channels, Format, Header, Role, Sink, TimeRange, GRID_TOLERANCE,
 };
-
-/// The mapping of `role` in `channels`, if it names one.
-fn mapped(channels: &Channels, role: Role) -> Option<&ChannelMap> {
-    match role {
-        Role::Vent => channels.vent.as_ref(),
-        Role::Hammer => channels.hammer.as_ref(),
-        Role::Load => channels.load.as_ref(),
-    }
-}
 
 /// One line per drill channel under the mapping `channels`: which column carries it and whether
 /// its unit (the mapping's, else the file's) converts to SI. The load cell is optional.
@@ -40,7 +30,7 @@ pub fn analysability(h: &Header, channels: &Channels) -> Vec<String> {
     Role::ALL
         .iter()
         .map(|&role| {
-            let m = mapped(channels, role);
+            let m = channels.get(role);
             (
                 role,
                 m,
@@ -147,7 +137,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
     let mut header = src.header().clone();
     let mapping = a.channels.channels();
     for role in Role::ALL {
-        let Some(m) = mapped(&mapping, role) else {
+        let Some(m) = mapping.get(role) else {
             continue;
         };
         let i = header

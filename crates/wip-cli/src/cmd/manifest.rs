@@ -99,7 +99,7 @@ fn written_by_wip(p: &Path) -> bool {
         .unwrap_or_default();
     crate::out::OUTPUTS.contains(&name.as_str())
         || name == crate::out::LOCK
-        || name.ends_with(".csv.meta")
+        || wip_telemetry::csv::sidecar::is_sidecar(p)
         || p.parent()
             .and_then(|d| d.file_name())
             .is_some_and(|d| d == "plots")

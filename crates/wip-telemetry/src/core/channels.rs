@@ -72,7 +72,8 @@ pub struct Mapped {
 }
 
 impl Channels {
-    fn get(&self, role: Role) -> Option<&ChannelMap> {
+    /// The mapping of `role`, if one is given.
+    pub fn get(&self, role: Role) -> Option<&ChannelMap> {
         match role {
             Role::Vent => self.vent.as_ref(),
             Role::Hammer => self.hammer.as_ref(),

@@ -25,6 +25,11 @@ pub fn sidecar_path(path: &Path) -> PathBuf {
     PathBuf::from(s)
 }
 
+/// Whether `path` names a sidecar ([`sidecar_path`] of some CSV).
+pub fn is_sidecar(path: &Path) -> bool {
+    path.to_string_lossy().ends_with(".csv.meta")
+}
+
 /// The `#` lines of `path`'s sidecar, without their `#` and the one space after it; none when
 /// there is no sidecar (or `path` names no file, such as standard input).
 pub(super) fn read_lines(path: &Path) -> Result<Vec<String>> {
